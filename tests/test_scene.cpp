@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/apriltag_detector.hpp"
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/scene/scene.hpp"
@@ -228,6 +229,62 @@ TEST(SceneGeometry, ArucoSubpixelCornersMatchTheTruth) {
               st.sum / std::max(st.n, 1), st.worst);
   EXPECT_EQ(st.found, st.expected);
   EXPECT_LE(st.worst, 0.5);
+}
+
+// AprilTags are rendered as libapriltag's reference bitmaps (../shared/data/markers/tagimgs,
+// one pixel per cell with a one-cell white ring): a frontal render, sampled at every cell
+// centre inside the truth quad, must give the bitmap's cells; libapriltag must find the tag
+// with its id and corners within 0.5 px of the truth.
+TEST(SceneGeometry, AprilTagsAreTheReferenceBitmaps) {
+  UW_REQUIRE_DATA();
+  int checked = 0;
+  for (auto fam : {std::pair<const char *, const char *>{"tag16_05", "tag16h5"}, {"tag25_09", "tag25h9"},
+                   {"tag36_11", "tag36h11"}}) {
+    for (int id : {0, 1, 7, 9}) {  // the data has ids 0..9
+      char file[64];
+      std::snprintf(file, sizeof file, "markers/tagimgs/%s_%05d.png", fam.first, id);
+      cv::Mat bmp = cv::imread(uwtest::data_path(file), cv::IMREAD_GRAYSCALE);
+      ASSERT_FALSE(bmp.empty()) << file;
+      SceneParams p = clear_params("single");
+      p.dictionary = fam.second;
+      p.first_id = id;
+      p.path = uwar::scene::Path::File;
+      p.trajectory_location = temp_file("tagfrontal.csv", "0, 0.004, -0.003, -0.6, 0, 0, 0\n");
+      SceneRenderer r(p);
+      cv::Mat img, gray;
+      FrameTruth truth;
+      r.render(0, img, truth);
+      std::remove(p.trajectory_location.c_str());
+      cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
+      ASSERT_EQ(truth.markers.size(), 1u);
+      const auto &tm = truth.markers[0];
+      EXPECT_EQ(tm.id, id);
+      EXPECT_EQ(tm.family, fam.second);
+      // The truth quad is the black border's outside: bmp.cols - 2 cells across.
+      const int cells = bmp.cols - 2;
+      const cv::Point2f o = tm.corners[0], ux = (tm.corners[1] - o) / cells, uy = (tm.corners[3] - o) / cells;
+      ASSERT_GT(cv::norm(ux), 8.0);  // cells of 8+ px: the centre sample is clear of the edges
+      int wrong = 0;
+      for (int cy = 0; cy < cells; ++cy)
+        for (int cx = 0; cx < cells; ++cx) {
+          const cv::Point2f c = o + ux * (cx + 0.5f) + uy * (cy + 0.5f);
+          const bool white = gray.at<uint8_t>((int) std::lround(c.y), (int) std::lround(c.x)) > 128;
+          wrong += white != (bmp.at<uint8_t>(cy + 1, cx + 1) > 128);
+        }
+      EXPECT_EQ(wrong, 0) << file << ": " << wrong << " of " << cells * cells << " cells differ";
+      uwar::AprilTagParams ap;
+      ap.quad_decimate = 1;
+      uwar::AprilTagDetector det(uwar::AprilTagFamily::native(fam.second), ap);
+      uwar::Markers ms;
+      det.detect(gray, ms);
+      ASSERT_EQ(ms.size(), 1u) << file;
+      EXPECT_EQ(ms[0].id, id) << file;
+      for (int k = 0; k < 4; ++k)
+        EXPECT_LE(cv::norm(ms[0].corners[k] - tm.corners[k]), 0.5) << file << " corner " << k;
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 12);
 }
 
 // Contrast of a marker falls with turbidity (same pose) and with distance (same water).

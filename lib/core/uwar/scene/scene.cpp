@@ -240,7 +240,9 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.hfov_deg = 94.0; p.k1 = -0.12; p.k2 = 0.02;
     p.target = "sheet"; p.path = Path::Approach; p.particles = 1.0; p.caustics = 0.3;
   } else if (env == "env2") {  // high turbidity, 5-6 m, iPad Pro 9.7, 1080p 30 fps, 85 s (Baiae)
-    p.water_type = "5C"; p.turbidity = 1.6; p.depth = 5.5;
+    // Turbidity 0.8 of type 5C (beam attenuation ~0.8/m in green): like the chapter's site,
+    // plain ARUco finds the board only in the last metres and enhancers matter.
+    p.water_type = "5C"; p.turbidity = 0.8; p.depth = 5.5;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "baiae"; p.path = Path::Approach; p.particles = 2.0; p.caustics = 0.2;
