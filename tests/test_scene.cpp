@@ -368,6 +368,12 @@ TEST(SceneNoise, SeedMakesFramesReproducible) {
   a.render(9, fc, tc);
   a.render(5, fc, tc);
   EXPECT_EQ(cv::norm(fa, fc, cv::NORM_INF), 0.0);
+  // Rendered in parallel stripes: the same frame on one thread as on several.
+  const int threads = cv::getNumThreads();
+  cv::setNumThreads(1);
+  a.render(5, fc, tc);
+  cv::setNumThreads(threads);
+  EXPECT_EQ(cv::norm(fa, fc, cv::NORM_INF), 0.0);
   p.seed = 8;
   SceneRenderer c(p);
   c.render(5, fc, tc);

@@ -130,6 +130,18 @@ cv::Matx33d look_at(const cv::Vec3d &eye, const cv::Vec3d &at, double roll) {
   return cv::Matx33d(xr[0], yr[0], z[0], xr[1], yr[1], z[1], xr[2], yr[2], z[2]);
 }
 
+// Runs fn(y0, y1) over fixed stripes of kStripeRows rows, in parallel on OpenCV's pool.
+// Fixed stripes (not OpenCV's own split) keep per-stripe random streams, and so every
+// frame, identical whatever the number of threads.
+constexpr int kStripeRows = 32;
+template <typename Fn>
+void for_stripes(int rows, const Fn &fn) {
+  const int n = (rows + kStripeRows - 1) / kStripeRows;
+  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range &r) {
+    for (int i = r.start; i < r.end; ++i) fn(i, i * kStripeRows, std::min(rows, (i + 1) * kStripeRows));
+  }, n);
+}
+
 std::string trim(const std::string &s) {
   size_t a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
   return a == std::string::npos ? "" : s.substr(a, b - a + 1);
@@ -596,7 +608,8 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const float Cx = (float) C[0], Cy = (float) C[1], Cz = (float) C[2];
   const float inv_tx = (float) (1.0 / tx), ox = (float) m.x0, oy = (float) m.y0;
   const float sw = (float) m.sheet_w, sh = (float) m.sheet_h;
-  for (int y = 0; y < H; ++y) {
+  for_stripes(H, [&](int, int ya, int yb) {
+  for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
     float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
     uint8_t *on = m.on_target.ptr<uint8_t>(y);
@@ -614,13 +627,11 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       dd[x] = hit ? s * rl[x] : 0.f;
     }
   }
+  });
   cv::remap(tex, m.refl, m.map_x, m.map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
 
   // 2. Water: direct signal attenuated exp(-beta d), plus backscatter B (1 - exp(-beta d)).
-  for (int c = 0; c < 3; ++c) {
-    cv::multiply(m.dist_m, cv::Scalar(-m.beta[c]), m.trans[c]);
-    cv::exp(m.trans[c], m.trans[c]);
-  }
+  for (int c = 0; c < 3; ++c) m.trans[c].create(H, W, CV_32F);
   const bool caustics = p.caustics > 0;
   const double caus_amp = p.caustics * std::exp(-p.depth / 10.0);
   const float g = (float) m.gain;
@@ -631,7 +642,13 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   for (int c = 0; c < 3; ++c) bT[c] = std::exp(-(float) m.beta[c] * bdist);
   const bool photo = !p.backdrop_location.empty();
   m.radiance.create(H, W, CV_32FC3);
-  for (int y = 0; y < H; ++y) {
+  for_stripes(H, [&](int, int ya, int yb) {
+  for (int c = 0; c < 3; ++c) {
+    cv::Mat tr = m.trans[c].rowRange(ya, yb);
+    cv::multiply(m.dist_m.rowRange(ya, yb), cv::Scalar(-m.beta[c]), tr);
+    cv::exp(tr, tr);
+  }
+  for (int y = ya; y < yb; ++y) {
     const uint8_t *on = m.on_target.ptr<uint8_t>(y), *J = m.refl.ptr<uint8_t>(y);
     const float *T0 = m.trans[0].ptr<float>(y), *T1 = m.trans[1].ptr<float>(y),
                 *T2 = m.trans[2].ptr<float>(y);
@@ -660,6 +677,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       for (int c = 0; c < 3; ++c) o[x][c] = g * (rho * E[c] * T[c] + B[c] * (1 - T[c]));
     }
   }
+  });
 
   // 3. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
   // with a spread that grows with the distance travelled (small-angle scattering).
@@ -669,7 +687,8 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     if (sigma > 0.3) {
       cv::GaussianBlur(m.radiance, m.blurred, cv::Size(), sigma);
       const float half_b = (float) (0.5 * m.bscat);
-      for (int y = 0; y < H; ++y) {
+      for_stripes(H, [&](int, int ya, int yb) {
+      for (int y = ya; y < yb; ++y) {
         const uint8_t *on = m.on_target.ptr<uint8_t>(y);
         const float *dd = m.dist_m.ptr<float>(y);
         const cv::Vec3f *bl = m.blurred.ptr<cv::Vec3f>(y);
@@ -679,6 +698,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
           o[x] += w * (bl[x] - o[x]);
         }
       }
+      });
     }
   }
 
@@ -728,17 +748,20 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
 
   // 5. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain), quantised.
   const bool noisy = p.noise > 0;
-  if (noisy) {
-    cv::RNG rng(mix64(p.seed * 0x100000001B3ull + index));
-    m.noise.create(H, W, CV_32FC3);
-    rng.fill(m.noise, cv::RNG::NORMAL, 0, 1);
-  }
+  if (noisy) m.noise.create(H, W, CV_32FC3);
   out.create(H, W, CV_8UC3);
   const float shot = (float) (m.gain / kFullWell);
   const float read2 = (float) std::pow(kReadNoise * m.gain / kFullWell, 2);
   const float ns = (float) p.noise;
   const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
-  for (int y = 0; y < H; ++y) {
+  const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
+  for_stripes(H, [&](int stripe, int ya, int yb) {
+  if (noisy) {
+    cv::RNG rng(mix64(frame_seed + (uint64_t) stripe));  // one stream per stripe
+    cv::Mat n = m.noise.rowRange(ya, yb);
+    rng.fill(n, cv::RNG::NORMAL, 0, 1);
+  }
+  for (int y = ya; y < yb; ++y) {
     const cv::Vec3f *s = m.radiance.ptr<cv::Vec3f>(y);
     const cv::Vec3f *n = noisy ? m.noise.ptr<cv::Vec3f>(y) : nullptr;
     uint8_t *o = out.ptr<uint8_t>(y);
@@ -750,6 +773,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       }
     }
   }
+  });
 
   // 6. Truth: projected corners (with the distortion), distance, visible fraction.
   std::vector<cv::Point3f> obj(4);
