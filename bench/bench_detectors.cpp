@@ -5,6 +5,11 @@
 // usage: bench_detectors [--frames N] [--repeats R] [--json FILE] VIDEO[,TRUTH] ...
 // Each VIDEO is decoded once (decodebin → I420) into memory; TRUTH is uwscenesrc's JSON
 // lines (default: VIDEO with its extension replaced by .truth.jsonl).
+// Time is the CPU time of the thread doing the work (CLOCK_THREAD_CPUTIME_ID): around each
+// direct call, and between the element's sink and src pad probes, so both sides count
+// the same thing and other load on a shared machine does not.
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -33,7 +38,13 @@
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+// CPU time of the calling thread: other processes on a shared machine do not count, and
+// both sides (direct call, element) are measured on the thread that does the work.
+double thread_ms() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
 const char *kFamily = "DICT_6X6_50";
 // Truth markers at least this visible count as misses when not found; less visible ones
 // (cut by the frame edge, hidden by snow) are neither required nor false when found.
@@ -185,12 +196,14 @@ Result run_direct_here(const Clip &clip, const std::string &name,
   uwar::Markers out;
   for (int rep = 0; rep < repeats; ++rep) {
     Score s;
-    const auto t0 = Clock::now();
+    double ms = 0;
     for (const Frame &f : clip.frames) {
+      const double t0 = thread_ms();
       detect(f.y, out);
+      ms += thread_ms() - t0;
       if (rep == 0) s.add(f, quads_of(out));
     }
-    r.ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count() / clip.frames.size());
+    r.ms.push_back(ms / clip.frames.size());
     if (rep == 0) r.score = s;
   }
   return r;
@@ -201,7 +214,19 @@ struct ProbeState {
   size_t index = 0;
   Score score;
   bool scoring = false;
+  double entered = 0, ms = 0;  // thread CPU time at the element's sink pad; sum to its src pad
 };
+
+GstPadProbeReturn on_enter(GstPad *, GstPadProbeInfo *, gpointer data) {
+  static_cast<ProbeState *>(data)->entered = thread_ms();
+  return GST_PAD_PROBE_OK;
+}
+
+GstPadProbeReturn on_leave(GstPad *, GstPadProbeInfo *, gpointer data) {
+  auto *st = static_cast<ProbeState *>(data);
+  st->ms += thread_ms() - st->entered;
+  return GST_PAD_PROBE_OK;
+}
 
 GstPadProbeReturn on_buffer(GstPad *, GstPadProbeInfo *info, gpointer data) {
   auto *st = static_cast<ProbeState *>(data);
@@ -226,7 +251,7 @@ GstPadProbeReturn on_buffer(GstPad *, GstPadProbeInfo *info, gpointer data) {
 Result run_element(const Clip &clip, const std::string &element, int repeats) {
   Result r{clip.name, element, "element", {}, {}};
   for (int rep = 0; rep < repeats; ++rep) {
-    const std::string desc = "appsrc name=src format=time ! " + element + " qos=false ! fakesink name=sink sync=false async=false";
+    const std::string desc = "appsrc name=src format=time ! " + element + " name=det qos=false ! fakesink name=sink sync=false async=false";
     GError *err = nullptr;
     GstElement *p = gst_parse_launch(desc.c_str(), &err);
     if (!p || err) {
@@ -242,11 +267,19 @@ Result run_element(const Clip &clip, const std::string &element, int repeats) {
     GstPad *pad = gst_element_get_static_pad(sink, "sink");
     gst_pad_add_probe(pad, GST_PAD_PROBE_TYPE_BUFFER, on_buffer, &st, nullptr);
     gst_object_unref(pad);
+    // The element's whole chain (base class, map, detection, metas, message), timed on
+    // its streaming thread between its two pads.
+    GstElement *det = gst_bin_get_by_name(GST_BIN(p), "det");
+    GstPad *in = gst_element_get_static_pad(det, "sink"), *outp = gst_element_get_static_pad(det, "src");
+    gst_pad_add_probe(in, GST_PAD_PROBE_TYPE_BUFFER, on_enter, &st, nullptr);
+    gst_pad_add_probe(outp, GST_PAD_PROBE_TYPE_BUFFER, on_leave, &st, nullptr);
+    gst_object_unref(in);
+    gst_object_unref(outp);
+    gst_object_unref(det);
     // PAUSED starts the element (its set-up is not timed); the sink does not wait for a
     // preroll buffer (async=false), so the frames can be queued and timed from here.
     gst_element_set_state(p, GST_STATE_PAUSED);
     gst_element_get_state(p, nullptr, nullptr, GST_CLOCK_TIME_NONE);
-    const auto t0 = Clock::now();
     GstClockTime pts = 0;
     for (const Frame &f : clip.frames) {
       GstBuffer *b = gst_buffer_copy(f.buffer);  // shallow: shares the memory
@@ -260,7 +293,6 @@ Result run_element(const Clip &clip, const std::string &element, int repeats) {
     GstBus *bus = gst_element_get_bus(p);
     GstMessage *msg = gst_bus_timed_pop_filtered(bus, GST_CLOCK_TIME_NONE,
                                                  (GstMessageType) (GST_MESSAGE_EOS | GST_MESSAGE_ERROR));
-    const double ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
     if (GST_MESSAGE_TYPE(msg) == GST_MESSAGE_ERROR) {
       GError *e = nullptr;
       gst_message_parse_error(msg, &e, nullptr);
@@ -273,7 +305,7 @@ Result run_element(const Clip &clip, const std::string &element, int repeats) {
     gst_object_unref(src);
     gst_object_unref(sink);
     gst_object_unref(p);
-    r.ms.push_back(ms / clip.frames.size());
+    r.ms.push_back(st.ms / clip.frames.size());
     if (rep == 0) r.score = st.score;
   }
   return r;
@@ -336,21 +368,33 @@ int main(int argc, char **argv) {
     if (touch < 0) return 1;
     fprintf(stderr, "bench: %s: %zu frames %dx%d\n", clip.name.c_str(), clip.frames.size(),
             GST_VIDEO_INFO_WIDTH(&clip.info), GST_VIDEO_INFO_HEIGHT(&clip.info));
-    results.push_back(run_direct(clip, "cv::aruco::detectMarkers (classic)", call_opencv(classic), repeats));
-    results.push_back(run_direct(clip, "cv::aruco::detectMarkers (ARUco3)", call_opencv(aruco3), repeats));
-    for (float dec : {1.0f, 2.0f}) {
-      uwar::AprilTagParams ap;
-      ap.quad_decimate = dec;
-      uwar::AprilTagDetector at(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap);
-      results.push_back(run_direct(clip, "libapriltag 6x6_50 quad_decimate " + std::to_string((int) dec),
-                                   [&](const cv::Mat &y, uwar::Markers &o) { at.detect(y, o); }, repeats));
-    }
+    // Every contestant once per round, rounds repeated: slow drifts of the machine (other
+    // load, clock speed) spread over all of them instead of favouring whoever ran first.
+    uwar::AprilTagParams ap1, ap2;
+    ap1.quad_decimate = 1;
+    ap2.quad_decimate = 2;
+    uwar::AprilTagDetector at1(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap1);
+    uwar::AprilTagDetector at2(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap2);
     uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
-    results.push_back(run_direct(clip, "uwar::UwArucoDetector (lib)",
-                                 [&](const cv::Mat &y, uwar::Markers &o) { uw.detect(y, o); }, repeats));
-    for (const char *el : {"arucodetect", "aruco3detect", "uwaruco", "apriltagdetect quad-decimate=1",
-                           "apriltagdetect quad-decimate=2"})
-      results.push_back(run_element(clip, el, repeats));
+    std::vector<std::function<Result()>> contestants = {
+        [&] { return run_direct(clip, "cv::aruco::detectMarkers (classic)", call_opencv(classic), 1); },
+        [&] { return run_element(clip, "arucodetect", 1); },
+        [&] { return run_direct(clip, "cv::aruco::detectMarkers (ARUco3)", call_opencv(aruco3), 1); },
+        [&] { return run_element(clip, "aruco3detect", 1); },
+        [&] { return run_direct(clip, "uwar::UwArucoDetector (lib)", [&](const cv::Mat &y, uwar::Markers &o) { uw.detect(y, o); }, 1); },
+        [&] { return run_element(clip, "uwaruco", 1); },
+        [&] { return run_direct(clip, "libapriltag 6x6_50 quad_decimate 1", [&](const cv::Mat &y, uwar::Markers &o) { at1.detect(y, o); }, 1); },
+        [&] { return run_element(clip, "apriltagdetect quad-decimate=1", 1); },
+        [&] { return run_direct(clip, "libapriltag 6x6_50 quad_decimate 2", [&](const cv::Mat &y, uwar::Markers &o) { at2.detect(y, o); }, 1); },
+        [&] { return run_element(clip, "apriltagdetect quad-decimate=2", 1); },
+    };
+    const size_t first = results.size();
+    for (int round = 0; round < repeats; ++round)
+      for (size_t c = 0; c < contestants.size(); ++c) {
+        Result r = contestants[c]();
+        if (round == 0) results.push_back(r);
+        else results[first + c].ms.push_back(r.ms.empty() ? 0 : r.ms[0]);
+      }
     for (Frame &f : clip.frames) {
       gst_buffer_unmap(f.buffer, &f.map);
       gst_buffer_unref(f.buffer);
@@ -363,6 +407,20 @@ int main(int argc, char **argv) {
     printf("| %s | %s | %s | %.2f | %.2f–%.2f | %zu | %.3f | %.3f |\n", r.clip.c_str(), r.name.c_str(),
            r.kind.c_str(), median(r.ms), r.ms.empty() ? 0 : *lo, r.ms.empty() ? 0 : *hi, r.score.found,
            r.score.recall(), r.score.precision());
+  }
+  // Element against the library it wraps: the median over rounds of the per-round ratio
+  // (the pairs ran back to back in each round).
+  printf("\n| clip | element | library | element / library (median of rounds) | min–max |\n|---|---|---|---|---|\n");
+  for (size_t i = 0; i + 1 < results.size(); ++i) {
+    const Result &lib = results[i], &el = results[i + 1];
+    if (lib.kind != "library" || el.kind != "element" || lib.clip != el.clip) continue;
+    std::vector<double> ratio;
+    for (size_t k = 0; k < std::min(lib.ms.size(), el.ms.size()); ++k)
+      if (lib.ms[k] > 0) ratio.push_back(el.ms[k] / lib.ms[k]);
+    if (ratio.empty()) continue;
+    auto [lo, hi] = std::minmax_element(ratio.begin(), ratio.end());
+    printf("| %s | %s | %s | %.3f | %.3f–%.3f |\n", el.clip.c_str(), el.name.c_str(), lib.name.c_str(),
+           median(ratio), *lo, *hi);
   }
   if (!json_path.empty()) {
     FILE *f = fopen(json_path.c_str(), "w");

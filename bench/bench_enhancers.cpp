@@ -224,7 +224,7 @@ int main(int argc, char **argv) {
   };
   const std::vector<std::string> y_formats = {"GRAY8", "I420", "RGB"}, c_formats = {"RGB", "I420"};
   const std::vector<Row> rows = {
-      {"uwgaussian", y_formats, [](cv::Mat &y) { uwar::enhance::gaussian(y, 0.4); }, nullptr},
+      {"uwgaussian", y_formats, [&](cv::Mat &y) { uwar::enhance::gaussian(y, 0.4, scratch); }, nullptr},
       {"uwmedian", y_formats, [&](cv::Mat &y) { uwar::enhance::median(y, 3, scratch); }, nullptr},
       {"uwbilateral", {"GRAY8"}, [&](cv::Mat &y) { uwar::enhance::bilateral(y, 2.0, 4.0, scratch); }, nullptr},
       {"uwhisteq", y_formats, [](cv::Mat &y) { uwar::enhance::equalize(y); }, nullptr},

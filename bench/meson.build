@@ -3,3 +3,5 @@ executable('bench_enhancers', 'bench_enhancers.cpp',
   dependencies : [uwar_core_dep, uwar_meta_dep, gst_dep, dependency('gstreamer-app-1.0'), gstvideo_dep])
 executable('bench_detectors', 'bench_detectors.cpp',
   dependencies : [uwar_core_dep, uwar_meta_dep, gst_dep, dependency('gstreamer-app-1.0'), gstvideo_dep])
+executable('bench_alloc', 'bench_alloc.cpp',
+  dependencies : [uwar_core_dep, uwar_meta_dep, gst_dep, dependency('gstreamer-app-1.0'), gstvideo_dep])

@@ -118,59 +118,94 @@ def bench_pipelines(args):
     return rows
 
 
+LIVE_CASES = (("env4", 1280, 720, "the SHIELD tablet's 720p, the chapter's live AR device"),
+              ("env1", 1920, 1080, "GoPro 1080p"))
+
+
 def bench_live(args):
+    """uwscenesrc is-live=true (a camera: a frame is pushed when its exposure ends, one frame
+    of latency) through enhance -> detect -> pose -> overlay into uwcountsink sync=true.
+    Measured per frame on the pipeline clock: push time at the source's pad and arrival at
+    the sink's; their difference is the time the frame spent in the elements, which
+    uwcountsink's per-element times split into work and waiting (held frames)."""
     import gi
     gi.require_version("Gst", "1.0")
     from gi.repository import Gst
     Gst.init(None)
     n = args.live_frames
-    desc = (f"uwscenesrc environment=env1 is-live=true num-buffers={n} ! uwclahe ! uwaruco ! "
-            f"uwpose calibration=from-truth ! uwoverlay ! fakesink name=sink sync=true qos=true")
-    pipeline = Gst.parse_launch(desc)
-    sink = pipeline.get_by_name("sink")
-    delays = []
+    rows = []
+    tmp = tempfile.mkdtemp(prefix="uwar-live-")
+    for env, w, h, what in LIVE_CASES:
+        summary = os.path.join(tmp, f"{env}.summary.json")
+        desc = (f"uwscenesrc name=src environment={env} is-live=true num-buffers={n} ! "
+                f"video/x-raw,format=I420,width={w},height={h} ! uwclahe ! uwaruco ! "
+                f"uwpose calibration=from-truth ! uwoverlay ! "
+                f"uwcountsink name=sink sync=true qos=true summary-location={summary}")
+        pipeline = Gst.parse_launch(desc)
+        src, sink = pipeline.get_by_name("src"), pipeline.get_by_name("sink")
+        pushed, arrived = {}, {}
 
-    def probe(pad, info):
-        buf = info.get_buffer()
-        clock = pipeline.get_clock()
-        if clock is not None:
-            now = clock.get_time() - pipeline.get_base_time()
-            seg_pts = buf.pts  # live source: running time == PTS (segment starts at 0)
-            delays.append((now - seg_pts) / 1e6)
-        return Gst.PadProbeReturn.OK
+        def stamp(table):
+            def probe(pad, info):
+                clock = pipeline.get_clock()
+                if clock is not None:
+                    table[info.get_buffer().pts] = clock.get_time() - pipeline.get_base_time()
+                return Gst.PadProbeReturn.OK
+            return probe
 
-    sink.get_static_pad("sink").add_probe(Gst.PadProbeType.BUFFER, probe)
-    pipeline.set_state(Gst.State.PLAYING)
-    bus = pipeline.get_bus()
-    latency = None
-    qos_drops = 0
-    t0 = time.time()
-    while True:
-        msg = bus.timed_pop_filtered(Gst.SECOND, Gst.MessageType.EOS | Gst.MessageType.ERROR |
-                                     Gst.MessageType.QOS | Gst.MessageType.ASYNC_DONE)
-        if latency is None and time.time() - t0 > 1:
-            q = Gst.Query.new_latency()
-            if pipeline.query(q):
-                live, lo, hi = q.parse_latency()
-                latency = (lo / 1e6, hi / 1e6 if hi != Gst.CLOCK_TIME_NONE else None)
-        if msg is None:
-            if time.time() - t0 > n / 30 * 3 + 30:
-                break
-            continue
-        if msg.type == Gst.MessageType.QOS:
-            fmt, processed, dropped = msg.parse_qos_stats()
-            qos_drops = max(qos_drops, dropped)
-        if msg.type in (Gst.MessageType.EOS, Gst.MessageType.ERROR):
+        src.get_static_pad("src").add_probe(Gst.PadProbeType.BUFFER, stamp(pushed))
+        sink.get_static_pad("sink").add_probe(Gst.PadProbeType.BUFFER, stamp(arrived))
+        pipeline.set_state(Gst.State.PLAYING)
+        bus = pipeline.get_bus()
+        latency, src_skipped, sink_dropped = None, 0, 0
+        t0 = time.time()
+        while True:
+            msg = bus.timed_pop_filtered(Gst.SECOND // 4, Gst.MessageType.EOS | Gst.MessageType.ERROR |
+                                         Gst.MessageType.QOS)
+            if latency is None and len(arrived) > 10:
+                q = Gst.Query.new_latency()
+                if pipeline.query(q):
+                    _, lo, hi = q.parse_latency()
+                    latency = lo / 1e6
+            if msg is None:
+                if time.time() - t0 > n / 30 * 4 + 30:
+                    log(f"bench: live {env}: timed out")
+                    break
+                continue
+            if msg.type == Gst.MessageType.QOS:
+                _, _, dropped = msg.parse_qos_stats()
+                if msg.src == src:
+                    src_skipped = max(src_skipped, dropped)
+                else:
+                    sink_dropped = max(sink_dropped, dropped)
+                continue
             if msg.type == Gst.MessageType.ERROR:
-                log("bench: live:", msg.parse_error()[0].message)
+                log(f"bench: live {env}:", msg.parse_error()[0].message)
             break
-    pipeline.set_state(Gst.State.NULL)
-    return {"launch": desc, "frames_rendered": len(delays), "frames_sent": n,
-            "dropped": n - len(delays), "qos_dropped": qos_drops,
+        wall = time.time() - t0
+        pipeline.set_state(Gst.State.NULL)
+        delays = sorted((arrived[p] - pushed[p]) / 1e6 for p in arrived if p in pushed)
+        try:
+            summ = json.load(open(summary))
+        except (OSError, ValueError):
+            summ = {}
+        work = sum(v for k, v in summ.get("mean_ms", {}).items() if k != "src")
+        med = statistics.median(delays) if delays else None
+        rows.append({
+            "env": env, "size": f"{w}x{h}", "what": what, "launch": "gst-launch-1.0 " + desc,
+            "frames_pushed": len(pushed), "frames_at_sink": len(arrived), "frames_rendered": summ.get("frames"),
+            "source_skipped": src_skipped, "sink_dropped_late": sink_dropped,
+            "fps": len(pushed) / wall if wall else 0,
             "latency_query_ms": latency,
-            "delay_ms_median": statistics.median(delays) if delays else None,
-            "delay_ms_p95": sorted(delays)[int(0.95 * (len(delays) - 1))] if delays else None,
-            "delay_ms_max": max(delays) if delays else None}
+            "in_pipeline_ms_median": med,
+            "in_pipeline_ms_p95": delays[int(0.95 * (len(delays) - 1))] if delays else None,
+            "in_pipeline_ms_max": delays[-1] if delays else None,
+            "element_work_ms_mean": work,
+            "source_render_ms_mean": next((v for k, v in summ.get("mean_ms", {}).items()
+                                           if k == "src"), None),
+        })
+        log(f"bench: live {env} {w}x{h}: {rows[-1]}")
+    return rows
 
 
 def machine():
@@ -200,10 +235,14 @@ def print_tables(res):
             print(f"| {r['env']} | {r['pipeline']} | {r['cores']} | {r['fps_median']:.1f} | {r['cpu_percent']:.0f} | "
                   f"{r['peak_rss_mb']:.0f} | {r['frames']} |")
     if "live" in res:
-        lv = res["live"]
-        print(f"\nlive: {lv['frames_rendered']}/{lv['frames_sent']} frames rendered, latency query {lv['latency_query_ms']} ms, "
-              f"PTS-to-sink delay median {lv['delay_ms_median']} ms, p95 {lv['delay_ms_p95']} ms, "
-              f"max {lv['delay_ms_max']} ms, QoS-dropped {lv['qos_dropped']}")
+        print("\n| source | frames pushed / at sink / rendered | skipped by source | dropped late | latency query ms | "
+              "in pipeline ms (median, p95, max) | element work ms | source render ms |\n|---|---|---|---|---|---|---|---|")
+        for r in res["live"]:
+            f = lambda v: "n/a" if v is None else f"{v:.1f}"
+            print(f"| {r['env']} {r['size']} live 30 fps | {r['frames_pushed']} / {r['frames_at_sink']} / "
+                  f"{r['frames_rendered']} | {r['source_skipped']} | {r['sink_dropped_late']} | "
+                  f"{f(r['latency_query_ms'])} | {f(r['in_pipeline_ms_median'])}, {f(r['in_pipeline_ms_p95'])}, "
+                  f"{f(r['in_pipeline_ms_max'])} | {f(r['element_work_ms_mean'])} | {f(r['source_render_ms_mean'])} |")
 
 
 def main():

@@ -38,40 +38,59 @@ def proc_status(pid):
 def longrun(args):
     out = tempfile.mkdtemp(prefix="uwar-longrun-")
     live = "true" if args.live else "false"
-    pipeline = (f"uwscenesrc environment={args.env} is-live={live} num-buffers={args.frames} ! "
+    caps = f"video/x-raw,width={args.width},height={args.height} ! " if args.width else ""
+    frames_path = f"{out}/frames.jsonl"
+    pipeline = (f"uwscenesrc environment={args.env} is-live={live} num-buffers={args.frames} ! {caps}"
                 f"uwclahe ! uwaruco ! uwpose calibration=from-truth ! uwoverlay ! "
-                f"uwcountsink location={out}/frames.jsonl summary-location={out}/summary.json")
+                f"uwcountsink location={frames_path} summary-location={out}/summary.json")
     print(f"longrun: {pipeline}", file=sys.stderr)
     p = subprocess.Popen(["gst-launch-1.0", "-q"] + pipeline.split(), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
-    samples = []
+    samples = []  # (seconds, RSS kB, open fds, frames written so far)
     t0 = time.time()
+    written, offset = 0, 0
     while p.poll() is None:
         try:
             rss, fds = proc_status(p.pid)
-            samples.append((time.time() - t0, rss, fds))
         except (FileNotFoundError, ProcessLookupError):
             break
+        if os.path.exists(frames_path):  # count the lines uwcountsink has flushed
+            with open(frames_path, "rb") as f:
+                f.seek(offset)
+                chunk = f.read()
+            offset += len(chunk)
+            written += chunk.count(b"\n")
+        samples.append((time.time() - t0, rss, fds, written))
         time.sleep(args.interval)
     _, err = p.communicate()
     elapsed = time.time() - t0
     ok = p.returncode == 0
-    lines = sum(1 for _ in open(f"{out}/frames.jsonl")) if os.path.exists(f"{out}/frames.jsonl") else 0
-    warm = [s for s in samples if s[0] >= 0.1 * elapsed] or samples
-    growth_kb = (warm[-1][1] - warm[0][1]) if warm else None
+    lines = sum(1 for _ in open(frames_path)) if os.path.exists(frames_path) else 0
+    # Warm-up: the first 10 % of the frames (the pools, OpenCV's scratch, the registry).
+    warm = [s for s in samples if s[3] >= 0.1 * args.frames] or samples
+    def growth(until):
+        part = [s for s in warm if s[3] <= until] or warm[:1]
+        return (part[-1][1] - warm[0][1]) / 1024, part[-1][3]
+    g_end, _ = growth(args.frames)
+    rows = [("frames written by uwcountsink", f"{lines} of {args.frames}", lines == args.frames)]
+    if args.frames > 11000:
+        g10, at = growth(warm[0][3] + 10000)
+        rows.append(("RSS growth over the 10,000 frames after warm-up (MB)",
+                     f"{g10:+.2f} (frames {warm[0][3]} -> {at})", g10 < 2))
     fd_growth = (warm[-1][2] - warm[0][2]) if warm else None
-    rows = [
-        ("frames written by uwcountsink", f"{lines} of {args.frames}", lines == args.frames),
+    rows += [
         ("RSS after warm-up -> end (MB)",
-         f"{warm[0][1] / 1024:.1f} -> {warm[-1][1] / 1024:.1f} (growth {growth_kb / 1024:+.2f})" if warm else "n/a",
-         growth_kb is not None and growth_kb < 2048),
+         f"{warm[0][1] / 1024:.1f} -> {warm[-1][1] / 1024:.1f} (growth {g_end:+.2f})" if warm else "n/a",
+         bool(warm) and g_end < 2),
+        ("RSS peak (MB)", f"{max(s[1] for s in samples) / 1024:.1f}" if samples else "n/a", True),
         ("open file descriptors after warm-up -> end",
          f"{warm[0][2]} -> {warm[-1][2]}" if warm else "n/a", fd_growth == 0),
         ("exit status", f"{p.returncode} in {elapsed:.0f} s ({args.frames / max(elapsed, 1e-9):.1f} fps)", ok),
     ]
     if not ok:
         print(err, file=sys.stderr)
-    report(f"longrun: {args.env}, live={live}, {args.frames} frames", rows)
+    size = f" {args.width}x{args.height}" if args.width else ""
+    report(f"longrun: {args.env}{size}, live={live}, {args.frames} frames", rows)
     shutil.rmtree(out, ignore_errors=True)
     return all(r[2] for r in rows)
 
@@ -114,6 +133,20 @@ def media(args):
     text = f"{out}/notes.mp4"
     open(text, "w").write("these are a diver's notes, not a video\n" * 100)
     cases.append(("a text file named .mp4", text))
+    # Two MPEG-2 transport streams of different frame sizes, back to back in one file.
+    parts = []
+    for k, (w, h) in enumerate(((960, 540), (640, 360))):
+        part = f"{out}/part{k}.ts"
+        r = gst_launch(["uwscenesrc", "environment=env4", "num-buffers=30", "!",
+                        f"video/x-raw,format=I420,width={w},height={h}", "!", "mpeg2enc", "format=3",
+                        "constraints=false", "!", "mpegvideoparse", "!", "mpegtsmux", "!", "filesink",
+                        f"location={part}"], timeout=300)
+        if r.returncode != 0:
+            raise SystemExit(f"stress media: cannot write {part}: {r.stderr.strip()[-300:]}")
+        parts.append(open(part, "rb").read())
+    resized = f"{out}/resized.ts"
+    open(resized, "wb").write(b"".join(parts))
+    cases.append(("MPEG-2 TS whose frame size changes mid-way (30 frames 960x540, then 30 at 640x360)", resized))
     rows = [("reference: the whole MP4", f"exit {rc}, {full_lines} lines", rc == 0 and full_lines > 0)]
     for label, path in cases:
         rc, last, lines, summ = run_count(["filesrc", f"location={path}"], out, os.path.basename(path))
@@ -144,6 +177,8 @@ def main():
     ap.add_argument("--env", default="env4")
     ap.add_argument("--live", action="store_true", help="is-live=true (real time: 30 fps)")
     ap.add_argument("--interval", type=float, default=2.0)
+    ap.add_argument("--width", type=int, default=0, help="frame size (default: the environment's)")
+    ap.add_argument("--height", type=int, default=0)
     args = ap.parse_args()
     ok = longrun(args) if args.kind == "longrun" else media(args)
     return 0 if ok else 1

@@ -15,6 +15,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
+  cv::Mat scratch;   /* streaming thread */
 };
 }  // namespace
 
@@ -57,7 +58,8 @@ static gboolean uw_gaussian_snapshot(UwYEnhancer *base) {
 }
 
 static gboolean uw_gaussian_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
-  uwar::enhance::gaussian(y, UW_GAUSSIAN(base)->p->frame.sigma);
+  Private *p = UW_GAUSSIAN(base)->p;
+  uwar::enhance::gaussian(y, p->frame.sigma, p->scratch);
   return TRUE;
 }
 

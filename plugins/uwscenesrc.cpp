@@ -71,6 +71,10 @@ struct SceneState {
   uwar::scene::FrameTruth truth;
   FILE *truth_file = nullptr;
   guint64 frame = 0;
+  guint64 rendered = 0, skipped = 0;  /* live: frames pushed, and lost (behind the clock) */
+  GstClockTime origin = GST_CLOCK_TIME_NONE;  /* live: running time of frame 0's exposure */
+  GstClockID wait_id = nullptr;  /* live: the wait in progress (object lock) */
+  gboolean flushing = FALSE;     /* object lock */
 };
 
 struct _UwSceneSrc {
@@ -267,7 +271,8 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
       return FALSE;
     }
   }
-  st.frame = 0;
+  st.frame = st.rendered = st.skipped = 0;
+  st.origin = GST_CLOCK_TIME_NONE;
   return TRUE;
 }
 
@@ -344,16 +349,71 @@ static gboolean uw_scene_src_set_caps(GstBaseSrc *base, GstCaps *caps) {
   return TRUE;
 }
 
-static void uw_scene_src_get_times(GstBaseSrc *base, GstBuffer *buffer, GstClockTime *start,
-                                   GstClockTime *end) {
-  /* Live: basesrc waits for each buffer's running time on the clock. */
-  if (gst_base_src_is_live(base)) {
-    *start = GST_BUFFER_PTS(buffer);
-    *end = GST_CLOCK_TIME_IS_VALID(*start) && GST_BUFFER_DURATION_IS_VALID(buffer)
-               ? *start + GST_BUFFER_DURATION(buffer) : GST_CLOCK_TIME_NONE;
-  } else {
-    *start = *end = GST_CLOCK_TIME_NONE;
+static gboolean uw_scene_src_query(GstBaseSrc *base, GstQuery *query) {
+  UwSceneSrc *self = UW_SCENE_SRC(base);
+  if (GST_QUERY_TYPE(query) == GST_QUERY_LATENCY) {
+    const GstVideoInfo &info = self->state->info;
+    if (info.fps_n <= 0) return FALSE;  /* not negotiated yet */
+    const GstClockTime frame = gst_util_uint64_scale(GST_SECOND, info.fps_d, info.fps_n);
+    const gboolean live = gst_base_src_is_live(base);
+    gst_query_set_latency(query, live, live ? frame : 0, live ? frame : GST_CLOCK_TIME_NONE);
+    return TRUE;
   }
+  return GST_BASE_SRC_CLASS(uw_scene_src_parent_class)->query(base, query);
+}
+
+/* Live, like a camera: frame k is exposed over [origin + k d, origin + (k + 1) d] of
+ * running time (origin: when the first frame was asked for) and pushed when its exposure
+ * ends, so the source's latency is one frame, d. It is rendered before that, while the
+ * exposure is under way. When rendering is slower than the frame rate the frames whose
+ * exposure ended meanwhile are lost, as a camera that is not read fast enough loses
+ * them: the source goes on with the frame being exposed now and says so in a QoS
+ * message, so latency stays bounded instead of growing with every frame. */
+static GstClockTime running_time_now(GstElement *el) {
+  GstClock *clock = gst_element_get_clock(el);
+  if (!clock) return GST_CLOCK_TIME_NONE;
+  const GstClockTime now = gst_clock_get_time(clock), base = gst_element_get_base_time(el);
+  gst_object_unref(clock);
+  return now >= base ? now - base : 0;
+}
+
+/* Waits until running time `when`; FALSE when unlocked (flushing, stopping). */
+static gboolean wait_until(UwSceneSrc *self, GstClockTime when) {
+  GstClock *clock = gst_element_get_clock(GST_ELEMENT(self));
+  if (!clock) return TRUE;
+  GstClockID id = gst_clock_new_single_shot_id(clock, gst_element_get_base_time(GST_ELEMENT(self)) + when);
+  gst_object_unref(clock);
+  GST_OBJECT_LOCK(self);
+  if (self->state->flushing) {
+    GST_OBJECT_UNLOCK(self);
+    gst_clock_id_unref(id);
+    return FALSE;
+  }
+  self->state->wait_id = id;
+  GST_OBJECT_UNLOCK(self);
+  const GstClockReturn r = gst_clock_id_wait(id, nullptr);
+  GST_OBJECT_LOCK(self);
+  self->state->wait_id = nullptr;
+  GST_OBJECT_UNLOCK(self);
+  gst_clock_id_unref(id);
+  return r != GST_CLOCK_UNSCHEDULED;
+}
+
+static gboolean uw_scene_src_unlock(GstBaseSrc *base) {
+  UwSceneSrc *self = UW_SCENE_SRC(base);
+  GST_OBJECT_LOCK(self);
+  self->state->flushing = TRUE;
+  if (self->state->wait_id) gst_clock_id_unschedule(self->state->wait_id);
+  GST_OBJECT_UNLOCK(self);
+  return TRUE;
+}
+
+static gboolean uw_scene_src_unlock_stop(GstBaseSrc *base) {
+  UwSceneSrc *self = UW_SCENE_SRC(base);
+  GST_OBJECT_LOCK(self);
+  self->state->flushing = FALSE;
+  GST_OBJECT_UNLOCK(self);
+  return TRUE;
 }
 
 /* BGR scratch into a mapped I420/NV12 frame, every plane at its own stride. */
@@ -419,6 +479,8 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, ("uwscenesrc was not negotiated"), (nullptr));
     return GST_FLOW_NOT_NEGOTIATED;
   }
+  const gboolean live = gst_base_src_is_live(GST_BASE_SRC(src));
+  if (live && !GST_CLOCK_TIME_IS_VALID(st.origin)) st.origin = running_time_now(GST_ELEMENT(self));
   const guint64 t0 = uw_now_us();
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_WRITE)) {
@@ -448,8 +510,12 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   }
   gst_video_frame_unmap(&frame);
 
-  const GstClockTime pts = gst_util_uint64_scale(st.frame, st.info.fps_d * GST_SECOND, st.info.fps_n);
-  const GstClockTime next = gst_util_uint64_scale(st.frame + 1, st.info.fps_d * GST_SECOND, st.info.fps_n);
+  GstClockTime pts = gst_util_uint64_scale(st.frame, st.info.fps_d * GST_SECOND, st.info.fps_n);
+  GstClockTime next = gst_util_uint64_scale(st.frame + 1, st.info.fps_d * GST_SECOND, st.info.fps_n);
+  if (live && GST_CLOCK_TIME_IS_VALID(st.origin)) {
+    pts += st.origin;
+    next += st.origin;
+  }
   GST_BUFFER_PTS(buf) = pts;
   GST_BUFFER_DTS(buf) = pts;  /* raw video: decode order is display order */
   GST_BUFFER_DURATION(buf) = next - pts;
@@ -462,7 +528,26 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
     fputc('\n', st.truth_file);
   }
   ++st.frame;
+  ++st.rendered;
   uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
+  if (live && GST_CLOCK_TIME_IS_VALID(st.origin)) {
+    /* Pushed when its exposure ends. */
+    if (!wait_until(self, next)) return GST_FLOW_FLUSHING;
+    const GstClockTime now = running_time_now(GST_ELEMENT(self));
+    const GstClockTime d = next - pts;
+    if (GST_CLOCK_TIME_IS_VALID(now) && d > 0 && now > next + d) {
+      /* The next frame's exposure is over already: go on with the one under way. */
+      const guint64 current = (now - st.origin) / d;
+      const guint64 lost = current - st.frame;
+      st.skipped += lost;
+      GST_DEBUG_OBJECT(self, "behind the clock: %" G_GUINT64_FORMAT " frames lost", lost);
+      GstMessage *qos = gst_message_new_qos(GST_OBJECT(self), TRUE, now, GST_CLOCK_TIME_NONE,
+                                            next, d * lost);
+      gst_message_set_qos_stats(qos, GST_FORMAT_BUFFERS, st.rendered, st.skipped);
+      gst_element_post_message(GST_ELEMENT(self), qos);
+      st.frame = current;
+    }
+  }
   return GST_FLOW_OK;
 }
 
@@ -477,7 +562,9 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   base_class->stop = uw_scene_src_stop;
   base_class->fixate = uw_scene_src_fixate;
   base_class->set_caps = uw_scene_src_set_caps;
-  base_class->get_times = uw_scene_src_get_times;
+  base_class->unlock = uw_scene_src_unlock;
+  base_class->unlock_stop = uw_scene_src_unlock_stop;
+  base_class->query = uw_scene_src_query;
   GST_PUSH_SRC_CLASS(klass)->fill = uw_scene_src_fill;
 
   /* Changes take effect at the next start (READY -> PAUSED). */

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <map>
 
+#include <gst/app/gstappsink.h>
 #include <gst/video/video.h>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -470,6 +471,57 @@ TEST(SceneSrc, FormatsTimestampsAndTruthMeta) {
       EXPECT_EQ(uw_marker_meta_n_markers(m), 6u);  // env4: the A4 sheet, in view
     }
   }
+}
+
+// Live: frames are stamped on the pipeline's running time, one frame apart (or whole
+// frames apart when some were lost), the source answers the latency query with one
+// frame, and stopping it while it waits for the clock does not hang.
+TEST(SceneSrc, LiveFramesFollowTheClock) {
+  GError *err = nullptr;
+  GstElement *p = gst_parse_launch("uwscenesrc name=src environment=env4 is-live=true num-buffers=8 ! "
+                                   "video/x-raw,width=320,height=180,framerate=30/1 ! appsink name=sink sync=false",
+                                   &err);
+  ASSERT_EQ(err, nullptr);
+  GstElement *sink = gst_bin_get_by_name(GST_BIN(p), "sink");
+  ASSERT_NE(gst_element_set_state(p, GST_STATE_PLAYING), GST_STATE_CHANGE_FAILURE);
+  const GstClockTime d = GST_SECOND / 30;
+  GstClockTime last = GST_CLOCK_TIME_NONE;
+  int frames = 0;
+  for (GstSample *s; (s = gst_app_sink_try_pull_sample(GST_APP_SINK(sink), 10 * GST_SECOND)); ++frames) {
+    GstBuffer *b = gst_sample_get_buffer(s);
+    if (GST_CLOCK_TIME_IS_VALID(last)) {
+      const GstClockTime step = GST_BUFFER_PTS(b) - last;
+      EXPECT_GE(step, d - 1);
+      EXPECT_LE(std::abs((double) step / d - std::round((double) step / d)), 1e-6) << "step " << step;
+    }
+    last = GST_BUFFER_PTS(b);
+    gst_sample_unref(s);
+    if (frames == 2) {  // while it runs
+      GstQuery *q = gst_query_new_latency();
+      GstElement *src = gst_bin_get_by_name(GST_BIN(p), "src");
+      ASSERT_TRUE(gst_element_query(src, q));
+      gst_object_unref(src);
+      gboolean live = FALSE;
+      GstClockTime lo = 0, hi = 0;
+      gst_query_parse_latency(q, &live, &lo, &hi);
+      EXPECT_TRUE(live);
+      EXPECT_GE(lo, d - 1);
+      gst_query_unref(q);
+    }
+  }
+  EXPECT_EQ(frames, 8);
+  gst_element_set_state(p, GST_STATE_NULL);
+  gst_object_unref(sink);
+  gst_object_unref(p);
+  // Stopped while waiting for a frame's exposure to end (1 fps): returns at once.
+  p = gst_parse_launch("uwscenesrc environment=env4 is-live=true ! video/x-raw,width=160,height=90,framerate=1/1 ! "
+                       "fakesink sync=false", nullptr);
+  gst_element_set_state(p, GST_STATE_PLAYING);
+  g_usleep(300 * 1000);
+  const gint64 t0 = g_get_monotonic_time();
+  gst_element_set_state(p, GST_STATE_NULL);
+  EXPECT_LT(g_get_monotonic_time() - t0, 500 * 1000) << "stopping waited for the clock";
+  gst_object_unref(p);
 }
 
 TEST(SceneSrc, BadInputFailsBeforePlaying) {

@@ -282,47 +282,120 @@ def free_port():
         return s.getsockname()[1]
 
 
-@needs_elements
-@pytest.mark.skipif(not shutil.which("dask-scheduler") or not shutil.which("dask-worker"),
-                    reason="python3-distributed (dask-scheduler, dask-worker) is not installed")
-def test_dask_cluster_gives_the_same_numbers(tmp_path):
-    exp = write_experiment(tmp_path, n_inputs=2, frames=6)
-    port = free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    logs = open(tmp_path / "dask.log", "w")
-    procs = [subprocess.Popen(["dask-scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--dashboard-address", ":0", "--no-show"], env=ENV, stdout=logs, stderr=logs)]
-    try:
-        for _ in range(2):
-            procs.append(subprocess.Popen(["dask-worker", addr, "--nthreads", "1", "--no-dashboard",
-                                           "--local-directory", str(tmp_path / "dask-work")],
-                                          env=ENV, stdout=logs, stderr=logs, cwd=str(tmp_path)))
+needs_dask = pytest.mark.skipif(not shutil.which("dask-scheduler") or not shutil.which("dask-worker"),
+                                reason="python3-distributed (dask-scheduler, dask-worker) is not installed")
+
+
+class DaskCluster:
+    """A scheduler and `workers` dask-worker commands (each a nanny with one worker
+    process) on localhost, for the length of a with-block."""
+
+    def __init__(self, tmp_path, workers=2):
+        self.tmp, self.n = tmp_path, workers
+        self.addr = f"tcp://127.0.0.1:{free_port()}"
+
+    def __enter__(self):
+        self.logs = open(self.tmp / "dask.log", "w")
+        port = self.addr.rsplit(":", 1)[1]
+        self.procs = [subprocess.Popen(["dask-scheduler", "--host", "127.0.0.1", "--port", port,
+                                        "--dashboard-address", ":0", "--no-show"], env=ENV,
+                                       stdout=self.logs, stderr=self.logs)]
+        for _ in range(self.n):
+            self.procs.append(subprocess.Popen(["dask-worker", self.addr, "--nthreads", "1", "--no-dashboard",
+                                                "--local-directory", str(self.tmp / "dask-work")],
+                                               env=ENV, stdout=self.logs, stderr=self.logs, cwd=str(self.tmp)))
         from distributed import Client
-        with Client(addr, timeout=60) as c:
-            c.wait_for_workers(2, timeout=60)
-        remote, local = tmp_path / "remote", tmp_path / "local"
-        r = score(exp, remote, "--scheduler", addr)
-        assert r.returncode == 0, r.stderr + (tmp_path / "dask.log").read_text()[-3000:]
-        # The runs ran in the workers' processes (children of the dask-worker commands).
-        workers = {p.pid for p in procs[1:]}
-        for f in os.listdir(remote / "runs"):
-            pid = json.loads((remote / "runs" / f).read_text())["pid"]
-            assert workers & ancestors(pid), f"{f} ran in process {pid}, not under a dask-worker"
-        assert score(exp, local, "--jobs", "2").returncode == 0
-        a, b = numbers(remote), numbers(local)
-        assert len(a) >= 4
-        a.pop("table5_g.csv"), b.pop("table5_g.csv")
-        assert a == b
-    finally:
-        for p in reversed(procs):
+        with Client(self.addr, timeout=60) as c:
+            c.wait_for_workers(self.n, timeout=60)
+        return self
+
+    def nannies(self):
+        return {p.pid for p in self.procs[1:]}
+
+    def log(self):
+        self.logs.flush()
+        return (self.tmp / "dask.log").read_text()[-3000:]
+
+    def __exit__(self, *exc):
+        for p in reversed(self.procs):
             p.terminate()
-        for p in reversed(procs):
+        for p in reversed(self.procs):
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
-        logs.close()
+        self.logs.close()
+
+
+def gst_launch_children():
+    """pid -> parent pid of every gst-launch-1.0 process."""
+    out = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/stat") as f:
+                    stat = f.read()
+            except OSError:
+                continue
+            name = stat[stat.index("(") + 1:stat.rindex(")")]
+            if name.startswith("gst-launch"):
+                out[int(d)] = int(stat.rsplit(")", 1)[1].split()[1])
+    return out
+
+
+@needs_elements
+@needs_dask
+def test_dask_cluster_gives_the_same_numbers(tmp_path):
+    exp = write_experiment(tmp_path, n_inputs=2, frames=6)
+    with DaskCluster(tmp_path) as cluster:
+        remote, local = tmp_path / "remote", tmp_path / "local"
+        r = score(exp, remote, "--scheduler", cluster.addr)
+        assert r.returncode == 0, r.stderr + cluster.log()
+        # The runs ran in the workers' processes (children of the dask-worker commands).
+        for f in os.listdir(remote / "runs"):
+            pid = json.loads((remote / "runs" / f).read_text())["pid"]
+            assert cluster.nannies() & ancestors(pid), f"{f} ran in process {pid}, not under a dask-worker"
+        assert score(exp, local, "--jobs", "2").returncode == 0
+        a, b = numbers(remote), numbers(local)
+        assert len(a) >= 4
+        a.pop("table5_g.csv"), b.pop("table5_g.csv")
+        assert a == b
+
+
+@needs_elements
+@needs_dask
+def test_dask_worker_killed_mid_run(tmp_path):
+    """A worker process SIGKILLed while its run's pipeline is going: its nanny restarts it,
+    the scheduler hands the run to a worker again, and the report is complete, every run
+    once, with the numbers of an undisturbed local run."""
+    exp = write_experiment(tmp_path, n_inputs=3, frames=30)
+    ref = tmp_path / "ref"
+    assert score(exp, ref, "--jobs", "2").returncode == 0
+    with DaskCluster(tmp_path) as cluster:
+        out = tmp_path / "out"
+        p = score(exp, out, "--scheduler", cluster.addr, wait=False)
+        killed = None
+        deadline = time.time() + 120
+        while killed is None and time.time() < deadline and p.poll() is None:
+            for pid, parent in gst_launch_children().items():
+                if cluster.nannies() & ancestors(pid):
+                    os.kill(parent, signal.SIGKILL)  # the worker process running run_one
+                    killed = parent
+                    break
+            time.sleep(0.01)
+        stdout, stderr = p.communicate(timeout=300)
+        assert killed is not None, "no run was caught running on a worker"
+        assert p.returncode == 0, stderr + cluster.log()
+    runs = sorted(f for f in os.listdir(out / "runs") if f.endswith(".json"))
+    assert runs == sorted(f"clip{k}__{e}__aruco.json" for k in range(3) for e in ("none", "gauss"))
+    for f in runs:
+        r = json.loads((out / "runs" / f).read_text())
+        assert r["pid"] != killed
+        assert len(r["frames"]) == 30
+    a, b = numbers(ref), numbers(out)
+    a.pop("table5_g.csv"), b.pop("table5_g.csv")
+    assert a == b
 
 
 # ---------------------------------------------------------------- SIGINT

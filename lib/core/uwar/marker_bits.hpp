@@ -47,7 +47,8 @@ class MarkerDecoder {
 
   cv::Ptr<cv::aruco::Dictionary> dict_;
   DecodeParams params_;
-  cv::Mat canonical_, cells_, bits_, inner_;
+  // Scratch, reused from quad to quad.
+  cv::Mat canonical_, bits_, inner_, inner_cont_, thresh_;
 };
 
 }  // namespace uwar

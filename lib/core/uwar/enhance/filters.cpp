@@ -6,9 +6,10 @@
 
 namespace uwar::enhance {
 
-void gaussian(cv::Mat &y, double sigma) {
+void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch) {
   if (sigma <= 0) return;
-  cv::GaussianBlur(y, y, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  y.copyTo(scratch);
+  cv::GaussianBlur(scratch, y, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
 }
 
 void median(cv::Mat &y, int window, cv::Mat &scratch) {

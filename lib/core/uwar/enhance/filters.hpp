@@ -12,8 +12,9 @@
 namespace uwar::enhance {
 
 // Gaussian filter, kernel size from sigma as OpenCV chooses it (about 6 sigma + 1).
-// sigma <= 0 is the identity.
-void gaussian(cv::Mat &y, double sigma);
+// sigma <= 0 is the identity. scratch: a reused copy of the input (OpenCV would clone the
+// frame on every in-place call).
+void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch);
 
 // Median filter with an odd window (3, 5, 7, ...); window 1 is the identity.
 // OpenCV's median reads neighbours it has already written when run in place, so the
