@@ -20,6 +20,7 @@
 #include <functional>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gst/app/gstappsrc.h>
@@ -79,16 +80,22 @@ uwar::enhance::Yuv420Views i420_views(cv::Mat &f) {
   return v;
 }
 
-// Lib side on `runs` fresh copies of the frame, in place, as the element gets them.
+// Lib side on `runs` fresh copies of the frame, in place, as the element gets them. On a
+// thread of its own, as the element's streaming thread: on the process's main thread the
+// functions that allocate big temporaries (CLAHE, WB, deblur, fusion, BCP) were measured
+// 20-35 % slower here (glibc's main arena gives memory back and faults it in again).
 double time_lib(const std::function<void(cv::Mat &)> &fn, const cv::Mat &frame, int runs) {
   std::vector<cv::Mat> frames(runs + 1);
   for (auto &f : frames) f = frame.clone();
   std::vector<double> ms;
-  for (int i = 0; i <= runs; ++i) {
-    const double t0 = thread_ms();
-    fn(frames[i]);
-    if (i > 0) ms.push_back(thread_ms() - t0);  // the first allocates the scratch
-  }
+  std::thread worker([&] {
+    for (int i = 0; i <= runs; ++i) {
+      const double t0 = thread_ms();
+      fn(frames[i]);
+      if (i > 0) ms.push_back(thread_ms() - t0);  // the first allocates the scratch
+    }
+  });
+  worker.join();
   return median(ms);
 }
 

@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -44,8 +45,11 @@ def longrun(args):
                 f"uwclahe ! uwaruco ! uwpose calibration=from-truth ! uwoverlay ! "
                 f"uwcountsink location={frames_path} summary-location={out}/summary.json")
     print(f"longrun: {pipeline}", file=sys.stderr)
-    p = subprocess.Popen(["gst-launch-1.0", "-q"] + pipeline.split(), stdout=subprocess.PIPE,
+    # -e: on SIGINT (the --minutes deadline) gst-launch sends EOS, so the summary is complete.
+    p = subprocess.Popen(["gst-launch-1.0", "-q", "-e"] + pipeline.split(), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60 * args.minutes if args.minutes else None
+    stopped = False
     samples = []  # (seconds, RSS kB, open fds, frames written so far)
     t0 = time.time()
     written, offset = 0, 0
@@ -61,19 +65,28 @@ def longrun(args):
             offset += len(chunk)
             written += chunk.count(b"\n")
         samples.append((time.time() - t0, rss, fds, written))
+        if deadline and not stopped and time.time() > deadline:
+            p.send_signal(signal.SIGINT)
+            stopped = True
         time.sleep(args.interval)
     _, err = p.communicate()
     elapsed = time.time() - t0
     ok = p.returncode == 0
     lines = sum(1 for _ in open(frames_path)) if os.path.exists(frames_path) else 0
+    try:
+        summary = json.load(open(f"{out}/summary.json"))
+    except (OSError, ValueError):
+        summary = {}
+    expected = summary.get("frames", -1) if stopped else args.frames
     # Warm-up: the first 10 % of the frames (the pools, OpenCV's scratch, the registry).
-    warm = [s for s in samples if s[3] >= 0.1 * args.frames] or samples
+    warm = [s for s in samples if s[3] >= 0.1 * max(lines, 1)] or samples
     def growth(until):
         part = [s for s in warm if s[3] <= until] or warm[:1]
         return (part[-1][1] - warm[0][1]) / 1024, part[-1][3]
-    g_end, _ = growth(args.frames)
-    rows = [("frames written by uwcountsink", f"{lines} of {args.frames}", lines == args.frames)]
-    if args.frames > 11000:
+    g_end, _ = growth(lines)
+    rows = [("frames written by uwcountsink", f"{lines} of {expected}" + (" (stopped at the deadline)" if stopped else ""),
+             lines == expected and summary.get("complete") is True)]
+    if lines > 11000:
         g10, at = growth(warm[0][3] + 10000)
         rows.append(("RSS growth over the 10,000 frames after warm-up (MB)",
                      f"{g10:+.2f} (frames {warm[0][3]} -> {at})", g10 < 2))
@@ -85,12 +98,12 @@ def longrun(args):
         ("RSS peak (MB)", f"{max(s[1] for s in samples) / 1024:.1f}" if samples else "n/a", True),
         ("open file descriptors after warm-up -> end",
          f"{warm[0][2]} -> {warm[-1][2]}" if warm else "n/a", fd_growth == 0),
-        ("exit status", f"{p.returncode} in {elapsed:.0f} s ({args.frames / max(elapsed, 1e-9):.1f} fps)", ok),
+        ("exit status", f"{p.returncode} in {elapsed:.0f} s ({lines / max(elapsed, 1e-9):.1f} fps)", ok),
     ]
     if not ok:
         print(err, file=sys.stderr)
     size = f" {args.width}x{args.height}" if args.width else ""
-    report(f"longrun: {args.env}{size}, live={live}, {args.frames} frames", rows)
+    report(f"longrun: {args.env}{size}, live={live}, {lines} frames", rows)
     shutil.rmtree(out, ignore_errors=True)
     return all(r[2] for r in rows)
 
@@ -101,9 +114,11 @@ def run_count(src_args, out, name):
     r = gst_launch(src_args + ["!", "decodebin", "!", "videoconvert", "!", "uwaruco", "!",
                                "uwcountsink", f"location={frames}", f"summary-location={summary}"],
                    timeout=300)
-    lines = sum(1 for _ in open(frames)) if os.path.exists(frames) else 0
+    per_frame = [len(json.loads(l).get("markers", [])) for l in open(frames)] if os.path.exists(frames) else []
     summ = json.load(open(summary)) if os.path.exists(summary) else None
-    return r.returncode, (r.stderr or r.stdout).strip().splitlines()[-1:] or [""], lines, summ
+    if summ is not None:
+        summ["_markers_per_frame"] = per_frame
+    return r.returncode, (r.stderr or r.stdout).strip().splitlines()[-1:] or [""], len(per_frame), summ
 
 
 def media(args):
@@ -156,7 +171,14 @@ def media(args):
         crashed = rc < 0 or rc > 1
         consistent = summ is not None and ((rc == 0 and complete) or (rc != 0 and complete is False)) \
             and summ.get("frames", -1) == lines
-        rows.append((label, f"exit {rc}; {lines} lines; summary complete={complete}; {last[0][:90]}",
+        detail = ""
+        if path == resized and summ:
+            # Detection goes on at the new size: markers found in both halves.
+            m = summ["_markers_per_frame"]
+            halves = (sum(m[:30]), sum(m[30:]))
+            detail = f"; markers in frames 0-29: {halves[0]}, 30-59: {halves[1]}"
+            consistent = consistent and lines == 60 and halves[0] > 0 and halves[1] > 0
+        rows.append((label, f"exit {rc}; {lines} lines; summary complete={complete}{detail}; {last[0][:90]}",
                      not crashed and consistent))
     report("bad media through decodebin ! uwaruco ! uwcountsink", rows)
     shutil.rmtree(out, ignore_errors=True)
@@ -178,6 +200,7 @@ def main():
     ap.add_argument("--live", action="store_true", help="is-live=true (real time: 30 fps)")
     ap.add_argument("--interval", type=float, default=2.0)
     ap.add_argument("--width", type=int, default=0, help="frame size (default: the environment's)")
+    ap.add_argument("--minutes", type=float, default=0, help="stop (EOS) after this long instead")
     ap.add_argument("--height", type=int, default=0)
     args = ap.parse_args()
     ok = longrun(args) if args.kind == "longrun" else media(args)

@@ -1,6 +1,7 @@
 """The experiment file: parsing, checking, and the list of runs it asks for."""
 import os
 import re
+from fractions import Fraction
 import shlex
 import tomllib
 from dataclasses import dataclass, field
@@ -42,6 +43,10 @@ class Experiment:
     grids: list = field(default_factory=list)
 
 
+# Frame rates of uwscenesrc's environment presets (the chapter's Table 2; pipelines/synth.py).
+SYNTH_FPS = {"env1": (30000, 1001), "env2": (30, 1), "env3": (24, 1), "env4": (30, 1)}
+
+
 def _fail(path, msg):
     raise ExperimentError(f"{path}: {msg}")
 
@@ -80,15 +85,20 @@ def _source(path, name, spec):
         if not re.fullmatch(r"[A-Za-z0-9_-]+", env):
             _fail(path, f"input '{name}': bad synthetic environment '{env}' in '{spec}'")
         params = dict(parse_qsl(query, keep_blank_values=True))
+        # As ./uwar synth --seconds: the environment's frame rate, and its whole camera path
+        # (the approach from far to near) in the shortened clip, unless the query says otherwise.
+        native = SYNTH_FPS.get(env, (30, 1))
         try:
             seconds = float(params.pop("seconds", "10"))
-            fps = float(params.pop("fps", "30"))
-        except ValueError:
+            fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
+        except (ValueError, ZeroDivisionError):
             _fail(path, f"input '{name}': seconds and fps must be numbers in '{spec}'")
         if not (seconds > 0 and fps > 0 and 1 <= seconds * fps < 2 ** 31):
             _fail(path, f"input '{name}': seconds and fps must be > 0 and give 1 to 2^31 frames in '{spec}'")
+        params.setdefault("path-duration", f"{seconds:g}")
         props = " ".join(f"{k}={shlex.quote(v)}" for k, v in params.items())
-        launch = f"uwscenesrc environment={env} num-buffers={max(1, round(seconds * fps))} {props}".strip()
+        launch = (f"uwscenesrc environment={env} num-buffers={max(1, round(seconds * fps))} {props} ! "
+                  f"video/x-raw,framerate={fps.numerator}/{fps.denominator}")
         return Input(name, spec, launch, None, True)
     if spec.startswith("frames:"):
         pattern, _, query = spec[len("frames:"):].partition("?")

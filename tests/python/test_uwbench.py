@@ -461,3 +461,17 @@ def test_chapter_experiments_parse():
         assert len(first.enhancers) == 11 and first.detectors == ["aruco"] and len(first.inputs) == 4
         for r in runs:
             assert r["pipeline"].startswith("uwscenesrc environment=")
+
+
+def test_synthetic_inputs_are_the_shortened_environments(tmp_path):
+    """synth:envN?seconds=S is what ./uwar synth --seconds S writes: the environment's own
+    frame rate and its whole camera path in S seconds (not the first S seconds of it)."""
+    p = tmp_path / "s.toml"
+    p.write_text('[inputs]\na = "synth:env3?seconds=3"\nb = "synth:env2?seconds=3&path-duration=85"\n'
+                 'c = "synth:env1?seconds=2&fps=25"\n'
+                 '[enhancers]\nnone = "none"\n[detectors]\nd = "arucodetect"\n')
+    exp = experiment.load(str(p))
+    a, b, c = exp.inputs["a"].launch, exp.inputs["b"].launch, exp.inputs["c"].launch
+    assert "num-buffers=72 " in a and "path-duration=3 " in a and "framerate=24/1" in a
+    assert "num-buffers=90 " in b and "path-duration=85 " in b and "path-duration=3" not in b
+    assert "num-buffers=50 " in c and "framerate=25/1" in c
