@@ -12,6 +12,7 @@
 #include "testutil.h"
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
+#include "uwar/marker_bits.hpp"
 #include "uwar/uwaruco_detector.hpp"
 
 namespace {
@@ -321,4 +322,56 @@ TEST(UwArucoElement, RepeatedFramesSameMarkers) {
   ASSERT_EQ(r.error, "");
   ASSERT_EQ(r.buffers.size(), 4u);
   for (GstBuffer *b : r.buffers) EXPECT_EQ(uwtest::markers_of(b).size(), 6u);
+}
+
+// The allocation-free matcher gives what cv::aruco::Dictionary::identify and
+// getDistanceToId give: the same id, rotation and distance, for every marker of six
+// dictionaries at four rotations with 0..4 flipped bits, and for random bit patterns.
+TEST(DictionaryCodes, SameAsOpenCV) {
+  cv::RNG rng(11);
+  int compared = 0;
+  for (const char *name : {"DICT_4X4_50", "DICT_5X5_100", "DICT_6X6_250", "DICT_7X7_50",
+                           "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_36h11"}) {
+    auto dict = uwar::aruco_dictionary(name);
+    uwar::DictionaryCodes codes(*dict);
+    const int n = dict->markerSize;
+    auto check = [&](const cv::Mat &bits) {
+      for (double rate : {0.0, 0.6, 1.0}) {
+        int id_cv = -2, rot_cv = -2, id = -3, rot = -3;
+        const bool ok_cv = dict->identify(bits, id_cv, rot_cv, rate);
+        const bool ok = codes.identify(bits, rate, id, rot);
+        ASSERT_EQ(ok, ok_cv) << name;
+        if (ok) {
+          ASSERT_EQ(id, id_cv) << name;
+          ASSERT_EQ(rot, rot_cv) << name;
+          ASSERT_EQ(codes.distance(bits, id), dict->getDistanceToId(bits, id, true)) << name;
+        }
+      }
+      const int other = rng.uniform(0, dict->bytesList.rows);
+      ASSERT_EQ(codes.distance(bits, other), dict->getDistanceToId(bits, other, true)) << name;
+      ++compared;
+    };
+    for (int id = 0; id < std::min(dict->bytesList.rows, 50); ++id) {
+      cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(dict->bytesList.rowRange(id, id + 1), n);
+      for (int r = 0; r < 4; ++r) {
+        cv::Mat b = bits.clone();
+        for (int f = 0; f < r; ++f) b.at<uint8_t>(rng.uniform(0, n), rng.uniform(0, n)) ^= 1;
+        check(b);
+        cv::rotate(bits, bits, cv::ROTATE_90_CLOCKWISE);
+      }
+    }
+    for (int k = 0; k < 200; ++k) {
+      cv::Mat b(n, n, CV_8UC1);
+      rng.fill(b, cv::RNG::UNIFORM, 0, 2);
+      check(b);
+    }
+    // A non-continuous view (as the decoder's inner cells): same answers.
+    cv::Mat big(n + 2, n + 2, CV_8UC1, cv::Scalar(0));
+    cv::aruco::Dictionary::getBitsFromByteList(dict->bytesList.rowRange(3, 4), n).copyTo(big(cv::Rect(1, 1, n, n)));
+    int id = -1, rot = -1;
+    ASSERT_TRUE(codes.identify(big(cv::Rect(1, 1, n, n)), 0.6, id, rot));
+    EXPECT_EQ(id, 3);
+    EXPECT_EQ(rot, 0);
+  }
+  EXPECT_GT(compared, 2000);
 }

@@ -31,6 +31,74 @@ cv::Matx33d perspective(const cv::Point2f *src, const cv::Point2f *dst) {
 
 }  // namespace
 
+DictionaryCodes::DictionaryCodes(const cv::aruco::Dictionary &dict)
+    : dict_(&dict), max_correction_bits_(dict.maxCorrectionBits) {
+  const int nbytes = (dict.markerSize * dict.markerSize + 7) / 8;
+  if (nbytes > 8 || dict.bytesList.empty()) return;
+  // bytesList row m holds rotation r's bytes at r * nbytes (a planar CV_8UC4 row).
+  codes_.resize(4 * (size_t) dict.bytesList.rows);
+  for (int m = 0; m < dict.bytesList.rows; ++m) {
+    const uint8_t *row = dict.bytesList.ptr(m);
+    for (int r = 0; r < 4; ++r) {
+      uint64_t c = 0;
+      for (int b = 0; b < nbytes; ++b) c = (c << 8) | row[r * nbytes + b];
+      codes_[4 * m + r] = c;
+    }
+  }
+}
+
+uint64_t DictionaryCodes::pack(const cv::Mat &bits) const {
+  // As Dictionary::getByteListFromBits' rotation 0: bits row-major into bytes, each byte
+  // filled from its low end by shifting (so a last partial byte keeps its bits low).
+  uint64_t code = 0;
+  uint8_t byte = 0;
+  int in_byte = 0;
+  for (int y = 0; y < bits.rows; ++y) {
+    const uint8_t *p = bits.ptr<uint8_t>(y);
+    for (int x = 0; x < bits.cols; ++x) {
+      byte = (uint8_t) ((byte << 1) | (p[x] ? 1 : 0));
+      if (++in_byte == 8) {
+        code = (code << 8) | byte;
+        byte = 0;
+        in_byte = 0;
+      }
+    }
+  }
+  if (in_byte) code = (code << 8) | byte;
+  return code;
+}
+
+bool DictionaryCodes::identify(const cv::Mat &bits, double max_correction_rate, int &idx,
+                               int &rotation) const {
+  if (codes_.empty()) return dict_->identify(bits.isContinuous() ? bits : bits.clone(), idx, rotation,
+                                             max_correction_rate);
+  const int max_bits = (int) (double(max_correction_bits_) * max_correction_rate);
+  const uint64_t cand = pack(bits);
+  idx = -1;
+  const int n = (int) (codes_.size() / 4);
+  for (int m = 0; m < n; ++m) {
+    int best = 1 << 20, best_r = -1;
+    for (int r = 0; r < 4; ++r) {
+      const int d = __builtin_popcountll(codes_[4 * m + r] ^ cand);
+      if (d < best) best = d, best_r = r;
+    }
+    if (best <= max_bits) {
+      idx = m;
+      rotation = best_r;
+      return true;
+    }
+  }
+  return false;
+}
+
+int DictionaryCodes::distance(const cv::Mat &bits, int id) const {
+  if (codes_.empty()) return dict_->getDistanceToId(bits.isContinuous() ? bits : bits.clone(), id, true);
+  const uint64_t cand = pack(bits);
+  int best = (int) (bits.total() * bits.total());
+  for (int r = 0; r < 4; ++r) best = std::min(best, __builtin_popcountll(codes_[4 * (size_t) id + r] ^ cand));
+  return best;
+}
+
 bool MarkerDecoder::read_cells(const cv::Mat &gray, const std::array<cv::Point2f, 4> &quad,
                                float &margin) {
   const int n = dict_->markerSize + 2;  // one border cell on each side
@@ -81,10 +149,9 @@ bool MarkerDecoder::decode(const cv::Mat &gray, std::array<cv::Point2f, 4> &quad
   float margin = 0.f;
   if (!read_cells(gray, quad, margin)) return false;
   int idx = -1, rotation = 0;
-  inner_.copyTo(inner_cont_);  // identify() wants a continuous matrix
-  if (!dict_->identify(inner_cont_, idx, rotation, params_.error_correction_rate)) return false;
+  if (!codes_.identify(inner_, params_.error_correction_rate, idx, rotation)) return false;
   out.id = idx;
-  out.hamming = dict_->getDistanceToId(inner_cont_, idx, true);
+  out.hamming = codes_.distance(inner_, idx);
   out.margin = margin;
   std::rotate(quad.begin(), quad.begin() + 4 - rotation, quad.end());
   return true;
@@ -100,9 +167,8 @@ bool MarkerDecoder::measure(const cv::Mat &gray, const std::array<cv::Point2f, 4
     out.margin = margin;
     return false;
   }
-  inner_.copyTo(inner_cont_);
   out.id = id;
-  out.hamming = dict_->getDistanceToId(inner_cont_, id, true);
+  out.hamming = codes_.distance(inner_, id);
   out.margin = margin;
   return true;
 }

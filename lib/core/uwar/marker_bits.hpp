@@ -5,6 +5,8 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
+#include <vector>
 
 #include <opencv2/aruco.hpp>
 
@@ -24,11 +26,33 @@ struct Decoded {
   float margin = 0.f;  // min(mean white margin, mean black margin) in grey levels
 };
 
+// A dictionary's codes as 64-bit words, one per marker and rotation, for matching a
+// candidate's bits without allocating (cv::aruco::Dictionary::identify and
+// getDistanceToId build a byte list on the heap per call). Same results as those two:
+// the same bit packing (row-major, 8 bits per byte), the same first-match-in-id-order
+// rule and the same rotation index. Dictionaries of more than 64 bits fall back to them.
+class DictionaryCodes {
+ public:
+  DictionaryCodes() = default;
+  explicit DictionaryCodes(const cv::aruco::Dictionary &dict);
+
+  // bits: markerSize x markerSize CV_8UC1 of 0/1 (any stride). As Dictionary::identify.
+  bool identify(const cv::Mat &bits, double max_correction_rate, int &idx, int &rotation) const;
+  // As Dictionary::getDistanceToId(bits, id, true).
+  int distance(const cv::Mat &bits, int id) const;
+
+ private:
+  uint64_t pack(const cv::Mat &bits) const;
+  const cv::aruco::Dictionary *dict_ = nullptr;
+  std::vector<uint64_t> codes_;  // [4 * id + rotation]; empty: fall back to OpenCV
+  int max_correction_bits_ = 0;
+};
+
 class MarkerDecoder {
  public:
   MarkerDecoder() = default;
   MarkerDecoder(cv::Ptr<cv::aruco::Dictionary> dict, const DecodeParams &params)
-      : dict_(std::move(dict)), params_(params) {}
+      : dict_(std::move(dict)), params_(params), codes_(*dict_) {}
 
   // Decodes the quad (its corners in the contour's order). On success returns true, fills
   // out and rotates quad into ArUco order (TL, TR, BR, BL of the marker as printed).
@@ -47,8 +71,9 @@ class MarkerDecoder {
 
   cv::Ptr<cv::aruco::Dictionary> dict_;
   DecodeParams params_;
+  DictionaryCodes codes_;
   // Scratch, reused from quad to quad.
-  cv::Mat canonical_, bits_, inner_, inner_cont_, thresh_;
+  cv::Mat canonical_, bits_, inner_, thresh_;
 };
 
 }  // namespace uwar
