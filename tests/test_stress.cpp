@@ -1,5 +1,6 @@
 // State and concurrency: every element survives a thousand state cycles with no stale
 // state, and property changes from another thread while PLAYING.
+#include <algorithm>
 #include <atomic>
 #include <thread>
 
@@ -50,7 +51,9 @@ std::string pipeline_for(const Case &c) {
 }
 
 GstBuffer *pull(GstElement *sink) {
-  GstSample *s = gst_app_sink_try_pull_sample(GST_APP_SINK(sink), 5 * GST_SECOND);
+  // Sanitizer and valgrind runs are 10-50x slower: UW_TIMEOUT_SCALE stretches the wait.
+  static const double scale = std::max(1.0, g_ascii_strtod(g_getenv("UW_TIMEOUT_SCALE") ? g_getenv("UW_TIMEOUT_SCALE") : "1", nullptr));
+  GstSample *s = gst_app_sink_try_pull_sample(GST_APP_SINK(sink), (GstClockTime) (5 * GST_SECOND * scale));
   if (!s) return nullptr;
   GstBuffer *b = gst_buffer_ref(gst_sample_get_buffer(s));
   gst_sample_unref(s);

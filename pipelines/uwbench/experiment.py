@@ -90,11 +90,13 @@ def _source(path, name, spec):
         native = SYNTH_FPS.get(env, (30, 1))
         try:
             seconds = float(params.pop("seconds", "10"))
-            fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
-        except (ValueError, ZeroDivisionError):
+            rate = float(params["fps"]) if "fps" in params else native[0] / native[1]
+        except ValueError:
             _fail(path, f"input '{name}': seconds and fps must be numbers in '{spec}'")
-        if not (seconds > 0 and fps > 0 and 1 <= seconds * fps < 2 ** 31):
-            _fail(path, f"input '{name}': seconds and fps must be > 0 and give 1 to 2^31 frames in '{spec}'")
+        if not (0 < seconds < 1e9 and 0 < rate <= 1000 and 1 <= seconds * rate < 2 ** 31):
+            _fail(path, f"input '{name}': seconds and fps must be > 0 (fps at most 1000) and give 1 to "
+                        f"2^31 frames in '{spec}'")
+        fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
         params.setdefault("path-duration", f"{seconds:g}")
         props = " ".join(f"{k}={shlex.quote(v)}" for k, v in params.items())
         launch = (f"uwscenesrc environment={env} num-buffers={max(1, round(seconds * fps))} {props} ! "

@@ -84,11 +84,11 @@ AprilTagFamily::~AprilTagFamily() {
 }
 
 const std::vector<std::string> &AprilTagFamily::native_names() {
-  static const std::vector<std::string> names = [] {
+  static const auto &names = *new std::vector<std::string>([] {
     std::vector<std::string> v;
     for (const auto &n : kNative) v.push_back(n.name);
     return v;
-  }();
+  }());
   return names;
 }
 

@@ -10,8 +10,11 @@ namespace {
 
 using cv::aruco::PREDEFINED_DICTIONARY_NAME;
 
+// Name tables here and elsewhere in uwar-core are never destroyed: a streaming thread still
+// running while the process exits must not read a table destroyed by the exit handlers
+// (ThreadSanitizer saw exactly that).
 const std::vector<std::pair<std::string, PREDEFINED_DICTIONARY_NAME>> &table() {
-  static const std::vector<std::pair<std::string, PREDEFINED_DICTIONARY_NAME>> t = {
+  static const auto &t = *new std::vector<std::pair<std::string, PREDEFINED_DICTIONARY_NAME>>{
       {"DICT_4X4_50", cv::aruco::DICT_4X4_50},       {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
       {"DICT_4X4_250", cv::aruco::DICT_4X4_250},     {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
       {"DICT_5X5_50", cv::aruco::DICT_5X5_50},       {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
@@ -38,11 +41,11 @@ std::string joined_names() {
 }  // namespace
 
 const std::vector<std::string> &aruco_dictionary_names() {
-  static const std::vector<std::string> names = [] {
+  static const auto &names = *new std::vector<std::string>([] {
     std::vector<std::string> v;
     for (const auto &e : table()) v.push_back(e.first);
     return v;
-  }();
+  }());
   return names;
 }
 

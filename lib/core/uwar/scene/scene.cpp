@@ -150,11 +150,11 @@ std::string trim(const std::string &s) {
 }  // namespace
 
 const std::vector<std::string> &water_type_names() {
-  static const std::vector<std::string> names = [] {
+  static const auto &names = *new std::vector<std::string>([] {
     std::vector<std::string> v;
     for (const Water &w : kWaters) v.push_back(w.name);
     return v;
-  }();
+  }());
   return names;
 }
 
@@ -212,7 +212,7 @@ std::vector<PoseSample> load_trajectory(const std::string &path) {
 }
 
 const std::vector<std::string> &target_preset_names() {
-  static const std::vector<std::string> n = {"sheet", "baiae", "single"};
+  static const auto &n = *new std::vector<std::string>{"sheet", "baiae", "single"};
   return n;
 }
 
@@ -233,7 +233,7 @@ void apply_target_preset(SceneParams &p) {
 }
 
 const std::vector<std::string> &environment_names() {
-  static const std::vector<std::string> n = {"env1", "env2", "env3", "env4", "custom"};
+  static const auto &n = *new std::vector<std::string>{"env1", "env2", "env3", "env4", "custom"};
   return n;
 }
 
