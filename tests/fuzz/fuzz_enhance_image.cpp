@@ -37,7 +37,7 @@ struct State {
 
 void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
   switch (which) {
-    case kGaussian: en::gaussian(y, in.range(0, 50), scratch); break;
+    case kGaussian: en::gaussian(y, in.range(0, 50), st.scratch); break;
     case kMedian: en::median(y, 1 + 2 * (in.byte() % 128), st.scratch); break;
     case kBilateral: {
       const double color = in.range(0, 255);
