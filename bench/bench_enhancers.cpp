@@ -83,7 +83,7 @@ uwar::enhance::Yuv420Views i420_views(cv::Mat &f) {
 // Lib side on `runs` fresh copies of the frame, in place, as the element gets them. On a
 // thread of its own, as the element's streaming thread: on the process's main thread the
 // functions that allocate big temporaries (CLAHE, WB, deblur, fusion, BCP) were measured
-// 20-35 % slower here (glibc's main arena gives memory back and faults it in again).
+// 20-35 % slower here (likely glibc's main arena giving memory back and faulting it in).
 double time_lib(const std::function<void(cv::Mat &)> &fn, const cv::Mat &frame, int runs) {
   std::vector<cv::Mat> frames(runs + 1);
   for (auto &f : frames) f = frame.clone();
