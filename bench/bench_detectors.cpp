@@ -8,8 +8,6 @@
 // Time is the CPU time of the thread doing the work (CLOCK_THREAD_CPUTIME_ID): around each
 // direct call, and between the element's sink and src pad probes, so both sides count
 // the same thing and other load on a shared machine does not.
-#include <time.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -29,6 +27,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
+#include "thread_time.hpp"
 #include "uwar/apriltag_detector.hpp"
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
@@ -38,13 +37,6 @@
 
 namespace {
 
-// CPU time of the calling thread: other processes on a shared machine do not count, and
-// both sides (direct call, element) are measured on the thread that does the work.
-double thread_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
-}
 const char *kFamily = "DICT_6X6_50";
 // Truth markers at least this visible count as misses when not found; less visible ones
 // (cut by the frame edge, hidden by snow) are neither required nor false when found.

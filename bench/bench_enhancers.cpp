@@ -12,8 +12,6 @@
 // probes on its sink and src pads, so it is the element's whole chain (base class, map,
 // property snapshot, metas); the element's own UwTimingMeta entry (wall clock, transform
 // only) is printed too. Medians over the runs.
-#include <time.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -28,6 +26,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "thread_time.hpp"
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/fusion.hpp"
@@ -38,12 +37,6 @@
 namespace {
 
 const int W = 1920, H = 1080;
-
-double thread_ms() {
-  timespec ts;
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
-}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());

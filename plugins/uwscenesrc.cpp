@@ -479,8 +479,10 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, ("uwscenesrc was not negotiated"), (nullptr));
     return GST_FLOW_NOT_NEGOTIATED;
   }
-  const gboolean live = gst_base_src_is_live(GST_BASE_SRC(src));
-  if (live && !GST_CLOCK_TIME_IS_VALID(st.origin)) st.origin = running_time_now(GST_ELEMENT(self));
+  if (gst_base_src_is_live(GST_BASE_SRC(src)) && !GST_CLOCK_TIME_IS_VALID(st.origin))
+    st.origin = running_time_now(GST_ELEMENT(self));
+  /* Paced on the clock: live, and a clock to pace on. */
+  const bool clocked = GST_CLOCK_TIME_IS_VALID(st.origin);
   const guint64 t0 = uw_now_us();
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_WRITE)) {
@@ -512,7 +514,7 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
 
   GstClockTime pts = gst_util_uint64_scale(st.frame, st.info.fps_d * GST_SECOND, st.info.fps_n);
   GstClockTime next = gst_util_uint64_scale(st.frame + 1, st.info.fps_d * GST_SECOND, st.info.fps_n);
-  if (live && GST_CLOCK_TIME_IS_VALID(st.origin)) {
+  if (clocked) {
     pts += st.origin;
     next += st.origin;
   }
@@ -530,7 +532,7 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   ++st.frame;
   ++st.rendered;
   uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
-  if (live && GST_CLOCK_TIME_IS_VALID(st.origin)) {
+  if (clocked) {
     /* Pushed when its exposure ends. */
     if (!wait_until(self, next)) return GST_FLOW_FLUSHING;
     const GstClockTime now = running_time_now(GST_ELEMENT(self));

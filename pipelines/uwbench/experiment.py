@@ -7,6 +7,8 @@ import tomllib
 from dataclasses import dataclass, field
 from urllib.parse import parse_qsl
 
+from synth import ENVS as SYNTH_ENVS  # pipelines/synth.py
+
 TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth")
 
 
@@ -43,8 +45,8 @@ class Experiment:
     grids: list = field(default_factory=list)
 
 
-# Frame rates of uwscenesrc's environment presets (the chapter's Table 2; pipelines/synth.py).
-SYNTH_FPS = {"env1": (30000, 1001), "env2": (30, 1), "env3": (24, 1), "env4": (30, 1)}
+# Frame rates of uwscenesrc's environment presets, as ./uwar synth writes them.
+SYNTH_FPS = {env: spec[0] for env, spec in SYNTH_ENVS.items()}
 
 
 def _fail(path, msg):
