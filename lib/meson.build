@@ -13,6 +13,8 @@ uwar_core_sources = files(
   'core/uwar/pose/model.cpp',
   'core/uwar/pose/canvas.cpp',
   'core/uwar/dictionary.cpp',
+  'core/uwar/aruco_parameters.cpp',
+  'core/uwar/storage_file.cpp',
   'core/uwar/marker_bits.cpp',
   'core/uwar/aruco_detector.cpp',
   'core/uwar/scene/scene.cpp',

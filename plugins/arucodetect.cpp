@@ -5,60 +5,24 @@
 #include <variant>
 
 #include "uwar/aruco_detector.hpp"
+#include "uwar/aruco_parameters.hpp"
 #include "uwar/dictionary.hpp"
 
 using Params = cv::aruco::DetectorParameters;
 
 namespace {
 
-/* One property per DetectorParameters field; the defaults are OpenCV's own. */
-struct ParamSpec {
-  const char *name;
-  const char *blurb;
-  std::variant<int Params::*, double Params::*, float Params::*, bool Params::*> field;
-  double min, max;
-};
-
-const ParamSpec kParams[] = {
-    {"adaptive-thresh-win-size-min", "Smallest adaptive-threshold window (pixels)",
-     &Params::adaptiveThreshWinSizeMin, 3, 1001},
-    {"adaptive-thresh-win-size-max", "Largest adaptive-threshold window (pixels)",
-     &Params::adaptiveThreshWinSizeMax, 3, 1001},
-    {"adaptive-thresh-win-size-step", "Step between adaptive-threshold windows (pixels)",
-     &Params::adaptiveThreshWinSizeStep, 1, 1001},
-    {"adaptive-thresh-constant", "Constant subtracted from the local mean when thresholding",
-     &Params::adaptiveThreshConstant, -255, 255},
-    {"min-marker-perimeter-rate", "Smallest marker perimeter, relative to the longer image side",
-     &Params::minMarkerPerimeterRate, 0, 16},
-    {"max-marker-perimeter-rate", "Largest marker perimeter, relative to the longer image side",
-     &Params::maxMarkerPerimeterRate, 0, 16},
-    {"polygonal-approx-accuracy-rate", "Polygon approximation accuracy, relative to the perimeter",
-     &Params::polygonalApproxAccuracyRate, 0, 1},
-    {"min-corner-distance-rate", "Smallest corner distance, relative to the perimeter",
-     &Params::minCornerDistanceRate, 0, 1},
-    {"min-distance-to-border", "Smallest distance of a corner to the image border (pixels)",
-     &Params::minDistanceToBorder, 0, 10000},
-    {"min-marker-distance-rate", "Smallest distance between two markers' corners, relative to the perimeter",
-     &Params::minMarkerDistanceRate, 0, 1},
-    {"corner-refinement-win-size", "Window of the corner refinement (pixels)",
-     &Params::cornerRefinementWinSize, 1, 100},
-    {"corner-refinement-max-iterations", "Iterations of the corner refinement",
-     &Params::cornerRefinementMaxIterations, 1, 1000},
-    {"corner-refinement-min-accuracy", "Accuracy at which the corner refinement stops",
-     &Params::cornerRefinementMinAccuracy, 0, 10},
-    {"marker-border-bits", "Width of the marker border in bits", &Params::markerBorderBits, 1, 8},
-    {"perspective-remove-pixel-per-cell", "Pixels per cell when reading the bits",
-     &Params::perspectiveRemovePixelPerCell, 1, 64},
-    {"perspective-remove-ignored-margin-per-cell", "Margin of each cell ignored when reading its bit",
-     &Params::perspectiveRemoveIgnoredMarginPerCell, 0, 0.5},
-    {"max-erroneous-bits-in-border-rate", "Largest fraction of wrong border bits",
-     &Params::maxErroneousBitsInBorderRate, 0, 1},
-    {"min-otsu-std-dev", "Smallest grey standard deviation of a candidate", &Params::minOtsuStdDev, 0, 255},
-    {"error-correction-rate", "Fraction of the dictionary's correctable bits that are corrected",
-     &Params::errorCorrectionRate, 0, 1},
-    {"detect-inverted-marker", "Also detect markers printed white on black", &Params::detectInvertedMarker, 0, 1},
-};
-constexpr guint kParamCount = G_N_ELEMENTS(kParams);
+/* The DetectorParameters fields that have a property here, from uwar's one table (which
+ * also checks params-file values); the defaults are OpenCV's own. */
+const std::vector<const uwar::ArucoParameter *> &properties() {
+  static const auto &p = *new std::vector<const uwar::ArucoParameter *>([] {
+    std::vector<const uwar::ArucoParameter *> v;
+    for (const uwar::ArucoParameter &a : uwar::aruco_parameters())
+      if (a.property) v.push_back(&a);
+    return v;
+  }());
+  return p;
+}
 
 enum { PROP_0, PROP_CORNER_REFINEMENT, PROP_PARAMS_FILE, PROP_FIRST_PARAM };
 
@@ -110,8 +74,8 @@ static void uw_aruco_detect_set_property(GObject *object, guint prop_id, const G
   } else if (prop_id == PROP_PARAMS_FILE) {
     const gchar *v = g_value_get_string(value);
     s.params_file = v ? v : "";
-  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + kParamCount) {
-    const ParamSpec &ps = kParams[prop_id - PROP_FIRST_PARAM];
+  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
+    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
       using T = std::remove_reference_t<decltype(s.params.*field)>;
       if constexpr (std::is_same_v<T, int>) s.params.*field = g_value_get_int(value);
@@ -135,8 +99,8 @@ static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue 
     g_value_set_enum(value, s.params.cornerRefinementMethod);
   } else if (prop_id == PROP_PARAMS_FILE) {
     g_value_set_string(value, s.params_file.c_str());
-  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + kParamCount) {
-    const ParamSpec &ps = kParams[prop_id - PROP_FIRST_PARAM];
+  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
+    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
       using T = std::remove_reference_t<decltype(s.params.*field)>;
       if constexpr (std::is_same_v<T, int>) g_value_set_int(value, s.params.*field);
@@ -160,7 +124,14 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
   GST_OBJECT_UNLOCK(self);
   try {
     auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
-    if (!s.params_file.empty()) uwar::load_detector_parameters(s.params_file, s.params);
+    if (!s.params_file.empty()) {
+      const auto ignored = uwar::load_detector_parameters(s.params_file, s.params);
+      std::string keys;
+      for (const auto &k : ignored) keys += (keys.empty() ? "" : ", ") + k;
+      if (!keys.empty())
+        GST_ELEMENT_WARNING(self, RESOURCE, SETTINGS, ("params-file '%s': ignored keys that are not detector "
+            "parameters: %s", s.params_file.c_str(), keys.c_str()), (NULL));
+    }
     if (s.params.adaptiveThreshWinSizeMin > s.params.adaptiveThreshWinSizeMax) {
       *error = "adaptive-thresh-win-size-min (" + std::to_string(s.params.adaptiveThreshWinSizeMin) +
                ") is larger than adaptive-thresh-win-size-max (" +
@@ -189,18 +160,19 @@ static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
           corner_refinement_get_type(), defaults.cornerRefinementMethod, rw));
   g_object_class_install_property(gobject_class, PROP_PARAMS_FILE,
       g_param_spec_string("params-file", "Parameters file",
-          "OpenCV FileStorage detector parameters (like OpenCV's detector_params.yml), read over "
-          "the property values when the element starts", "", rw));
-  for (guint i = 0; i < kParamCount; i++) {
-    const ParamSpec &ps = kParams[i];
+          "OpenCV detector parameters file (YAML/XML/JSON like OpenCV's detector_params.yml), read "
+          "over the property values when the element starts; values are checked against the "
+          "properties' ranges", "", rw));
+  for (guint i = 0; i < properties().size(); i++) {
+    const uwar::ArucoParameter &ps = *properties()[i];
     GParamSpec *spec = std::visit([&](auto field) -> GParamSpec * {
       using T = std::remove_reference_t<decltype(defaults.*field)>;
       if constexpr (std::is_same_v<T, int>)
-        return g_param_spec_int(ps.name, ps.name, ps.blurb, (int) ps.min, (int) ps.max, defaults.*field, rw);
+        return g_param_spec_int(ps.property, ps.property, ps.blurb, (int) ps.min, (int) ps.max, defaults.*field, rw);
       else if constexpr (std::is_same_v<T, bool>)
-        return g_param_spec_boolean(ps.name, ps.name, ps.blurb, defaults.*field, rw);
+        return g_param_spec_boolean(ps.property, ps.property, ps.blurb, defaults.*field, rw);
       else
-        return g_param_spec_double(ps.name, ps.name, ps.blurb, ps.min, ps.max, defaults.*field, rw);
+        return g_param_spec_double(ps.property, ps.property, ps.blurb, ps.min, ps.max, defaults.*field, rw);
     }, ps.field);
     g_object_class_install_property(gobject_class, PROP_FIRST_PARAM + i, spec);
   }

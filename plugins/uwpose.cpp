@@ -387,7 +387,7 @@ static void uw_pose_class_init(UwPoseClass *klass) {
   const Settings d;
   g_object_class_install_property(gobject_class, PROP_CALIBRATION,
       g_param_spec_string("calibration", "Calibration",
-          "Camera calibration: an OpenCV FileStorage YAML/XML (camera_matrix, distortion_coefficients, "
+          "Camera calibration: a YAML/XML/JSON file as OpenCV writes it (camera_matrix, distortion_coefficients, "
           "optional image_width/image_height) or a ROS camera_info YAML, scaled to the stream's "
           "resolution; or 'from-truth' to use the truth metadata's camera (uwscenesrc). Empty: use "
           "fx/fy/cx/cy or approximate-fov", "", rw));

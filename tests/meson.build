@@ -28,6 +28,7 @@ uwar_tests = [
   ['apriltag', files('test_apriltag.cpp')],
   ['pose', files('test_pose.cpp')],
   ['fuzz_regressions', files('test_fuzz_regressions.cpp')],
+  ['storage_file', files('test_storage_file.cpp')],
 ]
 
 foreach t : uwar_tests

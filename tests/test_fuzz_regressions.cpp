@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 
+#include "uwar/aruco_parameters.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/board.hpp"
@@ -62,9 +63,10 @@ TEST(FuzzRegressions, MarkerLengthIdBeyondIntIsRefused) {
   EXPECT_EQ(uwar::parse_marker_lengths("2147483647:0.1").count(2147483647), 1u);
 }
 
-TEST(FuzzRegressions, FileStorageParsersRefuseNulBytes) {
+TEST(FuzzRegressions, SettingsReadersRefuseNulBytes) {
   // NUL bytes: OpenCV 4.6's YAML parser threw std::length_error (not cv::Exception), which
-  // escaped all four FileStorage readers; its XML parser dereferenced a null pointer.
+  // escaped all four readers when they used FileStorage; its XML parser dereferenced a null
+  // pointer. uwar's own reader (uwar/storage_file.hpp) refuses them first.
   for (const char *name : {"regression-nul-bytes-length-error.bin", "regression-nul-bytes-xml-segv.bin"}) {
     const std::string board = corpus("board_file", name);
     EXPECT_NE(error_of([&] { uwar::load_board_file(board); }).find("holds a NUL byte"), std::string::npos);
@@ -78,7 +80,7 @@ TEST(FuzzRegressions, FileStorageParsersRefuseNulBytes) {
   }
 }
 
-TEST(FuzzRegressions, FileStorageParsersRefuseWhatHangsOpenCv) {
+TEST(FuzzRegressions, SettingsReadersRefuseWhatHungOpenCv) {
   // "----x" twice: OpenCV 4.6's YAML reader never returned (found by fuzz_calibration_file).
   const std::string calib = corpus("calibration_file", "regression-yaml-dashes-hang.bin");
   EXPECT_NE(error_of([&] { uwar::load_calibration(calib); }).find("line 2: '---' must be followed by a blank"),
@@ -92,18 +94,23 @@ TEST(FuzzRegressions, FileStorageParsersRefuseWhatHangsOpenCv) {
   EXPECT_NE(error_of([&] { uwar::load_detector_parameters(params, p); }).find("'---' must be"), std::string::npos);
 }
 
-TEST(FuzzRegressions, StrayClosingBracketsAreRefusedBeforeOpenCvLoops) {
-  // A '}' or ']' closing nothing, then more content: OpenCV 4.6's YAML reader never returned.
+TEST(FuzzRegressions, StrayClosingBracketsAreRefusedWithTheirLine) {
+  // A ']' or '}' closing nothing, then more content: OpenCV 4.6's YAML reader never returned.
   const std::string board = corpus("board_file", "regression-yaml-stray-bracket-hang.bin");
   const std::string e = error_of([&] { uwar::load_board_file(board); });
-  EXPECT_NE(e.find("line 3: '}' closes no matching bracket"), std::string::npos) << e;
-  // The calibration one also holds a second document, which is refused first.
-  const std::string calib = corpus("calibration_file", "regression-yaml-stray-bracket-hang.bin");
-  EXPECT_NE(error_of([&] { uwar::load_calibration(calib); }).find(calib + "': line 3: a second YAML document"),
-            std::string::npos);
-  // Several "---" documents (only the first is read): the same endless loop.
-  const std::string two = corpus("calibration_file", "regression-yaml-two-documents-hang.bin");
-  EXPECT_NE(error_of([&] { uwar::load_calibration(two); }).find("line 3: a second YAML document"), std::string::npos);
+  EXPECT_NE(e.find(board + "': line 3: unexpected text after the closing ']'"), std::string::npos) << e;
+  // The calibration ones (a stray bracket; several "---" documents) are refused at their
+  // first line that is not UTF-8 text.
+  for (const char *name : {"regression-yaml-stray-bracket-hang.bin", "regression-yaml-two-documents-hang.bin"}) {
+    const std::string calib = corpus("calibration_file", name);
+    EXPECT_NE(error_of([&] { uwar::load_calibration(calib); }).find(calib + "': line 3: is not valid UTF-8"),
+              std::string::npos);
+  }
+  // board_file's 5th run: "markers:@" then a line starting with a backquote hung
+  // cv::FileStorage::open; uwar's reader reads "markers:@" as a value, and the next line
+  // cannot follow it.
+  const std::string backquote = corpus("board_file", "regression-yaml-backquote-hang.bin");
+  EXPECT_NE(error_of([&] { uwar::load_board_file(backquote); }).find("line 3: unexpected content"), std::string::npos);
   // Brackets inside quotes and comments are text.
   const std::string ok = std::string(::testing::TempDir()) + "/quoted-brackets.yml";
   FILE *out = std::fopen(ok.c_str(), "w");
@@ -113,10 +120,10 @@ TEST(FuzzRegressions, StrayClosingBracketsAreRefusedBeforeOpenCvLoops) {
   EXPECT_EQ(uwar::load_board_file(ok)[0].name, "a ] b");
 }
 
-TEST(FuzzRegressions, CalibrationMatrixHeaderIsCheckedBeforeOpenCvAllocates) {
+TEST(FuzzRegressions, CalibrationMatrixSizeIsCheckedBeforeItsData) {
   // rows read as a huge number: OpenCV tried to allocate 48 GB before reading the data.
-  // The fuzzer's input is high bytes before "3" (now refused as not UTF-8 first); the
-  // header check itself is exercised by the same header written as plain digits.
+  // The fuzzer's input is high bytes before "3" (refused as not UTF-8); the size check
+  // itself is exercised by the same header written as plain digits.
   const std::string e = error_of([] { uwar::load_calibration(corpus("calibration_file", "regression-matrix-rows-oom.bin")); });
   EXPECT_NE(e.find("line 6: is not valid UTF-8"), std::string::npos) << e;
   const std::string huge = std::string(::testing::TempDir()) + "/rows-huge.yml";
@@ -158,7 +165,7 @@ TEST(FuzzSeeds, HandMadeSeedsParse) {
 
 }  // namespace
 
-TEST(FuzzRegressions, InvalidUtf8IsRefusedBeforeOpenCvLoops) {
+TEST(FuzzRegressions, InvalidUtf8IsRefusedWithItsLine) {
   // Stray 0xFF bytes in a garbled YAML file: OpenCV 4.6's YAML reader never returned
   // (found by fuzz_board_file); YAML, XML and JSON are UTF-8 text, so such a file is refused.
   const std::string board = corpus("board_file", "regression-invalid-utf8-hang.bin");

@@ -505,7 +505,7 @@ TEST(PoseCalibration, BadFilesNameTheFileAndKey) {
   expect_error_names("/nonexistent/camera.yml", "cannot be opened");
   const std::string p = tmp_path("bad.yml");
   write_file(p, "%YAML:1.0\ncamera_matrix: [1, 2\n");
-  expect_error_names(p, "malformed");
+  expect_error_names(p, "line 2: the '[' opened on line 2 is not closed");
   write_file(p, "%YAML:1.0\ndistortion_coefficients: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [0, 0, 0, 0, 0]\n");
   expect_error_names(p, "camera_matrix");
   write_file(p, "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [0, 0, 320, 0, 500, 240, 0, 0, 1]\n"
@@ -515,9 +515,11 @@ TEST(PoseCalibration, BadFilesNameTheFileAndKey) {
   write_file(p, "image_width: 640\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\n");
   expect_error_names(p, "distortion_coefficients");
   write_file(p, "camera_matrix:\n  data: [500, 0, 320, 0, abc, 240, 0, 0, 1]\ndistortion_coefficients:\n  data: [0,0,0,0,0]\n");
-  expect_error_names(p, "'abc' is not a number");
+  expect_error_names(p, "line 2: camera_matrix: every entry must be a finite number ('abc' is not)");
   write_file(p, "camera_matrix:\n  data: [500, 0, 320,\ndistortion_coefficients:\n");
-  expect_error_names(p, "not closed");
+  expect_error_names(p, "line 3: expected ',' or ']' in the '[' opened on line 2");
+  write_file(p, "camera_matrix:\n  data: [500, 0, 320,\n");
+  expect_error_names(p, "the '[' opened on line 2 is not closed");
   write_file(p, "camera_matrix:\n  data: [500, 0, 320, 0, -5, 240, 0, 0, 1]\ndistortion_coefficients:\n  data: [0,0,0,0,0]\n");
   expect_error_names(p, "fy must be positive");
   std::remove(p.c_str());

@@ -1,6 +1,6 @@
 // OpenCV detector parameters files: parameters or uwar::Error, nothing else.
 #include "fuzz_util.h"
-#include "uwar/dictionary.hpp"
+#include "uwar/aruco_parameters.hpp"
 #include "uwar/marker.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {

@@ -1,9 +1,10 @@
 #include "uwar/dictionary.hpp"
 
+#include <cstdlib>
 #include <utility>
 
 #include "uwar/marker.hpp"
-#include "uwar/text_file.hpp"
+#include "uwar/storage_file.hpp"
 
 namespace uwar {
 namespace {
@@ -62,55 +63,55 @@ cv::Ptr<cv::aruco::Dictionary> aruco_dictionary(const std::string &name) {
 }
 
 cv::Ptr<cv::aruco::Dictionary> load_aruco_dictionary(const std::string &path) {
-  cv::FileStorage fs;
-  check_file_storage_text(path, "dictionary file");
-  try {
-    if (!fs.open(path, cv::FileStorage::READ))
-      throw Error("dictionary file '" + path + "' cannot be opened");
-  } catch (const cv::Exception &e) {
-    throw Error("dictionary file '" + path + "' is not a valid OpenCV FileStorage file: " + e.msg);
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    throw Error("dictionary file '" + path + "' is not a valid OpenCV FileStorage file: " + e.what());
-  }
-  const cv::FileNode root = fs.root();
-  int nmarkers = 0, markersize = 0, correction = 0;
-  try {
-    if (root["nmarkers"].empty() || root["markersize"].empty())
-      throw Error("dictionary file '" + path + "' lacks 'nmarkers' or 'markersize'");
-    root["nmarkers"] >> nmarkers;
-    root["markersize"] >> markersize;
-    if (!root["maxCorrectionBits"].empty()) root["maxCorrectionBits"] >> correction;
-    if (nmarkers <= 0 || nmarkers > 100000 || markersize < 2 || markersize > 16)
-      throw Error("dictionary file '" + path + "': nmarkers " + std::to_string(nmarkers) +
-                  " or markersize " + std::to_string(markersize) + " out of range");
-    cv::Mat bytes;
-    for (int i = 0; i < nmarkers; ++i) {
-      const std::string key = "marker_" + std::to_string(i);
-      std::string bits;
-      if (root[key].empty()) throw Error("dictionary file '" + path + "' lacks '" + key + "'");
-      root[key] >> bits;
-      if (static_cast<int>(bits.size()) != markersize * markersize)
-        throw Error("dictionary file '" + path + "': '" + key + "' has " +
-                    std::to_string(bits.size()) + " bits, expected " +
-                    std::to_string(markersize * markersize));
-      cv::Mat m(markersize, markersize, CV_8UC1);
-      for (int k = 0; k < markersize * markersize; ++k) {
-        if (bits[k] != '0' && bits[k] != '1')
-          throw Error("dictionary file '" + path + "': '" + key + "' holds a character other than 0/1");
-        m.data[k] = static_cast<uint8_t>(bits[k] - '0');
-      }
-      bytes.push_back(cv::aruco::Dictionary::getByteListFromBits(m));
+  const StorageNode root = read_storage_file(path, "dictionary file");
+  auto fail = [&](int line, const std::string &why) {
+    throw Error("dictionary file '" + path + "': line " + std::to_string(line) + ": " + why);
+  };
+  if (!root.is_map()) fail(root.line, "expected nmarkers, markersize and marker_0 ... at the top level");
+  auto integer = [&](const char *key, long long min, long long max, long long fallback) {
+    const StorageNode *n = root.find(key);
+    if (!n) {
+      if (fallback >= 0) return fallback;
+      fail(root.line, std::string("lacks '") + key + "'");
     }
-    return cv::makePtr<cv::aruco::Dictionary>(bytes, markersize, correction);
-  } catch (const cv::Exception &e) {
-    throw Error("dictionary file '" + path + "' is malformed: " + e.msg);
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    throw Error("dictionary file '" + path + "' is malformed: " + e.what());
+    long long v;
+    if (!n->integer(&v, min, max))
+      fail(n->line, std::string(key) + ": '" + n->text + "' is not an integer in " + std::to_string(min) + ".." +
+                        std::to_string(max));
+    return v;
+  };
+  const int nmarkers = (int) integer("nmarkers", 1, 100000, -1);
+  const int markersize = (int) integer("markersize", 2, 16, -1);
+  const int correction = (int) integer("maxCorrectionBits", 0, markersize * markersize, 0);
+  const int bits = markersize * markersize;
+  // One pass over the keys (not a lookup per marker): a file may list 100000 markers.
+  std::vector<const StorageNode *> codes(nmarkers, nullptr);
+  for (const auto &[key, value] : root.fields) {
+    if (key.compare(0, 7, "marker_") != 0) continue;
+    char *end = nullptr;
+    const long i = std::strtol(key.c_str() + 7, &end, 10);
+    if (key.size() == 7 || *end || i < 0 || i >= nmarkers || key != "marker_" + std::to_string(i))
+      fail(value.line, "'" + key + "' is not marker_0 .. marker_" + std::to_string(nmarkers - 1) + " (nmarkers is " +
+                           std::to_string(nmarkers) + ")");
+    codes[i] = &value;
   }
+  cv::Mat bytes;
+  cv::Mat m(markersize, markersize, CV_8UC1);
+  for (int i = 0; i < nmarkers; ++i) {
+    const std::string key = "marker_" + std::to_string(i);
+    const StorageNode *code = codes[i];
+    if (!code) fail(root.line, "lacks '" + key + "' (nmarkers is " + std::to_string(nmarkers) + ")");
+    if (!code->is_scalar() || (int) code->text.size() != bits)
+      fail(code->line, "'" + key + "' has " + std::to_string(code->is_scalar() ? code->text.size() : 0) +
+                           " bits, expected " + std::to_string(bits) + " (markersize " + std::to_string(markersize) + " squared)");
+    for (int k = 0; k < bits; ++k) {
+      const char c = code->text[k];
+      if (c != '0' && c != '1') fail(code->line, "'" + key + "' holds a character other than 0/1");
+      m.data[k] = (uint8_t) (c - '0');
+    }
+    bytes.push_back(cv::aruco::Dictionary::getByteListFromBits(m));
+  }
+  return cv::makePtr<cv::aruco::Dictionary>(bytes, markersize, correction);
 }
 
 cv::Ptr<cv::aruco::Dictionary> resolve_aruco_dictionary(const std::string &name,
@@ -124,27 +125,6 @@ cv::Ptr<cv::aruco::Dictionary> resolve_aruco_dictionary(const std::string &name,
   auto d = aruco_dictionary(name);
   if (family) *family = name;
   return d;
-}
-
-void load_detector_parameters(const std::string &path, cv::aruco::DetectorParameters &params) {
-  cv::FileStorage fs;
-  check_file_storage_text(path, "parameters file");
-  try {
-    if (!fs.open(path, cv::FileStorage::READ))
-      throw Error("parameters file '" + path + "' cannot be opened");
-    cv::aruco::DetectorParameters p = params;
-    if (fs.root().empty() || !fs.root().isMap() || fs.root().size() == 0)
-      throw Error("parameters file '" + path + "' holds no parameters");
-    if (!p.readDetectorParameters(fs.root()))
-      throw Error("parameters file '" + path + "' holds no detector parameters");
-    params = p;
-  } catch (const cv::Exception &e) {
-    throw Error("parameters file '" + path + "' is malformed: " + e.msg);
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    throw Error("parameters file '" + path + "' is malformed: " + e.what());
-  }
 }
 
 }  // namespace uwar

@@ -17,8 +17,9 @@ bool is_aruco_dictionary_name(const std::string &name);
 // A predefined dictionary; throws uwar::Error naming the valid names when unknown.
 cv::Ptr<cv::aruco::Dictionary> aruco_dictionary(const std::string &name);
 
-// OpenCV's custom dictionary file (nmarkers, markersize, maxCorrectionBits, marker_0 ...);
-// throws uwar::Error naming the file and what is wrong with it.
+// OpenCV's custom dictionary file (nmarkers, markersize, maxCorrectionBits, marker_0 ...),
+// YAML/XML/JSON read with uwar/storage_file.hpp; throws uwar::Error naming the file, the
+// line and what is wrong with it.
 cv::Ptr<cv::aruco::Dictionary> load_aruco_dictionary(const std::string &path);
 
 // The dictionary a detector's settings name: the file when one is given, else the name.
@@ -26,9 +27,5 @@ cv::Ptr<cv::aruco::Dictionary> load_aruco_dictionary(const std::string &path);
 cv::Ptr<cv::aruco::Dictionary> resolve_aruco_dictionary(const std::string &name,
                                                         const std::string &file,
                                                         std::string *family);
-
-// An OpenCV FileStorage detector parameters file (like detector_params.yml) read over params;
-// throws uwar::Error naming the file and the problem.
-void load_detector_parameters(const std::string &path, cv::aruco::DetectorParameters &params);
 
 }  // namespace uwar

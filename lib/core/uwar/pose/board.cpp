@@ -4,7 +4,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "uwar/text_file.hpp"
+#include "uwar/storage_file.hpp"
 
 namespace uwar {
 
@@ -23,37 +23,51 @@ bool check_planar(const Board &b) {
   return true;
 }
 
-Board read_board(const cv::FileNode &node, const std::string &path, const std::string &where) {
+std::string text_of(const StorageNode &n, const std::string &path, const std::string &where, const char *key) {
+  if (!n.is_scalar())
+    throw Error("board file '" + path + "': line " + std::to_string(n.line) + ": " + where + ": '" + key +
+                "' must be one word or a quoted text");
+  return n.text;
+}
+
+Board read_board(const StorageNode &node, const std::string &path, const std::string &where) {
+  auto fail = [&](int line, const std::string &why) {
+    throw Error("board file '" + path + "': line " + std::to_string(line) + ": " + why);
+  };
+  if (!node.is_map()) fail(node.line, where + " must be a map with a 'markers' list");
   Board b;
-  if (!node["name"].empty()) b.name = (std::string) node["name"];
-  if (!node["dictionary"].empty()) b.family = (std::string) node["dictionary"];
-  const cv::FileNode markers = node["markers"];
-  if (markers.empty() || !markers.isSeq())
-    throw Error("board file '" + path + "': " + where + " has no 'markers' list");
+  if (const StorageNode *n = node.find("name")) b.name = text_of(*n, path, where, "name");
+  if (const StorageNode *n = node.find("dictionary")) b.family = text_of(*n, path, where, "dictionary");
+  const StorageNode *markers = node.find("markers");
+  if (!markers || !markers->is_sequence() || markers->items.empty())
+    fail(markers ? markers->line : node.line, where + " has no 'markers' list");
   int index = 0;
-  for (const auto &m : markers) {
+  for (const StorageNode &m : markers->items) {
     const std::string at = where + " marker " + std::to_string(index++);
-    if (m["id"].empty() || !m["id"].isInt()) throw Error("board file '" + path + "': " + at + ": missing integer 'id'");
-    const int id = (int) m["id"];
-    const cv::FileNode corners = m["corners"];
-    if (!corners.isSeq() || corners.size() != 4)
-      throw Error("board file '" + path + "': " + at + " (id " + std::to_string(id) + "): 'corners' must list 4 corners");
+    const StorageNode *id_node = m.find("id");
+    long long id = 0;
+    if (!id_node || !id_node->integer(&id, 0, INT_MAX))
+      fail(m.line, at + ": missing integer 'id' (0.." + std::to_string(INT_MAX) + ")");
+    const std::string named = at + " (id " + std::to_string(id) + ")";
+    const StorageNode *corners = m.find("corners");
+    if (!corners || !corners->is_sequence() || corners->items.size() != 4)
+      fail(corners ? corners->line : m.line, named + ": 'corners' must list 4 corners");
     std::array<cv::Point3f, 4> c;
-    int k = 0;
-    for (const auto &p : corners) {
-      if (!p.isSeq() || (p.size() != 3 && p.size() != 2) || (!p[0].isReal() && !p[0].isInt()))
-        throw Error("board file '" + path + "': " + at + " (id " + std::to_string(id) + "): corner " +
-                    std::to_string(k) + " must be [x, y, z] in metres");
-      c[k++] = cv::Point3f((float) (double) p[0], (float) (double) p[1], p.size() == 3 ? (float) (double) p[2] : 0.f);
+    for (int k = 0; k < 4; ++k) {
+      const StorageNode &p = corners->items[k];
+      if (!p.is_sequence() || (p.items.size() != 3 && p.items.size() != 2))
+        fail(p.line, named + ": corner " + std::to_string(k) + " must be [x, y, z] in metres");
+      double v[3] = {0, 0, 0};
+      for (size_t j = 0; j < p.items.size(); ++j)
+        if (!p.items[j].number(&v[j]))
+          fail(p.line, named + ": corners must be finite numbers (metres); corner " + std::to_string(k) + " has '" +
+                           p.items[j].text + "'");
+      c[k] = cv::Point3f((float) v[0], (float) v[1], (float) v[2]);
+      if (!std::isfinite(c[k].x) || !std::isfinite(c[k].y) || !std::isfinite(c[k].z))  // beyond float's range
+        fail(p.line, named + ": corners must be finite numbers (metres) within float's range");
     }
-    for (const cv::Point3f &p : c)  // also catches doubles beyond float's range
-      if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
-        throw Error("board file '" + path + "': " + at + " (id " + std::to_string(id) +
-                    "): corners must be finite numbers (metres)");
-    if (cv::norm(c[1] - c[0]) <= 0 || cv::norm(c[2] - c[1]) <= 0)
-      throw Error("board file '" + path + "': " + at + " (id " + std::to_string(id) + "): degenerate corners");
-    if (!b.markers.emplace(id, c).second)
-      throw Error("board file '" + path + "': " + where + ": id " + std::to_string(id) + " listed twice");
+    if (cv::norm(c[1] - c[0]) <= 0 || cv::norm(c[2] - c[1]) <= 0) fail(m.line, named + ": degenerate corners");
+    if (!b.markers.emplace((int) id, c).second) fail(m.line, where + ": id " + std::to_string(id) + " listed twice");
   }
   b.planar = check_planar(b);
   return b;
@@ -90,40 +104,22 @@ Board preset_board(const std::string &name) {
 }
 
 std::vector<Board> load_board_file(const std::string &path) {
-  cv::FileStorage fs;
-  check_file_storage_text(path, "board file");
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) throw Error("board file '" + path + "': cannot be opened or parsed");
-  } catch (const cv::Exception &e) {
-    throw Error("board file '" + path + "': malformed: " + e.what());
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    throw Error("board file '" + path + "': malformed: " + e.what());
-  }
+  const StorageNode root = read_storage_file(path, "board file");
+  if (!root.is_map()) throw Error("board file '" + path + "': expected 'markers:' or 'boards:' at the top level");
   std::vector<Board> out;
-  try {
-    const cv::FileNode boards = fs["boards"];
-    if (!boards.empty()) {
-      if (!boards.isSeq()) throw Error("board file '" + path + "': 'boards' must be a list");
-      int i = 0;
-      for (const auto &b : boards) {
-        out.push_back(read_board(b, path, "board " + std::to_string(i)));
-        if (out.back().name.empty()) out.back().name = "board" + std::to_string(i);
-        ++i;
-      }
-    } else {
-      out.push_back(read_board(fs.root(), path, "the board"));
-      if (out.back().name.empty()) out.back().name = path;
+  if (const StorageNode *boards = root.find("boards")) {
+    if (!boards->is_sequence() || boards->items.empty())
+      throw Error("board file '" + path + "': line " + std::to_string(boards->line) + ": 'boards' must be a list of boards");
+    int i = 0;
+    for (const StorageNode &b : boards->items) {
+      out.push_back(read_board(b, path, "board " + std::to_string(i)));
+      if (out.back().name.empty()) out.back().name = "board" + std::to_string(i);
+      ++i;
     }
-  } catch (const cv::Exception &e) {
-    throw Error("board file '" + path + "': malformed: " + e.what());
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    throw Error("board file '" + path + "': malformed: " + e.what());
+  } else {
+    out.push_back(read_board(root, path, "the board"));
+    if (out.back().name.empty()) out.back().name = path;
   }
-  if (out.empty()) throw Error("board file '" + path + "': no board in it");
   return out;
 }
 

@@ -1,12 +1,12 @@
 #include "uwar/pose/calibration.hpp"
 
+#include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <map>
+#include <cstring>
 #include <sstream>
 #include <vector>
 
-#include "uwar/text_file.hpp"
+#include "uwar/storage_file.hpp"
 
 namespace uwar {
 
@@ -45,152 +45,54 @@ void check(const Calibration &c, const std::string &path) {
   if (c.width < 0 || c.height < 0) fail(path, "image_width/image_height must not be negative");
 }
 
-// ROS camera_info YAML is plain YAML (no %YAML:1.0 directive, no !!opencv-matrix tags), which
-// OpenCV's parser rejects; its layout is fixed, so a line reader does: top-level "key: value"
-// or "key:" followed by an indented block holding "data: [...]" (possibly over several lines).
-Calibration load_ros(const std::string &path, std::ifstream &in) {
-  std::map<std::string, std::string> scalars;
-  std::map<std::string, std::string> data;  // block key -> contents of its [ ... ]
-  std::string line, block, pending;        // pending: unfinished "[ ..." of block
-  bool in_list = false;
-  int line_no = 0, list_line = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    const auto hash = line.find('#');
-    if (hash != std::string::npos) line = line.substr(0, hash);
-    if (trim(line).empty()) continue;
-    if (in_list) {
-      pending += " " + trim(line);
-      if (pending.find(']') != std::string::npos) { data[block] = pending; in_list = false; }
-      continue;
+// camera_matrix / distortion_coefficients: an OpenCV matrix (!!opencv-matrix or type_id,
+// with rows, cols, dt and data), ROS's {rows, cols, data}, or a plain list of numbers.
+std::vector<double> read_numbers(const StorageNode &root, const std::string &key, size_t min_count,
+                                 size_t max_count, const std::string &path) {
+  const StorageNode *n = root.find(key);
+  if (!n) fail(path, "missing key '" + key + "'");
+  auto bad = [&](int line, const std::string &why) { fail(path, "line " + std::to_string(line) + ": " + key + ": " + why); };
+  const std::string entries = "rows x cols must be 1 to " + std::to_string(max_count) + " entries";
+  const StorageNode *data = n;
+  long long rows = -1, cols = -1;
+  if (n->is_map()) {
+    const bool opencv = n->type == "opencv-matrix";
+    for (const char *dim : {"rows", "cols"}) {
+      const StorageNode *d = n->find(dim);
+      long long v = 0;
+      if (!d && opencv) bad(n->line, std::string("an opencv-matrix needs '") + dim + "'");
+      if (d && !d->integer(&v, 1, (long long) max_count)) bad(d->line, entries);
+      (dim[0] == 'r' ? rows : cols) = d ? v : -1;
     }
-    const bool indented = line[0] == ' ' || line[0] == '\t';
-    const std::string t = trim(line);
-    const auto colon = t.find(':');
-    if (colon == std::string::npos) fail(path, "line " + std::to_string(line_no) + ": expected 'key: value', got '" + t + "'");
-    const std::string key = trim(t.substr(0, colon)), value = trim(t.substr(colon + 1));
-    if (!indented) {
-      block = key;
-      if (!value.empty()) scalars[key] = value;
-      if (value.rfind('{', 0) == 0) {  // flow style: camera_matrix: {rows: 3, cols: 3, data: [...]}
-        const auto d = value.find("data:");
-        if (d != std::string::npos) {
-          pending = value.substr(d + 5);
-          if (pending.find(']') != std::string::npos) data[block] = pending;
-          else { in_list = true; list_line = line_no; }
-        }
-      }
-    } else if (key == "data") {
-      pending = value;
-      if (pending.find(']') != std::string::npos) data[block] = pending;
-      else { in_list = true; list_line = line_no; }
-    }
+    if (rows > 0 && cols > 0 && rows * cols > (long long) max_count) bad(n->line, entries);
+    const StorageNode *dt = n->find("dt");
+    if (dt && (!dt->is_scalar() || dt->text.size() != 1 || !std::strchr("ucwsifd", dt->text[0])))
+      bad(dt->line, "dt must be one type letter (u, c, w, s, i, f, d)");
+    if (!dt && opencv) bad(n->line, "an opencv-matrix needs 'dt'");
+    data = n->find("data");
+    if (!data) bad(n->line, "missing 'data: [...]'");
   }
-  if (in_list) fail(path, block + ".data: the list opened on line " + std::to_string(list_line) + " is not closed");
-
-  auto numbers = [&](const std::string &key, size_t min_count, size_t max_count) {
-    auto it = data.find(key);
-    if (it == data.end()) fail(path, "missing key '" + key + "' (with data: [...])");
-    std::string s = it->second;
-    const auto b = s.find('['), e = s.find(']');
-    if (b == std::string::npos || e == std::string::npos || e < b) fail(path, key + ".data: expected [ ... ]");
-    std::vector<double> out;
-    std::stringstream ss(s.substr(b + 1, e - b - 1));
-    std::string item;
-    while (std::getline(ss, item, ',')) {
-      if (trim(item).empty()) continue;
-      double v;
-      if (!parse_number(item, &v)) fail(path, key + ".data: '" + trim(item) + "' is not a number");
-      out.push_back(v);
-    }
-    if (out.size() < min_count || out.size() > max_count)
-      fail(path, key + ".data: expected " + std::to_string(min_count) +
-                     (min_count == max_count ? "" : " to " + std::to_string(max_count)) +
-                     " numbers, got " + std::to_string(out.size()));
-    return out;
-  };
-  Calibration c;
-  const auto k = numbers("camera_matrix", 9, 9);
-  for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = k[i];
-  if (data.count("distortion_coefficients")) {
-    const auto d = numbers("distortion_coefficients", 0, 14);
-    for (size_t i = 0; i < std::min<size_t>(5, d.size()); ++i) c.distortion[i] = d[i];
-  } else {
-    fail(path, "missing key 'distortion_coefficients'");
+  std::vector<const StorageNode *> values;
+  if (data->is_scalar()) values.push_back(data);
+  else if (!data->is_sequence() && data->kind != StorageNode::Kind::Empty) bad(data->line, "expected a list of numbers");
+  for (const StorageNode &v : data->items) {  // a flat list, or a list of rows
+    if (v.is_sequence()) for (const StorageNode &w : v.items) values.push_back(&w);
+    else values.push_back(&v);
+    if (values.size() > max_count) break;
   }
-  for (const char *key : {"image_width", "image_height"}) {
-    auto it = scalars.find(key);
-    if (it == scalars.end()) continue;
-    double v;
-    if (!parse_number(it->second, &v) || v != std::floor(v) || v < 0 || v > kMaxDimension)
-      fail(path, std::string(key) + ": '" + it->second + "' is not an integer in 0.." + std::to_string((int) kMaxDimension));
-    (std::string(key) == "image_width" ? c.width : c.height) = (int) v;
+  if (values.size() < min_count || values.size() > max_count)
+    bad(data->line, "expected " + std::to_string(min_count) +
+                        (min_count == max_count ? "" : " to " + std::to_string(max_count)) + " numbers, got " +
+                        (values.size() > max_count ? "more" : std::to_string(values.size())));
+  if (rows > 0 && cols > 0 && (size_t) (rows * cols) != values.size())
+    bad(data->line, "rows x cols is " + std::to_string(rows * cols) + " but data holds " + std::to_string(values.size()));
+  std::vector<double> out;
+  for (const StorageNode *v : values) {
+    double x;
+    if (!v->number(&x)) bad(v->line, "every entry must be a finite number ('" + v->text + "' is not)");
+    out.push_back(x);
   }
-  check(c, path);
-  return c;
-}
-
-// OpenCV allocates an opencv-matrix's rows x cols before it reads the data: the header is
-// checked first, so that "rows: 100000000" is an error and not a 48 GB allocation.
-void check_matrix_header(const cv::FileNode &n, const std::string &path, const char *key, int max_entries) {
-  if (!n.isMap()) return;
-  const cv::FileNode rows = n["rows"], cols = n["cols"], dt = n["dt"];
-  const long long r = rows.isInt() ? (int) rows : -1, c = cols.isInt() ? (int) cols : -1;
-  if (r < 1 || c < 1 || r * c > max_entries)
-    fail(path, std::string(key) + ": rows x cols must be 1 to " + std::to_string(max_entries) + " entries");
-  if (!dt.isString() || ((std::string) dt).size() != 1)
-    fail(path, std::string(key) + ": dt must be one type letter (d, f, ...)");
-}
-
-Calibration load_opencv(const std::string &path) {
-  cv::FileStorage fs;
-  check_file_storage_text(path, "calibration file");
-  try {
-    if (!fs.open(path, cv::FileStorage::READ)) fail(path, "cannot be parsed as OpenCV FileStorage");
-  } catch (const cv::Exception &e) {
-    fail(path, std::string("malformed: ") + e.what());
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    fail(path, std::string("malformed: ") + e.what());
-  }
-  Calibration c;
-  cv::Mat k, d;
-  try {
-    if (fs["camera_matrix"].empty()) fail(path, "missing key 'camera_matrix'");
-    check_matrix_header(fs["camera_matrix"], path, "camera_matrix", 9);
-    fs["camera_matrix"] >> k;
-    if (fs["distortion_coefficients"].empty()) fail(path, "missing key 'distortion_coefficients'");
-    check_matrix_header(fs["distortion_coefficients"], path, "distortion_coefficients", 14);
-    fs["distortion_coefficients"] >> d;
-  } catch (const cv::Exception &e) {
-    fail(path, std::string("camera_matrix/distortion_coefficients: ") + e.what());
-  } catch (const Error &) {
-    throw;
-  } catch (const std::exception &e) {  // OpenCV 4.6's parser throws std::length_error on some binary input
-    fail(path, std::string("camera_matrix/distortion_coefficients: ") + e.what());
-  }
-  if (k.rows != 3 || k.cols != 3) fail(path, "camera_matrix: expected a 3x3 matrix");
-  if (d.total() > 14 || (d.rows != 1 && d.cols != 1 && !d.empty()))
-    fail(path, "distortion_coefficients: expected a vector of up to 14 numbers");
-  k.convertTo(k, CV_64F);
-  for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = k.at<double>(i / 3, i % 3);
-  if (!d.empty()) {
-    d = d.reshape(1, 1);
-    d.convertTo(d, CV_64F);
-    for (int i = 0; i < std::min(5, d.cols); ++i) c.distortion[i] = d.at<double>(0, i);
-  }
-  // Read as double: FileNode's int conversion of a huge real is not a number we can check.
-  for (const char *key : {"image_width", "image_height"}) {
-    const cv::FileNode n = fs[key];
-    if (n.empty()) continue;
-    const double v = n.isInt() || n.isReal() ? (double) n : -1;
-    if (!(v >= 0 && v <= kMaxDimension && v == std::floor(v)))
-      fail(path, std::string(key) + ": expected an integer in 0.." + std::to_string((int) kMaxDimension));
-    (std::string(key) == "image_width" ? c.width : c.height) = (int) v;
-  }
-  check(c, path);
-  return c;
+  return out;
 }
 
 }  // namespace
@@ -211,17 +113,24 @@ Calibration Calibration::scaled_to(int new_width, int new_height) const {
 }
 
 Calibration load_calibration(const std::string &path) {
-  std::ifstream in(path);
-  if (!in) fail(path, "cannot be opened");
-  std::string first;
-  while (std::getline(in, first) && trim(first).empty()) {}
-  const std::string head = trim(first);
-  const bool opencv = head.rfind("%YAML", 0) == 0 || head.find("<?xml") != std::string::npos ||
-                      head.find("<opencv_storage>") != std::string::npos || head.rfind("{", 0) == 0;
-  if (opencv) return load_opencv(path);
-  in.clear();
-  in.seekg(0);
-  return load_ros(path, in);
+  const StorageNode root = read_storage_file(path, "calibration file");
+  if (!root.is_map()) fail(path, "expected keys camera_matrix and distortion_coefficients at the top level");
+  Calibration c;
+  const std::vector<double> k = read_numbers(root, "camera_matrix", 9, 9, path);
+  for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = k[i];
+  const std::vector<double> d = read_numbers(root, "distortion_coefficients", 0, 14, path);
+  for (size_t i = 0; i < std::min<size_t>(5, d.size()); ++i) c.distortion[i] = d[i];
+  for (const char *key : {"image_width", "image_height"}) {
+    const StorageNode *n = root.find(key);
+    long long v = 0;
+    if (!n) continue;
+    if (!n->integer(&v, 0, (long long) kMaxDimension))
+      fail(path, "line " + std::to_string(n->line) + ": " + key + ": '" + n->text + "' is not an integer in 0.." +
+                     std::to_string((long long) kMaxDimension));
+    (std::string(key) == "image_width" ? c.width : c.height) = (int) v;
+  }
+  check(c, path);
+  return c;
 }
 
 std::array<double, 5> parse_distortion(const std::string &text) {

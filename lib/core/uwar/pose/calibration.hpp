@@ -27,10 +27,12 @@ struct Calibration {
   Calibration scaled_to(int new_width, int new_height) const;
 };
 
-// Reads an OpenCV FileStorage file (YAML/XML with camera_matrix, distortion_coefficients,
-// optional image_width/image_height) or a ROS camera_info YAML (camera_matrix: {rows, cols,
-// data: [...]}, distortion_coefficients, image_width, image_height). Throws uwar::Error
-// naming the file and the key for a missing/malformed file, key or a non-positive focal length.
+// Reads a file as OpenCV writes it (YAML/XML/JSON with camera_matrix and
+// distortion_coefficients as opencv-matrix, optional image_width/image_height) or a ROS
+// camera_info YAML (camera_matrix: {rows, cols, data: [...]}, distortion_coefficients,
+// image_width, image_height), with uwar's reader (uwar/storage_file.hpp). Throws uwar::Error
+// naming the file, the line and the key for a missing/malformed file, key or a non-positive
+// focal length.
 Calibration load_calibration(const std::string &path);
 
 // From values; distortion "k1,k2,p1,p2,k3" (fewer values allowed, the rest 0; "" = none).
