@@ -78,7 +78,9 @@ std::vector<std::string> load_detector_parameters(const std::string &path, cv::a
   cv::aruco::DetectorParameters p = params;
   std::vector<std::string> ignored;
   int read = 0;
-  for (const auto &[key, value] : root.fields) {
+  for (const auto &field_of_file : root.fields) {
+    const std::string &key = field_of_file.first;  // (not a structured binding: lambdas capture it below)
+    const StorageNode &value = field_of_file.second;
     const ArucoParameter *spec = nullptr;
     for (const ArucoParameter &a : aruco_parameters())
       if (key == a.key) spec = &a;
