@@ -45,7 +45,10 @@ struct UwArucoParams {
   // noise_factor x the lowest marker contrast (max - min). No marker last frame: no mask.
   bool feedback = true;
   double brightness_factor = 0.5;
-  double noise_factor = 0.5;
+  // 0.4, not 0.5: in env2's haze (docs/performance.md) the next-farther markers of an
+  // approach have less than half the lowest contrast of those found, and 0.5 masked 20 %
+  // of the markers found without a mask (98 against 124 of 2,687); 0.4 keeps 122.
+  double noise_factor = 0.4;
   // Fixed thresholds used when feedback is off (0 and 0: no mask at all).
   double fixed_brightness_threshold = 0.0;
   double fixed_noise_threshold = 0.0;
