@@ -324,6 +324,85 @@ TEST(UwArucoElement, RepeatedFramesSameMarkers) {
   for (GstBuffer *b : r.buffers) EXPECT_EQ(uwtest::markers_of(b).size(), 6u);
 }
 
+// The decoder samples the canonical marker image itself (nearest pixel, 0 outside the
+// frame) instead of calling warpPerspective, thresholds it with its own Otsu: the same
+// id, hamming distance and margin as that OpenCV path, on 400 random perspective views
+// of noisy markers, some reaching past the frame's edge.
+TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
+  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+  uwar::DecodeParams params;
+  uwar::MarkerDecoder decoder(dict, params);
+  cv::RNG rng(5);
+  const int ppc = params.pixels_per_cell, n = dict->markerSize + 2, side = n * ppc;
+  const int m = (int) std::lround(ppc * params.ignored_margin_per_cell), inner = ppc - 2 * m;
+  int decoded = 0;
+  for (int k = 0; k < 400; ++k) {
+    // A marker with a white quiet zone, warped by a random perspective into a grey, noisy frame.
+    cv::Mat marker, padded;
+    cv::aruco::drawMarker(dict, rng.uniform(0, 50), 80, marker, 1);
+    cv::copyMakeBorder(marker, padded, 20, 20, 20, 20, cv::BORDER_CONSTANT, cv::Scalar(255));
+    const cv::Point2f from[4] = {{20, 20}, {99, 20}, {99, 99}, {20, 99}};
+    std::array<cv::Point2f, 4> quad;
+    const float cx = rng.uniform(-20.f, 340.f), cy = rng.uniform(-20.f, 260.f), r = rng.uniform(12.f, 90.f);
+    for (int c = 0; c < 4; ++c) {
+      const double a = CV_PI / 2 * c + rng.uniform(-0.25, 0.25) + 0.3;
+      quad[c] = {cx + (float) (r * std::cos(a) * rng.uniform(0.7, 1.3)), cy + (float) (r * std::sin(a) * rng.uniform(0.7, 1.3))};
+    }
+    cv::Mat frame(240, 320, CV_8UC1, cv::Scalar(rng.uniform(60, 160)));
+    cv::Mat warped, mask;
+    const cv::Matx33d to_frame = cv::getPerspectiveTransform(from, quad.data());
+    cv::warpPerspective(padded, warped, to_frame, frame.size(), cv::INTER_LINEAR);
+    cv::warpPerspective(cv::Mat(padded.size(), CV_8UC1, cv::Scalar(255)), mask, to_frame, frame.size(), cv::INTER_NEAREST);
+    warped.copyTo(frame, mask);
+    cv::Mat noise(frame.size(), CV_16SC1);
+    rng.fill(noise, cv::RNG::NORMAL, 0, rng.uniform(0, 30));
+    frame.convertTo(frame, CV_16S);
+    frame += noise;
+    frame.convertTo(frame, CV_8U);
+
+    // OpenCV's way (what uwar did before).
+    const cv::Point2f dst[4] = {{0.f, 0.f}, {side - 1.f, 0.f}, {side - 1.f, side - 1.f}, {0.f, side - 1.f}};
+    cv::Mat canonical, thresh;
+    cv::warpPerspective(frame, canonical, cv::getPerspectiveTransform(quad.data(), dst), cv::Size(side, side), cv::INTER_NEAREST);
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(canonical, mean, stddev);
+    bool ok = stddev[0] >= params.min_otsu_stddev;
+    int id = -1, rotation = 0, hamming = 0;
+    double margin = 0;
+    if (ok) {
+      const double t = cv::threshold(canonical, thresh, 125, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+      cv::Mat bits(n, n, CV_8UC1);
+      double ws = 0, bs = 0;
+      int whites = 0, blacks = 0, border = 0;
+      for (int y = 0; y < n; ++y)
+        for (int x = 0; x < n; ++x) {
+          const cv::Rect cell(x * ppc + m, y * ppc + m, inner, inner);
+          const bool white = cv::countNonZero(thresh(cell)) > inner * inner / 2.0;
+          const double avg = cv::mean(canonical(cell))[0];
+          bits.at<uint8_t>(y, x) = white;
+          if (white) ws += avg - t, ++whites;
+          else bs += t - avg, ++blacks;
+          if (white && (x == 0 || y == 0 || x == n - 1 || y == n - 1)) ++border;
+        }
+      margin = std::max(0.0, std::min(whites ? ws / whites : 0.0, blacks ? bs / blacks : 0.0));
+      ok = border <= (int) (dict->markerSize * dict->markerSize * params.max_erroneous_border_rate);
+      const cv::Mat in = bits(cv::Rect(1, 1, n - 2, n - 2)).clone();
+      ok = ok && dict->identify(in, id, rotation, params.error_correction_rate);
+      if (ok) hamming = dict->getDistanceToId(in, id, true);
+    }
+    uwar::Decoded d;
+    auto q = quad;
+    ASSERT_EQ(decoder.decode(frame, q, d), ok) << "view " << k;
+    if (!ok) continue;
+    ++decoded;
+    EXPECT_EQ(d.id, id) << "view " << k;
+    EXPECT_EQ(d.hamming, hamming) << "view " << k;
+    EXPECT_NEAR(d.margin, margin, 1e-3) << "view " << k;
+    EXPECT_EQ(q[0], quad[(4 - rotation) % 4]) << "view " << k;
+  }
+  EXPECT_GT(decoded, 100);  // the comparison covers markers that decode, not only refusals
+}
+
 // The allocation-free matcher gives what cv::aruco::Dictionary::identify and
 // getDistanceToId give: the same id, rotation and distance, for every marker of six
 // dictionaries at four rotations with 0..4 flipped bits, and for random bit patterns.

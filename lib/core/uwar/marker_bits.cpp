@@ -1,6 +1,7 @@
 #include "uwar/marker_bits.hpp"
 
 #include <algorithm>
+#include <cfloat>
 #include <cmath>
 
 #include <opencv2/imgproc.hpp>
@@ -99,6 +100,32 @@ int DictionaryCodes::distance(const cv::Mat &bits, int id) const {
   return best;
 }
 
+// Otsu's threshold of a 256-bin histogram of n pixels, as cv::threshold(THRESH_OTSU)
+// computes it (the same sums in the same order).
+static int otsu_threshold(const int *hist, int n) {
+  const double scale = 1.0 / n;
+  double mu = 0;
+  for (int i = 0; i < 256; ++i) mu += i * (double) hist[i];
+  mu *= scale;
+  double mu1 = 0, q1 = 0, max_sigma = 0;
+  int max_val = 0;
+  for (int i = 0; i < 256; ++i) {
+    const double p_i = hist[i] * scale;
+    mu1 *= q1;
+    q1 += p_i;
+    const double q2 = 1.0 - q1;
+    if (std::min(q1, q2) < FLT_EPSILON || std::max(q1, q2) > 1.0 - FLT_EPSILON) continue;
+    mu1 = (mu1 + i * p_i) / q1;
+    const double mu2 = (mu - q1 * mu1) / q2;
+    const double sigma = q1 * q2 * (mu1 - mu2) * (mu1 - mu2);
+    if (sigma > max_sigma) {
+      max_sigma = sigma;
+      max_val = i;
+    }
+  }
+  return max_val;
+}
+
 bool MarkerDecoder::read_cells(const cv::Mat &gray, const std::array<cv::Point2f, 4> &quad,
                                float &margin) {
   const int n = dict_->markerSize + 2;  // one border cell on each side
@@ -106,12 +133,34 @@ bool MarkerDecoder::read_cells(const cv::Mat &gray, const std::array<cv::Point2f
   const int side = n * ppc;
   const cv::Point2f dst[4] = {{0.f, 0.f}, {side - 1.f, 0.f}, {side - 1.f, side - 1.f},
                               {0.f, side - 1.f}};
-  cv::warpPerspective(gray, canonical_, perspective(quad.data(), dst), cv::Size(side, side), cv::INTER_NEAREST);
-
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(canonical_, mean, stddev);
-  if (stddev[0] < params_.min_otsu_stddev) return false;
-  const double t = cv::threshold(canonical_, thresh_, 125, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+  // The canonical image sampled directly, nearest pixel, 0 outside the frame: what
+  // warpPerspective(INTER_NEAREST, BORDER_CONSTANT) gives, without its per-call set-up and
+  // allocations (it was most of the per-marker cost). Histogram and sums on the way.
+  const cv::Matx33d h = perspective(dst, quad.data());  // canonical -> image
+  canonical_.create(side, side, CV_8UC1);
+  int hist[256] = {0};
+  double sum = 0, sum_sq = 0;
+  for (int y = 0; y < side; ++y) {
+    uint8_t *row = canonical_.ptr<uint8_t>(y);
+    for (int x = 0; x < side; ++x) {
+      const double w = h(2, 0) * x + h(2, 1) * y + h(2, 2);
+      const double iw = w ? 1.0 / w : 0.0;
+      const double fx = (h(0, 0) * x + h(0, 1) * y + h(0, 2)) * iw, fy = (h(1, 0) * x + h(1, 1) * y + h(1, 2)) * iw;
+      uint8_t v = 0;
+      if (fx > -1.0 && fy > -1.0 && fx < gray.cols && fy < gray.rows) {  // no int overflow below
+        const int ix = cvRound(fx), iy = cvRound(fy);
+        if (ix >= 0 && iy >= 0 && ix < gray.cols && iy < gray.rows) v = gray.ptr<uint8_t>(iy)[ix];
+      }
+      row[x] = v;
+      ++hist[v];
+      sum += v;
+      sum_sq += (double) v * v;
+    }
+  }
+  const int total = side * side;
+  const double mean = sum / total, stddev = std::sqrt(std::max(0.0, sum_sq / total - mean * mean));
+  if (stddev < params_.min_otsu_stddev) return false;
+  const int t = otsu_threshold(hist, total);  // a pixel is white when above it
 
   const int m = static_cast<int>(std::lround(ppc * params_.ignored_margin_per_cell));
   const int inner = ppc - 2 * m;
@@ -120,9 +169,15 @@ bool MarkerDecoder::read_cells(const cv::Mat &gray, const std::array<cv::Point2f
   int whites = 0, blacks = 0;
   for (int y = 0; y < n; ++y) {
     for (int x = 0; x < n; ++x) {
-      const cv::Rect cell(x * ppc + m, y * ppc + m, inner, inner);
-      const double ones = cv::countNonZero(thresh_(cell));
-      const double avg = cv::mean(canonical_(cell))[0];
+      int ones = 0, cell_sum = 0;
+      for (int yy = y * ppc + m; yy < y * ppc + m + inner; ++yy) {
+        const uint8_t *row = canonical_.ptr<uint8_t>(yy);
+        for (int xx = x * ppc + m; xx < x * ppc + m + inner; ++xx) {
+          ones += row[xx] > t;
+          cell_sum += row[xx];
+        }
+      }
+      const double avg = inner > 0 ? (double) cell_sum / (inner * inner) : 0.0;
       const bool white = ones > inner * inner / 2.0;
       bits_.at<uint8_t>(y, x) = white ? 1 : 0;
       if (white) { white_sum += avg - t; ++whites; }

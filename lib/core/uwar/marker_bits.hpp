@@ -73,7 +73,7 @@ class MarkerDecoder {
   DecodeParams params_;
   DictionaryCodes codes_;
   // Scratch, reused from quad to quad.
-  cv::Mat canonical_, bits_, inner_, thresh_;
+  cv::Mat canonical_, bits_, inner_;
 };
 
 }  // namespace uwar
