@@ -155,6 +155,21 @@ TEST(FuzzSeeds, HandMadeSeedsParse) {
   EXPECT_FALSE(boards[0].planar);
   EXPECT_EQ(boards[1].family, "tag36h11");
   EXPECT_EQ(uwar::load_board_file(corpus("board_file", "board.xml"))[0].markers.count(5), 1u);
+  const auto json_boards = uwar::load_board_file(corpus("board_file", "board.json"));
+  EXPECT_EQ(json_boards[0].name, "villa");
+  EXPECT_EQ(json_boards[0].markers.size(), 2u);
+  for (const char *n : {"small.yml", "small.xml", "small.json"}) {
+    const auto dict = uwar::load_aruco_dictionary(corpus("dictionary_file", n));
+    EXPECT_EQ(dict->bytesList.rows, 2) << n;
+    EXPECT_EQ(dict->maxCorrectionBits, 1) << n;
+  }
+  for (const char *n : {"params.xml", "params.json"}) {
+    cv::aruco::DetectorParameters p;
+    EXPECT_TRUE(uwar::load_detector_parameters(corpus("params_file", n), p).empty()) << n;
+    EXPECT_EQ(p.adaptiveThreshWinSizeMin, 5) << n;
+    EXPECT_DOUBLE_EQ(p.adaptiveThreshConstant, 6.5) << n;
+    EXPECT_TRUE(p.detectInvertedMarker) << n;
+  }
   const uwar::Model cube = uwar::load_obj(corpus("model_file", "cube.obj"));
   EXPECT_EQ(cube.vertices.size(), 8u);
   EXPECT_EQ(cube.faces.size(), 5u);
