@@ -13,6 +13,7 @@
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/marker_bits.hpp"
+#include "uwar/polygon.hpp"
 #include "uwar/uwaruco_detector.hpp"
 
 namespace {
@@ -401,6 +402,40 @@ TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
     EXPECT_EQ(q[0], quad[(4 - rotation) % 4]) << "view " << k;
   }
   EXPECT_GT(decoded, 100);  // the comparison covers markers that decode, not only refusals
+}
+
+// uwaruco's polygon simplification gives cv::approxPolyDP's polygons point for point, on
+// every contour of thresholded noise and of rendered markers, at several accuracies.
+TEST(ApproxClosedPolygon, SameAsOpenCV) {
+  cv::RNG rng(3);
+  std::vector<cv::Point> mine, theirs;
+  std::vector<std::pair<int, int>> stack;
+  size_t compared = 0, long_ones = 0;
+  for (int k = 0; k < 60; ++k) {
+    cv::Mat img(120 + k, 160, CV_8UC1);
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(img, img, cv::Size(0, 0), 1 + k % 7);
+    if (k % 3 == 0) {  // markers too: straight edges, right angles
+      cv::Mat marker;
+      cv::aruco::drawMarker(uwar::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
+      marker.copyTo(img(cv::Rect(10, 10, marker.cols, marker.rows)));
+    }
+    cv::Mat binary;
+    cv::adaptiveThreshold(img, binary, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, 7 + 2 * (k % 9), 2);
+    std::vector<std::vector<cv::Point>> contours;
+    cv::findContours(binary, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+    for (const auto &c : contours) {
+      for (double eps : {0.5, 1.0, 0.03 * c.size(), 0.1 * c.size()}) {
+        cv::approxPolyDP(c, theirs, eps, true);
+        uwar::approx_closed_polygon(c, eps, mine, stack);
+        ASSERT_EQ(mine, theirs) << "image " << k << ", contour of " << c.size() << " points, eps " << eps;
+        ++compared;
+      }
+      long_ones += c.size() > 136;
+    }
+  }
+  EXPECT_GT(compared, 10000u);
+  EXPECT_GT(long_ones, 100u);  // the lengths at which OpenCV allocates are covered
 }
 
 // The allocation-free matcher gives what cv::aruco::Dictionary::identify and

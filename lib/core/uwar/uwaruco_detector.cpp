@@ -1,5 +1,8 @@
 #include "uwar/uwaruco_detector.hpp"
 
+#include "uwar/polygon.hpp"
+#include <opencv2/imgproc/imgproc_c.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -133,7 +136,13 @@ void UwArucoDetector::build_mask(const cv::Mat &gray, const UwArucoFeedback &fb,
 
 // Foreground = at most the window's mean minus the constant (ArUco's inverted
 // ADAPTIVE_THRESH_MEAN_C, done with one box filter and vectorised compares).
+void UwArucoDetector::StorageDeleter::operator()(CvMemStorage *s) const { cvReleaseMemStorage(&s); }
+
 void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool masked) {
+  if (bordered_.rows != gray.rows + 2 || bordered_.cols != gray.cols + 2) {
+    bordered_ = cv::Mat::zeros(gray.rows + 2, gray.cols + 2, CV_8UC1);
+    binary_ = bordered_(cv::Rect(1, 1, gray.cols, gray.rows));
+  }
   cv::blur(gray, mean_, cv::Size(window, window), cv::Point(-1, -1), cv::BORDER_REPLICATE);
   cv::subtract(mean_, cv::Scalar(params_.threshold_constant), mean_);
   cv::compare(gray, mean_, binary_, cv::CMP_LE);
@@ -146,11 +155,26 @@ void UwArucoDetector::collect_candidates(const cv::Mat &gray, float to_full) {
   const double min_perimeter = params_.min_marker_perimeter_rate * side;
   const double max_perimeter = params_.max_marker_perimeter_rate * side;
   const float d = static_cast<float>(params_.min_distance_to_border);
-  cv::findContours(binary_, contours_, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
-  for (const auto &c : contours_) {
-    const double n = static_cast<double>(c.size());
+  if (!storage_) storage_.reset(cvCreateMemStorage(0));
+  cvClearMemStorage(storage_.get());  // keeps its blocks for the next pass
+  CvMat image = cvMat(bordered_);
+  CvSeq *first = nullptr;
+  // As cv::findContours(binary_, RETR_LIST, CHAIN_APPROX_NONE): its frame is bordered_'s
+  // (offset -1), its contours come in the same order (cvTreeToNodeSeq).
+  cvFindContours(&image, storage_.get(), &first, sizeof(CvContour), CV_RETR_LIST, CV_CHAIN_APPROX_NONE, cvPoint(-1, -1));
+  if (!first) return;
+  CvSeq *all = cvTreeToNodeSeq(first, sizeof(CvSeq), storage_.get());
+  CvSeqReader reader;
+  cvStartReadSeq(all, &reader);
+  for (int k = 0; k < all->total; ++k) {
+    CvSeq *seq = nullptr;
+    CV_READ_SEQ_ELEM(seq, reader);
+    const double n = static_cast<double>(seq->total);
     if (n < min_perimeter || n > max_perimeter) continue;
-    cv::approxPolyDP(c, approx_, n * params_.polygonal_approx_accuracy_rate, true);
+    contour_.resize(seq->total);
+    cvCvtSeqToArray(seq, contour_.data());
+    const std::vector<cv::Point> &c = contour_;
+    approx_closed_polygon(c, n * params_.polygonal_approx_accuracy_rate, approx_, approx_stack_);
     if (approx_.size() != 4 || !cv::isContourConvex(approx_)) continue;
     const double min_side = n * params_.min_corner_distance_rate;
     bool ok = true;

@@ -8,10 +8,13 @@
 #pragma once
 
 #include <array>
+#include <memory>
 #include <vector>
 
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
+
+struct CvMemStorage;
 
 #include "uwar/marker.hpp"
 #include "uwar/marker_bits.hpp"
@@ -122,9 +125,20 @@ class UwArucoDetector final : public MarkerDetector {
   // Scratch reused across frames (reallocated only when the frame size changes).
   cv::Mat block_min_, block_max_, block_min_e_, block_max_d_, block_mask_, mask_;
   cv::Mat row_min_, row_max_;
-  cv::Mat search_, mean_, binary_;
-  std::vector<std::vector<cv::Point>> contours_;
+  cv::Mat search_, mean_;
+  // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
+  // interior, which the passes write.
+  cv::Mat bordered_, binary_;
+  // OpenCV's contour search through its C interface on a storage kept across frames: the
+  // same search cv::findContours does, without its per-call bordered copy, storage and
+  // vector per contour (281 allocations per 1080p frame, the most of the detector's).
+  struct StorageDeleter {
+    void operator()(CvMemStorage *s) const;
+  };
+  std::unique_ptr<CvMemStorage, StorageDeleter> storage_;
+  std::vector<cv::Point> contour_;
   std::vector<cv::Point> approx_;
+  std::vector<std::pair<int, int>> approx_stack_;
   std::vector<Candidate> candidates_;
   std::vector<Found> found_;
   std::vector<std::pair<float, int>> out_area_;  // area and order of each output's quad
