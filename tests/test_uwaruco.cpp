@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/alloc_free.hpp"
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/marker_bits.hpp"
@@ -436,6 +437,67 @@ TEST(ApproxClosedPolygon, SameAsOpenCV) {
   }
   EXPECT_GT(compared, 10000u);
   EXPECT_GT(long_ones, 100u);  // the lengths at which OpenCV allocates are covered
+}
+
+// uwaruco's per-frame image operations, re-done without heap allocation
+// (uwar/alloc_free.hpp), against the OpenCV calls they replace, on noise and marker images
+// of odd and even sizes.
+TEST(AllocFree, SameAsOpenCV) {
+  cv::RNG rng(9);
+  std::vector<int> colsum;
+  std::vector<float> patch;
+  cv::Mat mine, theirs, tmp;
+  for (int k = 0; k < 12; ++k) {
+    cv::Mat img(37 + 2 * k, 64 + 2 * k, CV_8UC1);  // even sizes, for halve_area
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+    if (k % 2) cv::GaussianBlur(img, img, cv::Size(0, 0), 2);
+    if (img.rows % 2) img = img.rowRange(0, img.rows - 1).clone();  // (OpenCV reads beyond a ROI)
+    for (int w : {1, 3, 5, 9, 15, 17, 19, 35, 39, 69, 99}) {
+      uwar::box_mean(img, w, mine, colsum);
+      cv::blur(img, theirs, cv::Size(w, w), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "box " << w << " on image " << k;
+    }
+    uwar::halve_area(img, mine);
+    cv::resize(img, theirs, cv::Size(img.cols / 2, img.rows / 2), 0, 0, cv::INTER_AREA);
+    ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "halve on image " << k;
+    for (int r : {1, 2, 3}) {
+      uwar::square_min(img, r, mine, tmp);
+      cv::erode(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
+      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "min " << r;
+      uwar::square_max(img, r, mine, tmp);
+      cv::dilate(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
+      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "max " << r;
+    }
+  }
+  // Corners: a rendered marker, blurred and noisy, its corners moved up to 2 px; also some
+  // within the window of the image edge.
+  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+  double worst = 0;
+  int moved = 0;
+  for (int k = 0; k < 40; ++k) {
+    cv::Mat marker, frame(160, 200, CV_8UC1, cv::Scalar(200));
+    cv::aruco::drawMarker(dict, k, 80 + k, marker, 1);
+    const int x0 = k % 4 == 0 ? 1 : 40, y0 = k % 4 == 0 ? 2 : 30;
+    marker.copyTo(frame(cv::Rect(x0, y0, marker.cols, marker.rows)));
+    cv::GaussianBlur(frame, frame, cv::Size(0, 0), 0.8 + 0.05 * k);
+    const float s = (float) marker.cols;
+    std::vector<cv::Point2f> start = {{x0 - 0.5f, y0 - 0.5f}, {x0 + s - 0.5f, y0 - 0.5f}, {x0 + s - 0.5f, y0 + s - 0.5f},
+                                      {x0 - 0.5f, y0 + s - 0.5f}};
+    for (auto &p : start) p += cv::Point2f(rng.uniform(-2.f, 2.f), rng.uniform(-2.f, 2.f));
+    for (int half : {2, 3, 5}) {
+      const cv::TermCriteria crit(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS, 30, 0.01);
+      std::vector<cv::Point2f> a = start, b = start;
+      uwar::corner_subpix(frame, a, half, crit, patch);
+      cv::cornerSubPix(frame, b, cv::Size(half, half), cv::Size(-1, -1), crit);
+      for (int c = 0; c < 4; ++c) {
+        worst = std::max(worst, (double) cv::norm(a[c] - b[c]));
+        moved += cv::norm(b[c] - start[c]) > 0.1;
+      }
+    }
+  }
+  RecordProperty("corner_subpix_worst_px", std::to_string(worst));
+  EXPECT_LT(worst, 1e-3) << "largest distance from cv::cornerSubPix's corner";
+  EXPECT_GT(moved, 200);  // the refinement did move the corners
 }
 
 // The allocation-free matcher gives what cv::aruco::Dictionary::identify and

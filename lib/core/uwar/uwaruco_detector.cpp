@@ -1,5 +1,6 @@
 #include "uwar/uwaruco_detector.hpp"
 
+#include "uwar/alloc_free.hpp"
 #include "uwar/polygon.hpp"
 #include <opencv2/imgproc/imgproc_c.h>
 
@@ -8,6 +9,7 @@
 #include <cstring>
 #include <string>
 
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
 namespace uwar {
@@ -63,6 +65,9 @@ UwArucoDetector::UwArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict, const UwAr
             std::to_string(params_.max_marker_perimeter_rate) + ")");
   check(params_.subpix_window_rate > 0, "subpix window rate must be positive");
   decoder_ = MarkerDecoder(dict_, params_.decode);
+  cv::Mat ramp(1, 256, CV_8UC1);
+  for (int v = 0; v < 256; ++v) ramp.data[v] = (uint8_t) v;
+  cv::subtract(ramp, cv::Scalar(params_.threshold_constant), threshold_lut_);
   reset();
 }
 
@@ -108,10 +113,8 @@ void UwArucoDetector::build_mask(const cv::Mat &gray, const UwArucoFeedback &fb,
   }
   if (params_.mask_radius > 0) {
     // Default 3x3 kernel applied mask_radius times: a (2r+1)^2 square of blocks.
-    cv::erode(block_min_, block_min_e_, cv::Mat(), cv::Point(-1, -1), params_.mask_radius,
-              cv::BORDER_REPLICATE);
-    cv::dilate(block_max_, block_max_d_, cv::Mat(), cv::Point(-1, -1), params_.mask_radius,
-               cv::BORDER_REPLICATE);
+    square_min(block_min_, params_.mask_radius, block_min_e_, block_tmp_);
+    square_max(block_max_, params_.mask_radius, block_max_d_, block_tmp_);
   } else {
     block_min_.copyTo(block_min_e_);
     block_max_.copyTo(block_max_d_);
@@ -143,10 +146,37 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
     bordered_ = cv::Mat::zeros(gray.rows + 2, gray.cols + 2, CV_8UC1);
     binary_ = bordered_(cv::Rect(1, 1, gray.cols, gray.rows));
   }
-  cv::blur(gray, mean_, cv::Size(window, window), cv::Point(-1, -1), cv::BORDER_REPLICATE);
-  cv::subtract(mean_, cv::Scalar(params_.threshold_constant), mean_);
-  cv::compare(gray, mean_, binary_, cv::CMP_LE);
-  if (masked) cv::bitwise_and(binary_, mask_, binary_);
+  // cv::blur, cv::subtract(constant), cv::compare(CMP_LE) and the mask's AND in one pass,
+  // with the same results: a whole constant subtracts with saturation (vectorised), any
+  // other through a table made by cv::subtract itself.
+  box_mean(gray, window, mean_, colsum_);
+  const double c = params_.threshold_constant;
+  const bool whole = c == std::floor(c) && std::fabs(c) <= 255;
+  const int ci = static_cast<int>(c);
+  const uint8_t *lut = threshold_lut_.ptr<uint8_t>();
+  for (int y = 0; y < gray.rows; ++y) {
+    const uint8_t *g = gray.ptr<uint8_t>(y), *m = mean_.ptr<uint8_t>(y);
+    const uint8_t *k = masked ? mask_.ptr<uint8_t>(y) : nullptr;
+    uint8_t *b = binary_.ptr<uint8_t>(y);
+    const int n = gray.cols;
+    int x = 0;
+#if CV_SIMD128
+    if (whole) {  // saturating 8-bit subtraction (or addition of a negative constant), compare, AND
+      const cv::v_uint8x16 vc = cv::v_setall_u8((uint8_t) std::abs(ci));
+      const cv::v_uint8x16 all = cv::v_setall_u8(255);
+      for (; x + 16 <= n; x += 16) {
+        const cv::v_uint8x16 mv = cv::v_load(m + x);
+        const cv::v_uint8x16 t = ci >= 0 ? mv - vc : mv + vc;
+        const cv::v_uint8x16 on = cv::v_load(g + x) <= t;
+        cv::v_store(b + x, on & (k ? cv::v_load(k + x) : all));
+      }
+    }
+#endif
+    for (; x < n; ++x) {
+      const int t = whole ? std::min(std::max(m[x] - ci, 0), 255) : lut[m[x]];
+      b[x] = (g[x] <= t && (!k || k[x])) ? 255 : 0;
+    }
+  }
 }
 
 void UwArucoDetector::collect_candidates(const cv::Mat &gray, float to_full) {
@@ -262,7 +292,7 @@ void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, floa
     if (cell < params_.subpix_min_cell) continue;
     const int half = std::max(2, static_cast<int>(std::lround(params_.subpix_window_rate * cell)));
     refine_.assign(m.corners.begin(), m.corners.end());
-    cv::cornerSubPix(gray, refine_, cv::Size(half, half), cv::Size(-1, -1), criteria);
+    corner_subpix(gray, refine_, half, criteria, subpix_patch_);
     // A corner that moved further than the contour's own error slid along an edge or onto
     // the next cell's corner (small markers, blur, JPEG blocks): keep the contour's.
     const double max_shift = params_.subpix_max_shift * to_full;
@@ -316,9 +346,10 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
   cv::Mat search = gray;
   if (params_.max_search_side > 0 && side > params_.max_search_side) {
     const double f = params_.max_search_side / static_cast<double>(side);
-    cv::resize(gray, search_, cv::Size(std::max(8, static_cast<int>(std::lround(gray.cols * f))),
-                                       std::max(8, static_cast<int>(std::lround(gray.rows * f)))),
-               0, 0, cv::INTER_AREA);
+    const cv::Size size(std::max(8, static_cast<int>(std::lround(gray.cols * f))),
+                        std::max(8, static_cast<int>(std::lround(gray.rows * f))));
+    if (size.width * 2 == gray.cols && size.height * 2 == gray.rows) halve_area(gray, search_);  // 1080p
+    else cv::resize(gray, search_, size, 0, 0, cv::INTER_AREA);
     search = search_;
   }
   const float to_full = static_cast<float>(gray.cols) / search.cols;

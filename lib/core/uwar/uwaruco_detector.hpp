@@ -124,7 +124,10 @@ class UwArucoDetector final : public MarkerDetector {
 
   // Scratch reused across frames (reallocated only when the frame size changes).
   cv::Mat block_min_, block_max_, block_min_e_, block_max_d_, block_mask_, mask_;
-  cv::Mat row_min_, row_max_;
+  cv::Mat row_min_, row_max_, block_tmp_;
+  cv::Mat threshold_lut_;  // v -> v - threshold_constant, saturated, as cv::subtract does
+  std::vector<int> colsum_;
+  std::vector<float> subpix_patch_;
   cv::Mat search_, mean_;
   // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
   // interior, which the passes write.

@@ -1,0 +1,33 @@
+// OpenCV operations the detectors call on every frame, re-done so that they allocate
+// nothing once their outputs and scratch have the frame's size: OpenCV's versions build
+// filter engines, borders and buffers on the heap per call (docs/performance.md, "Heap
+// allocations"). Each gives what the OpenCV call named gives (tests/test_uwaruco.cpp).
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace uwar {
+
+// cv::blur(src, dst, {k, k}, {-1, -1}, BORDER_REPLICATE) for CV_8UC1 and odd k: the box
+// sum divided by k*k, rounded (OpenCV 4.6 rounds exactly; tested on every sum for k 3, 5,
+// 9, 15). Unlike OpenCV on a ROI, it never reads outside src. colsum is scratch.
+void box_mean(const cv::Mat &src, int k, cv::Mat &dst, std::vector<int> &colsum);
+
+// cv::resize(src, dst, {src.cols / 2, src.rows / 2}, 0, 0, INTER_AREA) for CV_8UC1 of even
+// width and height: each pixel the rounded mean of its 2x2 block.
+void halve_area(const cv::Mat &src, cv::Mat &dst);
+
+// cv::erode / cv::dilate(src, dst, 3x3, iterations = r, BORDER_REPLICATE) for CV_8UC1:
+// the minimum / maximum over the (2r+1)^2 square, clamped at the edges. tmp is scratch.
+void square_min(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp);
+void square_max(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp);
+
+// cv::cornerSubPix(gray, corners, {half, half}, {-1, -1}, criteria) for CV_8UC1: the same
+// iteration (Gaussian-weighted gradients of a bilinear patch around each corner, replicated
+// at the image edges) in double precision; patch is scratch.
+void corner_subpix(const cv::Mat &gray, std::vector<cv::Point2f> &corners, int half, const cv::TermCriteria &criteria,
+                   std::vector<float> &patch);
+
+}  // namespace uwar
