@@ -16,6 +16,7 @@ uwar_core_sources = files(
   'core/uwar/aruco_parameters.cpp',
   'core/uwar/storage_file.cpp',
   'core/uwar/polygon.cpp',
+  'core/uwar/contours.cpp',
   'core/uwar/alloc_free.cpp',
   'core/uwar/marker_bits.cpp',
   'core/uwar/aruco_detector.cpp',

@@ -12,6 +12,7 @@
 #include "testutil.h"
 #include "uwar/alloc_free.hpp"
 #include "uwar/aruco_detector.hpp"
+#include "uwar/contours.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/marker_bits.hpp"
 #include "uwar/polygon.hpp"
@@ -403,6 +404,41 @@ TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
     EXPECT_EQ(q[0], quad[(4 - rotation) % 4]) << "view " << k;
   }
   EXPECT_GT(decoded, 100);  // the comparison covers markers that decode, not only refusals
+}
+
+// uwaruco's border following gives cv::findContours(RETR_LIST, CHAIN_APPROX_NONE)'s
+// contours point for point and in its order, on thresholded noise, markers, single pixels,
+// one-pixel lines and nested holes, foreground touching the image edge included.
+TEST(ContourFinder, SameAsOpenCV) {
+  cv::RNG rng(21);
+  uwar::ContourFinder finder;
+  cv::Mat bordered;
+  size_t compared = 0;
+  for (int k = 0; k < 80; ++k) {
+    cv::Mat img(20 + k, 30 + 2 * k, CV_8UC1);
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+    if (k % 4 != 3) cv::GaussianBlur(img, img, cv::Size(0, 0), 0.5 + k % 5);
+    cv::Mat binary;
+    cv::adaptiveThreshold(img, binary, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, 3 + 2 * (k % 6), 1);
+    if (k % 5 == 0) {  // a marker, lines and lone pixels
+      cv::Mat marker;
+      cv::aruco::drawMarker(uwar::aruco_dictionary("DICT_6X6_50"), k % 50, 16, marker, 1);
+      cv::Mat(255 - marker).copyTo(binary(cv::Rect(2, 2, 16, 16)));
+      cv::line(binary, cv::Point(0, binary.rows - 1), cv::Point(binary.cols - 1, 0), cv::Scalar(255), 1);
+      for (int i = 0; i < 10; ++i) binary.at<uint8_t>(rng.uniform(0, binary.rows), rng.uniform(0, binary.cols)) = 255;
+    }
+    std::vector<std::vector<cv::Point>> theirs;
+    cv::findContours(binary.clone(), theirs, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
+    cv::copyMakeBorder(binary, bordered, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    finder.find(bordered);
+    ASSERT_EQ(finder.size(), theirs.size()) << "image " << k;
+    for (size_t i = 0; i < theirs.size(); ++i) {
+      const std::vector<cv::Point> mine(finder.points(i), finder.points(i) + finder.length(i));
+      ASSERT_EQ(mine, theirs[i]) << "image " << k << ", contour " << i;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 5000u);
 }
 
 // uwaruco's polygon simplification gives cv::approxPolyDP's polygons point for point, on

@@ -4,11 +4,10 @@
 
 namespace uwar {
 
-void approx_closed_polygon(const std::vector<cv::Point> &c, double eps, std::vector<cv::Point> &out,
+void approx_closed_polygon(const cv::Point *c, int n, double eps, std::vector<cv::Point> &out,
                            std::vector<std::pair<int, int>> &stack) {
   out.clear();
   stack.clear();
-  const int n = static_cast<int>(c.size());
   if (n == 0) return;
   const double eps2 = eps * eps;
   auto next = [n](int i) { return i + 1 == n ? 0 : i + 1; };

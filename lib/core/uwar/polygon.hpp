@@ -13,7 +13,11 @@ namespace uwar {
 // What cv::approxPolyDP(contour, out, eps, closed=true) gives, point for point (tested):
 // the same start (three passes to the farthest point), splits and final removal of points
 // on nearly straight runs. `stack` is scratch.
-void approx_closed_polygon(const std::vector<cv::Point> &contour, double eps, std::vector<cv::Point> &out,
+void approx_closed_polygon(const cv::Point *contour, int count, double eps, std::vector<cv::Point> &out,
                            std::vector<std::pair<int, int>> &stack);
+inline void approx_closed_polygon(const std::vector<cv::Point> &contour, double eps, std::vector<cv::Point> &out,
+                                  std::vector<std::pair<int, int>> &stack) {
+  approx_closed_polygon(contour.data(), static_cast<int>(contour.size()), eps, out, stack);
+}
 
 }  // namespace uwar

@@ -1,9 +1,8 @@
 #include "uwar/uwaruco_detector.hpp"
 
 #include "uwar/alloc_free.hpp"
+#include "uwar/contours.hpp"
 #include "uwar/polygon.hpp"
-#include <opencv2/imgproc/imgproc_c.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -139,8 +138,6 @@ void UwArucoDetector::build_mask(const cv::Mat &gray, const UwArucoFeedback &fb,
 
 // Foreground = at most the window's mean minus the constant (ArUco's inverted
 // ADAPTIVE_THRESH_MEAN_C, done with one box filter and vectorised compares).
-void UwArucoDetector::StorageDeleter::operator()(CvMemStorage *s) const { cvReleaseMemStorage(&s); }
-
 void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool masked) {
   if (bordered_.rows != gray.rows + 2 || bordered_.cols != gray.cols + 2) {
     bordered_ = cv::Mat::zeros(gray.rows + 2, gray.cols + 2, CV_8UC1);
@@ -185,26 +182,13 @@ void UwArucoDetector::collect_candidates(const cv::Mat &gray, float to_full) {
   const double min_perimeter = params_.min_marker_perimeter_rate * side;
   const double max_perimeter = params_.max_marker_perimeter_rate * side;
   const float d = static_cast<float>(params_.min_distance_to_border);
-  if (!storage_) storage_.reset(cvCreateMemStorage(0));
-  cvClearMemStorage(storage_.get());  // keeps its blocks for the next pass
-  CvMat image = cvMat(bordered_);
-  CvSeq *first = nullptr;
-  // As cv::findContours(binary_, RETR_LIST, CHAIN_APPROX_NONE): its frame is bordered_'s
-  // (offset -1), its contours come in the same order (cvTreeToNodeSeq).
-  cvFindContours(&image, storage_.get(), &first, sizeof(CvContour), CV_RETR_LIST, CV_CHAIN_APPROX_NONE, cvPoint(-1, -1));
-  if (!first) return;
-  CvSeq *all = cvTreeToNodeSeq(first, sizeof(CvSeq), storage_.get());
-  CvSeqReader reader;
-  cvStartReadSeq(all, &reader);
-  for (int k = 0; k < all->total; ++k) {
-    CvSeq *seq = nullptr;
-    CV_READ_SEQ_ELEM(seq, reader);
-    const double n = static_cast<double>(seq->total);
+  contours_.find(bordered_);  // (overwrites bordered_: each pass writes it anew)
+  for (size_t k = 0; k < contours_.size(); ++k) {
+    const cv::Point *c = contours_.points(k);
+    const int count = contours_.length(k);
+    const double n = static_cast<double>(count);
     if (n < min_perimeter || n > max_perimeter) continue;
-    contour_.resize(seq->total);
-    cvCvtSeqToArray(seq, contour_.data());
-    const std::vector<cv::Point> &c = contour_;
-    approx_closed_polygon(c, n * params_.polygonal_approx_accuracy_rate, approx_, approx_stack_);
+    approx_closed_polygon(c, count, n * params_.polygonal_approx_accuracy_rate, approx_, approx_stack_);
     if (approx_.size() != 4 || !cv::isContourConvex(approx_)) continue;
     const double min_side = n * params_.min_corner_distance_rate;
     bool ok = true;

@@ -8,14 +8,12 @@
 #pragma once
 
 #include <array>
-#include <memory>
 #include <vector>
 
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
-struct CvMemStorage;
-
+#include "uwar/contours.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/marker_bits.hpp"
 
@@ -132,14 +130,9 @@ class UwArucoDetector final : public MarkerDetector {
   // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
   // interior, which the passes write.
   cv::Mat bordered_, binary_;
-  // OpenCV's contour search through its C interface on a storage kept across frames: the
-  // same search cv::findContours does, without its per-call bordered copy, storage and
-  // vector per contour (281 allocations per 1080p frame, the most of the detector's).
-  struct StorageDeleter {
-    void operator()(CvMemStorage *s) const;
-  };
-  std::unique_ptr<CvMemStorage, StorageDeleter> storage_;
-  std::vector<cv::Point> contour_;
+  // Contours as cv::findContours(RETR_LIST, CHAIN_APPROX_NONE) finds them, in buffers kept
+  // across frames (OpenCV's allocated 281 times per 1080p frame).
+  ContourFinder contours_;
   std::vector<cv::Point> approx_;
   std::vector<std::pair<int, int>> approx_stack_;
   std::vector<Candidate> candidates_;
