@@ -12,6 +12,7 @@
 #include "uwar/aruco_parameters.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/marker.hpp"
+#include "uwar/pose/calibration.hpp"
 #include "uwar/storage_file.hpp"
 
 namespace {
@@ -53,6 +54,9 @@ TEST(StorageFile, ReadsWhatOpenCvWrites) {
       fs << "camera_matrix" << k << "distortion_coefficients" << d;
       fs << "corners" << "[" << std::vector<double>{0.5, -0.5, 0} << std::vector<double>{1, 2, 3} << "]";
       fs << "board" << "{" << "id" << 7 << "name" << "a: b # c" << "}";
+      fs << "rvecs" << std::vector<cv::Mat>{k, d};  // tagged list entries
+      fs << "quote" << "He said \"hi\" #1";
+      fs << "empty" << cv::Mat();
     }
     const StorageNode root = uwar::read_storage_file(path, "test file");
     ASSERT_TRUE(root.is_map()) << ext;
@@ -72,6 +76,12 @@ TEST(StorageFile, ReadsWhatOpenCvWrites) {
     ASSERT_EQ(corners->items.size(), 2u) << ext;
     EXPECT_EQ(numbers(corners->items[1]), (std::vector<double>{1, 2, 3})) << ext;
     EXPECT_EQ(root.find("board")->find("name")->text, "a: b # c") << ext;
+    const StorageNode *rvecs = root.find("rvecs");
+    ASSERT_TRUE(rvecs && rvecs->is_sequence() && rvecs->items.size() == 2) << ext;
+    EXPECT_EQ(rvecs->items[1].type, "opencv-matrix") << ext;
+    EXPECT_EQ(numbers(*rvecs->items[1].find("data")), std::vector<double>(d.begin<double>(), d.end<double>())) << ext;
+    EXPECT_EQ(root.find("quote")->text, "He said \"hi\" #1") << ext;
+    EXPECT_TRUE(root.find("empty")) << ext;
     std::remove(path.c_str());
   }
 }
@@ -89,7 +99,9 @@ TEST(StorageFile, HandWrittenYaml) {
       "- - nested\n"
       "  - list\n"
       "empty:\n"
-      "url: http://x/y#z\n");
+      "url: http://x/y#z\n"
+      "villa: 'Villa ''B'' #2'  # quotes doubled, then a comment\n"
+      "emoji: \"\\ud83d\\ude00\"\n");
   const StorageNode &boards = *r.find("boards");
   ASSERT_EQ(boards.items.size(), 2u);
   EXPECT_EQ(boards.items[0].find("name")->text, "it's");
@@ -101,6 +113,8 @@ TEST(StorageFile, HandWrittenYaml) {
   EXPECT_EQ(boards.items[1].items[1].text, "list");
   EXPECT_EQ(r.find("empty")->kind, StorageNode::Kind::Empty);
   EXPECT_EQ(r.find("url")->text, "http://x/y#z");
+  EXPECT_EQ(r.find("villa")->text, "Villa 'B' #2");
+  EXPECT_EQ(r.find("emoji")->text, "\xf0\x9f\x98\x80");  // a JSON surrogate pair, U+1F600
 }
 
 TEST(StorageFile, NumbersAreUnquotedAndFinite) {
@@ -177,6 +191,13 @@ TEST(StorageFile, NestingAndSizeAreBounded) {
   for (int i = 0; i < 100; ++i) block += std::string(i, ' ') + "k:\n";
   EXPECT_NE(error_of(block).find("nested deeper than 64 levels"), std::string::npos);
   EXPECT_NE(error_of(std::string(uwar::kMaxStorageFileBytes + 1, ' ')).find("is larger than 8 MB"), std::string::npos);
+  // Values are bounded too: memory stays small whatever fits in 8 MB.
+  std::string many = "a: [";
+  for (size_t i = 0; i <= uwar::kMaxStorageValues; ++i) many += "0,";
+  EXPECT_NE(error_of(many + "0]\n").find("holds more than 300000 values"), std::string::npos);
+  std::string lines;
+  for (size_t i = 0; i <= uwar::kMaxStorageValues; ++i) lines += "-\n";
+  EXPECT_NE(error_of(lines).find("holds more than 300000 lines"), std::string::npos);
   const std::string dir = ::testing::TempDir();
   try {
     uwar::read_storage_file(dir, "test file");
@@ -201,6 +222,34 @@ TEST(StorageFile, OpenCvSampleFilesRead) {
   const auto dict = uwar::load_aruco_dictionary(uwtest::data_path("markers/opencv/tutorial_dict.yml"));
   EXPECT_EQ(dict->bytesList.rows, 35);
   EXPECT_EQ(dict->markerSize, 6);
+}
+
+TEST(StorageFile, CalibrationOfAnotherDistortionModelIsRefused) {
+  const std::string path = tmp("calib-model.yaml");
+  auto error_for = [&](const std::string &text) {
+    FILE *f = std::fopen(path.c_str(), "w");
+    std::fputs(text.c_str(), f);
+    std::fclose(f);
+    try {
+      uwar::load_calibration(path);
+    } catch (const uwar::Error &e) {
+      return std::string(e.what());
+    }
+    return std::string("(no uwar::Error)");
+  };
+  const std::string k = "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n";
+  EXPECT_NE(error_for(k + "distortion_model: equidistant\ndistortion_coefficients: {rows: 1, cols: 4, data: [0.1, 0, 0, 0]}\n")
+                .find("line 2: distortion_model 'equidistant' is not supported"),
+            std::string::npos);
+  EXPECT_NE(error_for(k + "distortion_coefficients: {rows: 1, cols: 8, data: [0.1, 0, 0, 0, 0, 0.2, 0, 0]}\n")
+                .find("coefficient 6 is 0.2"),
+            std::string::npos);
+  EXPECT_EQ(error_for(k + "distortion_coefficients: {rows: 1, cols: 8, data: [0.1, 0, 0, 0, 0, 0, 0, 0]}\n"), "(no uwar::Error)");
+  EXPECT_EQ(error_for(k + "distortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 0, data: []}\n"), "(no uwar::Error)");
+  EXPECT_NE(error_for("camera_matrix: {rows: 3, cols: 3, data: [\"500\", 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+                      "distortion_coefficients: []\n").find("('500' is not: it is quoted, a text)"),
+            std::string::npos);
+  std::remove(path.c_str());
 }
 
 TEST(StorageFile, ParameterValuesKeepTheirRanges) {

@@ -13,7 +13,8 @@ inline int clamp_index(int i, int n) { return i < 0 ? 0 : i >= n ? n - 1 : i; }
 }  // namespace
 
 void box_mean(const cv::Mat &src, int k, cv::Mat &dst, std::vector<int> &scratch) {
-  CV_Assert(src.type() == CV_8UC1 && k >= 1 && k % 2 == 1);
+  // (k up to 2049 keeps 2 * sum + area within int; not in place: rows are read after others are written)
+  CV_Assert(src.type() == CV_8UC1 && k >= 1 && k % 2 == 1 && k <= 2049 && dst.data != src.data);
   const int W = src.cols, H = src.rows, r = k / 2, area = k * k, pad = r + 1;
   dst.create(H, W, CV_8UC1);
   // scratch: column sums of the k rows around the current one, replicated pad columns

@@ -95,9 +95,10 @@ std::vector<std::string> load_detector_parameters(const std::string &path, cv::a
       double v = 0;
       const bool is_bool_word = value.is_scalar() && !value.quoted && (value.text == "true" || value.text == "false");
       if (std::is_same_v<T, bool> && is_bool_word) v = value.text == "true";
-      else if (!value.number(&v)) fail(value.line, key + ": '" + value.text + "' is not a number " + range);
+      else if (!value.number(&v))
+        fail(value.line, key + ": '" + shown(value.text) + "' is not a number " + range + (value.quoted ? " (it is quoted: a text)" : ""));
       if (v < spec->min || v > spec->max || (!std::is_floating_point_v<T> && v != std::floor(v)))
-        fail(value.line, key + ": " + value.text + " is not " + (std::is_floating_point_v<T> ? "" : "an integer ") + range);
+        fail(value.line, key + ": " + shown(value.text) + " is not " + (std::is_floating_point_v<T> ? "" : "an integer ") + range);
       p.*field = (T) v;
     }, spec->field);
     ++read;

@@ -1,6 +1,7 @@
 #include "uwar/contours.hpp"
 
 #include <algorithm>
+#include <cstring>
 
 #include <opencv2/core/hal/intrin.hpp>
 
@@ -67,6 +68,10 @@ void ContourFinder::find(cv::Mat &image) {
   spans_.clear();
   const int step = static_cast<int>(image.step[0]);
   const int width = image.cols - 1, height = image.rows - 1;  // the frame is not scanned
+  // The frame must be background for the border following to stay inside the image.
+  std::memset(image.ptr<uint8_t>(0), 0, image.cols);
+  std::memset(image.ptr<uint8_t>(image.rows - 1), 0, image.cols);
+  for (int y = 1; y < height; ++y) image.at<uint8_t>(y, 0) = image.at<uint8_t>(y, width) = 0;
   for (int y = 1; y < height; ++y) {  // foreground as 1, as OpenCV thresholds it
     uint8_t *row = image.ptr<uint8_t>(y);
     for (int x = 1; x < width; ++x) row[x] = row[x] != 0;

@@ -13,8 +13,8 @@ namespace uwar {
 
 class ContourFinder {
  public:
-  // image: CV_8UC1 with a frame of zeros one pixel wide; non-zero pixels are foreground.
-  // It is overwritten (marks of the border following). Points are in the coordinates of
+  // image: CV_8UC1 whose one-pixel frame is taken as background (set to 0 here); non-zero
+  // pixels inside are foreground. It is overwritten (marks of the border following). Points are in the coordinates of
   // the image inside the frame (offset -1, -1).
   void find(cv::Mat &image);
 

@@ -76,7 +76,7 @@ cv::Ptr<cv::aruco::Dictionary> load_aruco_dictionary(const std::string &path) {
     }
     long long v;
     if (!n->integer(&v, min, max))
-      fail(n->line, std::string(key) + ": '" + n->text + "' is not an integer in " + std::to_string(min) + ".." +
+      fail(n->line, std::string(key) + ": '" + shown(n->text) + "' is not an integer in " + std::to_string(min) + ".." +
                         std::to_string(max));
     return v;
   };
@@ -91,7 +91,7 @@ cv::Ptr<cv::aruco::Dictionary> load_aruco_dictionary(const std::string &path) {
     char *end = nullptr;
     const long i = std::strtol(key.c_str() + 7, &end, 10);
     if (key.size() == 7 || *end || i < 0 || i >= nmarkers || key != "marker_" + std::to_string(i))
-      fail(value.line, "'" + key + "' is not marker_0 .. marker_" + std::to_string(nmarkers - 1) + " (nmarkers is " +
+      fail(value.line, "'" + shown(key) + "' is not marker_0 .. marker_" + std::to_string(nmarkers - 1) + " (nmarkers is " +
                            std::to_string(nmarkers) + ")");
     codes[i] = &value;
   }

@@ -51,7 +51,8 @@ void approx_closed_polygon(const cv::Point *c, int n, double eps, std::vector<cv
                                   : std::hypot(c[p].x - c[s].x, c[p].y - c[s].y);
         if (d > max_d) max_d = d, split = p;
       }
-      keep_start = max_d * max_d <= eps2 * (dx || dy ? dx * dx + dy * dy : 1.0);
+      // (max_d == 0: a straight run; kept whatever eps is, so a NaN eps cannot split forever)
+      keep_start = max_d == 0 || max_d * max_d <= eps2 * (dx || dy ? dx * dx + dy * dy : 1.0);
     }
     if (keep_start) {
       out.push_back(c[s]);

@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
@@ -24,11 +25,20 @@ const StorageNode *StorageNode::find(const std::string &key) const {
 
 bool StorageNode::number(double *out) const {
   if (kind != Kind::Scalar || quoted || text.empty()) return false;
-  char *end = nullptr;
-  const double v = std::strtod(text.c_str(), &end);
-  if (end == text.c_str() || *end != '\0' || !std::isfinite(v)) return false;
+  // std::from_chars: the C locale's syntax whatever the process's locale (strtod would stop
+  // at '.' in a host application that set a comma-decimal locale).
+  const char *b = text.data(), *e = text.data() + text.size();
+  if (*b == '+') ++b;
+  double v = 0;
+  const auto r = std::from_chars(b, e, v);
+  if (r.ec != std::errc() || r.ptr != e || !std::isfinite(v)) return false;
   *out = v;
   return true;
+}
+
+std::string shown(const std::string &text) {
+  constexpr size_t kMax = 40;
+  return text.size() <= kMax ? text : text.substr(0, kMax) + "...";
 }
 
 bool StorageNode::integer(long long *out, long long min, long long max) const {
@@ -129,6 +139,7 @@ std::string strip_comment(const std::string &line) {
     const char c = line[i];
     if (quote) {
       if (c == '\\' && quote == '"') ++i;
+      else if (c == '\'' && quote == '\'' && i + 1 < line.size() && line[i + 1] == '\'') ++i;  // '' is a quote
       else if (c == quote) quote = 0;
       continue;
     }
@@ -157,9 +168,12 @@ class YamlReader {
   const Failer &fail_;
   size_t li_ = 0;           // block parsing: the current line
   size_t fl_ = 0, fc_ = 0;  // flow parsing: line and column
+  size_t values_ = 0;
 
-  void check_depth(int depth, int line) const {
+  void check_depth(int depth, int line) {
     if (depth > kMaxStorageDepth) fail_(line, "nested deeper than " + std::to_string(kMaxStorageDepth) + " levels");
+    if (++values_ > kMaxStorageValues)
+      fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
   }
 
   static bool is_entry(const Line &l) {
@@ -187,6 +201,9 @@ class YamlReader {
         if (d < 0) fail_(line, "a \\x, \\u or \\U escape needs " + std::to_string(digits) + " hex digits");
         v = v * 16 + d;
       }
+      return v;
+    };
+    auto valid = [&](unsigned v) {
       if (v == 0 || v > 0x10FFFF || (v >= 0xD800 && v <= 0xDFFF)) fail_(line, "an escape names no valid character");
       return v;
     };
@@ -216,9 +233,22 @@ class YamlReader {
         case 'b': n.text += '\b'; break;
         case 'f': n.text += '\f'; break;
         case '"': case '\\': case '/': case ' ': case '\'': n.text += e; break;
-        case 'x': append_utf8(n.text, hex(i, 2)); i += 2; break;
-        case 'u': append_utf8(n.text, hex(i, 4)); i += 4; break;
-        case 'U': append_utf8(n.text, hex(i, 8)); i += 8; break;
+        case 'x': append_utf8(n.text, valid(hex(i, 2))); i += 2; break;
+        case 'u': {
+          unsigned v = hex(i, 4);
+          i += 4;
+          // JSON writes characters beyond U+FFFF as a surrogate pair: \uD83D\uDE00.
+          if (v >= 0xD800 && v <= 0xDBFF && i + 6 <= text.size() && text[i] == '\\' && text[i + 1] == 'u') {
+            const unsigned low = hex(i + 2, 4);
+            if (low >= 0xDC00 && low <= 0xDFFF) {
+              v = 0x10000 + ((v - 0xD800) << 10) + (low - 0xDC00);
+              i += 6;
+            }
+          }
+          append_utf8(n.text, valid(v));
+          break;
+        }
+        case 'U': append_utf8(n.text, valid(hex(i, 8))); i += 8; break;
         default: fail_(line, std::string("unknown escape '\\") + e + "' in a quoted value");
       }
     }
@@ -250,9 +280,28 @@ class YamlReader {
   }
 
   StorageNode block(size_t indent, int depth) {
-    const Line &l = lines_[li_];
+    Line &l = lines_[li_];
     check_depth(depth, l.no);
     if (l.tab_indent) fail_(l.no, "a tab in the indentation (YAML indents with spaces)");
+    if (l.text[indent] == '!') {  // a tagged node, e.g. "- !!opencv-matrix" (OpenCV's vector<Mat>)
+      size_t c = indent;
+      while (c < l.text.size() && !blank(l.text[c])) ++c;
+      std::string tag = l.text.substr(indent, c - indent);
+      tag.erase(0, tag.find_first_not_of('!'));
+      c = skip_blanks(l.text, c);
+      StorageNode v;
+      if (c < l.text.size()) {
+        l.indent = c;  // the node follows the tag on its line
+        v = block(c, depth + 1);
+      } else {
+        const int line = l.no;
+        ++li_;
+        if (li_ < lines_.size() && lines_[li_].indent > indent) v = block(lines_[li_].indent, depth + 1);
+        else v.line = line;
+      }
+      v.type = tag;
+      return v;
+    }
     if (is_entry(l)) return sequence(indent, depth);
     std::string key;
     size_t col;
@@ -333,6 +382,7 @@ class YamlReader {
   // collection, which may continue over the next lines. Leaves li_ on the line after it.
   StorageNode inline_value(size_t col, int depth) {
     const Line &l = lines_[li_];
+    check_depth(depth, l.no);
     const char c = l.text[col];
     StorageNode v;
     if (c == '[' || c == '{') {
@@ -358,7 +408,7 @@ class YamlReader {
     v.line = l.no;
     v.text = rtrim(l.text.substr(col));
     if (v.text.find(": ") != std::string::npos || v.text.back() == ':')
-      fail_(l.no, "': ' inside a plain value '" + v.text + "' (quote the value, or is a line break missing?)");
+      fail_(l.no, "': ' inside a plain value '" + shown(v.text) + "' (quote the value, or is a line break missing?)");
     ++li_;
     return v;
   }
@@ -514,6 +564,8 @@ std::vector<Line> yaml_lines(const std::string &text, const Failer &fail, int *l
     }
     started = true;
     lines.push_back({no, indent, tab, std::move(t)});
+    if (lines.size() > kMaxStorageValues)
+      fail(no, "holds more than " + std::to_string(kMaxStorageValues) + " lines: not a settings file");
   }
   *last_line = std::max(no, 1);
   return lines;
@@ -546,6 +598,7 @@ class XmlReader {
   size_t i_;
   const Failer &fail_;
   std::vector<size_t> newlines_;
+  size_t values_ = 0;
 
   int line_at(size_t pos) const {
     return 1 + (int) (std::lower_bound(newlines_.begin(), newlines_.end(), pos) - newlines_.begin());
@@ -583,16 +636,22 @@ class XmlReader {
     while (i_ < s_.size() && (std::isalnum((unsigned char) s_[i_]) || std::strchr("_-.:", s_[i_]))) ++i_;
     return s_.substr(b, i_ - b);
   }
-  // Text up to the next '<' (or `quote`), entities resolved.
-  std::string text_until(char stop) {
+  // Text up to the next '<' (or `stop`), as written.
+  std::string raw_until(char stop) {
+    const size_t b = i_;
+    while (i_ < s_.size() && s_[i_] != '<' && s_[i_] != stop) ++i_;
+    return s_.substr(b, i_ - b);
+  }
+  // raw with its entities resolved.
+  std::string decode(const std::string &raw, int line) const {
     std::string out;
-    while (i_ < s_.size() && s_[i_] != '<' && s_[i_] != stop) {
-      if (s_[i_] != '&') {
-        out += s_[i_++];
+    for (size_t i = 0; i < raw.size();) {
+      if (raw[i] != '&') {
+        out += raw[i++];
         continue;
       }
-      const size_t semi = s_.find(';', i_);
-      const std::string e = semi == std::string::npos || semi - i_ > 12 ? "" : s_.substr(i_ + 1, semi - i_ - 1);
+      const size_t semi = raw.find(';', i);
+      const std::string e = semi == std::string::npos || semi - i > 12 ? "" : raw.substr(i + 1, semi - i - 1);
       if (e == "lt") out += '<';
       else if (e == "gt") out += '>';
       else if (e == "amp") out += '&';
@@ -603,12 +662,12 @@ class XmlReader {
         char *end = nullptr;
         const long cp = std::strtol(e.c_str() + (hex ? 2 : 1), &end, hex ? 16 : 10);
         if (*end || end == e.c_str() + (hex ? 2 : 1) || cp <= 0 || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF))
-          fail_(line_at(i_), "'&" + e + ";' names no valid character");
+          fail_(line, "'&" + e + ";' names no valid character");
         append_utf8(out, (unsigned) cp);
       } else {
-        fail_(line_at(i_), "an unknown entity or a bare '&' (write '&amp;')");
+        fail_(line, "an unknown entity or a bare '&' (write '&amp;')");
       }
-      i_ = semi + 1;
+      i = semi + 1;
     }
     return out;
   }
@@ -616,6 +675,8 @@ class XmlReader {
   StorageNode element(int depth, std::string *name_out) {
     const int line = line_at(i_);
     if (depth > kMaxStorageDepth) fail_(line, "nested deeper than " + std::to_string(kMaxStorageDepth) + " levels");
+    if (++values_ > kMaxStorageValues)
+      fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
     ++i_;  // '<'
     const std::string tag = name();
     if (tag.empty()) fail_(line, "expected an element name after '<'");
@@ -640,7 +701,7 @@ class XmlReader {
       skip_space();
       if (!at("\"") && !at("'")) fail_(line_at(i_), "the attribute '" + attr + "' needs a quoted value");
       const char q = s_[i_++];
-      const std::string value = text_until(q);
+      const std::string value = decode(raw_until(q), line_at(i_));
       if (i_ >= s_.size() || s_[i_] != q) fail_(line, "the value of the attribute '" + attr + "' is not closed");
       ++i_;
       if (attr == "type_id") n.type = value;
@@ -667,7 +728,7 @@ class XmlReader {
         StorageNode child = element(depth + 1, &child_name);
         children.emplace_back(std::move(child_name), std::move(child));
       } else {
-        text += text_until(0);
+        text += raw_until(0);  // entities are resolved per token: a quoted &quot; stays in its token
       }
     }
     if (!children.empty()) {
@@ -691,19 +752,21 @@ class XmlReader {
     std::vector<StorageNode> tokens;
     for (size_t p = 0; p < text.size();) {
       if (std::isspace((unsigned char) text[p])) { ++p; continue; }
+      if (++values_ > kMaxStorageValues)
+        fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
       StorageNode t;
       t.kind = StorageNode::Kind::Scalar;
       t.line = line;
       if (text[p] == '"') {
         const size_t e = text.find('"', p + 1);
         if (e == std::string::npos) fail_(line, "a quoted value in <" + tag + "> is not closed");
-        t.text = text.substr(p + 1, e - p - 1);
+        t.text = decode(text.substr(p + 1, e - p - 1), line);
         t.quoted = true;
         p = e + 1;
       } else {
         const size_t b = p;
         while (p < text.size() && !std::isspace((unsigned char) text[p])) ++p;
-        t.text = text.substr(b, p - b);
+        t.text = decode(text.substr(b, p - b), line);
       }
       tokens.push_back(std::move(t));
     }

@@ -55,5 +55,11 @@ StorageNode parse_storage_text(const std::string &text, const std::string &path,
 constexpr size_t kMaxStorageFileBytes = 8u << 20;
 // Deeper nesting is refused (a board file needs 5 levels).
 constexpr int kMaxStorageDepth = 64;
+// More values (or YAML lines) are refused: memory stays a few tens of MB whatever the file
+// (a dictionary of 1000 markers has about 1000 of each).
+constexpr size_t kMaxStorageValues = 300000;
+
+// text cut to 40 characters, for error messages.
+std::string shown(const std::string &text);
 
 }  // namespace uwar

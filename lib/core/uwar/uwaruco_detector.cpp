@@ -15,11 +15,11 @@ namespace uwar {
 
 namespace {
 
-// Odd, at least 3, scaled from the 1080p value.
+// Odd, 3 to 1001 (the windows' range: box sums stay far inside int), scaled from the 1080p value.
 int scaled_window(int w, double scale) {
-  int v = static_cast<int>(std::lround(w * scale));
+  int v = static_cast<int>(std::lround(std::min(w * scale, 1001.0)));
   if (v % 2 == 0) ++v;
-  return std::max(3, v);
+  return std::min(1001, std::max(3, v));
 }
 
 float cross(const cv::Point2f &o, const cv::Point2f &a, const cv::Point2f &b) {
@@ -63,6 +63,14 @@ UwArucoDetector::UwArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict, const UwAr
             " must be positive and below the max (" +
             std::to_string(params_.max_marker_perimeter_rate) + ")");
   check(params_.subpix_window_rate > 0, "subpix window rate must be positive");
+  // (NaN passes GLib's range checks of double properties; here it would stall the polygon search.)
+  check(params_.polygonal_approx_accuracy_rate >= 0 && params_.polygonal_approx_accuracy_rate <= 1,
+        "polygonal approx accuracy rate must be in 0..1");
+  check(params_.min_corner_distance_rate >= 0 && params_.min_corner_distance_rate <= 1,
+        "min corner distance rate must be in 0..1");
+  check(std::isfinite(params_.threshold_constant) && std::isfinite(params_.brightness_factor) &&
+            std::isfinite(params_.noise_factor) && std::isfinite(params_.max_marker_perimeter_rate),
+        "threshold constant, feedback factors and max marker perimeter rate must be finite");
   decoder_ = MarkerDecoder(dict_, params_.decode);
   cv::Mat ramp(1, 256, CV_8UC1);
   for (int v = 0; v < 256; ++v) ramp.data[v] = (uint8_t) v;
@@ -176,7 +184,7 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
   }
 }
 
-void UwArucoDetector::collect_candidates(const cv::Mat &gray, float to_full) {
+void UwArucoDetector::collect_candidates(const cv::Mat &gray, cv::Point2f to_full) {
   const int W = gray.cols, H = gray.rows;
   const double side = std::max(W, H);
   const double min_perimeter = params_.min_marker_perimeter_rate * side;
@@ -203,10 +211,10 @@ void UwArucoDetector::collect_candidates(const cv::Mat &gray, float to_full) {
     Candidate cand;
     // Pixel centres of the searched image mapped to the full frame's.
     for (int i = 0; i < 4; ++i)
-      cand.quad[i] = (cv::Point2f(approx_[i]) + cv::Point2f(0.5f, 0.5f)) * to_full - cv::Point2f(0.5f, 0.5f);
+      cand.quad[i] = cv::Point2f((approx_[i].x + 0.5f) * to_full.x - 0.5f, (approx_[i].y + 0.5f) * to_full.y - 0.5f);
     // Clockwise in image coordinates, as the decoder reads TL, TR, BR, BL.
     if (cross(cand.quad[0], cand.quad[1], cand.quad[2]) < 0.f) std::swap(cand.quad[1], cand.quad[3]);
-    cand.perimeter = static_cast<float>(n * to_full);
+    cand.perimeter = static_cast<float>(n * to_full.x);
     cand.area = 0.5f * (cross(cand.quad[0], cand.quad[1], cand.quad[2]) +
                         cross(cand.quad[0], cand.quad[2], cand.quad[3]));
     candidates_.push_back(cand);
@@ -232,10 +240,13 @@ void UwArucoDetector::decode_and_merge(const cv::Mat &gray, Markers &out) {
     f.order = static_cast<int>(&c - candidates_.data());
     found_.push_back(f);
   }
-  std::stable_sort(found_.begin(), found_.end(), [](const Found &a, const Found &b) {
+  // (std::sort with the candidate order as the last key: what stable_sort gives, without the
+  // buffer stable_sort allocates.)
+  std::sort(found_.begin(), found_.end(), [](const Found &a, const Found &b) {
     if (a.marker.hamming != b.marker.hamming) return a.marker.hamming < b.marker.hamming;
     if (a.marker.confidence != b.marker.confidence) return a.marker.confidence > b.marker.confidence;
-    return a.perimeter > b.perimeter;
+    if (a.perimeter != b.perimeter) return a.perimeter > b.perimeter;
+    return a.order < b.order;
   });
   out_area_.clear();
   for (const Found &f : found_) {
@@ -263,7 +274,7 @@ void UwArucoDetector::decode_and_merge(const cv::Mat &gray, Markers &out) {
   }
 }
 
-void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, float to_full) {
+void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, cv::Point2f to_full) {
   const int cells = dict_->markerSize + 2;
   const cv::TermCriteria criteria(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS,
                                   params_.subpix_max_iterations, params_.subpix_accuracy);
@@ -279,7 +290,7 @@ void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, floa
     corner_subpix(gray, refine_, half, criteria, subpix_patch_);
     // A corner that moved further than the contour's own error slid along an edge or onto
     // the next cell's corner (small markers, blur, JPEG blocks): keep the contour's.
-    const double max_shift = params_.subpix_max_shift * to_full;
+    const double max_shift = params_.subpix_max_shift * std::max(to_full.x, to_full.y);
     const double max_shift2 = max_shift * max_shift;
     for (int i = 0; i < 4; ++i) {
       const cv::Point2f q = refine_[i];
@@ -336,7 +347,8 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
     else cv::resize(gray, search_, size, 0, 0, cv::INTER_AREA);
     search = search_;
   }
-  const float to_full = static_cast<float>(gray.cols) / search.cols;
+  // Each axis its own factor: the search size is rounded per axis.
+  const cv::Point2f to_full(static_cast<float>(gray.cols) / search.cols, static_cast<float>(gray.rows) / search.rows);
   const double scale = std::max(search.cols, search.rows) / static_cast<double>(params_.reference_side);
   if (fb.masking) {
     const int block = std::max(2, static_cast<int>(std::lround(params_.block_size * scale)));

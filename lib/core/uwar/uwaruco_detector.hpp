@@ -110,9 +110,9 @@ class UwArucoDetector final : public MarkerDetector {
 
   void build_mask(const cv::Mat &gray, const UwArucoFeedback &fb, int block);
   void threshold_pass(const cv::Mat &gray, int window, bool masked);
-  void collect_candidates(const cv::Mat &search, float to_full);
+  void collect_candidates(const cv::Mat &search, cv::Point2f to_full);
   void decode_and_merge(const cv::Mat &gray, Markers &out);
-  void refine_corners(const cv::Mat &gray, Markers &markers, float to_full);
+  void refine_corners(const cv::Mat &gray, Markers &markers, cv::Point2f to_full);
   void update_feedback(const cv::Mat &gray, const Markers &markers);
 
   cv::Ptr<cv::aruco::Dictionary> dict_;

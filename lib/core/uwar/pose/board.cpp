@@ -61,7 +61,7 @@ Board read_board(const StorageNode &node, const std::string &path, const std::st
       for (size_t j = 0; j < p.items.size(); ++j)
         if (!p.items[j].number(&v[j]))
           fail(p.line, named + ": corners must be finite numbers (metres); corner " + std::to_string(k) + " has '" +
-                           p.items[j].text + "'");
+                           shown(p.items[j].text) + "'" + (p.items[j].quoted ? " (quoted: a text)" : ""));
       c[k] = cv::Point3f((float) v[0], (float) v[1], (float) v[2]);
       if (!std::isfinite(c[k].x) || !std::isfinite(c[k].y) || !std::isfinite(c[k].z))  // beyond float's range
         fail(p.line, named + ": corners must be finite numbers (metres) within float's range");

@@ -61,7 +61,8 @@ std::vector<double> read_numbers(const StorageNode &root, const std::string &key
       const StorageNode *d = n->find(dim);
       long long v = 0;
       if (!d && opencv) bad(n->line, std::string("an opencv-matrix needs '") + dim + "'");
-      if (d && !d->integer(&v, 1, (long long) max_count)) bad(d->line, entries);
+      // (an empty matrix, rows or cols 0, is what OpenCV and ROS write for no distortion)
+      if (d && !d->integer(&v, min_count == 0 ? 0 : 1, (long long) max_count)) bad(d->line, entries);
       (dim[0] == 'r' ? rows : cols) = d ? v : -1;
     }
     if (rows > 0 && cols > 0 && rows * cols > (long long) max_count) bad(n->line, entries);
@@ -89,7 +90,9 @@ std::vector<double> read_numbers(const StorageNode &root, const std::string &key
   std::vector<double> out;
   for (const StorageNode *v : values) {
     double x;
-    if (!v->number(&x)) bad(v->line, "every entry must be a finite number ('" + v->text + "' is not)");
+    if (!v->number(&x))
+      bad(v->line, "every entry must be a finite number ('" + shown(v->text) + "' is not" +
+                       (v->quoted ? ": it is quoted, a text)" : v->is_scalar() ? ")" : ": it is a list or map)"));
     out.push_back(x);
   }
   return out;
@@ -118,14 +121,27 @@ Calibration load_calibration(const std::string &path) {
   Calibration c;
   const std::vector<double> k = read_numbers(root, "camera_matrix", 9, 9, path);
   for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = k[i];
+  // uwar's poses use OpenCV's standard model (k1, k2, p1, p2, k3): a calibration of another
+  // model (fisheye, or rational with k4..k6 set) would give wrong poses, so it is refused.
+  if (const StorageNode *model = root.find("distortion_model")) {
+    const std::string m = model->is_scalar() ? model->text : "";
+    if (m != "plumb_bob" && m != "rational_polynomial" && m != "radtan")
+      fail(path, "line " + std::to_string(model->line) + ": distortion_model '" + shown(m) +
+                     "' is not supported (uwar uses OpenCV's standard model: plumb_bob / radtan)");
+  }
   const std::vector<double> d = read_numbers(root, "distortion_coefficients", 0, 14, path);
   for (size_t i = 0; i < std::min<size_t>(5, d.size()); ++i) c.distortion[i] = d[i];
+  for (size_t i = 5; i < d.size(); ++i)
+    if (d[i] != 0)
+      fail(path, "line " + std::to_string(root.find("distortion_coefficients")->line) +
+                     ": distortion_coefficients: coefficient " + std::to_string(i + 1) + " is " + std::to_string(d[i]) +
+                     "; uwar uses OpenCV's standard model (k1, k2, p1, p2, k3), so coefficients beyond the 5th must be 0");
   for (const char *key : {"image_width", "image_height"}) {
     const StorageNode *n = root.find(key);
     long long v = 0;
     if (!n) continue;
     if (!n->integer(&v, 0, (long long) kMaxDimension))
-      fail(path, "line " + std::to_string(n->line) + ": " + key + ": '" + n->text + "' is not an integer in 0.." +
+      fail(path, "line " + std::to_string(n->line) + ": " + key + ": '" + shown(n->text) + "' is not an integer in 0.." +
                      std::to_string((long long) kMaxDimension));
     (std::string(key) == "image_width" ? c.width : c.height) = (int) v;
   }
