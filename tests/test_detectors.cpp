@@ -387,6 +387,21 @@ TEST(ArucoDetect, MissingOrMalformedParamsFile) {
   EXPECT_NE(error.find(path), std::string::npos) << error;
 }
 
+TEST(ArucoDetect, ParamsFileKeysAndRangesAreChecked) {
+  // A key that is no parameter: the element starts and warns, naming it; a value outside
+  // the property's range: it does not start, and the error names the key, value and line.
+  const std::string path = ::testing::TempDir() + "/uw_params_keys.yml";
+  std::ofstream(path) << "%YAML:1.0\nadaptiveThreshWinSizeMin: 5\ncameraMotionSpeed: 0.1\n";
+  auto warned = uwtest::run_on_image(synthetic_board(), "BGR", "arucodetect params-file=" + path);
+  EXPECT_EQ(warned.error, "");
+  ASSERT_EQ(warned.warnings.size(), 1u);
+  EXPECT_NE(warned.warnings[0].find("cameraMotionSpeed"), std::string::npos) << warned.warnings[0];
+  std::ofstream(path) << "%YAML:1.0\nminOtsuStdDev: 300\n";
+  auto refused = uwtest::run_on_image(synthetic_board(), "BGR", "arucodetect params-file=" + path);
+  EXPECT_NE(refused.error.find("line 2: minOtsuStdDev: 300 is not in 0..255"), std::string::npos) << refused.error;
+  EXPECT_TRUE(refused.buffers.empty());
+}
+
 TEST(Aruco3Detect, FindsTheLargerMarkers) {
   UW_REQUIRE_DATA();
   // The photo's six markers are 35-48 px wide in a 640 px image. OpenCV 4.6's ARUco3 finds

@@ -29,7 +29,8 @@ cv::Mat load_bgr(const std::string &relative) {
 }
 
 RunResult::RunResult(RunResult &&o) noexcept
-    : buffers(std::move(o.buffers)), messages(std::move(o.messages)), error(std::move(o.error)) {
+    : buffers(std::move(o.buffers)), messages(std::move(o.messages)), error(std::move(o.error)),
+      warnings(std::move(o.warnings)) {
   o.buffers.clear();
   o.messages.clear();
 }
@@ -111,6 +112,13 @@ RunResult run_launch(const std::string &description, const std::vector<cv::Mat> 
         g_error_free(e);
         g_free(dbg);
         done = true;
+        break;
+      }
+      case GST_MESSAGE_WARNING: {
+        GError *e = nullptr;
+        gst_message_parse_warning(msg, &e, nullptr);
+        res.warnings.push_back(e->message);
+        g_error_free(e);
         break;
       }
       case GST_MESSAGE_ELEMENT:

@@ -30,6 +30,7 @@ struct RunResult {
   std::vector<GstBuffer *> buffers;
   std::vector<GstStructure *> messages;
   std::string error;
+  std::vector<std::string> warnings;  // GST_MESSAGE_WARNING texts
   RunResult() = default;
   RunResult(const RunResult &) = delete;
   RunResult &operator=(const RunResult &) = delete;
