@@ -505,6 +505,17 @@ TEST(AllocFree, SameAsOpenCV) {
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "max " << r;
     }
   }
+  // Area shrinking by factors that are not whole: 1280x720 -> 960x540 (uwaruco at 720p) and others.
+  uwar::AreaResizeScratch area;
+  for (const auto &sizes : std::vector<std::pair<cv::Size, cv::Size>>{{{1280, 720}, {960, 540}}, {{1366, 768}, {960, 540}},
+                                                                        {{100, 77}, {61, 50}}, {{33, 17}, {10, 9}},
+                                                                        {{2560, 1440}, {960, 540}}}) {
+    cv::Mat img(sizes.first, CV_8UC1);
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+    uwar::area_resize(img, sizes.second, mine, area);
+    cv::resize(img, theirs, sizes.second, 0, 0, cv::INTER_AREA);
+    ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "area " << sizes.first << " -> " << sizes.second;
+  }
   // Corners: a rendered marker, blurred and noisy, its corners moved up to 2 px; also some
   // within the window of the image edge.
   auto dict = uwar::aruco_dictionary("DICT_6X6_50");

@@ -97,6 +97,59 @@ void halve_area(const cv::Mat &src, cv::Mat &dst) {
 }
 
 namespace {
+// The taps of each destination pixel along one axis: the source pixels its cell covers and
+// the share of each (as OpenCV's computeResizeAreaTab).
+void area_taps(int ssize, int dsize, double scale, std::vector<AreaResizeScratch::Tap> &tab) {
+  tab.clear();
+  for (int d = 0; d < dsize; ++d) {
+    const double f1 = d * scale, f2 = f1 + scale;
+    const double cell = std::min(scale, ssize - f1);
+    int s1 = cvCeil(f1), s2 = cvFloor(f2);
+    s2 = std::min(s2, ssize - 1);
+    s1 = std::min(s1, s2);
+    if (s1 - f1 > 1e-3) tab.push_back({d, s1 - 1, (float) ((s1 - f1) / cell)});
+    for (int s = s1; s < s2; ++s) tab.push_back({d, s, (float) (1.0 / cell)});
+    if (f2 - s2 > 1e-3) tab.push_back({d, s2, (float) (std::min(std::min(f2 - s2, 1.0), cell) / cell)});
+  }
+}
+}  // namespace
+
+void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &sc) {
+  CV_Assert(src.type() == CV_8UC1 && size.width > 0 && size.height > 0 && size.width <= src.cols && size.height <= src.rows);
+  if (sc.from != src.size() || sc.to != size) {
+    area_taps(src.cols, size.width, (double) src.cols / size.width, sc.xtab);
+    area_taps(src.rows, size.height, (double) src.rows / size.height, sc.ytab);
+    sc.buf.assign(size.width, 0.f);
+    sc.sum.assign(size.width, 0.f);
+    sc.from = src.size();
+    sc.to = size;
+  }
+  dst.create(size, CV_8UC1);
+  float *buf = sc.buf.data(), *sum = sc.sum.data();
+  const int W = size.width;
+  std::fill(sum, sum + W, 0.f);
+  int prev_dy = sc.ytab.empty() ? 0 : sc.ytab[0].di;
+  for (const AreaResizeScratch::Tap &ty : sc.ytab) {
+    const uint8_t *row = src.ptr<uint8_t>(ty.si);
+    std::fill(buf, buf + W, 0.f);
+    for (const AreaResizeScratch::Tap &tx : sc.xtab) buf[tx.di] += row[tx.si] * tx.alpha;
+    const float beta = ty.alpha;
+    if (ty.di != prev_dy) {  // the previous destination row is complete
+      uint8_t *out = dst.ptr<uint8_t>(prev_dy);
+      for (int x = 0; x < W; ++x) {
+        out[x] = cv::saturate_cast<uint8_t>(sum[x]);
+        sum[x] = beta * buf[x];
+      }
+      prev_dy = ty.di;
+    } else {
+      for (int x = 0; x < W; ++x) sum[x] += beta * buf[x];
+    }
+  }
+  uint8_t *out = dst.ptr<uint8_t>(prev_dy);
+  for (int x = 0; x < W; ++x) out[x] = cv::saturate_cast<uint8_t>(sum[x]);
+}
+
+namespace {
 template <typename Pick>
 void square_filter(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp, Pick pick) {
   CV_Assert(src.type() == CV_8UC1 && r >= 0);

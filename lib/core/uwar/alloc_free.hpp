@@ -19,6 +19,20 @@ void box_mean(const cv::Mat &src, int k, cv::Mat &dst, std::vector<int> &colsum)
 // width and height: each pixel the rounded mean of its 2x2 block.
 void halve_area(const cv::Mat &src, cv::Mat &dst);
 
+// cv::resize(src, dst, size, 0, 0, INTER_AREA) for CV_8UC1 shrinking by a factor that is not
+// whole (e.g. 1280x720 to 960x540): OpenCV's weights and float sums, in the same order.
+// Tables and row buffers live in scratch, rebuilt only when the sizes change.
+struct AreaResizeScratch {
+  struct Tap {
+    int di, si;
+    float alpha;
+  };
+  cv::Size from, to;
+  std::vector<Tap> xtab, ytab;
+  std::vector<float> buf, sum;
+};
+void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &scratch);
+
 // cv::erode / cv::dilate(src, dst, 3x3, iterations = r, BORDER_REPLICATE) for CV_8UC1:
 // the minimum / maximum over the (2r+1)^2 square, clamped at the edges. tmp is scratch.
 void square_min(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp);

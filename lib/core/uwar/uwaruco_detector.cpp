@@ -343,8 +343,9 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
     const double f = params_.max_search_side / static_cast<double>(side);
     const cv::Size size(std::max(8, static_cast<int>(std::lround(gray.cols * f))),
                         std::max(8, static_cast<int>(std::lround(gray.rows * f))));
-    if (size.width * 2 == gray.cols && size.height * 2 == gray.rows) halve_area(gray, search_);  // 1080p
-    else cv::resize(gray, search_, size, 0, 0, cv::INTER_AREA);
+    // Both equal cv::resize(INTER_AREA); the halving (1080p) is vectorised.
+    if (size.width * 2 == gray.cols && size.height * 2 == gray.rows) halve_area(gray, search_);
+    else area_resize(gray, size, search_, area_scratch_);
     search = search_;
   }
   // Each axis its own factor: the search size is rounded per axis.

@@ -13,6 +13,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
+#include "uwar/alloc_free.hpp"
 #include "uwar/contours.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/marker_bits.hpp"
@@ -125,6 +126,7 @@ class UwArucoDetector final : public MarkerDetector {
   cv::Mat row_min_, row_max_, block_tmp_;
   cv::Mat threshold_lut_;  // v -> v - threshold_constant, saturated, as cv::subtract does
   std::vector<int> colsum_;
+  AreaResizeScratch area_scratch_;
   std::vector<float> subpix_patch_;
   cv::Mat search_, mean_;
   // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
