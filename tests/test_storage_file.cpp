@@ -32,6 +32,20 @@ std::string error_of(const std::string &text) {
 
 std::string tmp(const std::string &name) { return std::string(::testing::TempDir()) + "/" + name; }
 
+// text written to path and given to load(path): the uwar::Error it throws, or a marker.
+template <typename Load>
+std::string error_loading(const std::string &path, const std::string &text, Load &&load) {
+  FILE *f = std::fopen(path.c_str(), "w");
+  std::fputs(text.c_str(), f);
+  std::fclose(f);
+  try {
+    load(path);
+  } catch (const uwar::Error &e) {
+    return e.what();
+  }
+  return "(no uwar::Error)";
+}
+
 std::vector<double> numbers(const StorageNode &n) {
   std::vector<double> out;
   for (const StorageNode &i : n.items) {
@@ -227,15 +241,7 @@ TEST(StorageFile, OpenCvSampleFilesRead) {
 TEST(StorageFile, CalibrationOfAnotherDistortionModelIsRefused) {
   const std::string path = tmp("calib-model.yaml");
   auto error_for = [&](const std::string &text) {
-    FILE *f = std::fopen(path.c_str(), "w");
-    std::fputs(text.c_str(), f);
-    std::fclose(f);
-    try {
-      uwar::load_calibration(path);
-    } catch (const uwar::Error &e) {
-      return std::string(e.what());
-    }
-    return std::string("(no uwar::Error)");
+    return error_loading(path, text, [](const std::string &p) { uwar::load_calibration(p); });
   };
   const std::string k = "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n";
   EXPECT_NE(error_for(k + "distortion_model: equidistant\ndistortion_coefficients: {rows: 1, cols: 4, data: [0.1, 0, 0, 0]}\n")
@@ -255,16 +261,10 @@ TEST(StorageFile, CalibrationOfAnotherDistortionModelIsRefused) {
 TEST(StorageFile, ParameterValuesKeepTheirRanges) {
   const std::string path = tmp("params-range.yml");
   auto error_for = [&](const std::string &text) {
-    FILE *f = std::fopen(path.c_str(), "w");
-    std::fputs(text.c_str(), f);
-    std::fclose(f);
-    cv::aruco::DetectorParameters p;
-    try {
-      uwar::load_detector_parameters(path, p);
-    } catch (const uwar::Error &e) {
-      return std::string(e.what());
-    }
-    return std::string("(no uwar::Error)");
+    return error_loading(path, text, [](const std::string &p) {
+      cv::aruco::DetectorParameters params;
+      uwar::load_detector_parameters(p, params);
+    });
   };
   EXPECT_NE(error_for("%YAML:1.0\nadaptiveThreshWinSizeMin: 1\n").find("line 2: adaptiveThreshWinSizeMin: 1 is not an integer in 3..1001"),
             std::string::npos);

@@ -27,15 +27,14 @@ constexpr int8_t kRightEdge = static_cast<int8_t>(kVisited | -128);
 
 }  // namespace
 
-void ContourFinder::follow(int8_t *i0, int step, cv::Point pt, bool hole) {
-  const Neighbours n(step);
+void ContourFinder::follow(int8_t *i0, const int *offset, cv::Point pt, bool hole) {
   const int first = static_cast<int>(points_.size());
   // The first neighbour of the start, searched clockwise from the background side.
   int s_end = hole ? 0 : 4, s = s_end;
   int8_t *i1;
   do {
     s = (s - 1) & 7;
-    i1 = i0 + n.offset[s];
+    i1 = i0 + offset[s];
   } while (*i1 == 0 && s != s_end);
   if (s == s_end) {  // a single pixel
     *i0 = kRightEdge;
@@ -46,7 +45,7 @@ void ContourFinder::follow(int8_t *i0, int step, cv::Point pt, bool hole) {
       s_end = s;
       // The next border pixel: counter-clockwise from the one we came from.
       while (s < 15) {
-        i4 = i3 + n.offset[++s];
+        i4 = i3 + offset[++s];
         if (*i4 != 0) break;
       }
       s &= 7;
@@ -66,7 +65,7 @@ void ContourFinder::find(cv::Mat &image) {
   CV_Assert(image.type() == CV_8UC1 && image.rows >= 3 && image.cols >= 3);
   points_.clear();
   spans_.clear();
-  const int step = static_cast<int>(image.step[0]);
+  const Neighbours n(static_cast<int>(image.step[0]));
   const int width = image.cols - 1, height = image.rows - 1;  // the frame is not scanned
   // The frame must be background for the border following to stay inside the image.
   std::memset(image.ptr<uint8_t>(0), 0, image.cols);
@@ -89,10 +88,10 @@ void ContourFinder::find(cv::Mat &image) {
       if (x >= width) break;
       const int p = row[x];
       if (prev == 0 && p == 1) {  // an outer border starts at x
-        follow(row + x, step, cv::Point(x - 1, y - 1), false);
+        follow(row + x, n.offset, cv::Point(x - 1, y - 1), false);
         prev = row[x];  // its mark
       } else if (p == 0 && prev >= 1) {  // a hole's border starts at x - 1 (unless followed on its right)
-        follow(row + x - 1, step, cv::Point(x - 2, y - 1), true);
+        follow(row + x - 1, n.offset, cv::Point(x - 2, y - 1), true);
         prev = 0;
       } else {
         prev = p;

@@ -23,7 +23,8 @@ class ContourFinder {
   int length(size_t i) const { return spans_[i].second; }
 
  private:
-  void follow(int8_t *start, int step, cv::Point origin, bool hole);
+  // offset: the 8 neighbours' steps in the image, twice over.
+  void follow(int8_t *start, const int *offset, cv::Point origin, bool hole);
 
   std::vector<cv::Point> points_;
   std::vector<std::pair<int, int>> spans_;  // first point, count

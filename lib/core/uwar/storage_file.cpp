@@ -63,6 +63,20 @@ class Failer {
 
 bool blank(char c) { return c == ' ' || c == '\t'; }
 
+// Values read so far, against kMaxStorageValues (both readers).
+class ValueBudget {
+ public:
+  explicit ValueBudget(const Failer &fail) : fail_(fail) {}
+  void take(int line) {
+    if (++used_ > kMaxStorageValues)
+      fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
+  }
+
+ private:
+  const Failer &fail_;
+  size_t used_ = 0;
+};
+
 // Well-formed UTF-8 (no overlong forms, no surrogates, at most U+10FFFF).
 bool valid_utf8(const char *s, size_t n) {
   for (size_t i = 0; i < n;) {
@@ -153,7 +167,7 @@ std::string strip_comment(const std::string &line) {
 
 class YamlReader {
  public:
-  YamlReader(std::vector<Line> lines, const Failer &fail) : lines_(std::move(lines)), fail_(fail) {}
+  YamlReader(std::vector<Line> lines, const Failer &fail) : lines_(std::move(lines)), fail_(fail), values_(fail) {}
 
   StorageNode document(int last_line) {
     if (lines_.empty()) fail_(last_line, "holds no settings (the file is empty)");
@@ -168,12 +182,12 @@ class YamlReader {
   const Failer &fail_;
   size_t li_ = 0;           // block parsing: the current line
   size_t fl_ = 0, fc_ = 0;  // flow parsing: line and column
-  size_t values_ = 0;
+  ValueBudget values_;
 
-  void check_depth(int depth, int line) {
+  // Every node starts here: its depth and the count of values are bounded.
+  void enter(int depth, int line) {
     if (depth > kMaxStorageDepth) fail_(line, "nested deeper than " + std::to_string(kMaxStorageDepth) + " levels");
-    if (++values_ > kMaxStorageValues)
-      fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
+    values_.take(line);
   }
 
   static bool is_entry(const Line &l) {
@@ -281,7 +295,7 @@ class YamlReader {
 
   StorageNode block(size_t indent, int depth) {
     Line &l = lines_[li_];
-    check_depth(depth, l.no);
+    enter(depth, l.no);
     if (l.tab_indent) fail_(l.no, "a tab in the indentation (YAML indents with spaces)");
     if (l.text[indent] == '!') {  // a tagged node, e.g. "- !!opencv-matrix" (OpenCV's vector<Mat>)
       size_t c = indent;
@@ -382,7 +396,7 @@ class YamlReader {
   // collection, which may continue over the next lines. Leaves li_ on the line after it.
   StorageNode inline_value(size_t col, int depth) {
     const Line &l = lines_[li_];
-    check_depth(depth, l.no);
+    enter(depth, l.no);
     const char c = l.text[col];
     StorageNode v;
     if (c == '[' || c == '{') {
@@ -437,7 +451,7 @@ class YamlReader {
   StorageNode flow(int depth) {
     if (!flow_skip()) fail_(lines_.back().no, "the file ends where a value was expected");
     const int line = flow_line();
-    check_depth(depth, line);
+    enter(depth, line);
     const char c = flow_char();
     StorageNode n;
     n.line = line;
@@ -575,7 +589,7 @@ std::vector<Line> yaml_lines(const std::string &text, const Failer &fail, int *l
 
 class XmlReader {
  public:
-  XmlReader(const std::string &s, size_t start, const Failer &fail) : s_(s), i_(start), fail_(fail) {
+  XmlReader(const std::string &s, size_t start, const Failer &fail) : s_(s), i_(start), fail_(fail), values_(fail) {
     for (size_t p = 0; p < s.size(); ++p)
       if (s[p] == '\n') newlines_.push_back(p);
   }
@@ -598,7 +612,7 @@ class XmlReader {
   size_t i_;
   const Failer &fail_;
   std::vector<size_t> newlines_;
-  size_t values_ = 0;
+  ValueBudget values_;
 
   int line_at(size_t pos) const {
     return 1 + (int) (std::lower_bound(newlines_.begin(), newlines_.end(), pos) - newlines_.begin());
@@ -675,8 +689,7 @@ class XmlReader {
   StorageNode element(int depth, std::string *name_out) {
     const int line = line_at(i_);
     if (depth > kMaxStorageDepth) fail_(line, "nested deeper than " + std::to_string(kMaxStorageDepth) + " levels");
-    if (++values_ > kMaxStorageValues)
-      fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
+    values_.take(line);
     ++i_;  // '<'
     const std::string tag = name();
     if (tag.empty()) fail_(line, "expected an element name after '<'");
@@ -752,8 +765,7 @@ class XmlReader {
     std::vector<StorageNode> tokens;
     for (size_t p = 0; p < text.size();) {
       if (std::isspace((unsigned char) text[p])) { ++p; continue; }
-      if (++values_ > kMaxStorageValues)
-        fail_(line, "holds more than " + std::to_string(kMaxStorageValues) + " values: not a settings file");
+      values_.take(line);
       StorageNode t;
       t.kind = StorageNode::Kind::Scalar;
       t.line = line;

@@ -1,8 +1,5 @@
 #include "uwar/uwaruco_detector.hpp"
 
-#include "uwar/alloc_free.hpp"
-#include "uwar/contours.hpp"
-#include "uwar/polygon.hpp"
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -11,6 +8,10 @@
 #include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/alloc_free.hpp"
+#include "uwar/contours.hpp"
+#include "uwar/polygon.hpp"
+
 namespace uwar {
 
 namespace {
@@ -18,8 +19,8 @@ namespace {
 // Odd, 3 to 1001 (the windows' range: box sums stay far inside int), scaled from the 1080p value.
 int scaled_window(int w, double scale) {
   int v = static_cast<int>(std::lround(std::min(w * scale, 1001.0)));
-  if (v % 2 == 0) ++v;
-  return std::min(1001, std::max(3, v));
+  if (v % 2 == 0) ++v;  // (at most 1001: odd)
+  return std::max(3, v);
 }
 
 float cross(const cv::Point2f &o, const cv::Point2f &a, const cv::Point2f &b) {
@@ -152,12 +153,14 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
     binary_ = bordered_(cv::Rect(1, 1, gray.cols, gray.rows));
   }
   // cv::blur, cv::subtract(constant), cv::compare(CMP_LE) and the mask's AND in one pass,
-  // with the same results: a whole constant subtracts with saturation (vectorised), any
-  // other through a table made by cv::subtract itself.
+  // with the same results: through a table made by cv::subtract itself, and for a whole
+  // constant (the table is then a saturating subtraction) 16 pixels at a time.
   box_mean(gray, window, mean_, colsum_);
+#if CV_SIMD128
   const double c = params_.threshold_constant;
   const bool whole = c == std::floor(c) && std::fabs(c) <= 255;
   const int ci = static_cast<int>(c);
+#endif
   const uint8_t *lut = threshold_lut_.ptr<uint8_t>();
   for (int y = 0; y < gray.rows; ++y) {
     const uint8_t *g = gray.ptr<uint8_t>(y), *m = mean_.ptr<uint8_t>(y);
@@ -177,10 +180,7 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
       }
     }
 #endif
-    for (; x < n; ++x) {
-      const int t = whole ? std::min(std::max(m[x] - ci, 0), 255) : lut[m[x]];
-      b[x] = (g[x] <= t && (!k || k[x])) ? 255 : 0;
-    }
+    for (; x < n; ++x) b[x] = (g[x] <= lut[m[x]] && (!k || k[x])) ? 255 : 0;
   }
 }
 
