@@ -22,6 +22,7 @@ enum {
   PROP_MIN_MARKER_PERIMETER_RATE,
   PROP_SUBPIX,
   PROP_SUBPIX_WINDOW_RATE,
+  PROP_MAX_SEARCH_SIDE,
 };
 
 struct _UwUwAruco {
@@ -62,6 +63,7 @@ static void uw_uwaruco_set_property(GObject *object, guint prop_id, const GValue
     case PROP_MIN_MARKER_PERIMETER_RATE: p.min_marker_perimeter_rate = g_value_get_double(value); break;
     case PROP_SUBPIX: p.subpix = g_value_get_boolean(value); break;
     case PROP_SUBPIX_WINDOW_RATE: p.subpix_window_rate = g_value_get_double(value); break;
+    case PROP_MAX_SEARCH_SIDE: p.max_search_side = g_value_get_int(value); break;
     default:
       GST_OBJECT_UNLOCK(self);
       G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
@@ -93,6 +95,7 @@ static void uw_uwaruco_get_property(GObject *object, guint prop_id, GValue *valu
     case PROP_MIN_MARKER_PERIMETER_RATE: g_value_set_double(value, p.min_marker_perimeter_rate); break;
     case PROP_SUBPIX: g_value_set_boolean(value, p.subpix); break;
     case PROP_SUBPIX_WINDOW_RATE: g_value_set_double(value, p.subpix_window_rate); break;
+    case PROP_MAX_SEARCH_SIDE: g_value_set_int(value, p.max_search_side); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -191,6 +194,12 @@ static void uw_uwaruco_class_init(UwUwArucoClass *klass) {
       g_param_spec_double("subpix-window-rate", "Sub-pixel window rate",
           "Half-window of the corner refinement as a fraction of the marker's cell side "
           "(at least 2 pixels)", 0.05, 2.0, d.subpix_window_rate, rw));
+
+  g_object_class_install_property(gobject_class, PROP_MAX_SEARCH_SIDE,
+      g_param_spec_int("max-search-side", "Max search side",
+          "Frames whose longer side exceeds this are searched for contours in a copy shrunk to it "
+          "(area average; bits and corners are read in the full frame); windows and blocks scale "
+          "with it; 0 never shrinks", 0, 65536, d.max_search_side, rw));
 
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "UWARUco marker detector",
       "Filter/Analyzer/Video",

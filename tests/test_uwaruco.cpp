@@ -256,15 +256,21 @@ TEST(UwArucoLib, Deterministic) {
 }
 
 // Frames larger than max-search-side are searched shrunk; corners still come out at full
-// resolution (sub-pixel refined there): a 3x upscaled photo against the scaled truth.
+// resolution (sub-pixel refined there): a 3x upscaled photo against the scaled truth,
+// searched at half size (the default), at a third (a whole factor of 3, ARUco3's shrink at
+// 1080p) and unshrunk.
 TEST(UwArucoLib, LargeFrameSearchedShrunkCornersAtFullResolution) {
   UW_REQUIRE_DATA();
+  for (int search_side : {960, 640, 0})
   for (const Photo &p : kPhotos) {
+    SCOPED_TRACE("max_search_side " + std::to_string(search_side));
     auto dict = dictionary_of(p);
     cv::Mat gray = cv::imread(uwtest::data_path(std::string("markers/opencv/") + p.file), cv::IMREAD_GRAYSCALE);
     cv::Mat big;
     cv::resize(gray, big, cv::Size(), 3, 3, cv::INTER_CUBIC);  // 1920x1440
-    uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+    uwar::UwArucoParams params;
+    params.max_search_side = search_side;
+    uwar::UwArucoDetector uw(dict, params);
     uwar::Markers found;
     uw.detect(big, found);
     const auto truth = ground_truth(p.file);
@@ -297,6 +303,14 @@ TEST(UwArucoLib, BadParametersNameTheValue) {
   p = uwar::UwArucoParams{};
   p.threshold_windows.clear();
   EXPECT_THROW(uwar::UwArucoDetector(dict, p), uwar::Error);
+  p = uwar::UwArucoParams{};
+  p.max_search_side = 15;
+  try {
+    uwar::UwArucoDetector d(dict, p);
+    FAIL() << "max search side 15 accepted";
+  } catch (const uwar::Error &e) {
+    EXPECT_NE(std::string(e.what()).find("max search side 15"), std::string::npos) << e.what();
+  }
 }
 
 TEST(UwArucoLib, TinyAndFlatFramesFindNothing) {
@@ -315,6 +329,15 @@ TEST(UwArucoElement, NoPassIsAnError) {
   cv::Mat img(120, 160, CV_8UC3, cv::Scalar(100, 120, 80));
   uwtest::RunResult r = uwtest::run_on_image(img, "GRAY8", "uwaruco window-small=0 window-medium=0 window-large=0");
   EXPECT_NE(r.error.find("every threshold window is 0"), std::string::npos) << r.error;
+}
+
+// max-search-side reaches the detector: a size below 16 stops the element naming it.
+TEST(UwArucoElement, MaxSearchSideIsChecked) {
+  cv::Mat img(120, 160, CV_8UC3, cv::Scalar(100, 120, 80));
+  uwtest::RunResult r = uwtest::run_on_image(img, "GRAY8", "uwaruco max-search-side=9");
+  EXPECT_NE(r.error.find("max search side 9 is below 16"), std::string::npos) << r.error;
+  uwtest::RunResult ok = uwtest::run_on_image(img, "GRAY8", "uwaruco max-search-side=0");
+  EXPECT_EQ(ok.error, "");
 }
 
 // The element keeps following the markers over frames and survives property changes.
@@ -505,11 +528,18 @@ TEST(AllocFree, SameAsOpenCV) {
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "max " << r;
     }
   }
-  // Area shrinking by factors that are not whole: 1280x720 -> 960x540 (uwaruco at 720p) and others.
+  // Area shrinking by factors that are not whole: 1280x720 -> 960x540 (uwaruco at 720p) and
+  // others; and by whole ones (1080p -> 640x360, aruco3detect's search), where OpenCV rounds
+  // differently (integer sums; half to even except at 2x2).
   uwar::AreaResizeScratch area;
   for (const auto &sizes : std::vector<std::pair<cv::Size, cv::Size>>{{{1280, 720}, {960, 540}}, {{1366, 768}, {960, 540}},
                                                                         {{100, 77}, {61, 50}}, {{33, 17}, {10, 9}},
-                                                                        {{2560, 1440}, {960, 540}}}) {
+                                                                        {{2560, 1440}, {960, 540}}, {{1920, 1080}, {640, 360}},
+                                                                        {{1920, 1440}, {640, 480}}, {{3840, 2160}, {960, 540}},
+                                                                        {{99, 30}, {33, 10}}, {{150, 90}, {50, 45}},
+                                                                        {{120, 84}, {40, 84}}, {{30, 600}, {10, 6}},
+                                                                        {{1920, 1080}, {960, 540}}, {{1000, 1000}, {200, 200}},
+                                                                        {{640, 480}, {8, 6}}}) {
     cv::Mat img(sizes.first, CV_8UC1);
     rng.fill(img, cv::RNG::UNIFORM, 0, 256);
     uwar::area_resize(img, sizes.second, mine, area);

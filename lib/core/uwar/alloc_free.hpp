@@ -19,9 +19,10 @@ void box_mean(const cv::Mat &src, int k, cv::Mat &dst, std::vector<int> &colsum)
 // width and height: each pixel the rounded mean of its 2x2 block.
 void halve_area(const cv::Mat &src, cv::Mat &dst);
 
-// cv::resize(src, dst, size, 0, 0, INTER_AREA) for CV_8UC1 shrinking by a factor that is not
-// whole (e.g. 1280x720 to 960x540): OpenCV's weights and float sums, in the same order.
-// Tables and row buffers live in scratch, rebuilt only when the sizes change.
+// cv::resize(src, dst, size, 0, 0, INTER_AREA) for CV_8UC1, any shrink: by whole factors
+// (1920x1080 to 640x360) OpenCV's integer block sums, by others (1280x720 to 960x540) its
+// weights and float sums, in the same order. Tables and row buffers live in scratch,
+// rebuilt only when the sizes change.
 struct AreaResizeScratch {
   struct Tap {
     int di, si;
@@ -30,6 +31,8 @@ struct AreaResizeScratch {
   cv::Size from, to;
   std::vector<Tap> xtab, ytab;
   std::vector<float> buf, sum;
+  std::vector<uint32_t> whole_sum;  // whole factors: column sums of a row of blocks
+  std::vector<uint8_t> whole_lut;   // and the rounding of each possible block sum
 };
 void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &scratch);
 

@@ -49,6 +49,9 @@ UwArucoDetector::UwArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict, const UwAr
   check(!dict_.empty(), "no dictionary");
   check(params_.reference_side >= 16, "reference side " + std::to_string(params_.reference_side) +
                                           " is below 16 pixels");
+  check(params_.max_search_side == 0 || params_.max_search_side >= 16,
+        "max search side " + std::to_string(params_.max_search_side) +
+            " is below 16 pixels (0: never shrink)");
   check(!params_.threshold_windows.empty(), "no threshold window given");
   for (int w : params_.threshold_windows)
     check(w >= 3 && w <= 1001, "threshold window " + std::to_string(w) + " is outside 3..1001");
@@ -343,9 +346,8 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
     const double f = params_.max_search_side / static_cast<double>(side);
     const cv::Size size(std::max(8, static_cast<int>(std::lround(gray.cols * f))),
                         std::max(8, static_cast<int>(std::lround(gray.rows * f))));
-    // Both equal cv::resize(INTER_AREA); the halving (1080p) is vectorised.
-    if (size.width * 2 == gray.cols && size.height * 2 == gray.rows) halve_area(gray, search_);
-    else area_resize(gray, size, search_, area_scratch_);
+    // Equal to cv::resize(INTER_AREA); whole factors (1080p: 2) are vectorised.
+    area_resize(gray, size, search_, area_scratch_);
     search = search_;
   }
   // Each axis its own factor: the search size is rounded per axis.
