@@ -368,6 +368,11 @@ int main(int argc, char **argv) {
     uwar::AprilTagDetector at1(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap1);
     uwar::AprilTagDetector at2(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap2);
     uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+    // uwaruco's fast setting (docs/uwaruco.md): contours searched at a third of 1080p, the
+    // shrink ARUco3 uses there, instead of half.
+    uwar::UwArucoParams fast;
+    fast.max_search_side = 640;
+    uwar::UwArucoDetector uw_fast(dict, fast);
     std::vector<std::function<Result()>> contestants = {
         [&] { return run_direct(clip, "cv::aruco::detectMarkers (classic)", call_opencv(classic), 1); },
         [&] { return run_element(clip, "arucodetect", 1); },
@@ -375,6 +380,8 @@ int main(int argc, char **argv) {
         [&] { return run_element(clip, "aruco3detect", 1); },
         [&] { return run_direct(clip, "uwar::UwArucoDetector (lib)", [&](const cv::Mat &y, uwar::Markers &o) { uw.detect(y, o); }, 1); },
         [&] { return run_element(clip, "uwaruco", 1); },
+        [&] { return run_direct(clip, "uwar::UwArucoDetector (lib) max_search_side 640", [&](const cv::Mat &y, uwar::Markers &o) { uw_fast.detect(y, o); }, 1); },
+        [&] { return run_element(clip, "uwaruco max-search-side=640", 1); },
         [&] { return run_direct(clip, "libapriltag 6x6_50 quad_decimate 1", [&](const cv::Mat &y, uwar::Markers &o) { at1.detect(y, o); }, 1); },
         [&] { return run_element(clip, "apriltagdetect quad-decimate=1", 1); },
         [&] { return run_direct(clip, "libapriltag 6x6_50 quad_decimate 2", [&](const cv::Mat &y, uwar::Markers &o) { at2.detect(y, o); }, 1); },

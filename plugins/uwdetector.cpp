@@ -28,7 +28,10 @@ struct State {
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
-  guint64 frame = 0;
+  /* Index of the next buffer to arrive and of the one being detected: counted before the
+   * base class's QoS check, so a dropped late frame keeps its number (truth files and
+   * scoring match frames by it). */
+  guint64 next_frame = 0, frame = 0;
 };
 
 struct Private {
@@ -150,7 +153,7 @@ static gboolean ensure_detector(UwDetector *self) {
 }
 
 static void reset_stream_state(UwDetector *self) {
-  priv_of(self)->state.frame = 0;
+  priv_of(self)->state.next_frame = 0;
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
   if (klass->reset) klass->reset(self);
 }
@@ -207,6 +210,11 @@ static void add_roi_metas(GstBuffer *buf, const UwMarkerMeta *meta, const char *
   }
 }
 
+static void uw_detector_before_transform(GstBaseTransform *trans, GstBuffer *buf) {
+  State &st = priv_of(UW_DETECTOR(trans))->state;
+  st.frame = st.next_frame++;
+}
+
 static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer *buf) {
   UwDetector *self = UW_DETECTOR(trans);
   Private *p = priv_of(self);
@@ -234,7 +242,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   gst_video_frame_unmap(&frame);
 
   UwMarkerMeta *meta = uw_buffer_add_marker_meta(buf, p->factory_name.c_str(), GST_VIDEO_INFO_WIDTH(&st.info), GST_VIDEO_INFO_HEIGHT(&st.info));
-  meta->frame = st.frame++;
+  meta->frame = st.frame;
   for (const uwar::Marker &m : st.markers) {
     UwMarker um;
     uw_marker_init(&um);
@@ -299,6 +307,7 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
   trans_class->stop = GST_DEBUG_FUNCPTR(uw_detector_stop);
   trans_class->set_caps = GST_DEBUG_FUNCPTR(uw_detector_set_caps);
   trans_class->sink_event = GST_DEBUG_FUNCPTR(uw_detector_sink_event);
+  trans_class->before_transform = GST_DEBUG_FUNCPTR(uw_detector_before_transform);
   trans_class->transform_ip = GST_DEBUG_FUNCPTR(uw_detector_transform_ip);
   trans_class->passthrough_on_same_caps = FALSE;
   trans_class->transform_ip_on_passthrough = FALSE;

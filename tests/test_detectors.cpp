@@ -6,6 +6,7 @@
 #include <set>
 
 #include <dirent.h>
+#include <gst/app/gstappsrc.h>
 #include <gst/video/video.h>
 #include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -255,6 +256,57 @@ TEST_P(AnyDetector, MessageCarriesWhatTheMetaCarries) {
         EXPECT_FLOAT_EQ((float) g_value_get_double(gst_value_array_get_value(c, j)), found[k].corners[j]);
     }
   }
+}
+
+// A frame the base class drops as late (QoS) keeps its number: the frames after it carry
+// their index in the stream, not a count of the frames detected, so they still match
+// their truth. A QoS event as a late sink sends it makes the first frames late.
+TEST_P(AnyDetector, FramesDroppedAsLateKeepTheirIndex) {
+  GError *err = nullptr;
+  GstElement *p = gst_parse_launch((std::string("appsrc name=src format=time caps=video/x-raw,format=GRAY8,"
+                                                "width=160,height=120,framerate=30/1 ! ") +
+                                    GetParam() + " name=det ! fakesink name=sink sync=false").c_str(), &err);
+  ASSERT_EQ(err, nullptr) << err->message;
+  GstElement *src = gst_bin_get_by_name(GST_BIN(p), "src"), *det = gst_bin_get_by_name(GST_BIN(p), "det"),
+             *sink = gst_bin_get_by_name(GST_BIN(p), "sink");
+  std::vector<std::pair<guint64, GstClockTime>> seen;  // meta frame, pts
+  GstPad *sinkpad = gst_element_get_static_pad(sink, "sink");
+  gst_pad_add_probe(sinkpad, GST_PAD_PROBE_TYPE_BUFFER, [](GstPad *, GstPadProbeInfo *info, gpointer d) {
+        GstBuffer *b = GST_PAD_PROBE_INFO_BUFFER(info);
+        UwMarkerMeta *m = uw_buffer_get_marker_meta(b, nullptr);
+        static_cast<std::vector<std::pair<guint64, GstClockTime>> *>(d)->push_back({m ? m->frame : ~0ull, GST_BUFFER_PTS(b)});
+        return GST_PAD_PROBE_OK;
+      }, &seen, nullptr);
+  gst_object_unref(sinkpad);
+  ASSERT_NE(gst_element_set_state(p, GST_STATE_PLAYING), GST_STATE_CHANGE_FAILURE);
+  // Running time 0 was 50 ms late: the base class skips everything up to 100 ms.
+  GstPad *detsrc = gst_element_get_static_pad(det, "src");
+  ASSERT_TRUE(gst_pad_send_event(detsrc, gst_event_new_qos(GST_QOS_TYPE_UNDERFLOW, 1.0, 50 * GST_MSECOND, 0)));
+  gst_object_unref(detsrc);
+  const GstClockTime period = GST_SECOND / 30;
+  const int pushed = 10;
+  for (int i = 0; i < pushed; ++i) {
+    GstBuffer *b = gst_buffer_new_allocate(nullptr, 160 * 120, nullptr);
+    gst_buffer_memset(b, 0, 100, 160 * 120);
+    GST_BUFFER_PTS(b) = i * period;
+    GST_BUFFER_DURATION(b) = period;
+    ASSERT_EQ(gst_app_src_push_buffer(GST_APP_SRC(src), b), GST_FLOW_OK);
+  }
+  gst_app_src_end_of_stream(GST_APP_SRC(src));
+  GstBus *bus = gst_element_get_bus(p);
+  GstMessage *msg = gst_bus_timed_pop_filtered(bus, 10 * GST_SECOND, (GstMessageType) (GST_MESSAGE_EOS | GST_MESSAGE_ERROR));
+  ASSERT_NE(msg, nullptr);
+  EXPECT_EQ(GST_MESSAGE_TYPE(msg), GST_MESSAGE_EOS);
+  gst_message_unref(msg);
+  gst_object_unref(bus);
+  gst_element_set_state(p, GST_STATE_NULL);
+  gst_object_unref(src);
+  gst_object_unref(det);
+  gst_object_unref(sink);
+  gst_object_unref(p);
+  ASSERT_FALSE(seen.empty());
+  EXPECT_LT(seen.size(), (size_t) pushed) << "no frame was dropped as late";
+  for (const auto &[frame, pts] : seen) EXPECT_EQ(frame, pts / period) << "frame at " << pts;
 }
 
 TEST_P(AnyDetector, MetaSurvivesTeeQueueConvertAndScale) {
