@@ -14,6 +14,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/alloc_free.hpp"
 #include <opencv2/ximgproc.hpp>
 
 #include "uwar/enhance/bcp.hpp"
@@ -350,8 +351,44 @@ TEST(BcpLib, GuidedFilterIsXimgprocs) {
   }
 }
 
+// The dehazer's window filters are ours (no allocation per frame): the float box mean
+// agrees with cv::boxFilter to float rounding, the rectangle maximum with cv::dilate exactly,
+// on odd and even sizes, radii larger than the image, and strided views.
+TEST(BcpLib, WindowFiltersMatchOpenCV) {
+  uwar::BoxMeanF32Scratch box;
+  cv::Mat mine, theirs, tmp;
+  for (cv::Size size : {cv::Size(1, 1), cv::Size(5, 3), cv::Size(47, 31), cv::Size(64, 9), cv::Size(200, 150),
+                        cv::Size(1920, 1080)}) {
+    cv::Mat f(size, CV_32FC1);
+    cv::randu(f, 0.f, 1.f);
+    for (int r : {0, 1, 3, 7, 30, 61}) {
+      if (size.area() > 100000 && r != 30) continue;  // 1080p: the guided filter's radius only
+      for (int border : {cv::BORDER_REFLECT, cv::BORDER_REPLICATE}) {
+        uwar::box_mean_f32(f, r, border, mine, box);
+        cv::boxFilter(f, theirs, CV_32F, cv::Size(2 * r + 1, 2 * r + 1), cv::Point(-1, -1), true, border);
+        ASSERT_LT(cv::norm(mine, theirs, cv::NORM_INF), 2e-6) << size << " r " << r << " border " << border;
+      }
+    }
+    cv::Mat u8(size, CV_8UC1);
+    cv::randu(u8, 0, 256);
+    for (cv::Size k : {cv::Size(1, 1), cv::Size(3, 3), cv::Size(15, 15), cv::Size(4, 6), cv::Size(1, 9), cv::Size(31, 2)}) {
+      uwar::rect_max(u8, k.width, k.height, mine, tmp);
+      cv::dilate(u8, theirs, cv::getStructuringElement(cv::MORPH_RECT, k), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << size << " window " << k;
+    }
+  }
+  // A view whose rows are padded (a GStreamer plane's stride).
+  cv::Mat wide(40, 80, CV_32FC1);
+  cv::randu(wide, 0.f, 1.f);
+  const cv::Mat view = wide(cv::Rect(3, 2, 61, 33));
+  uwar::box_mean_f32(view, 5, cv::BORDER_REFLECT, mine, box);
+  cv::boxFilter(view.clone(), theirs, CV_32F, cv::Size(11, 11), cv::Point(-1, -1), true, cv::BORDER_REFLECT);
+  EXPECT_LT(cv::norm(mine, theirs, cv::NORM_INF), 2e-6);
+}
+
 TEST(BcpLib, BrightChannelMatchesItsDefinition) {
-  cv::Mat img = random_image(cv::Size(47, 31), CV_8UC3, 9), bright, scratch;
+  cv::Mat img = random_image(cv::Size(47, 31), CV_8UC3, 9), bright;
+  uwar::enhance::BrightChannelScratch scratch;
   const int window = 7, r = window / 2;
   bright_channel(img, window, bright, scratch);
   for (int y = 0; y < img.rows; ++y)

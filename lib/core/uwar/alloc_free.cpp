@@ -247,6 +247,135 @@ void square_max(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp) {
   square_filter(src, r, dst, tmp, [](uint8_t a, uint8_t b) { return std::max(a, b); });
 }
 
+void box_mean_f32(const cv::Mat &src, int r, int border, cv::Mat &dst, BoxMeanF32Scratch &sc) {
+  CV_Assert(src.type() == CV_32FC1 && !src.empty() && r >= 0 && dst.data != src.data &&
+            (border == cv::BORDER_REFLECT || border == cv::BORDER_REPLICATE));
+  const int W = src.cols, H = src.rows, k = 2 * r + 1, BW = W + 2 * r;
+  if (sc.w != W || sc.h != H || sc.r != r || sc.border != border) {
+    sc.xmap.resize(BW);
+    sc.ymap.resize(H + 2 * r);
+    for (int i = 0; i < BW; ++i) sc.xmap[i] = cv::borderInterpolate(i - r, W, border);
+    for (int i = 0; i < H + 2 * r; ++i) sc.ymap[i] = cv::borderInterpolate(i - r, H, border);
+    sc.colsum.resize(BW);
+    sc.w = W, sc.h = H, sc.r = r, sc.border = border;
+  }
+  dst.create(H, W, CV_32FC1);
+  const double scale = 1.0 / ((double) k * k);
+  double *col = sc.colsum.data();
+  const int *xmap = sc.xmap.data(), *ymap = sc.ymap.data();
+  // Column sums of the first output row's k bordered rows; then each row slides them by one.
+  std::fill(col, col + BW, 0.0);
+  for (int i = 0; i < k; ++i) {
+    const float *row = src.ptr<float>(ymap[i]);
+    for (int x = 0; x < BW; ++x) col[x] += row[xmap[x]];
+  }
+  // The horizontal running sum is a chain of dependent adds; four chains over four parts
+  // of the row run side by side (each starts its own window).
+  const int parts = W >= 64 ? 4 : 1, part = (W + parts - 1) / parts;
+  for (int y = 0; y < H; ++y) {
+    if (y > 0) {
+      const float *add = src.ptr<float>(ymap[y + 2 * r]), *sub = src.ptr<float>(ymap[y - 1]);
+      double *mid = col + r;
+      for (int x = 0; x < W; ++x) mid[x] += (double) add[x] - (double) sub[x];
+      for (int x = 0; x < r; ++x) col[x] += (double) add[xmap[x]] - (double) sub[xmap[x]];
+      for (int x = r + W; x < BW; ++x) col[x] += (double) add[xmap[x]] - (double) sub[xmap[x]];
+    }
+    float *out = dst.ptr<float>(y);
+    double s[4] = {0, 0, 0, 0};
+    int x0[4], x1[4];
+    for (int q = 0; q < parts; ++q) {
+      x0[q] = std::min(W, q * part);
+      x1[q] = std::min(W, x0[q] + part);
+      for (int i = 0; i < k; ++i) s[q] += col[x0[q] + i];
+    }
+    if (parts == 4) {
+      // Output x covers bordered columns x .. x + 2r.
+      for (int d = 0; d < part; ++d) {
+        for (int q = 0; q < 4; ++q) {
+          const int x = x0[q] + d;
+          if (x >= x1[q]) continue;
+          out[x] = (float) (s[q] * scale);
+          if (x + 1 < W) s[q] += col[x + k] - col[x];
+        }
+      }
+    } else {
+      for (int x = 0; x < W; ++x) {
+        out[x] = (float) (s[0] * scale);
+        if (x + 1 < W) s[0] += col[x + k] - col[x];
+      }
+    }
+  }
+}
+
+void rect_max(const cv::Mat &src, int w, int h, cv::Mat &dst, cv::Mat &tmp) {
+  CV_Assert(src.type() == CV_8UC1 && w >= 1 && h >= 1 && dst.data != src.data);
+  const int W = src.cols, H = src.rows;
+  const int left = w / 2, right = w - 1 - left, up = h / 2, down = h - 1 - up;
+  // tmp: rows 0..h-1 a ring for the vertical pass, row h the current source row with
+  // `left` and `right` replicated pixels. Horizontal maxima go into dst first.
+  if (tmp.rows < h + 1 || tmp.cols < W + w + 16 || tmp.type() != CV_8UC1) tmp.create(h + 1, W + w + 16, CV_8UC1);
+  dst.create(H, W, CV_8UC1);
+  uint8_t *b = tmp.ptr<uint8_t>(h);
+  for (int y = 0; y < H; ++y) {
+    const uint8_t *p = src.ptr<uint8_t>(y);
+    std::fill(b, b + left, p[0]);
+    std::copy(p, p + W, b + left);
+    std::fill(b + left + W, b + left + W + right, p[W - 1]);
+    uint8_t *o = dst.ptr<uint8_t>(y);
+    // Doubling: after the pass for k, b[x] is the maximum of [x, x + 2k); the window w is
+    // then two overlapping runs of the largest power of two run <= w: log2(run) + 1 passes.
+    const int n = W + w - 1;
+    int run = 1;
+    for (; 2 * run <= w; run *= 2) {
+      const int end = n - run;  // b[x + run] must exist
+      int x = 0;
+#if CV_SIMD128
+      for (; x + 16 <= end; x += 16) cv::v_store(b + x, cv::v_max(cv::v_load(b + x), cv::v_load(b + x + run)));
+#endif
+      for (; x < end; ++x) b[x] = std::max(b[x], b[x + run]);
+    }
+    const int q = w - run;
+    int x = 0;
+#if CV_SIMD128
+    for (; x + 16 <= W; x += 16) cv::v_store(o + x, cv::v_max(cv::v_load(b + x), cv::v_load(b + x + q)));
+#endif
+    for (; x < W; ++x) o[x] = std::max(b[x], b[x + q]);
+  }
+  if (h == 1) return;
+  // Vertical: each output row is the maximum of h horizontal-maxima rows (clamped), which
+  // are kept in a ring so that dst can be overwritten in order.
+  auto ring = [&](int i) { return tmp.ptr<uint8_t>(i % h); };
+  auto hrow = [&](int i) { return std::min(std::max(i, 0), H - 1); };
+  // The ring holds rows y - up .. y + down (clamped) of the horizontal maxima; row y + down
+  // is copied in before dst row y is overwritten, and every row it needs later is ahead of y.
+  for (int i = -up; i < down; ++i) std::copy(dst.ptr<uint8_t>(hrow(i)), dst.ptr<uint8_t>(hrow(i)) + W, ring(i + up));
+  for (int y = 0; y < H; ++y) {
+    const int in = y + down;
+    std::copy(dst.ptr<uint8_t>(hrow(in)), dst.ptr<uint8_t>(hrow(in)) + W, ring(in + up));
+    uint8_t *o = dst.ptr<uint8_t>(y);
+    // The h ring rows of this output row, in chunks of up to 64 pointers on the stack.
+    const uint8_t *rows[64];
+    std::copy(ring(y), ring(y) + W, o);
+    for (int i0 = 0; i0 < h; i0 += 64) {
+      const int n = std::min(64, h - i0);
+      for (int i = 0; i < n; ++i) rows[i] = ring(y + i0 + i);
+      int x = 0;
+#if CV_SIMD128
+      for (; x + 16 <= W; x += 16) {
+        cv::v_uint8x16 m = cv::v_load(o + x);
+        for (int i = 0; i < n; ++i) m = cv::v_max(m, cv::v_load(rows[i] + x));
+        cv::v_store(o + x, m);
+      }
+#endif
+      for (; x < W; ++x) {
+        uint8_t m = o[x];
+        for (int i = 0; i < n; ++i) m = std::max(m, rows[i][x]);
+        o[x] = m;
+      }
+    }
+  }
+}
+
 void corner_subpix(const cv::Mat &gray, std::vector<cv::Point2f> &corners, int half, const cv::TermCriteria &criteria,
                    std::vector<float> &patch) {
   CV_Assert(gray.type() == CV_8UC1 && half >= 1);

@@ -36,6 +36,22 @@ struct AreaResizeScratch {
 };
 void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &scratch);
 
+// cv::boxFilter(src, dst, CV_32F, {2r+1, 2r+1}, {-1, -1}, true, border) for CV_32FC1, border
+// BORDER_REFLECT or BORDER_REPLICATE, any r (the border repeats as OpenCV's does when r
+// exceeds the image). Sums in double as OpenCV does, so it agrees to float rounding
+// (tested within 1e-6 relative); the dehazing filters' box means. Scratch is reused.
+struct BoxMeanF32Scratch {
+  std::vector<double> colsum;  // the 2r+1 rows around the current one, per bordered column
+  std::vector<int> xmap, ymap;  // bordered index -> source index
+  int w = -1, h = -1, r = -1, border = -1;
+};
+void box_mean_f32(const cv::Mat &src, int r, int border, cv::Mat &dst, BoxMeanF32Scratch &scratch);
+
+// cv::dilate(src, dst, getStructuringElement(MORPH_RECT, {w, h}), {-1, -1}, 1,
+// BORDER_REPLICATE) for CV_8UC1, any w, h >= 1: the maximum over the w x h rectangle
+// anchored at its centre (w / 2, h / 2), the edges clamped. Exact; tmp is scratch.
+void rect_max(const cv::Mat &src, int w, int h, cv::Mat &dst, cv::Mat &tmp);
+
 // cv::erode / cv::dilate(src, dst, 3x3, iterations = r, BORDER_REPLICATE) for CV_8UC1:
 // the minimum / maximum over the (2r+1)^2 square, clamped at the edges. tmp is scratch.
 void square_min(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp);

@@ -5,34 +5,34 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/alloc_free.hpp"
+
 namespace uwar::enhance {
 
-void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, cv::Mat &scratch) {
+void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelScratch &scratch) {
   CV_Assert(bgr.type() == CV_8UC3 && window >= 1);
-  scratch.create(bgr.size(), CV_8U);
+  cv::Mat &channel = scratch.channel;
+  channel.create(bgr.size(), CV_8U);
   cv::parallel_for_(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *p = bgr.ptr<uchar>(y);
-      uchar *o = scratch.ptr<uchar>(y);
+      uchar *o = channel.ptr<uchar>(y);
       for (int x = 0; x < bgr.cols; ++x) {
         const uchar b = p[3 * x], g = p[3 * x + 1], red = p[3 * x + 2];
         o[x] = std::max<uchar>(red, std::max<uchar>(255 - g, 255 - b));
       }
     }
   });
-  // A rectangular dilation is OpenCV's separable running max: cost barely grows with window.
-  // The kernel is kept per thread and rebuilt only when the window changes (no
-  // allocation per frame).
-  thread_local cv::Mat kernel;
-  if (kernel.rows != window) kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(window, window));
-  cv::dilate(scratch, out, kernel, cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+  // The window maximum: cv::dilate with a rectangle, in reused scratch (OpenCV's builds a
+  // filter engine per call).
+  rect_max(channel, window, window, out, scratch.ring);
 }
 
 cv::Vec3f estimate_background_light(const cv::Mat &bgr, const cv::Mat &gray, const cv::Mat &bright,
                                     double dark_fraction, int window, BackgroundScratch &s) {
   CV_Assert(bgr.type() == CV_8UC3 && bright.type() == CV_8U && gray.type() == CV_8U &&
             bgr.size() == bright.size() && bgr.size() == gray.size());
-  CV_Assert(dark_fraction > 0 && dark_fraction <= 1 && window >= 1);
+  CV_Assert(dark_fraction > 0 && dark_fraction <= 1 && window >= 1 && window % 2 == 1);
   // The level at which the darkest dark_fraction of the bright channel is reached.
   std::array<size_t, 256> hist{};
   for (int y = 0; y < bright.rows; ++y) {
@@ -46,11 +46,10 @@ cv::Vec3f estimate_background_light(const cv::Mat &bgr, const cv::Mat &gray, con
     if (seen >= wanted) break;
   }
   // Local grey variance E[g^2] - E[g]^2 over the window, by two box filters.
-  const cv::Size box(window, window);
   gray.convertTo(s.gray_f, CV_32F);
   cv::multiply(s.gray_f, s.gray_f, s.gray_sq);
-  cv::boxFilter(s.gray_f, s.mean, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-  cv::boxFilter(s.gray_sq, s.mean_sq, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  box_mean_f32(s.gray_f, window / 2, cv::BORDER_REPLICATE, s.mean, s.box);
+  box_mean_f32(s.gray_sq, window / 2, cv::BORDER_REPLICATE, s.mean_sq, s.box);
   float best = 0;
   cv::Point at(-1, -1);
   for (int y = 0; y < bgr.rows; ++y) {
@@ -91,11 +90,8 @@ void raw_transmittance(const cv::Mat &bright, const cv::Vec3f &a, cv::Mat &t) {
 void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, double eps, cv::Mat &q) {
   CV_Assert(guide.type() == CV_32F && p.type() == CV_32F && guide.size() == p.size() && r >= 1 && eps > 0);
   CV_Assert(q.empty() || (q.data != guide.data && q.data != p.data));
-  const cv::Size box(2 * r + 1, 2 * r + 1);
-  // ximgproc's box means: normalised, BORDER_REFLECT.
-  auto mean = [&](const cv::Mat &src, cv::Mat &dst) {
-    cv::boxFilter(src, dst, CV_32F, box, cv::Point(-1, -1), true, cv::BORDER_REFLECT);
-  };
+  // ximgproc's box means: normalised, BORDER_REFLECT (ours: no allocation per call).
+  auto mean = [&](const cv::Mat &src, cv::Mat &dst) { box_mean_f32(src, r, cv::BORDER_REFLECT, dst, box_); };
   mean(guide, mean_i_);
   mean(p, mean_p_);
   cv::multiply(guide, p, product_);
@@ -133,7 +129,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
 BcpEnhancer::BcpEnhancer(const BcpParams &params) { set_params(params); }
 
 void BcpEnhancer::set_params(const BcpParams &params) {
-  CV_Assert(params.window >= 1 && params.guide_radius >= 1 && params.guide_eps > 0 &&
+  CV_Assert(params.window >= 1 && params.window % 2 == 1 && params.guide_radius >= 1 && params.guide_eps > 0 &&
             params.t_min > 0 && params.t_min <= 1 && params.dark_fraction > 0 &&
             params.dark_fraction <= 1);
   params_ = params;
@@ -142,7 +138,7 @@ void BcpEnhancer::set_params(const BcpParams &params) {
 void BcpEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   CV_Assert(bgr.type() == CV_8UC3 && !bgr.empty());
   CV_Assert(out.empty() || out.data != bgr.data);
-  bright_channel(bgr, params_.window, bright_, inverted_);
+  bright_channel(bgr, params_.window, bright_, bright_scratch_);
   cv::cvtColor(bgr, gray_, cv::COLOR_BGR2GRAY);
   background_ = estimate_background_light(bgr, gray_, bright_, params_.dark_fraction,
                                           params_.window, background_scratch_);
@@ -150,8 +146,11 @@ void BcpEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   // Guide in [0,1] so that eps means the same at any bit depth.
   gray_.convertTo(guide_, CV_32F, 1.0 / 255.0);
   guided_.apply(guide_, raw_, params_.guide_radius, params_.guide_eps, refined_);
-  cv::min(refined_, 1.0, refined_);
-  cv::max(refined_, params_.t_min, refined_);
+  const float t_min = (float) params_.t_min;
+  for (int y = 0; y < refined_.rows; ++y) {
+    float *t = refined_.ptr<float>(y);
+    for (int x = 0; x < refined_.cols; ++x) t[x] = std::max(std::min(t[x], 1.f), t_min);
+  }
 
   out.create(bgr.size(), CV_8UC3);
   const float a[3] = {background_[0] * 255.f, background_[1] * 255.f, background_[2] * 255.f};

@@ -15,6 +15,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "uwar/alloc_free.hpp"
+
 namespace uwar::enhance {
 
 struct BcpParams {
@@ -33,11 +35,15 @@ struct BcpParams {
 
 // Bright channel of an 8-bit BGR image, 8-bit (exact: max and 255-x commute with the
 // scaling), window x window. out: CV_8U, same size. scratch is reused.
-void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, cv::Mat &scratch);
+struct BrightChannelScratch {
+  cv::Mat channel, ring;
+};
+void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelScratch &scratch);
 
 // Scratch of estimate_background_light, reused across frames.
 struct BackgroundScratch {
   cv::Mat gray_f, gray_sq, mean, mean_sq;
+  BoxMeanF32Scratch box;
 };
 
 // Background light A (B, G, R order, in [0,1]) from the image, its grey (CV_8U) and its
@@ -62,6 +68,7 @@ class GrayGuidedFilter {
 
  private:
   cv::Mat mean_i_, mean_p_, corr_ip_, corr_ii_, product_, a_, b_, mean_a_, mean_b_;
+  BoxMeanF32Scratch box_;
 };
 
 class BcpEnhancer {
@@ -80,7 +87,8 @@ class BcpEnhancer {
 
  private:
   BcpParams params_;
-  cv::Mat bright_, inverted_, gray_, guide_, raw_, refined_;
+  cv::Mat bright_, gray_, guide_, raw_, refined_;
+  BrightChannelScratch bright_scratch_;
   BackgroundScratch background_scratch_;
   GrayGuidedFilter guided_;
   cv::Vec3f background_{0, 0, 0};
