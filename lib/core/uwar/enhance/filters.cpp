@@ -27,16 +27,6 @@ void bilateral(cv::Mat &y, double sigma_color, double sigma_space, cv::Mat &scra
 
 void equalize(cv::Mat &y) { cv::equalizeHist(y, y); }
 
-Clahe::Clahe() : clahe_(cv::createCLAHE()) {}
-
-void Clahe::apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
-  clahe_->setClipLimit(clip_limit);
-  clahe_->setTilesGridSize(cv::Size(tiles_x, tiles_y));
-  // CLAHE builds every tile's LUT before it writes a pixel, and each output pixel reads
-  // only its own input pixel: in place is safe.
-  clahe_->apply(y, y);
-}
-
 void unsharp(cv::Mat &y, double sigma, double weight, cv::Mat &blurred) {
   if (sigma <= 0 || weight == 0) return;
   cv::GaussianBlur(y, blurred, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);

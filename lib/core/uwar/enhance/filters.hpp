@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/enhance/clahe.hpp"
 #include "uwar/gray.hpp"
 
 namespace uwar::enhance {
@@ -27,15 +28,8 @@ void bilateral(cv::Mat &y, double sigma_color, double sigma_space, cv::Mat &scra
 // Global histogram equalization (cv::equalizeHist).
 void equalize(cv::Mat &y);
 
-// CLAHE: contrast-limited adaptive histogram equalization on a tiles_x x tiles_y grid.
-class Clahe {
- public:
-  Clahe();
-  void apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y);
-
- private:
-  cv::Ptr<cv::CLAHE> clahe_;
-};
+// CLAHE (contrast-limited adaptive histogram equalization): class Clahe in clahe.hpp, ours,
+// equal to OpenCV's and allocation-free.
 
 // Unsharp mask ("deblur"): out = (1 + weight) * in - weight * Gaussian(in, sigma), on 8-bit
 // with saturation. weight 0 or sigma 0 is the identity.
