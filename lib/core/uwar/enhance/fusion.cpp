@@ -327,9 +327,6 @@ void FusionEnhancer::set_params(const FusionParams &params) {
             params.bilateral_sigma_space > 0 && params.bilateral_sigma_color > 0 &&
             params.clahe_clip_limit > 0);
   params_ = params;
-  if (!clahe_) clahe_ = cv::createCLAHE();
-  clahe_->setClipLimit(params.clahe_clip_limit);
-  clahe_->setTilesGridSize(cv::Size(params.clahe_tiles, params.clahe_tiles));
 }
 
 void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
@@ -342,8 +339,8 @@ void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
                       params_.bilateral_sigma_space, cv::BORDER_REPLICATE);
   cv::cvtColor(bilateral_, lab8_[1], cv::COLOR_BGR2Lab);
   cv::extractChannel(lab8_[1], lab_l_, 0);
-  clahe_->apply(lab_l_, lab_l_eq_);
-  cv::insertChannel(lab_l_eq_, lab8_[1], 0);
+  clahe_.apply(lab_l_, params_.clahe_clip_limit, params_.clahe_tiles, params_.clahe_tiles);
+  cv::insertChannel(lab_l_, lab8_[1], 0);
   cv::cvtColor(lab8_[1], inputs8_[1], cv::COLOR_Lab2BGR);
   // Input 2's weights come from the Lab image it was made from (saves a conversion).
   cv::cvtColor(inputs8_[0], lab8_[0], cv::COLOR_BGR2Lab);

@@ -18,6 +18,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/enhance/clahe.hpp"
+
 namespace uwar::enhance {
 
 struct FusionParams {
@@ -105,8 +107,8 @@ class FusionEnhancer {
 
  private:
   FusionParams params_;
-  cv::Ptr<cv::CLAHE> clahe_;
-  cv::Mat inputs8_[2], lab8_[2], bilateral_, lab_l_, lab_l_eq_;
+  Clahe clahe_;  // ours: OpenCV's result without its per-call allocations
+  cv::Mat inputs8_[2], lab8_[2], bilateral_, lab_l_;
   std::vector<cv::Mat> weights_;
   WeightScratch weight_scratch_;
   PyramidBlender blender_;
