@@ -14,12 +14,14 @@
 #include <gst/base/gstbasetransform.h>
 #include <gst/video/video.h>
 #include <opencv2/aruco.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/white_balance.hpp"
 #include "uwar/enhance/yuv420.hpp"
+#include "uwar/marker.hpp"
 #include "uwar/uwarmeta.h"
 
 using namespace uwtest;
@@ -889,4 +891,135 @@ TEST(ColorEnhancers, EvenSizedYuvIsTheLibraryRoundTrip) {
     // And it did something: a white balance of this image changes it.
     EXPECT_GT(max_abs_diff(plane_of(out.buffers[0], format, w, h, 0), plane_of(in.buffers[0], format, w, h, 0)), 5);
   }
+}
+
+// ---------------------------------------------------------------------------------------
+// uwar::enhance::Clahe (ours, allocation-free) against cv::CLAHE of the installed OpenCV:
+// the same bytes on every path (tile LUTs with and without clipping, OpenCV's reflected
+// padding when the size is not a multiple of the grid, grids finer than the image, packed
+// and per-pixel LUT gathers, SIMD and scalar columns), on a strided plane-like view.
+namespace {
+
+cv::Mat opencv_clahe(const cv::Mat &src, double clip, int tx, int ty) {
+  cv::Mat out;
+  cv::createCLAHE(clip, cv::Size(tx, ty))->apply(src, out);
+  return out;
+}
+
+// Ours on a header over a buffer with 11 bytes of padding after each row (as a GStreamer
+// plane), compared with OpenCV on a continuous copy; the padding must stay untouched.
+void expect_clahe_equal(uwar::enhance::Clahe &clahe, const cv::Mat &img, double clip, int tx, int ty,
+                        const std::string &what) {
+  const int pad = 11;
+  std::vector<uint8_t> buf((size_t) (img.cols + pad) * img.rows, 0xA5);
+  cv::Mat view(img.rows, img.cols, CV_8UC1, buf.data(), img.cols + pad);
+  img.copyTo(view);
+  clahe.apply(view, clip, tx, ty);
+  const cv::Mat expected = opencv_clahe(img.clone(), clip, tx, ty);
+  const std::string where = what + " " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
+                            " clip " + std::to_string(clip) + " tiles " + std::to_string(tx) + "x" + std::to_string(ty);
+  ASSERT_EQ(cv::norm(view, expected, cv::NORM_INF), 0) << where;
+  for (int y = 0; y < img.rows; ++y)
+    for (int k = 0; k < pad; ++k)
+      ASSERT_EQ(buf[(size_t) y * (img.cols + pad) + img.cols + k], 0xA5) << where << ": row padding written";
+}
+
+// Random, low-contrast (clipping everywhere), flat, and a diagonal gradient.
+std::vector<std::pair<std::string, cv::Mat>> clahe_images(int w, int h, cv::RNG &rng) {
+  cv::Mat uniform(h, w, CV_8UC1), low(h, w, CV_8UC1), grad(h, w, CV_8UC1);
+  rng.fill(uniform, cv::RNG::UNIFORM, 0, 256);
+  rng.fill(low, cv::RNG::NORMAL, 100, 6);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) grad.at<uint8_t>(y, x) = (uint8_t) ((3 * x + 5 * y) / 7 % 256);
+  return {{"uniform", uniform}, {"low-contrast", low}, {"flat", cv::Mat(h, w, CV_8UC1, cv::Scalar(90))},
+          {"gradient", grad}};
+}
+
+const double kClaheClips[] = {0, 0.5, 1, 2, 4, 6, 40, 256};
+
+}  // namespace
+
+TEST(Clahe, SameAsOpenCVOnEverySetting) {
+  cv::RNG rng(11);
+  uwar::enhance::Clahe clahe;  // one object: every size and grid change reconfigures it
+  const int grids[][2] = {{1, 1}, {2, 3}, {8, 8}, {4, 3}, {16, 9}, {7, 5}, {256, 256}};
+  // Multiples of the grids and not, odd widths, fewer pixels than tiles, single rows/columns.
+  const int sizes[][2] = {{640, 480}, {641, 481}, {255, 257}, {17, 13}, {7, 9}, {3, 2}, {1, 1}, {33, 1}, {1, 33}};
+  for (const auto &s : sizes)
+    for (const auto &[name, img] : clahe_images(s[0], s[1], rng))
+      for (double clip : kClaheClips)
+        for (const auto &g : grids) expect_clahe_equal(clahe, img, clip, g[0], g[1], name);
+}
+
+TEST(Clahe, SameAsOpenCVAtVideoSizes) {
+  cv::RNG rng(12);
+  uwar::enhance::Clahe clahe;
+  const int grids[][2] = {{8, 8}, {4, 3}, {16, 9}, {256, 256}};
+  for (const cv::Size size : {cv::Size(1920, 1080), cv::Size(1280, 720), cv::Size(1921, 1079)}) {
+    cv::Mat img;
+    cv::cvtColor(test_image(size.width, size.height), img, cv::COLOR_BGR2GRAY);
+    for (double clip : {0.0, 2.0, 6.0, 40.0})
+      for (const auto &g : grids) expect_clahe_equal(clahe, img, clip, g[0], g[1], "test image");
+  }
+}
+
+TEST(Clahe, SameAsOpenCVOnRandomSettings) {
+  cv::RNG rng(13);
+  uwar::enhance::Clahe clahe;
+  for (int i = 0; i < 400; ++i) {
+    const int w = 1 + rng.uniform(0, 300), h = 1 + rng.uniform(0, 200);
+    const bool coarse = i % 2 == 0;
+    const int tx = 1 + rng.uniform(0, coarse ? 16 : 256), ty = 1 + rng.uniform(0, coarse ? 16 : 256);
+    const double clip = i % 5 == 0 ? 0.0 : rng.uniform(0.0, 256.0);
+    cv::Mat img(h, w, CV_8UC1);
+    rng.fill(img, cv::RNG::NORMAL, rng.uniform(0, 256), rng.uniform(1, 60));
+    expect_clahe_equal(clahe, img, clip, tx, ty, "random #" + std::to_string(i));
+  }
+}
+
+TEST(Clahe, SameAsOpenCVOnUnderwaterPhotos) {
+  UW_REQUIRE_DATA();
+  std::vector<cv::String> files, more;
+  cv::glob(uwtest::data_path("underwater/suim/*.jpg"), files);
+  cv::glob(uwtest::data_path("underwater/euvp/*.jpg"), more);
+  files.insert(files.end(), more.begin(), more.end());
+  ASSERT_GE(files.size(), 30u);
+  uwar::enhance::Clahe clahe;
+  for (const auto &f : files) {
+    const cv::Mat gray = cv::imread(f, cv::IMREAD_GRAYSCALE);
+    ASSERT_FALSE(gray.empty()) << f;
+    for (double clip : {0.0, 2.0, 6.0, 40.0})
+      for (const auto &g : {cv::Size(8, 8), cv::Size(4, 3), cv::Size(16, 9), cv::Size(256, 256)})
+        expect_clahe_equal(clahe, gray, clip, g.width, g.height, f);
+  }
+}
+
+// A second frame of the same size and settings (reused LUTs and tables) gives the same
+// result as a fresh object; a ROI of a larger image is treated as an isolated image
+// (OpenCV's padding would read the parent's pixels beyond it: equal to OpenCV on a copy).
+TEST(Clahe, ReuseAndRoiViews) {
+  cv::Mat big;
+  cv::cvtColor(test_image(700, 500), big, cv::COLOR_BGR2GRAY);
+  const cv::Rect r(13, 7, 641, 481);
+  const cv::Mat expected = opencv_clahe(big(r).clone(), 2, 8, 8);
+  uwar::enhance::Clahe clahe;
+  for (int frame = 0; frame < 3; ++frame) {
+    cv::Mat copy = big.clone(), roi = copy(r);
+    clahe.apply(roi, 2, 8, 8);
+    EXPECT_EQ(cv::norm(roi, expected, cv::NORM_INF), 0) << "frame " << frame;
+    cv::Mat outside = copy.clone();
+    big(r).copyTo(outside(r));
+    EXPECT_EQ(cv::norm(outside, big, cv::NORM_INF), 0) << "wrote outside the ROI";
+  }
+}
+
+TEST(Clahe, RefusesWhatOpenCVCannotDo) {
+  uwar::enhance::Clahe clahe;
+  cv::Mat y(8, 8, CV_8UC1, cv::Scalar(3)), bgr(8, 8, CV_8UC3), empty(0, 0, CV_8UC1);
+  EXPECT_THROW(clahe.apply(bgr, 2, 2, 2), uwar::Error);
+  EXPECT_THROW(clahe.apply(y, 2, 0, 2), uwar::Error);  // OpenCV divides by zero (SIGFPE)
+  EXPECT_THROW(clahe.apply(y, 2, 2, -1), uwar::Error);
+  EXPECT_THROW(clahe.apply(y, 1e12, 1, 1), uwar::Error);  // bin limit beyond int
+  EXPECT_NO_THROW(clahe.apply(empty, 2, 8, 8));           // nothing to do, as OpenCV
+  EXPECT_NO_THROW(clahe.apply(y, 2, 256, 256));           // finer than the image: padded
 }
