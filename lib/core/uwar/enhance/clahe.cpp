@@ -114,9 +114,9 @@ void Clahe::configure(int width, int height, int tiles_x, int tiles_y) {
   // multiple, even the one that is.
   const bool padded = width % tiles_x != 0 || height % tiles_y != 0;
   const int width_padded = padded ? width + tiles_x - width % tiles_x : width;
-  height_padded_ = padded ? height + tiles_y - height % tiles_y : height;
+  const int height_padded = padded ? height + tiles_y - height % tiles_y : height;
   tile_w_ = width_padded / tiles_x;
-  tile_h_ = height_padded_ / tiles_y;
+  tile_h_ = height_padded / tiles_y;
 
   pad_src_.clear();
   pad_tile_.clear();

@@ -38,7 +38,6 @@ class Clahe {
   // Geometry of the current configuration.
   int width_ = -1, height_ = -1, tiles_x_ = 0, tiles_y_ = 0;
   int tile_w_ = 0, tile_h_ = 0;  // of the padded image
-  int height_padded_ = 0;
 
   // Column runs between tile centres: pixels [x0, x1) blend the LUTs of tiles c1 and c2.
   struct Span {
