@@ -1,12 +1,14 @@
 #include "uwar/gray.hpp"
 
+#include "uwar/parallel_rows.hpp"
+
 namespace uwar {
 
 void packed_to_gray(const cv::Mat &packed, const PackedLayout &layout, cv::Mat &out) {
   CV_Assert(packed.depth() == CV_8U && packed.channels() == layout.pixel_stride);
   out.create(packed.rows, packed.cols, CV_8UC1);
   const int ps = layout.pixel_stride, r = layout.r, g = layout.g, b = layout.b;
-  cv::parallel_for_(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
+  uwar::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
     for (int y = rows.start; y < rows.end; ++y) {
       const uint8_t *s = packed.ptr<uint8_t>(y);
       uint8_t *d = out.ptr<uint8_t>(y);

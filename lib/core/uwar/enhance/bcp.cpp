@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/alloc_free.hpp"
+#include "uwar/parallel_rows.hpp"
 
 namespace uwar::enhance {
 
@@ -13,7 +14,7 @@ void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelS
   CV_Assert(bgr.type() == CV_8UC3 && window >= 1);
   cv::Mat &channel = scratch.channel;
   channel.create(bgr.size(), CV_8U);
-  cv::parallel_for_(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *p = bgr.ptr<uchar>(y);
       uchar *o = channel.ptr<uchar>(y);
@@ -102,7 +103,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
   a_.create(p.size(), CV_32F);
   b_.create(p.size(), CV_32F);
   const float e = (float) eps;
-  cv::parallel_for_(cv::Range(0, p.rows), [&](const cv::Range &rr) {
+  uwar::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
     for (int y = rr.start; y < rr.end; ++y) {
       const float *mi = mean_i_.ptr<float>(y), *mp = mean_p_.ptr<float>(y), *cip = corr_ip_.ptr<float>(y),
                   *cii = corr_ii_.ptr<float>(y);
@@ -117,7 +118,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
   mean(a_, mean_a_);
   mean(b_, mean_b_);
   q.create(p.size(), CV_32F);
-  cv::parallel_for_(cv::Range(0, p.rows), [&](const cv::Range &rr) {
+  uwar::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
     for (int y = rr.start; y < rr.end; ++y) {
       const float *ma = mean_a_.ptr<float>(y), *mb = mean_b_.ptr<float>(y), *i = guide.ptr<float>(y);
       float *o = q.ptr<float>(y);
@@ -154,7 +155,7 @@ void BcpEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
 
   out.create(bgr.size(), CV_8UC3);
   const float a[3] = {background_[0] * 255.f, background_[1] * 255.f, background_[2] * 255.f};
-  cv::parallel_for_(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *p = bgr.ptr<uchar>(y);
       const float *t = refined_.ptr<float>(y);

@@ -5,6 +5,8 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
+#include "uwar/parallel_rows.hpp"
+
 namespace uwar::enhance {
 
 void gray_world(const cv::Mat &bgr, cv::Mat &out) {
@@ -69,7 +71,7 @@ void fusion_weight(const cv::Mat &lab8, double exposedness_sigma, cv::Mat &weigh
   weight.create(lab8.size(), CV_32F);
   const float inv255 = 1.0f / 255.0f;
   const float *lut = s.exposedness_lut;
-  cv::parallel_for_(cv::Range(0, lab8.rows), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, lab8.rows), [&](const cv::Range &r) {
     const cv::v_float32x4 vm0 = cv::v_setall_f32(m0), vm1 = cv::v_setall_f32(m1),
                           vm2 = cv::v_setall_f32(m2), vinv = cv::v_setall_f32(inv255);
     for (int y = r.start; y < r.end; ++y) {
@@ -113,7 +115,7 @@ void normalize_weights(std::vector<cv::Mat> &weights) {
   const int n = (int) weights.size();
   const cv::Size size = weights[0].size();
   for (const auto &w : weights) CV_Assert(w.type() == CV_32F && w.size() == size);
-  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     cv::AutoBuffer<float *, 8> rows(n);  // on the stack for up to 8 inputs: no allocation
     const cv::v_float32x4 veps = cv::v_setall_f32(eps), vsum0 = cv::v_setall_f32(n * eps),
                           one = cv::v_setall_f32(1.0f);
@@ -143,7 +145,7 @@ namespace {
 void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const cv::Mat *up,
                      bool first) {
   const int cols = g.cols;
-  cv::parallel_for_(cv::Range(0, g.rows), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       float *o = result.ptr<float>(y);
       const float *wr = w.ptr<float>(y);
@@ -165,7 +167,7 @@ void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const 
 // Four pixels at a time (channels deinterleaved so w multiplies each directly).
 void weighted_band(cv::Mat &o, const cv::Mat &w, const cv::Mat &g, const cv::Mat *up) {
   const int cols = g.cols;
-  cv::parallel_for_(cv::Range(0, g.rows), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       float *dst = o.ptr<float>(y);
       const float *wr = w.ptr<float>(y), *gr = g.ptr<float>(y);
@@ -204,7 +206,7 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   const int cols3 = 3 * size.width;
   // D = (I0 - I1) / 255: the only image whose pyramid is needed.
   diff_.create(size, CV_32FC3);
-  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *a = in0.ptr<uchar>(y), *b = in1.ptr<uchar>(y);
       float *d = diff_.ptr<float>(y);
@@ -246,7 +248,7 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   if (expand) cv::pyrUp(result_[1], up_, size);
   // out = I1 + 255 (R_0 + expand(R_1)), rounded and saturated as convertTo does.
   out.create(size, CV_8UC3);
-  cv::parallel_for_(cv::Range(0, size.height), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *b = in1.ptr<uchar>(y);
       const float *r0 = result_[0].ptr<float>(y), *u = expand ? up_.ptr<float>(y) : nullptr;

@@ -19,6 +19,7 @@
 
 #include "uwar/dictionary.hpp"
 #include "uwar/marker.hpp"
+#include "uwar/parallel_rows.hpp"
 
 namespace uwar {
 namespace scene {
@@ -137,7 +138,7 @@ constexpr int kStripeRows = 32;
 template <typename Fn>
 void for_stripes(int rows, const Fn &fn) {
   const int n = (rows + kStripeRows - 1) / kStripeRows;
-  cv::parallel_for_(cv::Range(0, n), [&](const cv::Range &r) {
+  uwar::parallel_rows(cv::Range(0, n), [&](const cv::Range &r) {
     for (int i = r.start; i < r.end; ++i) fn(i, i * kStripeRows, std::min(rows, (i + 1) * kStripeRows));
   }, n);
 }
