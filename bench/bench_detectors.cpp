@@ -8,6 +8,8 @@
 // Time is the CPU time of the thread doing the work (CLOCK_THREAD_CPUTIME_ID): around each
 // direct call, and between the element's sink and src pad probes, so both sides count
 // the same thing and other load on a shared machine does not.
+#include <sched.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -306,6 +308,13 @@ Result run_element(const Clip &clip, const std::string &element, int repeats) {
 }  // namespace
 
 int main(int argc, char **argv) {
+  // Every thread of the run (the direct calls' workers and the elements' streaming threads
+  // inherit it) on one core: an element and its library then never differ by the core they
+  // landed on (its cache, its clock, the other core's load).
+  cpu_set_t one;
+  CPU_ZERO(&one);
+  CPU_SET(std::max(0, (int) std::thread::hardware_concurrency() - 1), &one);
+  if (sched_setaffinity(0, sizeof(one), &one) != 0) perror("bench: sched_setaffinity");
   gst_init(&argc, &argv);
   // One thread for every side: the comparison is of the work, not of OpenCV's pool.
   cv::setNumThreads(1);
