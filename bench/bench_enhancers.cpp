@@ -176,6 +176,7 @@ int main(int argc, char **argv) {
 
   cv::Mat scratch, y_scratch, rgb_scratch, lut, mask, out;
   uwar::enhance::Clahe clahe;
+  uwar::enhance::BilateralFilter bilateral;
   uwar::enhance::RgbHistograms hist;
   uwar::enhance::Yuv420Rgb yuv;
   uwar::enhance::FusionEnhancer fusion;
@@ -226,7 +227,7 @@ int main(int argc, char **argv) {
   const std::vector<Row> rows = {
       {"uwgaussian", y_formats, [&](cv::Mat &y) { uwar::enhance::gaussian(y, 0.4, scratch); }, nullptr},
       {"uwmedian", y_formats, [&](cv::Mat &y) { uwar::enhance::median(y, 3, scratch); }, nullptr},
-      {"uwbilateral", {"GRAY8"}, [&](cv::Mat &y) { uwar::enhance::bilateral(y, 2.0, 4.0, scratch); }, nullptr},
+      {"uwbilateral", {"GRAY8"}, [&](cv::Mat &y) { uwar::enhance::bilateral(y, 2.0, 4.0, bilateral); }, nullptr},
       {"uwhisteq", y_formats, [](cv::Mat &y) { uwar::enhance::equalize(y); }, nullptr},
       {"uwclahe", y_formats, [&](cv::Mat &y) { clahe.apply(y, 2.0, 8, 8); }, nullptr},
       {"uwdeblur", y_formats, [&](cv::Mat &y) { uwar::enhance::unsharp(y, 2.8, 1.9, scratch); }, nullptr},

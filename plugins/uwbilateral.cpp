@@ -16,7 +16,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  cv::Mat scratch;
+  uwar::enhance::BilateralFilter filter;
 };
 }  // namespace
 
@@ -68,7 +68,7 @@ static gboolean uw_bilateral_snapshot(UwYEnhancer *base) {
 
 static gboolean uw_bilateral_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
   Private *p = UW_BILATERAL(base)->p;
-  uwar::enhance::bilateral(y, p->frame.sigma_color, p->frame.sigma_space, p->scratch);
+  uwar::enhance::bilateral(y, p->frame.sigma_color, p->frame.sigma_space, p->filter);
   return TRUE;
 }
 

@@ -890,3 +890,105 @@ TEST(ColorEnhancers, EvenSizedYuvIsTheLibraryRoundTrip) {
     EXPECT_GT(max_abs_diff(plane_of(out.buffers[0], format, w, h, 0), plane_of(in.buffers[0], format, w, h, 0)), 5);
   }
 }
+
+// uwar::enhance::BilateralFilter (the filter of uwbilateral) against cv::bilateralFilter on
+// 8-bit single-channel images: byte for byte, on random noise (every difference 0..255, any
+// weight) and on smooth structured images (small differences: the filter's permute
+// lookups), at widths that leave OpenCV's scalar tail columns (width % 8), images smaller
+// than the window (borders reflected more than once), strided views, one filter object
+// reused across all sizes and settings as the element reuses it.
+namespace {
+
+cv::Mat bilateral_input(cv::Size size, int kind, cv::RNG &rng) {
+  cv::Mat img(size, CV_8U);
+  if (kind == 0) {
+    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
+  } else {
+    // Gradient, a disc and mild noise: mostly small differences, a few large ones.
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x) {
+        const int dx = x - size.width / 2, dy = y - size.height / 3;
+        const int disc = dx * dx + dy * dy < size.width * size.width / 9 ? 90 : 0;
+        img.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(40 + 2 * x + y + disc + rng.uniform(-3, 4));
+      }
+  }
+  return img;
+}
+
+// Runs filter on a copy of img held in a strided buffer (step > cols, as a video plane);
+// returns the filtered view and checks the bytes past each row were left alone.
+cv::Mat bilateral_in_strided_view(uwar::enhance::BilateralFilter &filter, const cv::Mat &img,
+                                  double sigma_color, double sigma_space) {
+  const int pad = 13;
+  std::vector<uint8_t> buf((size_t) img.rows * (img.cols + pad), 0xA5);
+  cv::Mat view(img.rows, img.cols, CV_8U, buf.data(), img.cols + pad);
+  img.copyTo(view);
+  filter.apply(view, sigma_color, sigma_space);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = img.cols; x < img.cols + pad; ++x)
+      EXPECT_EQ(buf[(size_t) y * (img.cols + pad) + x], 0xA5) << "wrote past the row";
+  return view.clone();
+}
+
+}  // namespace
+
+TEST(Bilateral, SameAsOpenCVOnManySizesAndSigmas) {
+  const cv::Size sizes[] = {{1, 1}, {2, 3}, {3, 1},   {1, 7},   {5, 5},    {7, 9},   {8, 8},   {9, 4},
+                            {15, 2}, {16, 17}, {17, 13}, {31, 30}, {33, 40}, {64, 20}, {101, 77}, {257, 9}};
+  const double colors[] = {0.5, 2, 20, 80, 255}, spaces[] = {0.5, 1, 4, 8, 20};
+  uwar::enhance::BilateralFilter filter;
+  cv::RNG rng(12345);
+  int compared = 0;
+  for (double sc : colors)
+    for (double ss : spaces)
+      for (const cv::Size &size : sizes)
+        for (int kind = 0; kind < 2; ++kind) {
+          const cv::Mat img = bilateral_input(size, kind, rng);
+          cv::Mat expected;
+          cv::bilateralFilter(img, expected, -1, sc, ss, cv::BORDER_REFLECT_101);
+          const cv::Mat got = bilateral_in_strided_view(filter, img, sc, ss);
+          ASSERT_EQ(max_abs_diff(got, expected), 0)
+              << "sigma-color " << sc << " sigma-space " << ss << ", " << size << (kind ? " structured" : " noise");
+          ++compared;
+        }
+  EXPECT_EQ(compared, 5 * 5 * 16 * 2);
+}
+
+// The element's range ends and its defaults, on a frame-like size; a large sigma-space (the
+// maximum, 50: a 151 x 151 window) on small images; sigmas OpenCV treats as 1 (<= 0).
+TEST(Bilateral, SameAsOpenCVAtTheRangeEnds) {
+  struct Case {
+    cv::Size size;
+    double sc, ss;
+  };
+  const Case cases[] = {{{641, 481}, 2, 4},   {{641, 481}, 20, 3}, {{643, 97}, 255, 8}, {{200, 150}, 0.01, 3},
+                        {{90, 70}, 30, 50},   {{7, 200}, 255, 50}, {{160, 3}, 10, 50},  {{33, 21}, 0, 0},
+                        {{33, 21}, -1, 2}};
+  uwar::enhance::BilateralFilter filter;
+  cv::RNG rng(99);
+  for (const Case &c : cases)
+    for (int kind = 0; kind < 2; ++kind) {
+      const cv::Mat img = bilateral_input(c.size, kind, rng);
+      cv::Mat expected;
+      cv::bilateralFilter(img, expected, -1, c.sc, c.ss, cv::BORDER_REFLECT_101);
+      EXPECT_EQ(max_abs_diff(bilateral_in_strided_view(filter, img, c.sc, c.ss), expected), 0)
+          << "sigma-color " << c.sc << " sigma-space " << c.ss << ", " << c.size;
+    }
+}
+
+// A view inside a larger image is filtered as an image of its own (reflected at its own
+// edges), as uwbilateral did with OpenCV on a copy of the frame: never reads outside it.
+TEST(Bilateral, AViewIsFilteredOnItsOwn) {
+  cv::RNG rng(3);
+  cv::Mat big = bilateral_input({120, 90}, 1, rng);
+  const cv::Rect roi(17, 11, 61, 43);
+  cv::Mat expected;
+  cv::bilateralFilter(big(roi).clone(), expected, -1, 20, 4, cv::BORDER_REFLECT_101);
+  const cv::Mat outside = big.clone();
+  cv::Mat view = big(roi);
+  uwar::enhance::BilateralFilter filter;
+  filter.apply(view, 20, 4);
+  EXPECT_EQ(max_abs_diff(view, expected), 0);
+  outside(roi).copyTo(big(roi));
+  EXPECT_EQ(max_abs_diff(big, outside), 0) << "changed pixels outside the view";
+}

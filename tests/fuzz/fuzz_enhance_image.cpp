@@ -30,6 +30,7 @@ const uwar::PackedLayout kLayouts[] = {
 struct State {
   cv::Mat y, scratch, bgr_in, bgr_out, mask, lut;
   en::Clahe clahe;
+  en::BilateralFilter bilateral;
   en::FusionEnhancer fusion;
   en::BcpEnhancer bcp;
   en::RgbHistograms hist;
@@ -37,7 +38,7 @@ struct State {
 
 void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
   switch (which) {
-    case kGaussian: en::gaussian(y, in.range(0, 50), st.scratch); break;
+    case kGaussian: en::gaussian(y, in.range(0, 50), st.bilateral); break;
     case kMedian: en::median(y, 1 + 2 * (in.byte() % 128), st.scratch); break;
     case kBilateral: {
       const double color = in.range(0, 255);

@@ -19,10 +19,9 @@ void median(cv::Mat &y, int window, cv::Mat &scratch) {
   cv::medianBlur(scratch, y, window);
 }
 
-void bilateral(cv::Mat &y, double sigma_color, double sigma_space, cv::Mat &scratch) {
+void bilateral(cv::Mat &y, double sigma_color, double sigma_space, BilateralFilter &filter) {
   if (sigma_color <= 0 || sigma_space <= 0) return;
-  y.copyTo(scratch);  // bilateralFilter refuses src == dst
-  cv::bilateralFilter(scratch, y, -1, sigma_color, sigma_space, cv::BORDER_REFLECT_101);
+  filter.apply(y, sigma_color, sigma_space);  // in place: no copy of the frame
 }
 
 void equalize(cv::Mat &y) { cv::equalizeHist(y, y); }

@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/enhance/bilateral.hpp"
 #include "uwar/gray.hpp"
 
 namespace uwar::enhance {
@@ -21,8 +22,10 @@ void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch);
 // input is copied into scratch first.
 void median(cv::Mat &y, int window, cv::Mat &scratch);
 
-// Bilateral filter, the neighbourhood diameter derived from sigma_space (OpenCV: d = -1).
-void bilateral(cv::Mat &y, double sigma_color, double sigma_space, cv::Mat &scratch);
+// Bilateral filter, the neighbourhood diameter derived from sigma_space (OpenCV: d = -1),
+// equal to cv::bilateralFilter with BORDER_REFLECT_101; either sigma <= 0 is the identity.
+// filter: tables and row ring kept across frames (BilateralFilter, bilateral.hpp).
+void bilateral(cv::Mat &y, double sigma_color, double sigma_space, BilateralFilter &filter);
 
 // Global histogram equalization (cv::equalizeHist).
 void equalize(cv::Mat &y);

@@ -1,0 +1,94 @@
+#include "uwar/enhance/bilateral.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include <opencv2/core/hal/intrin.hpp>
+
+#include "uwar/enhance/bilateral_row_impl.hpp"
+
+namespace uwar::enhance {
+
+namespace bilateral_detail {
+void filter_row_baseline(const Row &row) {
+#if CV_SIMD
+  filter_row_impl(row, GatherLut{row.color_weight});
+#else
+  filter_row_impl(row, 0);
+#endif
+}
+}  // namespace bilateral_detail
+
+void BilateralFilter::set_sigmas(double sigma_color, double sigma_space) {
+  if (sigma_color == sigma_color_ && sigma_space == sigma_space_) return;
+  sigma_color_ = sigma_color;
+  sigma_space_ = sigma_space;
+  // OpenCV's tables (bilateral_filter.dispatch.cpp): exp in double, stored as float.
+  const double sc = sigma_color > 0 ? sigma_color : 1, ss = sigma_space > 0 ? sigma_space : 1;
+  const double color_coeff = -0.5 / (sc * sc), space_coeff = -0.5 / (ss * ss);
+  radius_ = std::max(cvRound(ss * 1.5), 1);
+  color_weight_.resize(256);
+  for (int i = 0; i < 256; ++i) color_weight_[i] = (float) std::exp(i * i * color_coeff);
+  const size_t square = (size_t) (2 * radius_ + 1) * (2 * radius_ + 1);  // taps <= square
+  space_weight_.clear();
+  offset_dy_.clear();
+  offset_dx_.clear();
+  space_weight_.reserve(square);
+  offset_dy_.reserve(square);
+  offset_dx_.reserve(square);
+  for (int i = -radius_; i <= radius_; ++i)
+    for (int j = -radius_; j <= radius_; ++j) {
+      const double r = std::sqrt((double) i * i + (double) j * j);
+      if (r > radius_) continue;
+      space_weight_.push_back((float) std::exp(r * r * space_coeff));
+      offset_dy_.push_back(i);
+      offset_dx_.push_back(j);
+    }
+  offset_ptr_.resize(space_weight_.size());
+  window_rows_.resize(2 * radius_ + 1);
+}
+
+void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) {
+  CV_Assert(y.type() == CV_8UC1);
+  if (y.empty()) return;
+  set_sigmas(sigma_color, sigma_space);
+  const int W = y.cols, H = y.rows, r = radius_, slots = 2 * r + 1;
+  ring_step_ = (size_t) W + 2 * r;
+  if (ring_.size() < ring_step_ * slots) ring_.resize(ring_step_ * slots);  // first frame, wider frame
+  // Border columns: reflect-101 sources (repeatedly reflected on images narrower than r).
+  border_x_.resize(2 * r);
+  for (int t = 0; t < r; ++t) {
+    border_x_[t] = cv::borderInterpolate(t - r, W, cv::BORDER_REFLECT_101);
+    border_x_[r + t] = cv::borderInterpolate(W + t, W, cv::BORDER_REFLECT_101);
+  }
+  auto slot = [&](int p) { return ring_.data() + (size_t) (p % slots) * ring_step_; };
+  auto load = [&](int p) {
+    const uint8_t *src = y.ptr<uint8_t>(p);
+    uint8_t *dst = slot(p);
+    std::memcpy(dst + r, src, (size_t) W);
+    for (int t = 0; t < r; ++t) {
+      dst[t] = src[border_x_[t]];
+      dst[r + W + t] = src[border_x_[r + t]];
+    }
+  };
+  const bool avx2 = cv::checkHardwareSupport(CV_CPU_AVX2) && cv::checkHardwareSupport(CV_CPU_FMA3);
+  const int taps = (int) space_weight_.size();
+  int loaded = -1;  // rows 0..loaded are (or were) in the ring
+  for (int i = 0; i < H; ++i) {
+    // Row i needs rows i - r .. i + r (reflected into 0 .. H - 1), all of them still the
+    // original: output row i is written only after row i + r is in the ring.
+    for (const int last = std::min(H - 1, i + r); loaded < last;) load(++loaded);
+    for (int d = -r; d <= r; ++d)
+      window_rows_[d + r] = slot(cv::borderInterpolate(i + d, H, cv::BORDER_REFLECT_101)) + r;
+    for (int k = 0; k < taps; ++k) offset_ptr_[k] = window_rows_[offset_dy_[k] + r] + offset_dx_[k];
+    bilateral_detail::Row row{offset_ptr_.data(), slot(i) + r, space_weight_.data(),
+                              color_weight_.data(), taps, W, y.ptr<uint8_t>(i)};
+    if (avx2)
+      bilateral_detail::filter_row_avx2(row);
+    else
+      bilateral_detail::filter_row_baseline(row);
+  }
+}
+
+}  // namespace uwar::enhance

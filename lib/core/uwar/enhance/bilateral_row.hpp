@@ -1,0 +1,22 @@
+// Internal to bilateral.cpp / bilateral_avx2.cpp: one output row of the bilateral filter.
+#pragma once
+
+#include <cstdint>
+
+namespace uwar::enhance::bilateral_detail {
+
+struct Row {
+  const uint8_t *const *neighbour;  // per window offset k: the neighbour of column 0
+  const uint8_t *centre;            // the source row itself
+  const float *space_weight, *color_weight;
+  int taps, width;
+  uint8_t *out;
+};
+
+// OpenCV's baseline (SSE2, 4 lanes, separate multiply and add) and AVX2 (8 lanes, fused
+// multiply-add) orders. The AVX2 one is compiled with -mavx2 -mfma; call it only when
+// cv::checkHardwareSupport says AVX2 and FMA3 (the same test OpenCV's dispatch makes).
+void filter_row_baseline(const Row &row);
+void filter_row_avx2(const Row &row);
+
+}  // namespace uwar::enhance::bilateral_detail
