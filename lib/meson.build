@@ -26,21 +26,27 @@ uwar_core_sources = files(
   'core/uwar/score/match.cpp',
 )
 uwar_core_inc = include_directories('core')
-# The bilateral filter (bilateral.hpp) in its own libraries, for their flags: the AVX2 row
-# kernel is built for AVX2 and FMA3 (called only on CPUs that have them), and neither file
+# The bilateral filter (bilateral.hpp) in its own libraries, for their flags: the AVX2 and
+# AVX-512 row kernels are built for those (called only on CPUs that have them), and neither file
 # lets the compiler fuse multiply-adds on its own: bit-exactness with OpenCV depends on
 # exactly which operations are fused.
 bilateral_args = ['-ffp-contract=off']
 bilateral_avx2_args = bilateral_args
+bilateral_avx512_args = bilateral_args
 if host_machine.cpu_family() == 'x86_64'
   bilateral_avx2_args += ['-mavx2', '-mfma']
+  bilateral_avx512_args += ['-mavx2', '-mfma', '-mavx512f', '-mavx512cd', '-mavx512bw', '-mavx512dq', '-mavx512vl']
 endif
 uwar_bilateral = static_library('uwar-bilateral', 'core/uwar/enhance/bilateral.cpp',
   include_directories : uwar_core_inc, dependencies : [opencv_dep],
   cpp_args : bilateral_args, pic : true,
-  link_whole : static_library('uwar-bilateral-avx2', 'core/uwar/enhance/bilateral_avx2.cpp',
-    include_directories : uwar_core_inc, dependencies : [opencv_dep],
-    cpp_args : bilateral_avx2_args, pic : true))
+  link_whole : [
+    static_library('uwar-bilateral-avx2', 'core/uwar/enhance/bilateral_avx2.cpp',
+      include_directories : uwar_core_inc, dependencies : [opencv_dep],
+      cpp_args : bilateral_avx2_args, pic : true),
+    static_library('uwar-bilateral-avx512', 'core/uwar/enhance/bilateral_avx512.cpp',
+      include_directories : uwar_core_inc, dependencies : [opencv_dep],
+      cpp_args : bilateral_avx512_args, pic : true)])
 uwar_core = static_library('uwar-core', uwar_core_sources,
   include_directories : uwar_core_inc,
   link_whole : uwar_bilateral,

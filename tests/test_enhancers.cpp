@@ -939,19 +939,23 @@ TEST(Bilateral, SameAsOpenCVOnManySizesAndSigmas) {
   uwar::enhance::BilateralFilter filter;
   cv::RNG rng(12345);
   int compared = 0;
-  for (double sc : colors)
-    for (double ss : spaces)
-      for (const cv::Size &size : sizes)
-        for (int kind = 0; kind < 2; ++kind) {
-          const cv::Mat img = bilateral_input(size, kind, rng);
-          cv::Mat expected;
-          cv::bilateralFilter(img, expected, -1, sc, ss, cv::BORDER_REFLECT_101);
-          const cv::Mat got = bilateral_in_strided_view(filter, img, sc, ss);
-          ASSERT_EQ(max_abs_diff(got, expected), 0)
-              << "sigma-color " << sc << " sigma-space " << ss << ", " << size << (kind ? " structured" : " noise");
-          ++compared;
-        }
-  EXPECT_EQ(compared, 5 * 5 * 16 * 2);
+  for (bool avx512 : {true, false}) {  // both x86 kernels where the CPU has AVX-512
+    filter.allow_avx512(avx512);
+    for (double sc : colors)
+      for (double ss : spaces)
+        for (const cv::Size &size : sizes)
+          for (int kind = 0; kind < 2; ++kind) {
+            const cv::Mat img = bilateral_input(size, kind, rng);
+            cv::Mat expected;
+            cv::bilateralFilter(img, expected, -1, sc, ss, cv::BORDER_REFLECT_101);
+            const cv::Mat got = bilateral_in_strided_view(filter, img, sc, ss);
+            ASSERT_EQ(max_abs_diff(got, expected), 0) << "sigma-color " << sc << " sigma-space " << ss << ", "
+                                                      << size << (kind ? " structured" : " noise")
+                                                      << (avx512 ? "" : ", AVX-512 kernel off");
+            ++compared;
+          }
+  }
+  EXPECT_EQ(compared, 2 * 5 * 5 * 16 * 2);
 }
 
 // The element's range ends and its defaults, on a frame-like size; a large sigma-space (the
@@ -967,13 +971,15 @@ TEST(Bilateral, SameAsOpenCVAtTheRangeEnds) {
   uwar::enhance::BilateralFilter filter;
   cv::RNG rng(99);
   for (const Case &c : cases)
-    for (int kind = 0; kind < 2; ++kind) {
-      const cv::Mat img = bilateral_input(c.size, kind, rng);
-      cv::Mat expected;
-      cv::bilateralFilter(img, expected, -1, c.sc, c.ss, cv::BORDER_REFLECT_101);
-      EXPECT_EQ(max_abs_diff(bilateral_in_strided_view(filter, img, c.sc, c.ss), expected), 0)
-          << "sigma-color " << c.sc << " sigma-space " << c.ss << ", " << c.size;
-    }
+    for (int kind = 0; kind < 2; ++kind)
+      for (bool avx512 : {true, false}) {
+        filter.allow_avx512(avx512);
+        const cv::Mat img = bilateral_input(c.size, kind, rng);
+        cv::Mat expected;
+        cv::bilateralFilter(img, expected, -1, c.sc, c.ss, cv::BORDER_REFLECT_101);
+        EXPECT_EQ(max_abs_diff(bilateral_in_strided_view(filter, img, c.sc, c.ss), expected), 0)
+            << "sigma-color " << c.sc << " sigma-space " << c.ss << ", " << c.size << (avx512 ? "" : ", AVX-512 off");
+      }
 }
 
 // A view inside a larger image is filtered as an image of its own (reflected at its own

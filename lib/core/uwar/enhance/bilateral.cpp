@@ -6,6 +6,8 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
+#define UWAR_BILATERAL_OPENCV_LANES 4  // OpenCV's baseline: SSE2, no FMA
+#define UWAR_BILATERAL_FMA 0
 #include "uwar/enhance/bilateral_row_impl.hpp"
 
 namespace uwar::enhance {
@@ -72,7 +74,15 @@ void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) 
       dst[r + W + t] = src[border_x_[r + t]];
     }
   };
-  const bool avx2 = cv::checkHardwareSupport(CV_CPU_AVX2) && cv::checkHardwareSupport(CV_CPU_FMA3);
+  // OpenCV runs its AVX2 code where the CPU has AVX2 (and FMA3 with it), else its baseline
+  // (checkHardwareSupport also honours OPENCV_CPU_DISABLE, as its dispatch does). Its AVX2
+  // order is computed 16 lanes at a time where AVX-512 is there too.
+  using namespace bilateral_detail;
+  void (*filter_row)(const Row &) = filter_row_baseline;
+  if (have_avx2_kernel() && cv::checkHardwareSupport(CV_CPU_AVX2) && cv::checkHardwareSupport(CV_CPU_FMA3))
+    filter_row = have_avx512_kernel() && cv::checkHardwareSupport(CV_CPU_AVX512_SKX) && !avx512_off_
+                     ? filter_row_avx512
+                     : filter_row_avx2;
   const int taps = (int) space_weight_.size();
   int loaded = -1;  // rows 0..loaded are (or were) in the ring
   for (int i = 0; i < H; ++i) {
@@ -82,12 +92,8 @@ void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) 
     for (int d = -r; d <= r; ++d)
       window_rows_[d + r] = slot(cv::borderInterpolate(i + d, H, cv::BORDER_REFLECT_101)) + r;
     for (int k = 0; k < taps; ++k) offset_ptr_[k] = window_rows_[offset_dy_[k] + r] + offset_dx_[k];
-    bilateral_detail::Row row{offset_ptr_.data(), slot(i) + r, space_weight_.data(),
-                              color_weight_.data(), taps, W, y.ptr<uint8_t>(i)};
-    if (avx2)
-      bilateral_detail::filter_row_avx2(row);
-    else
-      bilateral_detail::filter_row_baseline(row);
+    filter_row(Row{offset_ptr_.data(), slot(i) + r, space_weight_.data(), color_weight_.data(), taps, W,
+                   y.ptr<uint8_t>(i)});
   }
 }
 

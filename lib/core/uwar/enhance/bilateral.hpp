@@ -22,10 +22,14 @@ class BilateralFilter {
   // Filters y (CV_8UC1, any stride) in place. sigma <= 0 is taken as 1, as OpenCV does.
   // Tables are rebuilt when a sigma changes, the row ring when the width grows.
   void apply(cv::Mat &y, double sigma_color, double sigma_space);
+  // Where the CPU has AVX-512, its 16-lane kernel is used (same results as the 8-lane AVX2
+  // one, faster); false keeps to the AVX2 kernel, so that tests cover both.
+  void allow_avx512(bool allow) { avx512_off_ = !allow; }
 
  private:
   void set_sigmas(double sigma_color, double sigma_space);
 
+  bool avx512_off_ = false;
   double sigma_color_ = -1, sigma_space_ = -1;
   int radius_ = 0;
   std::vector<float> color_weight_;  // by |difference| 0..255

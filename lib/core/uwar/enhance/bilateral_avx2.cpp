@@ -21,9 +21,8 @@
 #if !CV_SIMD256
 #error "256-bit universal intrinsics expected"
 #endif
-#ifndef UWAR_BILATERAL_FUSED_TAIL
-#define UWAR_BILATERAL_FUSED_TAIL 1
-#endif
+#define UWAR_BILATERAL_OPENCV_LANES 8
+#define UWAR_BILATERAL_FMA 1
 #include "uwar/enhance/bilateral_row_impl.hpp"
 
 namespace uwar::enhance::bilateral_detail {
@@ -85,6 +84,8 @@ struct MixedLut {
 
 }  // namespace
 
+bool have_avx2_kernel() { return true; }
+
 void filter_row_avx2(const Row &row) {
   bool short_table = true;
   for (int d = 32; d < 256 && short_table; ++d) short_table = row.color_weight[d] == 0.f;
@@ -100,6 +101,7 @@ void filter_row_avx2(const Row &row) {
 
 #include "uwar/enhance/bilateral_row.hpp"
 namespace uwar::enhance::bilateral_detail {
+bool have_avx2_kernel() { return false; }
 void filter_row_avx2(const Row &) { CV_Error(cv::Error::StsNotImplemented, "built without AVX2"); }
 }  // namespace uwar::enhance::bilateral_detail
 #endif

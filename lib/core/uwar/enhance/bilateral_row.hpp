@@ -18,5 +18,10 @@ struct Row {
 // cv::checkHardwareSupport says AVX2 and FMA3 (the same test OpenCV's dispatch makes).
 void filter_row_baseline(const Row &row);
 void filter_row_avx2(const Row &row);
+// The AVX2 order on 16 lanes, for CPUs that also have AVX-512 (F, CD, BW, DQ, VL).
+void filter_row_avx512(const Row &row);
+// Whether filter_row_avx2 / filter_row_avx512 were built (x86-64).
+bool have_avx2_kernel();
+bool have_avx512_kernel();
 
 }  // namespace uwar::enhance::bilateral_detail
