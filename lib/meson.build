@@ -36,6 +36,8 @@ bilateral_avx512_args = bilateral_args
 if host_machine.cpu_family() == 'x86_64'
   bilateral_avx2_args += ['-mavx2', '-mfma']
   bilateral_avx512_args += ['-mavx2', '-mfma', '-mavx512f', '-mavx512cd', '-mavx512bw', '-mavx512dq', '-mavx512vl']
+  # GCC 12 warns inside its own AVX-512 headers (their __Y = __Y idiom).
+  bilateral_avx512_args += meson.get_compiler('cpp').get_supported_arguments('-Wno-maybe-uninitialized')
 endif
 uwar_bilateral = static_library('uwar-bilateral', 'core/uwar/enhance/bilateral.cpp',
   include_directories : uwar_core_inc, dependencies : [opencv_dep],

@@ -38,13 +38,13 @@ struct State {
 
 void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
   switch (which) {
-    case kGaussian: en::gaussian(y, in.range(0, 50), st.bilateral); break;
+    case kGaussian: en::gaussian(y, in.range(0, 50), st.scratch); break;
     case kMedian: en::median(y, 1 + 2 * (in.byte() % 128), st.scratch); break;
     case kBilateral: {
       const double color = in.range(0, 255);
       // Mostly small spatial sigmas: the cost grows with its square.
       const uint8_t s = in.byte();
-      en::bilateral(y, color, s < 240 ? s / 48.0 : in.range(0, 50), st.scratch);
+      en::bilateral(y, color, s < 240 ? s / 48.0 : in.range(0, 50), st.bilateral);
       break;
     }
     case kEqualize: en::equalize(y); break;

@@ -14,7 +14,6 @@
 #define CV_SSE4_2 1
 #define CV_POPCNT 1
 #define CV_AVX 1
-#define CV_FP16 1
 #define CV_AVX2 1
 #define CV_FMA3 1
 #define CV_AVX_512F 1

@@ -1,4 +1,5 @@
-// Internal to bilateral.cpp / bilateral_avx2.cpp: one output row of the bilateral filter.
+// Internal to the bilateral filter (bilateral.cpp, bilateral_avx2.cpp, bilateral_avx512.cpp):
+// one output row.
 #pragma once
 
 #include <cstdint>
@@ -13,9 +14,9 @@ struct Row {
   uint8_t *out;
 };
 
-// OpenCV's baseline (SSE2, 4 lanes, separate multiply and add) and AVX2 (8 lanes, fused
-// multiply-add) orders. The AVX2 one is compiled with -mavx2 -mfma; call it only when
-// cv::checkHardwareSupport says AVX2 and FMA3 (the same test OpenCV's dispatch makes).
+// OpenCV's baseline order (SSE2, 4 lanes, separate multiply and add) and its AVX2 order (8
+// lanes, fused multiply-add). The AVX2 one is compiled with -mavx2 -mfma; call it only when
+// cv::checkHardwareSupport says AVX2 and FMA3 (the test OpenCV's dispatch makes).
 void filter_row_baseline(const Row &row);
 void filter_row_avx2(const Row &row);
 // The AVX2 order on 16 lanes, for CPUs that also have AVX-512 (F, CD, BW, DQ, VL).
