@@ -30,6 +30,7 @@ const uwar::PackedLayout kLayouts[] = {
 struct State {
   cv::Mat y, scratch, bgr_in, bgr_out, mask, lut;
   en::Clahe clahe;
+  en::BilateralFilter bilateral;
   en::FusionEnhancer fusion;
   en::BcpEnhancer bcp;
   en::RgbHistograms hist;
@@ -43,7 +44,7 @@ void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
       const double color = in.range(0, 255);
       // Mostly small spatial sigmas: the cost grows with its square.
       const uint8_t s = in.byte();
-      en::bilateral(y, color, s < 240 ? s / 48.0 : in.range(0, 50), st.scratch);
+      en::bilateral(y, color, s < 240 ? s / 48.0 : in.range(0, 50), st.bilateral);
       break;
     }
     case kEqualize: en::equalize(y); break;
