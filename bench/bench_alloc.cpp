@@ -105,8 +105,9 @@ size_t median(std::vector<size_t> v) {
 }
 
 // Runs `element` over the frames; returns the counts of the frames after `warm`.
-bool run(const std::string &element, const std::vector<cv::Mat> &frames, int w, int h, int warm, Counts &out) {
-  const std::string desc = "appsrc name=src format=time max-bytes=0 caps=video/x-raw,format=I420,width=" +
+bool run(const std::string &element, const std::string &format, const std::vector<cv::Mat> &frames, int w, int h,
+         int warm, Counts &out) {
+  const std::string desc = "appsrc name=src format=time max-bytes=0 caps=video/x-raw,format=" + format + ",width=" +
                            std::to_string(w) + ",height=" + std::to_string(h) + ",framerate=30/1 ! " + element +
                            " name=e qos=false ! fakesink sync=false";
   GError *err = nullptr;
@@ -166,31 +167,37 @@ int main(int argc, char **argv) {
   sp.width = W;
   sp.height = H;
   uwar::scene::SceneRenderer renderer(sp);
-  std::vector<cv::Mat> frames(n);
+  std::vector<cv::Mat> frames(n), rgb_frames(n);
   cv::Mat bgr;
   uwar::scene::FrameTruth truth;
   for (int i = 0; i < n; ++i) {
     renderer.render((uint64_t) i * 30, bgr, truth);  // a second apart: the camera moves
     cv::cvtColor(bgr, frames[i], cv::COLOR_BGR2YUV_I420);
+    cv::cvtColor(bgr, rgb_frames[i], cv::COLOR_BGR2RGB);  // 5760-byte rows: no padding
   }
   const char *elements[] = {"arucodetect", "aruco3detect", "uwaruco", "apriltagdetect",
                             "uwgaussian sigma=1", "uwmedian", "uwbilateral", "uwhisteq", "uwclahe",
                             "uwdeblur", "uwwb", "uwmbwb", "uwfusion", "uwbcp"};
-  std::printf("| element | allocations per frame (median) | min–max | bytes per frame (median) |\n");
-  std::printf("|---|---|---|---|\n");
+  // The wrapped libraries' allocations do not depend on the format; uwar's own code differs
+  // on packed RGB (luma extraction, and for Y enhancers writing the change back).
+  const std::set<std::string> library_wrappers = {"arucodetect", "aruco3detect", "apriltagdetect"};
+  std::printf("| element | format | allocations per frame (median) | min–max | bytes per frame (median) |\n");
+  std::printf("|---|---|---|---|---|\n");
   int failed = 0;
-  for (const char *el : elements) {
-    const std::string name = std::string(el).substr(0, std::string(el).find(' '));
-    if (!only.empty() && !only.count(name)) continue;
-    Counts c;
-    if (!run(el, frames, W, H, warm, c)) {
-      ++failed;
-      continue;
+  for (const char *format : {"I420", "RGB"})
+    for (const char *el : elements) {
+      const std::string name = std::string(el).substr(0, std::string(el).find(' '));
+      if (!only.empty() && !only.count(name)) continue;
+      if (std::string(format) == "RGB" && library_wrappers.count(name)) continue;
+      Counts c;
+      if (!run(el, format, std::string(format) == "RGB" ? rgb_frames : frames, W, H, warm, c)) {
+        ++failed;
+        continue;
+      }
+      auto [lo, hi] = std::minmax_element(c.calls.begin(), c.calls.end());
+      std::printf("| %s | %s | %zu | %zu–%zu | %zu |\n", el, format, median(c.calls), c.calls.empty() ? 0 : *lo,
+                  c.calls.empty() ? 0 : *hi, median(c.bytes));
+      std::fflush(stdout);
     }
-    auto [lo, hi] = std::minmax_element(c.calls.begin(), c.calls.end());
-    std::printf("| %s | %zu | %zu–%zu | %zu |\n", el, median(c.calls), c.calls.empty() ? 0 : *lo,
-                c.calls.empty() ? 0 : *hi, median(c.bytes));
-    std::fflush(stdout);
-  }
   return failed ? 1 : 0;
 }

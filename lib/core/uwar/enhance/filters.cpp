@@ -4,6 +4,8 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
+#include "uwar/parallel_rows.hpp"
+
 namespace uwar::enhance {
 
 void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch) {
@@ -156,7 +158,7 @@ void check_layout(const cv::Mat &packed, const PackedLayout &l) {
 void packed_luma(const cv::Mat &packed, const PackedLayout &layout, cv::Mat &y) {
   check_layout(packed, layout);
   y.create(packed.rows, packed.cols, CV_8UC1);
-  cv::parallel_for_(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
+  uwar::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
     if (layout.pixel_stride == 3) luma_rows<3>(packed, layout, y, rows.start, rows.end);
     else luma_rows<4>(packed, layout, y, rows.start, rows.end);
   });
@@ -165,7 +167,7 @@ void packed_luma(const cv::Mat &packed, const PackedLayout &layout, cv::Mat &y) 
 void apply_luma_change(cv::Mat &packed, const PackedLayout &layout, const cv::Mat &y_new) {
   check_layout(packed, layout);
   CV_Assert(y_new.type() == CV_8UC1 && y_new.size() == packed.size());
-  cv::parallel_for_(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
+  uwar::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
     if (layout.pixel_stride == 3) luma_change_rows<3>(packed, layout, y_new, rows.start, rows.end);
     else luma_change_rows<4>(packed, layout, y_new, rows.start, rows.end);
   });
