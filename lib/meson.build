@@ -4,6 +4,7 @@ uwar_core_sources = files(
   'core/uwar/enhance/bcp.cpp',
   'core/uwar/enhance/packed_bgr.cpp',
   'core/uwar/enhance/filters.cpp',
+  'core/uwar/enhance/gaussian_blur.cpp',
   'core/uwar/enhance/white_balance.cpp',
   'core/uwar/enhance/yuv420.cpp',
   'core/uwar/gray.cpp',

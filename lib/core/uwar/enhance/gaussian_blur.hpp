@@ -1,0 +1,61 @@
+// Gaussian blur of 8-bit single-channel images, bit-identical to OpenCV 4.6's
+// cv::GaussianBlur(src, dst, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101) on a
+// non-ROI 8UC1 Mat, but without its per-call heap allocations and able to run in place.
+//
+// What OpenCV computes for 8U (its "bit-exact" fixed-point path): kernel size
+// cvRound(6 sigma + 1) | 1 (1 along a dimension of length 1), the Gaussian rounded to
+// 1/256 steps by error diffusion (the centre tap takes the rest, so the taps sum to 256),
+// a horizontal pass into exact 16-bit sums, a vertical pass into exact 32-bit sums and
+// (sum + 2^15) >> 16. No rounding happens between the passes, so the result is the exact
+// 2-D sum whatever the order of the passes: we run the vertical one first (16-bit, the
+// cheap one) and the horizontal one second (32-bit, pairs of taps per multiply).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace uwar::enhance {
+
+class GaussianBlur {
+ public:
+  // dst = Gaussian(src, sigma); dst may be src (in place) or another Mat (created at
+  // src's size when it is not already). Any step. sigma <= 0 copies. Buffers grow at the
+  // first call for a size and sigma and are reused afterwards: no allocation per frame.
+  void apply(const cv::Mat &src, cv::Mat &dst, double sigma);
+  void apply(cv::Mat &y, double sigma) { apply(y, y, sigma); }
+
+  // OpenCV's 8U kernel for a length n and sigma, in 1/256 (exposed for the tests).
+  static std::vector<int> fixed_kernel(int n, double sigma);
+
+ private:
+  void configure(int cols, int rows, double sigma);
+
+ public:
+  // The two passes, specialised by kernel size (internal).
+  using VerticalFn = void (*)(const uint8_t *const *rows, const int16_t *coef, const int16_t *ky, int r,
+                              int16_t *t, int cols);
+  using HorizontalFn = void (*)(const int16_t *t, const int16_t *coef, int npairs, const int16_t *kx,
+                                int n, uint8_t *out, int cols);
+
+ private:
+
+  // Settings the buffers were made for.
+  double sigma_ = -1;
+  int cols_ = -1, rows_ = -1;
+  // The kernels with their zero end taps dropped (they add nothing), in 1/256.
+  std::vector<int16_t> kx_, ky_;
+  int rx_ = 0, ry_ = 0;  // radii of the trimmed kernels
+  std::vector<int16_t> vcoef_, hcoef_;  // 16-byte aligned (operator new): 8 lanes per vector
+  VerticalFn vertical_ = nullptr;
+  HorizontalFn horizontal_ = nullptr;
+  // One vertically filtered row (16-bit, minus 2^15 so it fits int16), with rx_
+  // reflected columns on each side.
+  std::vector<int16_t> row_;
+  // In place: the original of the last ry_ rows, which the rows below still read.
+  std::vector<uint8_t> ring_;
+  std::vector<const uint8_t *> rows_in_;
+};
+
+}  // namespace uwar::enhance
