@@ -176,6 +176,7 @@ int main(int argc, char **argv) {
 
   cv::Mat scratch, y_scratch, rgb_scratch, lut, mask, out;
   uwar::enhance::Clahe clahe;
+  uwar::enhance::GaussianBlur blur;
   uwar::enhance::RgbHistograms hist;
   uwar::enhance::Yuv420Rgb yuv;
   uwar::enhance::FusionEnhancer fusion;
@@ -224,12 +225,12 @@ int main(int argc, char **argv) {
   };
   const std::vector<std::string> y_formats = {"GRAY8", "I420", "RGB"}, c_formats = {"RGB", "I420"};
   const std::vector<Row> rows = {
-      {"uwgaussian", y_formats, [&](cv::Mat &y) { uwar::enhance::gaussian(y, 0.4, scratch); }, nullptr},
+      {"uwgaussian", y_formats, [&](cv::Mat &y) { uwar::enhance::gaussian(y, 0.4, blur); }, nullptr},
       {"uwmedian", y_formats, [&](cv::Mat &y) { uwar::enhance::median(y, 3, scratch); }, nullptr},
       {"uwbilateral", {"GRAY8"}, [&](cv::Mat &y) { uwar::enhance::bilateral(y, 2.0, 4.0, scratch); }, nullptr},
       {"uwhisteq", y_formats, [](cv::Mat &y) { uwar::enhance::equalize(y); }, nullptr},
       {"uwclahe", y_formats, [&](cv::Mat &y) { clahe.apply(y, 2.0, 8, 8); }, nullptr},
-      {"uwdeblur", y_formats, [&](cv::Mat &y) { uwar::enhance::unsharp(y, 2.8, 1.9, scratch); }, nullptr},
+      {"uwdeblur", y_formats, [&](cv::Mat &y) { uwar::enhance::unsharp(y, 2.8, 1.9, blur, scratch); }, nullptr},
       {"uwwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::PackedLayout &l) {
          uwar::enhance::white_balance(img, l, 2, 98, hist, lut);
        }},

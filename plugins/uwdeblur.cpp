@@ -16,6 +16,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
+  uwar::enhance::GaussianBlur blur; /* streaming thread */
   cv::Mat blurred;
 };
 }  // namespace
@@ -66,7 +67,7 @@ static gboolean uw_deblur_snapshot(UwYEnhancer *base) {
 
 static gboolean uw_deblur_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
   Private *p = UW_DEBLUR(base)->p;
-  uwar::enhance::unsharp(y, p->frame.sigma, p->frame.weight, p->blurred);
+  uwar::enhance::unsharp(y, p->frame.sigma, p->frame.weight, p->blur, p->blurred);
   return TRUE;
 }
 

@@ -15,7 +15,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  cv::Mat scratch;   /* streaming thread */
+  uwar::enhance::GaussianBlur blur; /* streaming thread */
 };
 }  // namespace
 
@@ -59,7 +59,7 @@ static gboolean uw_gaussian_snapshot(UwYEnhancer *base) {
 
 static gboolean uw_gaussian_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
   Private *p = UW_GAUSSIAN(base)->p;
-  uwar::enhance::gaussian(y, p->frame.sigma, p->scratch);
+  uwar::enhance::gaussian(y, p->frame.sigma, p->blur);
   return TRUE;
 }
 

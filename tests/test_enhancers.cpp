@@ -18,6 +18,7 @@
 
 #include "testutil.h"
 #include "uwar/enhance/filters.hpp"
+#include "uwar/enhance/gaussian_blur.hpp"
 #include "uwar/enhance/white_balance.hpp"
 #include "uwar/enhance/yuv420.hpp"
 #include "uwar/uwarmeta.h"
@@ -889,4 +890,131 @@ TEST(ColorEnhancers, EvenSizedYuvIsTheLibraryRoundTrip) {
     // And it did something: a white balance of this image changes it.
     EXPECT_GT(max_abs_diff(plane_of(out.buffers[0], format, w, h, 0), plane_of(in.buffers[0], format, w, h, 0)), 5);
   }
+}
+
+// ---------------------------------------------------------- GaussianBlur (lib) against OpenCV
+
+namespace {
+
+// The sigmas of the elements' range (0, 50]: tiny ones whose kernel is the identity, the
+// defaults (0.4 uwgaussian, 2.8 uwdeblur), and large kernels, longer than the images.
+const double kBlurSigmas[] = {0.1, 0.17, 0.25, 0.4, 0.6, 1.0, 1.5, 2.5, 2.8, 4.2, 7.3, 12.5, 20.0, 33.0, 50.0};
+
+// Image kinds: uniform noise, black/white noise and all white (the largest sums), edges
+// and gradients.
+cv::Mat blur_input(cv::Size size, int kind, cv::RNG &rng) {
+  cv::Mat m(size, CV_8UC1);
+  switch (kind) {
+    case 0: rng.fill(m, cv::RNG::UNIFORM, 0, 256); break;
+    case 1:
+      rng.fill(m, cv::RNG::UNIFORM, 0, 2);
+      m *= 255;
+      break;
+    case 2: m.setTo(255); break;
+    default:
+      for (int y = 0; y < m.rows; ++y)
+        for (int x = 0; x < m.cols; ++x)
+          m.at<uint8_t>(y, x) = (uint8_t) ((x * 7 + y * 3) % 256 < 128 ? (x * 255) / std::max(1, m.cols - 1) : 250 - y % 200);
+  }
+  return m;
+}
+
+cv::Mat opencv_gaussian(const cv::Mat &src, double sigma) {
+  cv::Mat out;
+  cv::GaussianBlur(src, out, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  return out;
+}
+
+}  // namespace
+
+// In place on a view with a padded step (as over a GStreamer plane), in place on a
+// continuous Mat, and into another Mat: always OpenCV's output, bit for bit, and the
+// view's padding untouched.
+TEST(GaussianBlur, SameAsOpenCVAtEverySizeAndSigma) {
+  const cv::Size sizes[] = {{1, 1},  {1, 9},   {9, 1},    {2, 3},  {5, 4},   {15, 17}, {16, 16},
+                            {17, 33}, {64, 48}, {101, 7}, {7, 101}, {333, 45}, {641, 31}};
+  cv::RNG rng(2024);
+  uwar::enhance::GaussianBlur blur;  // one object throughout: sizes and sigmas change
+  int compared = 0;
+  for (double sigma : kBlurSigmas)
+    for (const cv::Size &size : sizes)
+      for (int kind = 0; kind < 4; ++kind) {
+        const cv::Mat in = blur_input(size, kind, rng);
+        const cv::Mat expected = opencv_gaussian(in, sigma);
+        const std::string what = "sigma " + std::to_string(sigma) + " " + std::to_string(size.width) + "x" +
+                                 std::to_string(size.height) + " kind " + std::to_string(kind);
+        // A plain header over a larger buffer: step > cols, rows padded below.
+        cv::Mat buffer(size.height + 3, size.width + 13, CV_8UC1);
+        rng.fill(buffer, cv::RNG::UNIFORM, 0, 256);
+        cv::Mat view(size.height, size.width, CV_8UC1, buffer.data, buffer.step);
+        in.copyTo(view);
+        const cv::Mat before = buffer.clone();
+        blur.apply(view, sigma);
+        ASSERT_EQ(max_abs_diff(view, expected), 0) << what << " in place, padded step";
+        cv::Mat outside = cv::Mat::ones(buffer.size(), CV_8UC1);
+        outside(cv::Rect(0, 0, size.width, size.height)).setTo(0);
+        ASSERT_EQ(cv::norm(buffer, before, cv::NORM_INF, outside), 0) << what << " wrote outside the view";
+
+        cv::Mat continuous = in.clone();
+        blur.apply(continuous, sigma);
+        ASSERT_EQ(max_abs_diff(continuous, expected), 0) << what << " in place";
+
+        cv::Mat out;
+        blur.apply(in, out, sigma);
+        ASSERT_EQ(max_abs_diff(out, expected), 0) << what << " into another Mat";
+        ++compared;
+      }
+  EXPECT_EQ(compared, 15 * 13 * 4);
+}
+
+// Full frames at the elements' defaults and a few others, on a real-looking image (odd
+// size, a padded step), through uwar::enhance::gaussian.
+TEST(GaussianBlur, SameAsOpenCVOnFrames) {
+  const cv::Mat img = test_image();
+  cv::Mat gray;
+  cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
+  uwar::enhance::GaussianBlur blur;
+  cv::Mat buffer(gray.rows, gray.cols + 63, CV_8UC1, cv::Scalar(0));
+  cv::Mat view(gray.rows, gray.cols, CV_8UC1, buffer.data, buffer.step);
+  for (double sigma : {0.4, 1.0, 2.5, 2.8, 7.3, 50.0}) {
+    for (int frame = 0; frame < 2; ++frame) {  // the second reuses the buffers
+      gray.copyTo(view);
+      uwar::enhance::gaussian(view, sigma, blur);
+      EXPECT_EQ(max_abs_diff(view, opencv_gaussian(gray, sigma)), 0) << "sigma " << sigma;
+    }
+  }
+  gray.copyTo(view);
+  uwar::enhance::gaussian(view, 0.0, blur);
+  EXPECT_EQ(max_abs_diff(view, gray), 0) << "sigma 0 is the identity";
+}
+
+// unsharp() through GaussianBlur: exactly what it computed with cv::GaussianBlur before.
+TEST(GaussianBlur, UnsharpAsWithOpenCVsBlur) {
+  const cv::Mat img = test_image();
+  cv::Mat gray;
+  cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
+  uwar::enhance::GaussianBlur blur;
+  cv::Mat blurred, buffer(gray.rows, gray.cols + 17, CV_8UC1);
+  cv::Mat view(gray.rows, gray.cols, CV_8UC1, buffer.data, buffer.step);
+  for (double sigma : {0.4, 1.0, 2.8, 7.3})
+    for (double weight : {0.5, 1.9, 4.0}) {
+      gray.copyTo(view);
+      uwar::enhance::unsharp(view, sigma, weight, blur, blurred);
+      cv::Mat expected, b;
+      cv::GaussianBlur(gray, b, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+      cv::addWeighted(gray, 1.0 + weight, b, -weight, 0.0, expected);
+      EXPECT_EQ(max_abs_diff(view, expected), 0) << "sigma " << sigma << " weight " << weight;
+    }
+}
+
+// The kernel is OpenCV's: symmetric, summing to 256, its size cvRound(6 sigma + 1) | 1.
+TEST(GaussianBlur, FixedPointKernel) {
+  for (double sigma : kBlurSigmas) {
+    const int n = cvRound(sigma * 6 + 1) | 1;
+    const std::vector<int> k = uwar::enhance::GaussianBlur::fixed_kernel(n, sigma);
+    ASSERT_EQ((int) k.size(), n);
+    EXPECT_EQ(std::accumulate(k.begin(), k.end(), 0), 256) << sigma;
+    for (int i = 0; i < n; ++i) EXPECT_EQ(k[i], k[n - 1 - i]) << sigma;
+  }
+  EXPECT_EQ(uwar::enhance::GaussianBlur::fixed_kernel(3, 0.4), (std::vector<int>{10, 236, 10}));
 }

@@ -29,6 +29,7 @@ const uwar::PackedLayout kLayouts[] = {
 // Scratch kept across inputs, as the elements keep it across frames.
 struct State {
   cv::Mat y, scratch, bgr_in, bgr_out, mask, lut;
+  en::GaussianBlur blur;
   en::Clahe clahe;
   en::FusionEnhancer fusion;
   en::BcpEnhancer bcp;
@@ -37,7 +38,7 @@ struct State {
 
 void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
   switch (which) {
-    case kGaussian: en::gaussian(y, in.range(0, 50), st.scratch); break;
+    case kGaussian: en::gaussian(y, in.range(0, 50), st.blur); break;
     case kMedian: en::median(y, 1 + 2 * (in.byte() % 128), st.scratch); break;
     case kBilateral: {
       const double color = in.range(0, 255);
@@ -55,7 +56,7 @@ void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
     }
     case kUnsharp: {
       const double sigma = in.range(0, 50);
-      en::unsharp(y, sigma, in.range(0, 20), st.scratch);
+      en::unsharp(y, sigma, in.range(0, 20), st.blur, st.scratch);
       break;
     }
     default: break;

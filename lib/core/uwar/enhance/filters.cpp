@@ -6,10 +6,9 @@
 
 namespace uwar::enhance {
 
-void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch) {
+void gaussian(cv::Mat &y, double sigma, GaussianBlur &blur) {
   if (sigma <= 0) return;
-  y.copyTo(scratch);
-  cv::GaussianBlur(scratch, y, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  blur.apply(y, sigma);
 }
 
 void median(cv::Mat &y, int window, cv::Mat &scratch) {
@@ -37,9 +36,9 @@ void Clahe::apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
   clahe_->apply(y, y);
 }
 
-void unsharp(cv::Mat &y, double sigma, double weight, cv::Mat &blurred) {
+void unsharp(cv::Mat &y, double sigma, double weight, GaussianBlur &blur, cv::Mat &blurred) {
   if (sigma <= 0 || weight == 0) return;
-  cv::GaussianBlur(y, blurred, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  blur.apply(y, blurred, sigma);
   cv::addWeighted(y, 1.0 + weight, blurred, -weight, 0.0, y);
 }
 

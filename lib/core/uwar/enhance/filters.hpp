@@ -7,14 +7,16 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/enhance/gaussian_blur.hpp"
 #include "uwar/gray.hpp"
 
 namespace uwar::enhance {
 
-// Gaussian filter, kernel size from sigma as OpenCV chooses it (about 6 sigma + 1).
-// sigma <= 0 is the identity. scratch: a reused copy of the input (OpenCV would clone the
-// frame on every in-place call).
-void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch);
+// Gaussian filter, kernel size from sigma as OpenCV chooses it (about 6 sigma + 1): exactly
+// cv::GaussianBlur(..., BORDER_REFLECT_101), in place (cv::GaussianBlur would clone the
+// frame and allocate its filter buffers on every call). sigma <= 0 is the identity.
+// blur: the caller's, kept across frames.
+void gaussian(cv::Mat &y, double sigma, GaussianBlur &blur);
 
 // Median filter with an odd window (3, 5, 7, ...); window 1 is the identity.
 // OpenCV's median reads neighbours it has already written when run in place, so the
@@ -38,8 +40,9 @@ class Clahe {
 };
 
 // Unsharp mask ("deblur"): out = (1 + weight) * in - weight * Gaussian(in, sigma), on 8-bit
-// with saturation. weight 0 or sigma 0 is the identity.
-void unsharp(cv::Mat &y, double sigma, double weight, cv::Mat &blurred);
+// with saturation. weight 0 or sigma 0 is the identity. blur and blurred: the caller's,
+// kept across frames (cv::addWeighted allocates nothing).
+void unsharp(cv::Mat &y, double sigma, double weight, GaussianBlur &blur, cv::Mat &blurred);
 
 // Packed RGB images through their luma: the BT.601 luma of each pixel goes into y
 // (packed_luma: bit-exact uwar::packed_to_gray, 16 pixels at a time); after y is enhanced,
