@@ -11,6 +11,11 @@ namespace uwar::enhance {
 
 namespace {
 
+// The vertically filtered rows are stored minus kOffset = 2^15 - 2^7, which brings their
+// range [0, 255 * 256] into int16's and turns the horizontal pass's rounding and the
+// offset's removal into one exclusive-or with 0x80 (below).
+constexpr int kOffset = (1 << 15) - (1 << 7);
+
 // cv::BORDER_REFLECT_101 (cv::borderInterpolate), reflecting as often as needed when the
 // kernel is longer than the image.
 inline int reflect101(int i, int n) {
@@ -19,21 +24,23 @@ inline int reflect101(int i, int n) {
   return i;
 }
 
-// The vertical pass: t[x] = sum_k ky[k] * rows[k][x] - 2^15, in 16 bits. The true sum is at
-// most 255 * 256, so wrapping adds and multiplies give it exactly; the taps are symmetric,
-// so each pair of rows is added before its multiply. c: ky[k] in 8 lanes for each k.
-// kR: the radius when known at compile time (small kernels, unrolled), 0 otherwise.
+// The vertical pass: t[x] = sum_k ky[k] * rows[k][x] - kOffset, in 16 bits. The true sum is
+// at most 255 * 256, so wrapping adds and multiplies give it exactly; the taps are
+// symmetric, so each pair of rows is added before its multiply. c: ky[k] in 8 lanes for
+// each k. kR: the radius when known at compile time (small kernels, unrolled), 0 otherwise.
 template <int kR>
 void vertical(const uint8_t *const *rows, const int16_t *c, const int16_t *ky, int r_run,
               int16_t *t, int cols) {
   const int r = kR ? kR : r_run;
   auto coef = [c](int k) { return cv::v_reinterpret_as_u16(cv::v_load_aligned(c + 8 * k)); };
   auto block = [&](int x) {
-    const cv::v_uint16x8 bias = cv::v_setall_u16(0x8000), cr = coef(r);
+    const cv::v_uint16x8 bias = cv::v_setall_u16((uint16_t) -kOffset), cr = coef(r);
     cv::v_uint16x8 a0, a1;
     cv::v_expand(cv::v_load(rows[r] + x), a0, a1);
     a0 = cv::v_add_wrap(bias, cv::v_mul_wrap(a0, cr));
     a1 = cv::v_add_wrap(bias, cv::v_mul_wrap(a1, cr));
+    // Unrolled by 3 (the compiler does not at -O2): measured 5-10 % faster at sigma 1-2.8.
+#pragma GCC unroll 3
     for (int k = 0; k < r; ++k) {
       const cv::v_uint16x8 ck = coef(k);
       cv::v_uint16x8 u0, u1, d0, d1;
@@ -54,39 +61,41 @@ void vertical(const uint8_t *const *rows, const int16_t *c, const int16_t *ky, i
   for (int x = 0; x < cols; ++x) {
     int s = ky[r] * rows[r][x];
     for (int k = 0; k < r; ++k) s += ky[k] * (rows[k][x] + rows[2 * r - k][x]);
-    t[x] = (int16_t) (s - 0x8000);
+    t[x] = (int16_t) (s - kOffset);
   }
 }
 
-// The horizontal pass: out[x] = (sum_k kx[k] * (t[x + k] + 2^15) + 2^15) >> 16 (t already
+// The horizontal pass: out[x] = (sum_k kx[k] * (t[x + k] + kOffset) + 2^15) >> 16 (t already
 // shifted by the kernel radius), in 32 bits. Each multiply-add (v_dotprod) takes two
 // neighbouring taps, c: (kx[2m], kx[2m + 1]) in 4 lane pairs for each m, from t + 2m on the
-// even outputs and from t + 2m + 1 on the odd ones, so nothing is interleaved. The - 2^15
-// of t is given back by the bias (the taps sum to 256). kP: the number of pairs when
-// known at compile time, 0 otherwise.
+// even outputs and from t + 2m + 1 on the odd ones, so nothing is interleaved. As the taps
+// sum to 256, sum_k kx[k] * (t[x + k] + kOffset) + 2^15 = s + 2^23 with s the sum over t
+// alone: the output is (s >> 16) + 128, s >> 16 being in [-128, 127]: a signed byte whose
+// top bit is flipped. kP: the number of pairs when known at compile time, 0 otherwise.
 template <int kP>
 void horizontal(const int16_t *t, const int16_t *c, int p_run, const int16_t *kx, int n,
                 uint8_t *out, int cols) {
   const int np = kP ? kP : p_run;
-  const int bias = (1 << 23) + (1 << 15);
   auto block = [&](int x) {
-    const cv::v_int32x4 b = cv::v_setall_s32(bias);
-    cv::v_int32x4 e0 = b, o0 = b, e1 = b, o1 = b;
     const int16_t *p = t + x;
-    for (int m = 0; m < np; ++m, p += 2) {
-      const cv::v_int16x8 cm = cv::v_load_aligned(c + 8 * m);
+    cv::v_int16x8 cm = cv::v_load_aligned(c);
+    cv::v_int32x4 e0 = cv::v_dotprod(cv::v_load(p), cm), o0 = cv::v_dotprod(cv::v_load(p + 1), cm);
+    cv::v_int32x4 e1 = cv::v_dotprod(cv::v_load(p + 8), cm), o1 = cv::v_dotprod(cv::v_load(p + 9), cm);
+    for (int m = 1; m < np; ++m) {
+      p += 2;
+      cm = cv::v_load_aligned(c + 8 * m);
       e0 = e0 + cv::v_dotprod(cv::v_load(p), cm);
       o0 = o0 + cv::v_dotprod(cv::v_load(p + 1), cm);
       e1 = e1 + cv::v_dotprod(cv::v_load(p + 8), cm);
       o1 = o1 + cv::v_dotprod(cv::v_load(p + 9), cm);
     }
-    // The sums are below 2^24, so each result is the upper half of its 32-bit lane: the
-    // even outputs shifted down and the odd ones masked in place are the 16-bit results
-    // in order.
+    // s >> 16 is the upper half of each 32-bit lane: the even outputs shifted down and the
+    // odd ones masked in place are the 16-bit results in order.
     const cv::v_int32x4 hi = cv::v_setall_s32((int) 0xffff0000);
     const cv::v_int32x4 r0 = cv::v_reinterpret_as_s32(cv::v_reinterpret_as_u32(e0) >> 16) | (o0 & hi);
     const cv::v_int32x4 r1 = cv::v_reinterpret_as_s32(cv::v_reinterpret_as_u32(e1) >> 16) | (o1 & hi);
-    cv::v_store(out + x, cv::v_pack_u(cv::v_reinterpret_as_s16(r0), cv::v_reinterpret_as_s16(r1)));
+    const cv::v_int8x16 r = cv::v_pack(cv::v_reinterpret_as_s16(r0), cv::v_reinterpret_as_s16(r1));
+    cv::v_store(out + x, cv::v_reinterpret_as_u8(r) ^ cv::v_setall_u8(0x80));
   };
   if (cols >= 16) {
     int x = 0;
@@ -95,9 +104,9 @@ void horizontal(const int16_t *t, const int16_t *c, int p_run, const int16_t *kx
     return;
   }
   for (int x = 0; x < cols; ++x) {
-    int s = bias;
+    int s = 0;
     for (int k = 0; k < n; ++k) s += kx[k] * t[x + k];
-    out[x] = (uint8_t) (s >> 16);
+    out[x] = (uint8_t) ((s >> 16) + 128);
   }
 }
 

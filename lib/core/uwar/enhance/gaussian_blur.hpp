@@ -50,10 +50,10 @@ class GaussianBlur {
   std::vector<int16_t> vcoef_, hcoef_;  // 16-byte aligned (operator new): 8 lanes per vector
   VerticalFn vertical_ = nullptr;
   HorizontalFn horizontal_ = nullptr;
-  // One vertically filtered row (16-bit, minus 2^15 so it fits int16), with rx_
+  // One vertically filtered row (16-bit, offset to fit int16), with rx_
   // reflected columns on each side.
   std::vector<int16_t> row_;
-  // In place: the original of the last ry_ rows, which the rows below still read.
+  // In place: the originals of the last ry_ rows, which the rows below still read.
   std::vector<uint8_t> ring_;
   std::vector<const uint8_t *> rows_in_;
 };
