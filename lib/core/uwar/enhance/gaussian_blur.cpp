@@ -39,7 +39,7 @@ void vertical(const uint8_t *const *rows, const int16_t *c, const int16_t *ky, i
     cv::v_expand(cv::v_load(rows[r] + x), a0, a1);
     a0 = cv::v_add_wrap(bias, cv::v_mul_wrap(a0, cr));
     a1 = cv::v_add_wrap(bias, cv::v_mul_wrap(a1, cr));
-    // Unrolled by 3 (the compiler does not at -O2): measured 5-10 % faster at sigma 1-2.8.
+    // Unrolled by 3, not fully (-O3 would): measured 5-10 % faster at sigma 1-2.8.
 #pragma GCC unroll 3
     for (int k = 0; k < r; ++k) {
       const cv::v_uint16x8 ck = coef(k);
@@ -81,6 +81,8 @@ void horizontal(const int16_t *t, const int16_t *c, int p_run, const int16_t *kx
     cv::v_int16x8 cm = cv::v_load_aligned(c);
     cv::v_int32x4 e0 = cv::v_dotprod(cv::v_load(p), cm), o0 = cv::v_dotprod(cv::v_load(p + 1), cm);
     cv::v_int32x4 e1 = cv::v_dotprod(cv::v_load(p + 8), cm), o1 = cv::v_dotprod(cv::v_load(p + 9), cm);
+    // Not unrolled: -O3's full unrolling of the 8- and 9-pair kernels measured 20 % slower.
+#pragma GCC unroll 1
     for (int m = 1; m < np; ++m) {
       p += 2;
       cm = cv::v_load_aligned(c + 8 * m);
