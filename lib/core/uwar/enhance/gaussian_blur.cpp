@@ -1,6 +1,7 @@
 #include "uwar/enhance/gaussian_blur.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include <opencv2/core/hal/intrin.hpp>
@@ -121,7 +122,7 @@ int trimmed_kernel(int n, double sigma, std::vector<int16_t> &k) {
   return n / 2 - first;
 }
 
-// Unrolled passes for the small kernels (sigma up to about 3), a loop beyond.
+// The passes with the radius a constant for the small kernels (sigma up to about 3).
 GaussianBlur::VerticalFn vertical_for(int r) {
   switch (r) {
     case 0: return vertical<0>;
@@ -193,6 +194,8 @@ void GaussianBlur::configure(int cols, int rows, double sigma) {
   horizontal_ = horizontal_for(npairs);
   // + 16: the last pair's zero tap reads one element past the padding.
   row_.assign(cols + 2 * rx_ + 16, 0);
+  // The coefficients are read with aligned loads (operator new aligns to 16 on x86-64).
+  CV_Assert(((uintptr_t) vcoef_.data() & 15) == 0 && ((uintptr_t) hcoef_.data() & 15) == 0);
   ring_.resize((size_t) std::max(ry_, 1) * cols);
   rows_in_.resize(2 * ry_ + 1);
   cols_ = cols;
@@ -201,8 +204,9 @@ void GaussianBlur::configure(int cols, int rows, double sigma) {
 }
 
 void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
-  CV_Assert(src.type() == CV_8UC1 && !src.empty());
+  CV_Assert(src.type() == CV_8UC1 && !src.empty() && std::isfinite(sigma));
   if (dst.data != src.data) dst.create(src.size(), CV_8UC1);
+  CV_Assert(dst.type() == CV_8UC1 && dst.size() == src.size());
   if (sigma <= 0) {
     if (dst.data != src.data) src.copyTo(dst);
     return;
@@ -214,7 +218,6 @@ void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
     if (!in_place) src.copyTo(dst);
     return;
   }
-  CV_Assert(in_place || dst.size() == src.size());
   int16_t *t = row_.data() + rx_;
   for (int y = 0; y < rows; ++y) {
     // In place, rows above y have been written already: their originals are in ring_.

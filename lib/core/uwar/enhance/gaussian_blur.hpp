@@ -20,26 +20,24 @@ namespace uwar::enhance {
 
 class GaussianBlur {
  public:
-  // dst = Gaussian(src, sigma); dst may be src (in place) or another Mat (created at
-  // src's size when it is not already). Any step. sigma <= 0 copies. Buffers grow at the
-  // first call for a size and sigma and are reused afterwards: no allocation per frame.
+  // dst = Gaussian(src, sigma). dst is src itself (in place: same data) or memory apart
+  // from it, created at src's size if it is not already. Any step. sigma <= 0 copies.
+  // The buffers are made at the first call for a size and sigma and reused afterwards: no
+  // allocation per frame.
   void apply(const cv::Mat &src, cv::Mat &dst, double sigma);
   void apply(cv::Mat &y, double sigma) { apply(y, y, sigma); }
 
   // OpenCV's 8U kernel for a length n and sigma, in 1/256 (exposed for the tests).
   static std::vector<int> fixed_kernel(int n, double sigma);
 
- private:
-  void configure(int cols, int rows, double sigma);
-
- public:
-  // The two passes, specialised by kernel size (internal).
+  // The two passes, specialised by kernel size (internal to gaussian_blur.cpp).
   using VerticalFn = void (*)(const uint8_t *const *rows, const int16_t *coef, const int16_t *ky, int r,
                               int16_t *t, int cols);
   using HorizontalFn = void (*)(const int16_t *t, const int16_t *coef, int npairs, const int16_t *kx,
                                 int n, uint8_t *out, int cols);
 
  private:
+  void configure(int cols, int rows, double sigma);
 
   // Settings the buffers were made for.
   double sigma_ = -1;
@@ -47,11 +45,11 @@ class GaussianBlur {
   // The kernels with their zero end taps dropped (they add nothing), in 1/256.
   std::vector<int16_t> kx_, ky_;
   int rx_ = 0, ry_ = 0;  // radii of the trimmed kernels
-  std::vector<int16_t> vcoef_, hcoef_;  // 16-byte aligned (operator new): 8 lanes per vector
+  std::vector<int16_t> vcoef_, hcoef_;  // the kernels in SIMD lanes, 8 int16 per vector
   VerticalFn vertical_ = nullptr;
   HorizontalFn horizontal_ = nullptr;
-  // One vertically filtered row (16-bit, offset to fit int16), with rx_
-  // reflected columns on each side.
+  // One vertically filtered row (16-bit, offset to fit int16), with rx_ reflected
+  // columns on each side.
   std::vector<int16_t> row_;
   // In place: the originals of the last ry_ rows, which the rows below still read.
   std::vector<uint8_t> ring_;
