@@ -29,15 +29,21 @@ inline int reflect101(int i, int n) {
 // at most 255 * 256, so wrapping adds and multiplies give it exactly; the taps are
 // symmetric, so each pair of rows is added before its multiply. c: ky[k] in 8 lanes for
 // each k. kR: the radius when known at compile time (small kernels, unrolled), 0 otherwise.
+// save (in place): where row y's original goes for the rows below; the pass stores its
+// centre row there when kR is 1 (sigma up to 0.58: measured 5 % faster than a memcpy
+// after it; slower for larger kernels), and does nothing with it otherwise.
 template <int kR>
 void vertical(const uint8_t *const *rows, const int16_t *c, const int16_t *ky, int r_run,
-              int16_t *t, int cols) {
+              int16_t *t, int cols, uint8_t *save) {
   const int r = kR ? kR : r_run;
   auto coef = [c](int k) { return cv::v_reinterpret_as_u16(cv::v_load_aligned(c + 8 * k)); };
   auto block = [&](int x) {
     const cv::v_uint16x8 bias = cv::v_setall_u16((uint16_t) -kOffset), cr = coef(r);
     cv::v_uint16x8 a0, a1;
-    cv::v_expand(cv::v_load(rows[r] + x), a0, a1);
+    const cv::v_uint8x16 centre = cv::v_load(rows[r] + x);
+    if constexpr (kR == 1)
+      if (save) cv::v_store(save + x, centre);
+    cv::v_expand(centre, a0, a1);
     a0 = cv::v_add_wrap(bias, cv::v_mul_wrap(a0, cr));
     a1 = cv::v_add_wrap(bias, cv::v_mul_wrap(a1, cr));
     // Unrolled by 3, not fully (-O3 would): measured 5-10 % faster at sigma 1-2.8.
@@ -59,6 +65,8 @@ void vertical(const uint8_t *const *rows, const int16_t *c, const int16_t *ky, i
     if (x < cols) block(cols - 16);  // the last 16 again: same values, no scalar tail
     return;
   }
+  if constexpr (kR == 1)
+    if (save) std::memcpy(save, rows[r], cols);
   for (int x = 0; x < cols; ++x) {
     int s = ky[r] * rows[r][x];
     for (int k = 0; k < r; ++k) s += ky[k] * (rows[k][x] + rows[2 * r - k][x]);
@@ -196,7 +204,7 @@ void GaussianBlur::configure(int cols, int rows, double sigma) {
   row_.assign(cols + 2 * rx_ + 16, 0);
   // The coefficients are read with aligned loads (operator new aligns to 16 on x86-64).
   CV_Assert(((uintptr_t) vcoef_.data() & 15) == 0 && ((uintptr_t) hcoef_.data() & 15) == 0);
-  ring_.resize((size_t) std::max(ry_, 1) * cols);
+  ring_.resize((size_t) (ry_ + 1) * cols);
   rows_in_.resize(2 * ry_ + 1);
   cols_ = cols;
   rows_ = rows;
@@ -223,14 +231,17 @@ void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
     // In place, rows above y have been written already: their originals are in ring_.
     for (int k = 0; k <= 2 * ry_; ++k) {
       const int j = reflect101(y - ry_ + k, rows);
-      rows_in_[k] = in_place && j < y ? ring_.data() + (size_t) (j % ry_) * cols : src.ptr<uint8_t>(j);
+      rows_in_[k] = in_place && j < y ? ring_.data() + (size_t) (j % (ry_ + 1)) * cols : src.ptr<uint8_t>(j);
     }
-    vertical_(rows_in_.data(), vcoef_.data(), ky_.data(), ry_, t, cols);
+    // Row y's original goes into ring_ (by the vertical pass itself, or after it), in the
+    // slot of row y - ry_ - 1, which no row reads any more.
+    uint8_t *save = in_place && ry_ > 0 ? ring_.data() + (size_t) (y % (ry_ + 1)) * cols : nullptr;
+    vertical_(rows_in_.data(), vcoef_.data(), ky_.data(), ry_, t, cols, save);
     for (int i = 1; i <= rx_; ++i) {
       t[-i] = t[reflect101(-i, cols)];
       t[cols - 1 + i] = t[reflect101(cols - 1 + i, cols)];
     }
-    if (in_place && ry_ > 0) std::memcpy(ring_.data() + (size_t) (y % ry_) * cols, src.ptr<uint8_t>(y), cols);
+    if (save && ry_ > 1) std::memcpy(save, src.ptr<uint8_t>(y), cols);
     horizontal_(row_.data(), hcoef_.data(), (int) hcoef_.size() / 8, kx_.data(), (int) kx_.size(),
                 dst.ptr<uint8_t>(y), cols);
   }

@@ -32,7 +32,7 @@ class GaussianBlur {
 
   // The two passes, specialised by kernel size (internal to gaussian_blur.cpp).
   using VerticalFn = void (*)(const uint8_t *const *rows, const int16_t *coef, const int16_t *ky, int r,
-                              int16_t *t, int cols);
+                              int16_t *t, int cols, uint8_t *save);
   using HorizontalFn = void (*)(const int16_t *t, const int16_t *coef, int npairs, const int16_t *kx,
                                 int n, uint8_t *out, int cols);
 
@@ -51,7 +51,8 @@ class GaussianBlur {
   // One vertically filtered row (16-bit, offset to fit int16), with rx_ reflected
   // columns on each side.
   std::vector<int16_t> row_;
-  // In place: the originals of the last ry_ rows, which the rows below still read.
+  // In place: the originals of the last ry_ rows, which the rows below still read, and
+  // of the current one.
   std::vector<uint8_t> ring_;
   std::vector<const uint8_t *> rows_in_;
 };
