@@ -8,10 +8,9 @@
 
 namespace uwar::enhance {
 
-void gaussian(cv::Mat &y, double sigma, cv::Mat &scratch) {
+void gaussian(cv::Mat &y, double sigma, GaussianBlur &blur) {
   if (sigma <= 0) return;
-  y.copyTo(scratch);
-  cv::GaussianBlur(scratch, y, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  blur.apply(y, sigma);
 }
 
 void median(cv::Mat &y, int window, cv::Mat &scratch) {
@@ -28,9 +27,9 @@ void bilateral(cv::Mat &y, double sigma_color, double sigma_space, BilateralFilt
 
 void equalize(cv::Mat &y) { cv::equalizeHist(y, y); }
 
-void unsharp(cv::Mat &y, double sigma, double weight, cv::Mat &blurred) {
+void unsharp(cv::Mat &y, double sigma, double weight, GaussianBlur &blur, cv::Mat &blurred) {
   if (sigma <= 0 || weight == 0) return;
-  cv::GaussianBlur(y, blurred, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101);
+  blur.apply(y, blurred, sigma);
   cv::addWeighted(y, 1.0 + weight, blurred, -weight, 0.0, y);
 }
 
