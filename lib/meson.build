@@ -1,6 +1,7 @@
 # uwar-core: the algorithms, GStreamer-free. Images in as cv::Mat views, plain structs out.
 uwar_core_sources = files(
   'core/uwar/enhance/fusion.cpp',
+  'core/uwar/enhance/pyramid.cpp',
   'core/uwar/enhance/bcp.cpp',
   'core/uwar/enhance/packed_bgr.cpp',
   'core/uwar/enhance/filters.cpp',

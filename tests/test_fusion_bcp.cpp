@@ -20,6 +20,7 @@
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/fusion.hpp"
 #include "uwar/enhance/packed_bgr.hpp"
+#include "uwar/enhance/pyramid.hpp"
 #include "uwar/uwarmeta.h"
 
 using namespace uwar::enhance;
@@ -194,6 +195,65 @@ TEST(FusionLib, PyramidBlendFollowsTheWeights) {
   cv::Mat out;
   blender.blend({a, b}, w, 4, out);
   EXPECT_LT(cv::norm(out, a, cv::NORM_INF), 1e-4);
+}
+
+// fusion's filters are ours (no per-call allocation): the same floats / bytes as the OpenCV
+// calls they replace, on every size class (odd, tiny, a strided view, 1080p), with one and
+// with several threads (the stripes of rows must not change a value).
+TEST(FusionLib, PyramidFiltersMatchOpenCV) {
+  std::vector<cv::Size> sizes = {cv::Size(1, 1),   cv::Size(2, 1),    cv::Size(1, 2),     cv::Size(3, 5),
+                                 cv::Size(5, 3),   cv::Size(8, 8),    cv::Size(17, 19),   cv::Size(47, 31),
+                                 cv::Size(64, 9),  cv::Size(135, 68), cv::Size(241, 135), cv::Size(1920, 1080)};
+  for (int w = 1; w <= 24; ++w)
+    for (int h : {1, 2, 3, 7}) sizes.emplace_back(w, h);
+  const int threads = cv::getNumThreads();
+  PyramidScratch pyr;
+  std::vector<uint16_t> colsum;
+  cv::RNG rng(31);
+  for (int t : {1, threads}) {
+    cv::setNumThreads(t);
+    for (cv::Size size : sizes) {
+      const bool big = size.area() > 100000;
+      for (int type : {CV_32FC1, CV_32FC3}) {
+        // A view with padded rows, as fusion's inputs may be.
+        cv::Mat padded(size.height + 2, size.width + 3, type), mine, theirs;
+        rng.fill(padded, cv::RNG::UNIFORM, -1.0, 1.0);
+        const cv::Mat f = padded(cv::Rect(1, 1, size.width, size.height));
+        pyr_down(f, mine, pyr);
+        cv::pyrDown(f, theirs);
+        ASSERT_EQ(mine.size(), theirs.size()) << size;
+        ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "pyrDown " << size << " type " << type << " threads " << t;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const cv::Size up(2 * size.width + dx, 2 * size.height + dy);
+            if (up.width < 1 || up.height < 1 || (big && (dx != -1 || dy != 0))) continue;
+            // OpenCV 4.6 leaves this column to an unset buffer (see pyramid.hpp).
+            if (dx == 1 && (size.width == 1 || type == CV_32FC3)) continue;
+            pyr_up(f, up, mine, pyr);
+            cv::pyrUp(f, theirs, up);
+            ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "pyrUp " << size << " -> " << up << " type " << type;
+          }
+      }
+      for (int fill = 0; fill < 3; ++fill) {  // random bytes, all 255, random 0 / 255
+        cv::Mat padded(size.height + 2, size.width + 3, CV_8UC3), gray, mine, theirs;
+        if (fill == 1) padded = cv::Scalar::all(255);
+        else rng.fill(padded, cv::RNG::UNIFORM, 0, fill == 0 ? 256 : 2);
+        if (fill == 2) padded *= 255;
+        const cv::Mat lab8 = padded(cv::Rect(1, 1, size.width, size.height));
+        uwar::gaussian5x5(lab8, mine, colsum);
+        // (On the view itself OpenCV would read the pixels around it: ours never does.)
+        cv::GaussianBlur(lab8.clone(), theirs, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
+        ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "GaussianBlur " << size << " fill " << fill;
+        cv::extractChannel(padded, gray, 1);
+        const cv::Mat luma = gray(cv::Rect(1, 1, size.width, size.height));
+        uwar::laplacian4(luma, mine);
+        cv::Laplacian(luma.clone(), theirs, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE);
+        ASSERT_EQ(mine.type(), CV_16SC1);
+        ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "Laplacian " << size << " fill " << fill;
+      }
+    }
+  }
+  cv::setNumThreads(threads);
 }
 
 TEST(FusionLib, EnhancesRealUnderwaterPhotos) {

@@ -63,4 +63,17 @@ void square_max(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &tmp);
 void corner_subpix(const cv::Mat &gray, std::vector<cv::Point2f> &corners, int half, const cv::TermCriteria &criteria,
                    std::vector<float> &patch);
 
+// cv::Laplacian(src, dst, CV_16S, 1, 1, 0, BORDER_REPLICATE) for CV_8UC1: the 4-neighbour
+// Laplacian up + down + left + right - 4 centre, edges clamped. Exact (OpenCV's float sums
+// of integers are exact too). Unlike OpenCV on a ROI, it never reads outside src. dst must
+// not be src.
+void laplacian4(const cv::Mat &src, cv::Mat &dst);
+
+// cv::GaussianBlur(src, dst, {5, 5}, 0, 0, BORDER_REPLICATE) for CV_8UC3: OpenCV's 8-bit
+// fixed-point path, whose kernel for 5 taps and sigma 0 is exactly [1 4 6 4 1] / 16, so each
+// pixel is (sum of the 5x5 binomial weights times the pixels + 128) >> 8, per channel, edges
+// clamped. Exact; unlike OpenCV on a ROI, it never reads outside src. Summed down the
+// columns first, in 16 bits; colsum is scratch (one row per parallel stripe).
+void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &colsum);
+
 }  // namespace uwar
