@@ -5,6 +5,7 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
+#include "uwar/alloc_free.hpp"
 #include "uwar/parallel_rows.hpp"
 
 namespace uwar::enhance {
@@ -62,10 +63,12 @@ void fusion_weight(const cv::Mat &lab8, double exposedness_sigma, cv::Mat &weigh
     s.lut_sigma = exposedness_sigma;
   }
   cv::extractChannel(lab8, s.luma, 0);
-  // ksize 1 is the 4-neighbour Laplacian [0 1 0; 1 -4 1; 0 1 0].
-  cv::Laplacian(s.luma, s.laplacian, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE);
-  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency.
-  cv::GaussianBlur(lab8, s.blurred, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
+  // cv::Laplacian(luma, CV_16S, ksize 1, BORDER_REPLICATE): the 4-neighbour Laplacian
+  // [0 1 0; 1 -4 1; 0 1 0], without OpenCV's per-call filter engine.
+  uwar::laplacian4(s.luma, s.laplacian);
+  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency: cv::GaussianBlur(lab8,
+  // {5, 5}, 0, 0, BORDER_REPLICATE), the same bytes.
+  uwar::gaussian5x5(lab8, s.blurred, s.blur_colsum);
   const cv::Scalar mean = cv::mean(lab8);
   const float m0 = (float) mean[0], m1 = (float) mean[1], m2 = (float) mean[2];
   weight.create(lab8.size(), CV_32F);
@@ -224,34 +227,35 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   gauss_.resize(levels);
   weight_pyr_.resize(levels);
   result_.resize(levels);
+  up_.resize(levels);
   gauss_[0] = diff_;
   weight_pyr_[0] = w0;
   for (int l = 1; l < levels; ++l) {
-    cv::pyrDown(gauss_[l - 1], gauss_[l]);
-    cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
+    pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+    pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
   }
   // R_l = G_l{W0} * L_l{D}, then collapsed from the coarsest level.
   for (int l = 0; l < levels; ++l) {
     result_[l].create(gauss_[l].size(), CV_32FC3);
     if (l + 1 < levels) {
-      cv::pyrUp(gauss_[l + 1], up_, gauss_[l].size());
-      weighted_band(result_[l], weight_pyr_[l], gauss_[l], &up_);
+      pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
+      weighted_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l]);
     } else {
       weighted_band(result_[l], weight_pyr_[l], gauss_[l], nullptr);
     }
   }
   for (int l = levels - 2; l >= 1; --l) {
-    cv::pyrUp(result_[l + 1], up_, result_[l].size());
-    result_[l] += up_;
+    pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
+    result_[l] += up_[l];
   }
   const bool expand = levels > 1;
-  if (expand) cv::pyrUp(result_[1], up_, size);
+  if (expand) pyr_up(result_[1], size, up_[0], pyr_);
   // out = I1 + 255 (R_0 + expand(R_1)), rounded and saturated as convertTo does.
   out.create(size, CV_8UC3);
   uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *b = in1.ptr<uchar>(y);
-      const float *r0 = result_[0].ptr<float>(y), *u = expand ? up_.ptr<float>(y) : nullptr;
+      const float *r0 = result_[0].ptr<float>(y), *u = expand ? up_[0].ptr<float>(y) : nullptr;
       uchar *o = out.ptr<uchar>(y);
       int i = 0;
       const cv::v_float32x4 k = cv::v_setall_f32(255.0f);
@@ -282,20 +286,21 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
   gauss_.resize(levels);
   weight_pyr_.resize(levels);
   result_.resize(levels);
+  up_.resize(levels);
   for (size_t k = 0; k < inputs.size(); ++k) {
     gauss_[0] = inputs[k];
     weight_pyr_[0] = weights[k];
     for (int l = 1; l < levels; ++l) {
-      cv::pyrDown(gauss_[l - 1], gauss_[l]);
-      cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
+      pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+      pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
     }
     const bool first = k == 0;
     for (int l = 0; l < levels; ++l) {
       result_[l].create(gauss_[l].size(), CV_32FC3);
       if (l + 1 < levels) {
         // Laplacian band l = G_l - expand(G_{l+1}), blended without storing it.
-        cv::pyrUp(gauss_[l + 1], up_, gauss_[l].size());
-        accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_, first);
+        pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
+        accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l], first);
       } else {
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], nullptr, first);
       }
@@ -307,11 +312,11 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     return;
   }
   for (int l = levels - 2; l >= 1; --l) {
-    cv::pyrUp(result_[l + 1], up_, result_[l].size());
-    result_[l] += up_;
+    pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
+    result_[l] += up_[l];
   }
-  cv::pyrUp(result_[1], up_, result_[0].size());
-  cv::add(result_[0], up_, out);
+  pyr_up(result_[1], result_[0].size(), up_[0], pyr_);
+  cv::add(result_[0], up_[0], out);
 }
 
 FusionEnhancer::FusionEnhancer(const FusionParams &params) : weights_(2) {

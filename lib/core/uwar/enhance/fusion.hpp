@@ -19,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/enhance/clahe.hpp"
+#include "uwar/enhance/pyramid.hpp"
 
 namespace uwar::enhance {
 
@@ -55,6 +56,7 @@ int fusion_levels(cv::Size size, int requested);
 // Scratch of fusion_weight, reused across frames.
 struct WeightScratch {
   cv::Mat luma, laplacian, blurred;
+  std::vector<uint16_t> blur_colsum;
   float exposedness_lut[256];
   double lut_sigma = -1;
 };
@@ -85,7 +87,9 @@ class PyramidBlender {
 
  private:
   std::vector<cv::Mat> gauss_, weight_pyr_, result_;
-  cv::Mat up_, diff_;
+  std::vector<cv::Mat> up_;  // one per level: a single Mat would be reallocated at each size
+  cv::Mat diff_;
+  PyramidScratch pyr_;
 };
 
 // The whole method on 8-bit BGR frames, all scratch kept between frames.
