@@ -232,6 +232,14 @@ TEST(FusionLib, PyramidFiltersMatchOpenCV) {
             pyr_up(f, up, mine, pyr);
             cv::pyrUp(f, theirs, up);
             ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "pyrUp " << size << " -> " << up << " type " << type;
+            // Row by row from a third of the way down (a stripe), as blend_pair uses it.
+            std::vector<float> ring(PyrUpRows::buffer_size(f));
+            PyrUpRows rows(f, up, ring.data());
+            cv::Mat row(1, up.width, type);
+            for (int y = up.height / 3; y < up.height; ++y) {
+              rows.row(y, row.ptr<float>());
+              ASSERT_EQ(cv::norm(row, theirs.row(y), cv::NORM_INF), 0) << "PyrUpRows " << size << " -> " << up << " row " << y;
+            }
           }
       }
       for (int fill = 0; fill < 3; ++fill) {  // random bytes, all 255, random 0 / 255

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include <opencv2/core/hal/intrin.hpp>
 
@@ -166,36 +167,6 @@ void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const 
   });
 }
 
-// o = w * (g - up), or w * g at the coarsest level (up null); w one channel, g three.
-// Four pixels at a time (channels deinterleaved so w multiplies each directly).
-void weighted_band(cv::Mat &o, const cv::Mat &w, const cv::Mat &g, const cv::Mat *up) {
-  const int cols = g.cols;
-  uwar::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
-    for (int y = r.start; y < r.end; ++y) {
-      float *dst = o.ptr<float>(y);
-      const float *wr = w.ptr<float>(y), *gr = g.ptr<float>(y);
-      const float *ur = up ? up->ptr<float>(y) : nullptr;
-      int x = 0;
-      for (; x + 4 <= cols; x += 4) {
-        const cv::v_float32x4 wx = cv::v_load(wr + x);
-        cv::v_float32x4 g0, g1, g2;
-        cv::v_load_deinterleave(gr + 3 * x, g0, g1, g2);
-        if (ur) {
-          cv::v_float32x4 u0, u1, u2;
-          cv::v_load_deinterleave(ur + 3 * x, u0, u1, u2);
-          g0 -= u0;
-          g1 -= u1;
-          g2 -= u2;
-        }
-        cv::v_store_interleave(dst + 3 * x, wx * g0, wx * g1, wx * g2);
-      }
-      for (; x < cols; ++x)
-        for (int c = 0; c < 3; ++c)
-          dst[3 * x + c] = wr[x] * (ur ? gr[3 * x + c] - ur[3 * x + c] : gr[3 * x + c]);
-    }
-  });
-}
-
 inline void load_u8_as_f32(const uchar *p, cv::v_float32x4 f[4]) { u8_to_f32(cv::v_load(p), f); }
 
 }  // namespace
@@ -227,53 +198,90 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   gauss_.resize(levels);
   weight_pyr_.resize(levels);
   result_.resize(levels);
-  up_.resize(levels);
   gauss_[0] = diff_;
   weight_pyr_[0] = w0;
   for (int l = 1; l < levels; ++l) {
     pyr_down(gauss_[l - 1], gauss_[l], pyr_);
     pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
   }
-  // R_l = G_l{W0} * L_l{D}, then collapsed from the coarsest level.
-  for (int l = 0; l < levels; ++l) {
-    result_[l].create(gauss_[l].size(), CV_32FC3);
-    if (l + 1 < levels) {
-      pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
-      weighted_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l]);
-    } else {
-      weighted_band(result_[l], weight_pyr_[l], gauss_[l], nullptr);
-    }
-  }
-  for (int l = levels - 2; l >= 1; --l) {
-    pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
-    result_[l] += up_[l];
-  }
-  const bool expand = levels > 1;
-  if (expand) pyr_up(result_[1], size, up_[0], pyr_);
-  // out = I1 + 255 (R_0 + expand(R_1)), rounded and saturated as convertTo does.
+  // Coarsest level first, each in one pass over its rows: the band and the collapse,
+  //   R_l = G_l{W0} (G_l{D} - expand(G_{l+1}{D})) + expand(R_{l+1}),  R_{L-1} = G{W0} G{D},
+  // the same float operations as making them apart; level 0 goes straight into the output,
+  // out = I1 + 255 R_0, rounded and saturated as convertTo does. The expanded rows are made
+  // as they are used (PyrUpRows): no upsampled image and no R_0 is stored.
   out.create(size, CV_8UC3);
-  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
-    for (int y = r.start; y < r.end; ++y) {
-      const uchar *b = in1.ptr<uchar>(y);
-      const float *r0 = result_[0].ptr<float>(y), *u = expand ? up_[0].ptr<float>(y) : nullptr;
-      uchar *o = out.ptr<uchar>(y);
-      int i = 0;
-      const cv::v_float32x4 k = cv::v_setall_f32(255.0f);
-      for (; i + 16 <= cols3; i += 16) {
-        cv::v_float32x4 fb[4];
-        load_u8_as_f32(b + i, fb);
-        cv::v_int32x4 q[4];
-        for (int j = 0; j < 4; ++j) {
-          cv::v_float32x4 rr = cv::v_load(r0 + i + 4 * j);
-          if (u) rr += cv::v_load(u + i + 4 * j);
-          q[j] = cv::v_round(fb[j] + k * rr);  // round to nearest even, as cvRound
+  for (int l = levels - 1; l >= 0; --l) {
+    const cv::Mat &g = gauss_[l], &w = weight_pyr_[l];
+    const bool coarsest = l == levels - 1;
+    if (l > 0) result_[l].create(g.size(), CV_32FC3);
+    const int cols = g.cols, n = 3 * cols;
+    const int stripes = std::max(1, std::min(cv::getNumThreads(), g.rows / 16));
+    const size_t ring_g = coarsest ? 0 : PyrUpRows::buffer_size(gauss_[l + 1]),
+                 ring_r = coarsest ? 0 : PyrUpRows::buffer_size(result_[l + 1]);
+    const size_t per_stripe = ring_g + ring_r + 3 * (size_t) n;
+    if (band_rows_.size() < stripes * per_stripe) band_rows_.resize(stripes * per_stripe);
+    uwar::parallel_rows(cv::Range(0, stripes), [&](const cv::Range &range) {
+      for (int i = range.start; i < range.end; ++i) {
+        float *const buf = band_rows_.data() + i * per_stripe;
+        float *const up_g = buf + ring_g + ring_r, *const up_r = up_g + n, *const w3 = up_r + n;
+        std::optional<PyrUpRows> expand_g, expand_r;
+        if (!coarsest) {
+          expand_g.emplace(gauss_[l + 1], g.size(), buf);
+          expand_r.emplace(result_[l + 1], g.size(), buf + ring_g);
         }
-        // Saturating packs: 32 -> 16 -> 8 bits, as saturate_cast.
-        cv::v_store(o + i, cv::v_pack_u(cv::v_pack(q[0], q[1]), cv::v_pack(q[2], q[3])));
+        for (int y = g.rows * i / stripes; y < g.rows * (i + 1) / stripes; ++y) {
+          if (!coarsest) {
+            expand_g->row(y, up_g);
+            expand_r->row(y, up_r);
+          }
+          const float *wr = w.ptr<float>(y), *gr = g.ptr<float>(y);
+          // The weight repeated for the three channels.
+          int x = 0;
+          for (; x + 4 <= cols; x += 4) {
+            const cv::v_float32x4 wx = cv::v_load(wr + x);
+            cv::v_store_interleave(w3 + 3 * x, wx, wx, wx);
+          }
+          for (; x < cols; ++x) w3[3 * x] = w3[3 * x + 1] = w3[3 * x + 2] = wr[x];
+          if (l > 0) {
+            float *o = result_[l].ptr<float>(y);
+            int i3 = 0;
+            if (coarsest) {
+              for (; i3 + 4 <= n; i3 += 4) cv::v_store(o + i3, cv::v_load(w3 + i3) * cv::v_load(gr + i3));
+              for (; i3 < n; ++i3) o[i3] = w3[i3] * gr[i3];
+            } else {
+              for (; i3 + 4 <= n; i3 += 4)
+                cv::v_store(o + i3, cv::v_load(w3 + i3) * (cv::v_load(gr + i3) - cv::v_load(up_g + i3)) +
+                                        cv::v_load(up_r + i3));
+              for (; i3 < n; ++i3) o[i3] = w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
+            }
+            continue;
+          }
+          const uchar *b = in1.ptr<uchar>(y);
+          uchar *o = out.ptr<uchar>(y);
+          int i3 = 0;
+          const cv::v_float32x4 k = cv::v_setall_f32(255.0f);
+          for (; i3 + 16 <= n; i3 += 16) {
+            cv::v_float32x4 fb[4];
+            load_u8_as_f32(b + i3, fb);
+            cv::v_int32x4 q[4];
+            for (int j = 0; j < 4; ++j) {
+              const int e = i3 + 4 * j;
+              const cv::v_float32x4 rr =
+                  coarsest ? cv::v_load(w3 + e) * cv::v_load(gr + e)
+                           : cv::v_load(w3 + e) * (cv::v_load(gr + e) - cv::v_load(up_g + e)) + cv::v_load(up_r + e);
+              q[j] = cv::v_round(fb[j] + k * rr);  // round to nearest even, as cvRound
+            }
+            // Saturating packs: 32 -> 16 -> 8 bits, as saturate_cast.
+            cv::v_store(o + i3, cv::v_pack_u(cv::v_pack(q[0], q[1]), cv::v_pack(q[2], q[3])));
+          }
+          for (; i3 < n; ++i3) {
+            const float rr = coarsest ? w3[i3] * gr[i3] : w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
+            o[i3] = cv::saturate_cast<uchar>(b[i3] + 255.0f * rr);
+          }
+        }
       }
-      for (; i < cols3; ++i) o[i] = cv::saturate_cast<uchar>(b[i] + 255.0f * (u ? r0[i] + u[i] : r0[i]));
-    }
-  });
+    }, stripes);
+  }
 }
 
 void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector<cv::Mat> &weights,

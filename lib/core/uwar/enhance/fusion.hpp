@@ -90,6 +90,7 @@ class PyramidBlender {
   std::vector<cv::Mat> up_;  // one per level: a single Mat would be reallocated at each size
   cv::Mat diff_;
   PyramidScratch pyr_;
+  std::vector<float> band_rows_;  // blend_pair's rows, per parallel stripe
 };
 
 // The whole method on 8-bit BGR frames, all scratch kept between frames.

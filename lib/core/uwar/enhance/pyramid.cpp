@@ -51,12 +51,18 @@ void down_row(const float *s, int sw, int dw, int vec_end, float *row) {
     }
   } else {
     // One pixel's three channels a step (the fourth lane is overwritten by the next step
-    // or by the scalar pixels after the range).
-    for (int p = 1; p < vec_end; ++p) {
-      const float *q = s + 6 * p;
-      const cv::v_float32x4 r0 = cv::v_load(q - 6), r1 = cv::v_load(q - 3), r2 = cv::v_load(q),
-                            r3 = cv::v_load(q + 3), r4 = cv::v_load(q + 6);
-      cv::v_store(row + 3 * p, r2 * v6 + ((r1 + r3) * v4 + (r0 + r4)));
+    // or by the scalar pixels after the range); taps 2, 3, 4 of a pixel are taps 0, 1, 2 of
+    // the next.
+    if (vec_end > 1) {
+      cv::v_float32x4 r0 = cv::v_load(s), r1 = cv::v_load(s + 3), r2 = cv::v_load(s + 6);
+      for (int p = 1; p < vec_end; ++p) {
+        const float *q = s + 6 * p;
+        const cv::v_float32x4 r3 = cv::v_load(q + 3), r4 = cv::v_load(q + 6);
+        cv::v_store(row + 3 * p, r2 * v6 + ((r1 + r3) * v4 + (r0 + r4)));
+        r0 = r2;
+        r1 = r3;
+        r2 = r4;
+      }
     }
   }
   for (int p = std::max(vec_end, 1); p < dw; ++p) scalar_pixel(p);
@@ -144,6 +150,14 @@ void up_col(const float *r0, const float *r1, const float *r2, float *even, floa
   }
 }
 
+// The odd output row alone.
+void up_col_odd(const float *r1, const float *r2, float *odd, int n) {
+  const cv::v_float32x4 s16 = cv::v_setall_f32(1.f / 16);
+  int x = 0;
+  for (; x + 4 <= n; x += 4) cv::v_store(odd + x, (cv::v_load(r1 + x) + cv::v_load(r2 + x)) * s16);
+  for (; x < n; ++x) odd[x] = (r1[x] + r2[x]) * (1.f / 16);
+}
+
 }  // namespace
 
 void pyr_down(const cv::Mat &src, cv::Mat &dst, PyramidScratch &scratch) {
@@ -210,6 +224,34 @@ void pyr_up(const cv::Mat &src, cv::Size size, cv::Mat &dst, PyramidScratch &scr
   }, stripes);
   // One row more than 2 sh: OpenCV copies row 2 sh - 2 into it.
   if (dh > 2 * sh) std::copy_n(dst.ptr<float>(2 * sh - 2), n, dst.ptr<float>(2 * sh));
+}
+
+PyrUpRows::PyrUpRows(const cv::Mat &src, cv::Size size, float *buf)
+    : src_(src), dw_(size.width), dh_(size.height), step_(row_step(src)), ring_(buf) {
+  CV_Assert((src.type() == CV_32FC1 || src.type() == CV_32FC3) && !src.empty());
+  CV_Assert(std::abs(dw_ - 2 * src.cols) == dw_ % 2 && std::abs(dh_ - 2 * src.rows) == dh_ % 2);
+}
+
+void PyrUpRows::row(int y, float *out) {
+  const int sh = src_.rows, sw = src_.cols, cn = src_.channels(), n = dw_ * cn;
+  CV_DbgAssert(y >= 0 && y < dh_);
+  if (y == 2 * sh) y = 2 * sh - 2;  // the extra row of an odd height, as pyr_up
+  const int sy = y / 2;
+  if (!started_) {
+    first_ = next_ = sy - 1;
+    started_ = true;
+  }
+  CV_DbgAssert(sy - 1 >= next_ - 3);
+  for (; next_ <= sy + 1; ++next_) {
+    const float *s = src_.ptr<float>(reflect101(2 * next_, 2 * sh) / 2);
+    float *r = ring_ + (size_t) ((next_ - first_) % 3) * step_;
+    if (cn == 1) up_row<1>(s, sw, dw_, r);
+    else up_row<3>(s, sw, dw_, r);
+  }
+  const float *r0 = ring_ + (size_t) ((sy - 1 - first_) % 3) * step_, *r1 = ring_ + (size_t) ((sy - first_) % 3) * step_,
+              *r2 = ring_ + (size_t) ((sy + 1 - first_) % 3) * step_;
+  if (y % 2 == 0) up_col(r0, r1, r2, out, nullptr, n);
+  else up_col_odd(r1, r2, out, n);
 }
 
 }  // namespace uwar::enhance

@@ -31,4 +31,24 @@ void pyr_down(const cv::Mat &src, cv::Mat &dst, PyramidScratch &scratch);
 // column before, as OpenCV does for one channel. (Fusion's sizes are 2 w or 2 w - 1.)
 void pyr_up(const cv::Mat &src, cv::Size size, cv::Mat &dst, PyramidScratch &scratch);
 
+// The rows of pyr_up(src, size) one at a time, for a consumer that uses each row once so the
+// upsampled image is never stored: row(y, out) writes row y, the same floats as pyr_up. Rows
+// are asked for in increasing order (each parallel stripe makes its own PyrUpRows); buf holds
+// buffer_size(src) floats of the caller's scratch (three filtered source rows).
+class PyrUpRows {
+ public:
+  static size_t buffer_size(const cv::Mat &src) { return 3 * row_step(src); }
+  PyrUpRows(const cv::Mat &src, cv::Size size, float *buf);
+  void row(int y, float *out);
+
+ private:
+  static size_t row_step(const cv::Mat &src) { return (size_t) (2 * src.cols + 1) * src.channels(); }
+  const cv::Mat &src_;
+  int dw_, dh_;
+  size_t step_;
+  float *ring_;
+  bool started_ = false;
+  int first_ = 0, next_ = 0;  // the source rows filtered into the ring: [first_, next_)
+};
+
 }  // namespace uwar::enhance
