@@ -171,6 +171,20 @@ inline void load_u8_as_f32(const uchar *p, cv::v_float32x4 f[4]) { u8_to_f32(cv:
 
 }  // namespace
 
+void PyramidBlender::reserve(cv::Size size, int levels) {
+  CV_Assert(levels >= 1);
+  diff_.create(size, CV_32FC3);
+  gauss_.resize(levels);
+  weight_pyr_.resize(levels);
+  result_.resize(levels);
+  for (int l = 1; l < levels; ++l) {
+    size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);  // pyr_down's size
+    gauss_[l].create(size, CV_32FC3);
+    weight_pyr_[l].create(size, CV_32F);
+    result_[l].create(size, CV_32FC3);
+  }
+}
+
 void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv::Mat &w0, int levels,
                                 cv::Mat &out) {
   CV_Assert(in0.type() == CV_8UC3 && in1.type() == CV_8UC3 && w0.type() == CV_32F && levels >= 1);
@@ -347,6 +361,25 @@ void FusionEnhancer::set_params(const FusionParams &params) {
 void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   CV_Assert(bgr.type() == CV_8UC3 && !bgr.empty());
   CV_Assert(out.empty() || out.data != bgr.data);
+  // A new size: every frame-sized image first. Sized in the middle of the first frame
+  // instead, after cv::bilateralFilter has freed its bordered copy (6.3 MB at 1080p), they
+  // fill the heap of glibc's thread arena, and from then on that copy gets a new heap every
+  // frame, deleted when it is freed: 1528 page faults per 1080p frame, the filter 38 ms
+  // instead of 20 (measured on a worker thread).
+  const int levels = fusion_levels(bgr.size(), params_.levels);
+  if (bgr.size() != reserved_size_ || levels != reserved_levels_) {
+    for (int k = 0; k < 2; ++k) {
+      inputs8_[k].create(bgr.size(), CV_8UC3);
+      lab8_[k].create(bgr.size(), CV_8UC3);
+      weights_[k].create(bgr.size(), CV_32F);
+    }
+    bilateral_.create(bgr.size(), CV_8UC3);
+    lab_l_.create(bgr.size(), CV_8UC1);
+    weight_scratch_.reserve(bgr.size());
+    blender_.reserve(bgr.size(), levels);
+    reserved_size_ = bgr.size();
+    reserved_levels_ = levels;
+  }
   // Input 1: colour corrected.
   gray_world(bgr, inputs8_[0]);
   // Input 2: denoised, then local contrast on the luminance only (keeps the colours).
@@ -362,7 +395,7 @@ void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   for (int k = 0; k < 2; ++k)
     fusion_weight(lab8_[k], params_.exposedness_sigma, weights_[k], weight_scratch_);
   normalize_weights(weights_);
-  levels_used_ = fusion_levels(bgr.size(), params_.levels);
+  levels_used_ = levels;
   // Two inputs whose weights sum to one: the blend is I1 + collapse(G{W0} L{I0 - I1})
   // (blend_pair), the same image as blend() of both up to float rounding.
   blender_.blend_pair(inputs8_[0], inputs8_[1], weights_[0], levels_used_, out);

@@ -57,6 +57,12 @@ int fusion_levels(cv::Size size, int requested);
 struct WeightScratch {
   cv::Mat luma, laplacian, blurred;
   std::vector<uint16_t> blur_colsum;
+  // Sizes the images for lab8 images of this size (fusion_weight does it too).
+  void reserve(cv::Size size) {
+    luma.create(size, CV_8UC1);
+    laplacian.create(size, CV_16SC1);
+    blurred.create(size, CV_8UC3);
+  }
   float exposedness_lut[256];
   double lut_sigma = -1;
 };
@@ -84,6 +90,9 @@ class PyramidBlender {
   // two of each, no float copies of the inputs. Equal to blend() up to float rounding
   // (at most one grey level on the 8-bit output).
   void blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv::Mat &w0, int levels, cv::Mat &out);
+
+  // Sizes blend_pair's images for inputs of this size (blend_pair does it too).
+  void reserve(cv::Size size, int levels);
 
  private:
   std::vector<cv::Mat> gauss_, weight_pyr_, result_;
@@ -118,6 +127,8 @@ class FusionEnhancer {
   WeightScratch weight_scratch_;
   PyramidBlender blender_;
   int levels_used_ = 0;
+  cv::Size reserved_size_;
+  int reserved_levels_ = 0;
 };
 
 }  // namespace uwar::enhance
