@@ -96,7 +96,8 @@ class PyramidBlender {
 
  private:
   std::vector<cv::Mat> gauss_, weight_pyr_, result_;
-  std::vector<cv::Mat> up_;  // one per level: a single Mat would be reallocated at each size
+  std::vector<cv::Mat> up_;  // blend()'s upsampled images, one per level (one Mat would be
+                             // reallocated at every size)
   cv::Mat diff_;
   PyramidScratch pyr_;
   std::vector<float> band_rows_;  // blend_pair's rows, per parallel stripe
