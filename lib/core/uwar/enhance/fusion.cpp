@@ -2,9 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include <opencv2/core/hal/intrin.hpp>
 
+#include "uwar/alloc_free.hpp"
 #include "uwar/parallel_rows.hpp"
 
 namespace uwar::enhance {
@@ -62,10 +64,12 @@ void fusion_weight(const cv::Mat &lab8, double exposedness_sigma, cv::Mat &weigh
     s.lut_sigma = exposedness_sigma;
   }
   cv::extractChannel(lab8, s.luma, 0);
-  // ksize 1 is the 4-neighbour Laplacian [0 1 0; 1 -4 1; 0 1 0].
-  cv::Laplacian(s.luma, s.laplacian, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE);
-  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency.
-  cv::GaussianBlur(lab8, s.blurred, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
+  // cv::Laplacian(luma, CV_16S, ksize 1, BORDER_REPLICATE): the 4-neighbour Laplacian
+  // [0 1 0; 1 -4 1; 0 1 0], without OpenCV's per-call filter engine.
+  uwar::laplacian4(s.luma, s.laplacian);
+  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency: cv::GaussianBlur(lab8,
+  // {5, 5}, 0, 0, BORDER_REPLICATE), the same bytes.
+  uwar::gaussian5x5(lab8, s.blurred, s.blur_colsum);
   const cv::Scalar mean = cv::mean(lab8);
   const float m0 = (float) mean[0], m1 = (float) mean[1], m2 = (float) mean[2];
   weight.create(lab8.size(), CV_32F);
@@ -163,39 +167,23 @@ void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const 
   });
 }
 
-// o = w * (g - up), or w * g at the coarsest level (up null); w one channel, g three.
-// Four pixels at a time (channels deinterleaved so w multiplies each directly).
-void weighted_band(cv::Mat &o, const cv::Mat &w, const cv::Mat &g, const cv::Mat *up) {
-  const int cols = g.cols;
-  uwar::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
-    for (int y = r.start; y < r.end; ++y) {
-      float *dst = o.ptr<float>(y);
-      const float *wr = w.ptr<float>(y), *gr = g.ptr<float>(y);
-      const float *ur = up ? up->ptr<float>(y) : nullptr;
-      int x = 0;
-      for (; x + 4 <= cols; x += 4) {
-        const cv::v_float32x4 wx = cv::v_load(wr + x);
-        cv::v_float32x4 g0, g1, g2;
-        cv::v_load_deinterleave(gr + 3 * x, g0, g1, g2);
-        if (ur) {
-          cv::v_float32x4 u0, u1, u2;
-          cv::v_load_deinterleave(ur + 3 * x, u0, u1, u2);
-          g0 -= u0;
-          g1 -= u1;
-          g2 -= u2;
-        }
-        cv::v_store_interleave(dst + 3 * x, wx * g0, wx * g1, wx * g2);
-      }
-      for (; x < cols; ++x)
-        for (int c = 0; c < 3; ++c)
-          dst[3 * x + c] = wr[x] * (ur ? gr[3 * x + c] - ur[3 * x + c] : gr[3 * x + c]);
-    }
-  });
-}
-
 inline void load_u8_as_f32(const uchar *p, cv::v_float32x4 f[4]) { u8_to_f32(cv::v_load(p), f); }
 
 }  // namespace
+
+void PyramidBlender::reserve(cv::Size size, int levels) {
+  CV_Assert(levels >= 1);
+  diff_.create(size, CV_32FC3);
+  gauss_.resize(levels);
+  weight_pyr_.resize(levels);
+  result_.resize(levels);
+  for (int l = 1; l < levels; ++l) {
+    size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);  // pyr_down's size
+    gauss_[l].create(size, CV_32FC3);
+    weight_pyr_[l].create(size, CV_32F);
+    result_[l].create(size, CV_32FC3);
+  }
+}
 
 void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv::Mat &w0, int levels,
                                 cv::Mat &out) {
@@ -227,49 +215,87 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   gauss_[0] = diff_;
   weight_pyr_[0] = w0;
   for (int l = 1; l < levels; ++l) {
-    cv::pyrDown(gauss_[l - 1], gauss_[l]);
-    cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
+    pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+    pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
   }
-  // R_l = G_l{W0} * L_l{D}, then collapsed from the coarsest level.
-  for (int l = 0; l < levels; ++l) {
-    result_[l].create(gauss_[l].size(), CV_32FC3);
-    if (l + 1 < levels) {
-      cv::pyrUp(gauss_[l + 1], up_, gauss_[l].size());
-      weighted_band(result_[l], weight_pyr_[l], gauss_[l], &up_);
-    } else {
-      weighted_band(result_[l], weight_pyr_[l], gauss_[l], nullptr);
-    }
-  }
-  for (int l = levels - 2; l >= 1; --l) {
-    cv::pyrUp(result_[l + 1], up_, result_[l].size());
-    result_[l] += up_;
-  }
-  const bool expand = levels > 1;
-  if (expand) cv::pyrUp(result_[1], up_, size);
-  // out = I1 + 255 (R_0 + expand(R_1)), rounded and saturated as convertTo does.
+  // Coarsest level first, each in one pass over its rows: the band and the collapse,
+  //   R_l = G_l{W0} (G_l{D} - expand(G_{l+1}{D})) + expand(R_{l+1}),  R_{L-1} = G{W0} G{D},
+  // the same float operations as making them apart; level 0 goes straight into the output,
+  // out = I1 + 255 R_0, rounded and saturated as convertTo does. The expanded rows are made
+  // as they are used (PyrUpRows): no upsampled image and no R_0 is stored.
   out.create(size, CV_8UC3);
-  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
-    for (int y = r.start; y < r.end; ++y) {
-      const uchar *b = in1.ptr<uchar>(y);
-      const float *r0 = result_[0].ptr<float>(y), *u = expand ? up_.ptr<float>(y) : nullptr;
-      uchar *o = out.ptr<uchar>(y);
-      int i = 0;
-      const cv::v_float32x4 k = cv::v_setall_f32(255.0f);
-      for (; i + 16 <= cols3; i += 16) {
-        cv::v_float32x4 fb[4];
-        load_u8_as_f32(b + i, fb);
-        cv::v_int32x4 q[4];
-        for (int j = 0; j < 4; ++j) {
-          cv::v_float32x4 rr = cv::v_load(r0 + i + 4 * j);
-          if (u) rr += cv::v_load(u + i + 4 * j);
-          q[j] = cv::v_round(fb[j] + k * rr);  // round to nearest even, as cvRound
+  for (int l = levels - 1; l >= 0; --l) {
+    const cv::Mat &g = gauss_[l], &w = weight_pyr_[l];
+    const bool coarsest = l == levels - 1;
+    if (l > 0) result_[l].create(g.size(), CV_32FC3);
+    const int cols = g.cols, n = 3 * cols;
+    const int stripes = std::max(1, std::min(cv::getNumThreads(), g.rows / 16));
+    const size_t ring_g = coarsest ? 0 : PyrUpRows::buffer_size(gauss_[l + 1]),
+                 ring_r = coarsest ? 0 : PyrUpRows::buffer_size(result_[l + 1]);
+    const size_t per_stripe = ring_g + ring_r + 3 * (size_t) n;
+    if (band_rows_.size() < stripes * per_stripe) band_rows_.resize(stripes * per_stripe);
+    uwar::parallel_rows(cv::Range(0, stripes), [&](const cv::Range &range) {
+      for (int i = range.start; i < range.end; ++i) {
+        float *const buf = band_rows_.data() + i * per_stripe;
+        float *const up_g = buf + ring_g + ring_r, *const up_r = up_g + n, *const w3 = up_r + n;
+        std::optional<PyrUpRows> expand_g, expand_r;
+        if (!coarsest) {
+          expand_g.emplace(gauss_[l + 1], g.size(), buf);
+          expand_r.emplace(result_[l + 1], g.size(), buf + ring_g);
         }
-        // Saturating packs: 32 -> 16 -> 8 bits, as saturate_cast.
-        cv::v_store(o + i, cv::v_pack_u(cv::v_pack(q[0], q[1]), cv::v_pack(q[2], q[3])));
+        for (int y = g.rows * i / stripes; y < g.rows * (i + 1) / stripes; ++y) {
+          if (!coarsest) {
+            expand_g->row(y, up_g);
+            expand_r->row(y, up_r);
+          }
+          const float *wr = w.ptr<float>(y), *gr = g.ptr<float>(y);
+          // The weight repeated for the three channels.
+          int x = 0;
+          for (; x + 4 <= cols; x += 4) {
+            const cv::v_float32x4 wx = cv::v_load(wr + x);
+            cv::v_store_interleave(w3 + 3 * x, wx, wx, wx);
+          }
+          for (; x < cols; ++x) w3[3 * x] = w3[3 * x + 1] = w3[3 * x + 2] = wr[x];
+          if (l > 0) {
+            float *o = result_[l].ptr<float>(y);
+            int i3 = 0;
+            if (coarsest) {
+              for (; i3 + 4 <= n; i3 += 4) cv::v_store(o + i3, cv::v_load(w3 + i3) * cv::v_load(gr + i3));
+              for (; i3 < n; ++i3) o[i3] = w3[i3] * gr[i3];
+            } else {
+              for (; i3 + 4 <= n; i3 += 4)
+                cv::v_store(o + i3, cv::v_load(w3 + i3) * (cv::v_load(gr + i3) - cv::v_load(up_g + i3)) +
+                                        cv::v_load(up_r + i3));
+              for (; i3 < n; ++i3) o[i3] = w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
+            }
+            continue;
+          }
+          const uchar *b = in1.ptr<uchar>(y);
+          uchar *o = out.ptr<uchar>(y);
+          int i3 = 0;
+          const cv::v_float32x4 k = cv::v_setall_f32(255.0f);
+          for (; i3 + 16 <= n; i3 += 16) {
+            cv::v_float32x4 fb[4];
+            load_u8_as_f32(b + i3, fb);
+            cv::v_int32x4 q[4];
+            for (int j = 0; j < 4; ++j) {
+              const int e = i3 + 4 * j;
+              const cv::v_float32x4 rr =
+                  coarsest ? cv::v_load(w3 + e) * cv::v_load(gr + e)
+                           : cv::v_load(w3 + e) * (cv::v_load(gr + e) - cv::v_load(up_g + e)) + cv::v_load(up_r + e);
+              q[j] = cv::v_round(fb[j] + k * rr);  // round to nearest even, as cvRound
+            }
+            // Saturating packs: 32 -> 16 -> 8 bits, as saturate_cast.
+            cv::v_store(o + i3, cv::v_pack_u(cv::v_pack(q[0], q[1]), cv::v_pack(q[2], q[3])));
+          }
+          for (; i3 < n; ++i3) {
+            const float rr = coarsest ? w3[i3] * gr[i3] : w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
+            o[i3] = cv::saturate_cast<uchar>(b[i3] + 255.0f * rr);
+          }
+        }
       }
-      for (; i < cols3; ++i) o[i] = cv::saturate_cast<uchar>(b[i] + 255.0f * (u ? r0[i] + u[i] : r0[i]));
-    }
-  });
+    }, stripes);
+  }
 }
 
 void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector<cv::Mat> &weights,
@@ -282,20 +308,21 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
   gauss_.resize(levels);
   weight_pyr_.resize(levels);
   result_.resize(levels);
+  up_.resize(levels);
   for (size_t k = 0; k < inputs.size(); ++k) {
     gauss_[0] = inputs[k];
     weight_pyr_[0] = weights[k];
     for (int l = 1; l < levels; ++l) {
-      cv::pyrDown(gauss_[l - 1], gauss_[l]);
-      cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
+      pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+      pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
     }
     const bool first = k == 0;
     for (int l = 0; l < levels; ++l) {
       result_[l].create(gauss_[l].size(), CV_32FC3);
       if (l + 1 < levels) {
         // Laplacian band l = G_l - expand(G_{l+1}), blended without storing it.
-        cv::pyrUp(gauss_[l + 1], up_, gauss_[l].size());
-        accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_, first);
+        pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
+        accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l], first);
       } else {
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], nullptr, first);
       }
@@ -307,11 +334,11 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     return;
   }
   for (int l = levels - 2; l >= 1; --l) {
-    cv::pyrUp(result_[l + 1], up_, result_[l].size());
-    result_[l] += up_;
+    pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
+    result_[l] += up_[l];
   }
-  cv::pyrUp(result_[1], up_, result_[0].size());
-  cv::add(result_[0], up_, out);
+  pyr_up(result_[1], result_[0].size(), up_[0], pyr_);
+  cv::add(result_[0], up_[0], out);
 }
 
 FusionEnhancer::FusionEnhancer(const FusionParams &params) : weights_(2) {
@@ -334,6 +361,25 @@ void FusionEnhancer::set_params(const FusionParams &params) {
 void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   CV_Assert(bgr.type() == CV_8UC3 && !bgr.empty());
   CV_Assert(out.empty() || out.data != bgr.data);
+  // A new size: every frame-sized image first. Sized in the middle of the first frame
+  // instead, after cv::bilateralFilter has freed its bordered copy (6.3 MB at 1080p), they
+  // fill the heap of glibc's thread arena, and from then on that copy gets a new heap every
+  // frame, deleted when it is freed: 1528 page faults per 1080p frame, the filter 38 ms
+  // instead of 20 (measured on a worker thread).
+  const int levels = fusion_levels(bgr.size(), params_.levels);
+  if (bgr.size() != reserved_size_ || levels != reserved_levels_) {
+    for (int k = 0; k < 2; ++k) {
+      inputs8_[k].create(bgr.size(), CV_8UC3);
+      lab8_[k].create(bgr.size(), CV_8UC3);
+      weights_[k].create(bgr.size(), CV_32F);
+    }
+    bilateral_.create(bgr.size(), CV_8UC3);
+    lab_l_.create(bgr.size(), CV_8UC1);
+    weight_scratch_.reserve(bgr.size());
+    blender_.reserve(bgr.size(), levels);
+    reserved_size_ = bgr.size();
+    reserved_levels_ = levels;
+  }
   // Input 1: colour corrected.
   gray_world(bgr, inputs8_[0]);
   // Input 2: denoised, then local contrast on the luminance only (keeps the colours).
@@ -349,7 +395,7 @@ void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   for (int k = 0; k < 2; ++k)
     fusion_weight(lab8_[k], params_.exposedness_sigma, weights_[k], weight_scratch_);
   normalize_weights(weights_);
-  levels_used_ = fusion_levels(bgr.size(), params_.levels);
+  levels_used_ = levels;
   // Two inputs whose weights sum to one: the blend is I1 + collapse(G{W0} L{I0 - I1})
   // (blend_pair), the same image as blend() of both up to float rounding.
   blender_.blend_pair(inputs8_[0], inputs8_[1], weights_[0], levels_used_, out);

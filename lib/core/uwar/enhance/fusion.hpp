@@ -19,6 +19,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/enhance/clahe.hpp"
+#include "uwar/enhance/pyramid.hpp"
 
 namespace uwar::enhance {
 
@@ -55,6 +56,13 @@ int fusion_levels(cv::Size size, int requested);
 // Scratch of fusion_weight, reused across frames.
 struct WeightScratch {
   cv::Mat luma, laplacian, blurred;
+  std::vector<uint16_t> blur_colsum;
+  // Sizes the images for lab8 images of this size (fusion_weight does it too).
+  void reserve(cv::Size size) {
+    luma.create(size, CV_8UC1);
+    laplacian.create(size, CV_16SC1);
+    blurred.create(size, CV_8UC3);
+  }
   float exposedness_lut[256];
   double lut_sigma = -1;
 };
@@ -83,9 +91,16 @@ class PyramidBlender {
   // (at most one grey level on the 8-bit output).
   void blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv::Mat &w0, int levels, cv::Mat &out);
 
+  // Sizes blend_pair's images for inputs of this size (blend_pair does it too).
+  void reserve(cv::Size size, int levels);
+
  private:
   std::vector<cv::Mat> gauss_, weight_pyr_, result_;
-  cv::Mat up_, diff_;
+  std::vector<cv::Mat> up_;  // blend()'s upsampled images, one per level (one Mat would be
+                             // reallocated at every size)
+  cv::Mat diff_;
+  PyramidScratch pyr_;
+  std::vector<float> band_rows_;  // blend_pair's rows, per parallel stripe
 };
 
 // The whole method on 8-bit BGR frames, all scratch kept between frames.
@@ -113,6 +128,8 @@ class FusionEnhancer {
   WeightScratch weight_scratch_;
   PyramidBlender blender_;
   int levels_used_ = 0;
+  cv::Size reserved_size_;
+  int reserved_levels_ = 0;
 };
 
 }  // namespace uwar::enhance
