@@ -12,6 +12,8 @@
 // probes on its sink and src pads, so it is the element's whole chain (base class, map,
 // property snapshot, metas); the element's own UwTimingMeta entry (wall clock, transform
 // only) is printed too. Medians over the runs.
+#include <sched.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -77,9 +79,28 @@ uwar::enhance::Yuv420Views i420_views(cv::Mat &f) {
 // thread of its own, as the element's streaming thread: on the process's main thread the
 // functions that allocate big temporaries (CLAHE, WB, deblur, fusion, BCP) were measured
 // 20-35 % slower here (likely glibc's main arena giving memory back and faulting it in).
+// The frames are GstBuffers allocated and filled as the element's are (64-byte aligned,
+// the same allocator), mapped: where memory lands (pages, TLB, cache sets) was measured to
+// move the memory-bound enhancers by up to 7 % between cv::Mat clones and GstBuffers.
+GstBuffer *frame_buffer(const cv::Mat &frame) {
+  const size_t size = frame.total() * frame.elemSize();
+  GstAllocationParams params;
+  gst_allocation_params_init(&params);
+  params.align = 63;
+  GstBuffer *buf = gst_buffer_new_allocate(nullptr, size, &params);
+  gst_buffer_fill(buf, 0, frame.data, size);
+  return buf;
+}
+
 double time_lib(const std::function<void(cv::Mat &)> &fn, const cv::Mat &frame, int runs) {
+  std::vector<GstBuffer *> buffers(runs + 1);
+  std::vector<GstMapInfo> maps(runs + 1);
   std::vector<cv::Mat> frames(runs + 1);
-  for (auto &f : frames) f = frame.clone();
+  for (int i = 0; i <= runs; ++i) {
+    buffers[i] = frame_buffer(frame);
+    gst_buffer_map(buffers[i], &maps[i], GST_MAP_READWRITE);
+    frames[i] = cv::Mat(frame.rows, frame.cols, frame.type(), maps[i].data);
+  }
   std::vector<double> ms;
   std::thread worker([&] {
     for (int i = 0; i <= runs; ++i) {
@@ -89,6 +110,10 @@ double time_lib(const std::function<void(cv::Mat &)> &fn, const cv::Mat &frame, 
     }
   });
   worker.join();
+  for (int i = 0; i <= runs; ++i) {
+    gst_buffer_unmap(buffers[i], &maps[i]);
+    gst_buffer_unref(buffers[i]);
+  }
   return median(ms);
 }
 
@@ -137,14 +162,8 @@ ElementTimes time_element(const std::string &element, const std::string &format,
   gst_object_unref(e);
   // Every buffer is made and queued before the pipeline runs.
   GstElement *src = gst_bin_get_by_name(GST_BIN(pipeline), "src");
-  const size_t size = frame.total() * frame.elemSize();
-  // 64-byte aligned, as cv::Mat's memory on the lib side (and as decoders' pools give).
-  GstAllocationParams params;
-  gst_allocation_params_init(&params);
-  params.align = 63;
   for (int i = 0; i <= runs; ++i) {
-    GstBuffer *buf = gst_buffer_new_allocate(nullptr, size, &params);
-    gst_buffer_fill(buf, 0, frame.data, size);
+    GstBuffer *buf = frame_buffer(frame);  // as the lib side's
     GST_BUFFER_PTS(buf) = i * GST_SECOND / 30;
     gst_app_src_push_buffer(GST_APP_SRC(src), buf);
   }
@@ -168,9 +187,18 @@ ElementTimes time_element(const std::string &element, const std::string &format,
 }  // namespace
 
 int main(int argc, char **argv) {
+  // One core for every thread, as bench_detectors: lib and element never differ by core.
+  cpu_set_t one;
+  CPU_ZERO(&one);
+  CPU_SET(std::max(0, (int) std::thread::hardware_concurrency() - 1), &one);
+  if (sched_setaffinity(0, sizeof(one), &one) != 0) perror("bench: sched_setaffinity");
   gst_init(&argc, &argv);
   cv::setNumThreads(1);
   const int runs = argc > 1 ? std::max(3, atoi(argv[1])) : 15;
+  // Lib and element alternate over this many rounds (lib first, then element first, ...):
+  // a slow phase of the shared VM then hits both; the overhead is the median of the
+  // rounds' ratios.
+  const int rounds = 3;
   std::set<std::string> only(argv + std::min(argc, 2), argv + argc);
   const cv::Mat rgb = scene_rgb();
 
@@ -251,19 +279,37 @@ int main(int argc, char **argv) {
        }},
   };
 
-  std::printf("1920x1080, one thread (cv::setNumThreads(1)), thread CPU time, median of %d runs, ms per frame\n\n", runs);
-  std::printf("| element | format | lib | element (chain) | overhead | element (UwTimingMeta, wall) |\n"
-              "|---|---|---|---|---|---|\n");
+  std::printf("1920x1080, one thread (cv::setNumThreads(1)), thread CPU time, median of %d runs per round, "
+              "%d rounds, ms per frame\n\n", runs, rounds);
+  std::printf("| element | format | lib | element (chain) | overhead (median of rounds) | min–max | "
+              "element (UwTimingMeta, wall) |\n|---|---|---|---|---|---|---|\n");
   for (const Row &r : rows) {
     if (!only.empty() && !only.count(r.element)) continue;
     for (const std::string &format : r.formats) {
       const cv::Mat frame = frame_bytes(rgb, format);
       const int n = std::string(r.element) == "uwfusion" || std::string(r.element) == "uwbilateral"
                         ? std::min(runs, 7) : runs;  // slow ones: fewer runs
-      const double lib = time_lib(r.y ? y_lib(r.y, format) : c_lib(r.c, format), frame, n);
-      const ElementTimes el = time_element(r.element, format, frame, n);
-      std::printf("| %s | %s | %.2f | %.2f | %+.1f %% | %.2f |\n", r.element, format.c_str(), lib, el.cpu,
-                  100.0 * (el.cpu / lib - 1.0), el.meta);
+      const auto lib_fn = r.y ? y_lib(r.y, format) : c_lib(r.c, format);
+      std::vector<double> libs, cpus, metas, ratios;
+      for (int round = 0; round < rounds; ++round) {
+        double lib;
+        ElementTimes el;
+        if (round % 2 == 0) {
+          lib = time_lib(lib_fn, frame, n);
+          el = time_element(r.element, format, frame, n);
+        } else {
+          el = time_element(r.element, format, frame, n);
+          lib = time_lib(lib_fn, frame, n);
+        }
+        libs.push_back(lib);
+        cpus.push_back(el.cpu);
+        metas.push_back(el.meta);
+        ratios.push_back(el.cpu / lib);
+      }
+      const auto [lo, hi] = std::minmax_element(ratios.begin(), ratios.end());
+      std::printf("| %s | %s | %.2f | %.2f | %+.1f %% | %+.1f – %+.1f %% | %.2f |\n", r.element, format.c_str(),
+                  median(libs), median(cpus), 100.0 * (median(ratios) - 1.0), 100.0 * (*lo - 1.0),
+                  100.0 * (*hi - 1.0), median(metas));
       std::fflush(stdout);
     }
   }
