@@ -287,30 +287,29 @@ TEST(UwArucoLib, LargeFrameSearchedShrunkCornersAtFullResolution) {
   }
 }
 
+// The detector refuses params, naming the bad value in its message.
+static void expect_refused(const uwar::UwArucoParams &p, const std::string &named) {
+  try {
+    uwar::UwArucoDetector d(uwar::aruco_dictionary("DICT_6X6_50"), p);
+    ADD_FAILURE() << "accepted: " << named;
+  } catch (const uwar::Error &e) {
+    EXPECT_NE(std::string(e.what()).find(named), std::string::npos) << e.what();
+  }
+}
+
 TEST(UwArucoLib, BadParametersNameTheValue) {
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
   uwar::UwArucoParams p;
   p.block_size = 1;
-  try {
-    uwar::UwArucoDetector d(dict, p);
-    FAIL() << "block size 1 accepted";
-  } catch (const uwar::Error &e) {
-    EXPECT_NE(std::string(e.what()).find("block size 1"), std::string::npos) << e.what();
-  }
+  expect_refused(p, "block size 1");
   p = uwar::UwArucoParams{};
   p.threshold_windows = {9, 2};
-  EXPECT_THROW(uwar::UwArucoDetector(dict, p), uwar::Error);
+  expect_refused(p, "threshold window 2");
   p = uwar::UwArucoParams{};
   p.threshold_windows.clear();
-  EXPECT_THROW(uwar::UwArucoDetector(dict, p), uwar::Error);
+  expect_refused(p, "no threshold window");
   p = uwar::UwArucoParams{};
   p.max_search_side = 15;
-  try {
-    uwar::UwArucoDetector d(dict, p);
-    FAIL() << "max search side 15 accepted";
-  } catch (const uwar::Error &e) {
-    EXPECT_NE(std::string(e.what()).find("max search side 15"), std::string::npos) << e.what();
-  }
+  expect_refused(p, "max search side 15");
 }
 
 TEST(UwArucoLib, TinyAndFlatFramesFindNothing) {
