@@ -311,10 +311,17 @@ int main(int argc, char **argv) {
   // Every thread of the run (the direct calls' workers and the elements' streaming threads
   // inherit it) on one core: an element and its library then never differ by the core they
   // landed on (its cache, its clock, the other core's load).
-  cpu_set_t one;
+  // (The last CPU the process may use: under a cpuset that need not be CPU n - 1.)
+  cpu_set_t allowed, one;
   CPU_ZERO(&one);
-  CPU_SET(std::max(0, (int) std::thread::hardware_concurrency() - 1), &one);
-  if (sched_setaffinity(0, sizeof(one), &one) != 0) perror("bench: sched_setaffinity");
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) == 0)
+    for (int c = CPU_SETSIZE - 1; c >= 0; --c)
+      if (CPU_ISSET(c, &allowed)) {
+        CPU_SET(c, &one);
+        break;
+      }
+  if (CPU_COUNT(&one) != 1 || sched_setaffinity(0, sizeof(one), &one) != 0)
+    perror("bench: pinning to one CPU failed, running unpinned");
   gst_init(&argc, &argv);
   // One thread for every side: the comparison is of the work, not of OpenCV's pool.
   cv::setNumThreads(1);

@@ -188,10 +188,17 @@ ElementTimes time_element(const std::string &element, const std::string &format,
 
 int main(int argc, char **argv) {
   // One core for every thread, as bench_detectors: lib and element never differ by core.
-  cpu_set_t one;
+  // (The last CPU the process may use: under a cpuset that need not be CPU n - 1.)
+  cpu_set_t allowed, one;
   CPU_ZERO(&one);
-  CPU_SET(std::max(0, (int) std::thread::hardware_concurrency() - 1), &one);
-  if (sched_setaffinity(0, sizeof(one), &one) != 0) perror("bench: sched_setaffinity");
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) == 0)
+    for (int c = CPU_SETSIZE - 1; c >= 0; --c)
+      if (CPU_ISSET(c, &allowed)) {
+        CPU_SET(c, &one);
+        break;
+      }
+  if (CPU_COUNT(&one) != 1 || sched_setaffinity(0, sizeof(one), &one) != 0)
+    perror("bench: pinning to one CPU failed, running unpinned");
   gst_init(&argc, &argv);
   cv::setNumThreads(1);
   const int runs = argc > 1 ? std::max(3, atoi(argv[1])) : 15;

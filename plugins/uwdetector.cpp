@@ -1,5 +1,7 @@
 #include "uwdetector.h"
 
+#include <exception>
+
 #include <gst/video/gstvideometa.h>
 
 #include "uwar/uwarmeta.h"
@@ -234,7 +236,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
   try {
     st.detector->detect(gray, st.markers);
-  } catch (const cv::Exception &e) {
+  } catch (const std::exception &e) {  /* cv::Exception, uwar::Error, bad_alloc: never past a GStreamer callback */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("detection failed: %s", e.what()), (NULL));
     return GST_FLOW_ERROR;

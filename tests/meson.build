@@ -8,12 +8,22 @@ test_util = static_library('uwtest', 'testutil.cpp', 'main.cpp',
 test_util_dep = declare_dependency(link_with : test_util,
   dependencies : [gtest_dep, gst_dep, gstapp_dep, gstvideo_dep, uwar_meta_dep, uwar_core_dep])
 
-test_env = environment()
-test_env.set('GST_PLUGIN_PATH', meson.project_build_root() / 'plugins')
-test_env.set('GST_REGISTRY', meson.project_build_root() / 'tests' / 'registry.bin')
-test_env.set('GST_PLUGIN_SYSTEM_PATH_1_0', '')
-test_env.append('GST_PLUGIN_SYSTEM_PATH_1_0', '/usr/lib/x86_64-linux-gnu/gstreamer-1.0')
-test_env.set('UWAR_RESULTS', meson.project_build_root() / 'test-results')
+# The tests' environment; test_env_sse2 is the same with OpenCV kept to its SSE2 baseline.
+test_envs = []
+foreach cpu_disable : ['', 'AVX2,AVX512_SKX']
+  e = environment()
+  e.set('GST_PLUGIN_PATH', meson.project_build_root() / 'plugins')
+  e.set('GST_REGISTRY', meson.project_build_root() / 'tests' / 'registry.bin')
+  e.set('GST_PLUGIN_SYSTEM_PATH_1_0', '')
+  e.append('GST_PLUGIN_SYSTEM_PATH_1_0', '/usr/lib/x86_64-linux-gnu/gstreamer-1.0')
+  e.set('UWAR_RESULTS', meson.project_build_root() / 'test-results')
+  if cpu_disable != ''
+    e.set('OPENCV_CPU_DISABLE', cpu_disable)
+  endif
+  test_envs += e
+endforeach
+test_env = test_envs[0]
+test_env_sse2 = test_envs[1]
 
 # [name, sources]: one binary each. Keep one file per area.
 uwar_tests = [
@@ -38,6 +48,15 @@ foreach t : uwar_tests
     args : ['--gtest_output=xml:' + meson.project_build_root() / 'test-results' / t[0] + '.xml'],
     depends : uwar_plugin)
 endforeach
+
+# The filters that equal OpenCV's on the code path OpenCV dispatches to, again with OpenCV
+# (and so ours) kept to its SSE2 baseline, as on a CPU without AVX2.
+test('enhancers_sse2', executable('test_enhancers_sse2', files('test_enhancers.cpp'), dependencies : [test_util_dep],
+    cpp_args : ['-DUWAR_SOURCE_DIR="' + meson.project_source_root() + '"']),
+  env : test_env_sse2, timeout : 900,
+  args : ['--gtest_filter=Bilateral.*:GaussianBlur.*:Clahe.*',
+          '--gtest_output=xml:' + meson.project_build_root() / 'test-results' / 'enhancers_sse2.xml'],
+  depends : uwar_plugin)
 
 # The C example of docs/metadata.md builds against the meta library and finds markers.
 read_markers = executable('read_markers', meson.project_source_root() / 'docs/examples/read_markers.c',

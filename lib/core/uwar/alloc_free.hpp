@@ -39,7 +39,7 @@ void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScra
 // cv::boxFilter(src, dst, CV_32F, {2r+1, 2r+1}, {-1, -1}, true, border) for CV_32FC1, border
 // BORDER_REFLECT or BORDER_REPLICATE, any r (the border repeats as OpenCV's does when r
 // exceeds the image). Sums in double as OpenCV does, so it agrees to float rounding
-// (tested within 1e-6 relative); the dehazing filters' box means. Scratch is reused.
+// (tested within 2e-6 on [0, 1] data); the dehazing filters' box means. Scratch is reused.
 struct BoxMeanF32Scratch {
   std::vector<double> colsum;  // the 2r+1 rows around the current one, per bordered column
   std::vector<int> xmap, ymap;  // bordered index -> source index

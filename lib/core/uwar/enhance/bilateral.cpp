@@ -12,6 +12,16 @@
 
 namespace uwar::enhance {
 
+namespace {
+bool cpu_has_fma() {
+#if defined(__x86_64__) || defined(__i386__)
+  return __builtin_cpu_supports("fma");
+#else
+  return false;
+#endif
+}
+}  // namespace
+
 namespace bilateral_detail {
 void filter_row_baseline(const Row &row) {
 #if CV_SIMD
@@ -74,12 +84,14 @@ void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) 
       dst[r + W + t] = src[border_x_[r + t]];
     }
   };
-  // OpenCV runs its AVX2 code where the CPU has AVX2 (and FMA3 with it), else its baseline
-  // (checkHardwareSupport also honours OPENCV_CPU_DISABLE, as its dispatch does). Its AVX2
+  // OpenCV runs its AVX2 code (which fuses multiply-adds) where checkHardwareSupport reports
+  // AVX2, whatever it says of FMA3, else its baseline; checkHardwareSupport honours
+  // OPENCV_CPU_DISABLE as its dispatch does. So the same test picks ours, and the CPU itself
+  // is asked for FMA (the variable can hide it from OpenCV, not from the CPU). Its AVX2
   // order is computed 16 lanes at a time where AVX-512 is there too.
   using namespace bilateral_detail;
   void (*filter_row)(const Row &) = filter_row_baseline;
-  if (have_avx2_kernel() && cv::checkHardwareSupport(CV_CPU_AVX2) && cv::checkHardwareSupport(CV_CPU_FMA3))
+  if (have_avx2_kernel() && cv::checkHardwareSupport(CV_CPU_AVX2) && cpu_has_fma())
     filter_row = have_avx512_kernel() && cv::checkHardwareSupport(CV_CPU_AVX512_SKX) && !avx512_off_
                      ? filter_row_avx512
                      : filter_row_avx2;

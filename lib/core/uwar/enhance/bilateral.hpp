@@ -22,7 +22,7 @@ namespace uwar::enhance {
 class BilateralFilter {
  public:
   // Filters y (CV_8UC1, any stride) in place. sigma <= 0 is taken as 1, as OpenCV does.
-  // Tables are rebuilt when a sigma changes, the row ring when the width grows.
+  // Tables are rebuilt when a sigma changes, the row ring when the width or the radius grows.
   void apply(cv::Mat &y, double sigma_color, double sigma_space);
   // Where the CPU has AVX-512, its 16-lane kernel is used (same results as the 8-lane AVX2
   // one, faster); false keeps to the AVX2 kernel, so that tests cover both.

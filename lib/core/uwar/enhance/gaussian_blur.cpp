@@ -125,7 +125,7 @@ void horizontal(const int16_t *t, const int16_t *c, int p_run, const int16_t *kx
 int trimmed_kernel(int n, double sigma, std::vector<int16_t> &k) {
   const std::vector<int> full = GaussianBlur::fixed_kernel(n, sigma);
   int first = 0;
-  while (full[first] == 0) ++first;  // the centre is never 0
+  while (full[first] == 0) ++first;  // the taps sum to 256: one of them is not 0
   k.assign(full.begin() + first, full.end() - first);
   return n / 2 - first;
 }
