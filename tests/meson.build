@@ -10,7 +10,7 @@ test_util_dep = declare_dependency(link_with : test_util,
 
 # The tests' environment; test_env_sse2 is the same with OpenCV kept to its SSE2 baseline.
 test_envs = []
-foreach cpu_disable : ['', 'AVX2,AVX512_SKX']
+foreach cpu_disable : ['', 'AVX2']
   e = environment()
   e.set('GST_PLUGIN_PATH', meson.project_build_root() / 'plugins')
   e.set('GST_REGISTRY', meson.project_build_root() / 'tests' / 'registry.bin')
