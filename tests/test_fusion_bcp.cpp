@@ -764,3 +764,95 @@ TEST(FusionBcpBenchmark, DISABLED_Milliseconds1080p) {
                 cv::getNumThreads());
   }
 }
+
+// ---------------------------------------------------------------- BGR bilateral (lib) against OpenCV
+
+namespace {
+
+// A 3-channel image: uniform noise (kind 0) or smooth areas with edges and a little noise
+// (kind 1, like a photo: most colour differences small, some large).
+cv::Mat bgr_bilateral_input(cv::Size size, int kind, cv::RNG &rng) {
+  cv::Mat m(size, CV_8UC3);
+  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
+  if (kind == 1) {
+    cv::Mat noise(size, CV_8UC3);
+    rng.fill(noise, cv::RNG::UNIFORM, 0, 12);
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x)
+        m.at<cv::Vec3b>(y, x) = cv::Vec3b((uint8_t) (x * 5 % 200), (uint8_t) ((x / 9 + y / 7) % 2 ? 180 : 60),
+                                          (uint8_t) (y * 3 % 230));
+    m += noise;
+  }
+  return m;
+}
+
+}  // namespace
+
+// cv::bilateralFilter on CV_8UC3 with an explicit diameter (uwfusion's call), both borders:
+// the same bytes, on widths around OpenCV's vector blocks (16 and 32 pixels) and with tails.
+TEST(FusionLib, BgrBilateralMatchesOpenCV) {
+  const cv::Size sizes[] = {{1, 1},  {2, 3},   {3, 5},   {7, 9},   {15, 4},  {16, 6},  {17, 13},
+                            {31, 8}, {32, 11}, {33, 20}, {47, 9},  {64, 7},  {95, 30}, {130, 9}};
+  const int borders[] = {cv::BORDER_REPLICATE, cv::BORDER_REFLECT_101};
+  BilateralFilter filter;
+  cv::RNG rng(2024);
+  int compared = 0;
+  for (int d = 3; d <= 9; ++d)
+    for (double sc : {5.0, 20.0, 80.0})
+      for (double ss : {1.0, 2.0, 8.0})
+        for (int border : borders)
+          for (const cv::Size &size : sizes) {
+            const cv::Mat img = bgr_bilateral_input(size, compared % 2, rng);
+            cv::Mat expected, got;
+            cv::bilateralFilter(img, expected, d, sc, ss, border);
+            filter.apply(img, got, d, sc, ss, border);
+            ASSERT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0)
+                << "d " << d << " sigma-color " << sc << " sigma-space " << ss << " border " << border << ", " << size;
+            ++compared;
+          }
+  EXPECT_EQ(compared, 7 * 3 * 3 * 2 * 14);
+  // Diameter <= 0 (from sigma-space, as OpenCV) and sigmas OpenCV takes as 1.
+  for (int d : {0, -1})
+    for (double sc : {0.0, 13.0})
+      for (double ss : {-1.0, 3.0}) {
+        const cv::Mat img = bgr_bilateral_input({41, 19}, 1, rng);
+        cv::Mat expected, got;
+        cv::bilateralFilter(img, expected, d, sc, ss, cv::BORDER_REFLECT_101);
+        filter.apply(img, got, d, sc, ss, cv::BORDER_REFLECT_101);
+        EXPECT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << "d " << d << " sc " << sc << " ss " << ss;
+      }
+}
+
+// uwfusion's parameters on 1080p frames and on the real photos: the same bytes; a view is
+// filtered as an image of its own; in place gives the same bytes as into another image.
+TEST(FusionLib, BgrBilateralMatchesOpenCVOnPhotosAndFrames) {
+  UW_REQUIRE_DATA();
+  const FusionParams p;  // the element's defaults
+  const int d = 2 * FusionEnhancer::bilateral_radius_of(p) + 1;
+  BilateralFilter filter;
+  int photos = 0;
+  for (const std::string &name : underwater_images()) {
+    const cv::Mat img = uwtest::load_bgr(name);
+    for (const cv::Size size : {img.size(), cv::Size(1920, 1080)}) {
+      cv::Mat frame, expected, got;
+      cv::resize(img, frame, size);
+      for (double sc : {p.bilateral_sigma_color, 5.0, 80.0}) {
+        cv::bilateralFilter(frame, expected, d, sc, p.bilateral_sigma_space, cv::BORDER_REPLICATE);
+        filter.apply(frame, got, d, sc, p.bilateral_sigma_space, cv::BORDER_REPLICATE);
+        ASSERT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << name << " " << size << " sigma-color " << sc;
+      }
+    }
+    if (++photos == 4) break;
+  }
+  ASSERT_GT(photos, 0);
+  cv::RNG rng(5);
+  cv::Mat big = bgr_bilateral_input({120, 90}, 1, rng);
+  const cv::Rect roi(17, 11, 61, 43);
+  cv::Mat expected, got;
+  cv::bilateralFilter(big(roi).clone(), expected, 7, 20, 3, cv::BORDER_REPLICATE);
+  filter.apply(big(roi), got, 7, 20, 3, cv::BORDER_REPLICATE);
+  EXPECT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << "a view";
+  cv::Mat in_place = big(roi).clone();
+  filter.apply(in_place, in_place, 7, 20, 3, cv::BORDER_REPLICATE);
+  EXPECT_EQ(cv::norm(in_place, expected, cv::NORM_INF), 0.0) << "in place";
+}

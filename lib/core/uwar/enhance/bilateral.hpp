@@ -24,25 +24,34 @@ class BilateralFilter {
   // Filters y (CV_8UC1, any stride) in place. sigma <= 0 is taken as 1, as OpenCV does.
   // Tables are rebuilt when a sigma changes, the row ring when the width or the radius grows.
   void apply(cv::Mat &y, double sigma_color, double sigma_space);
+  // cv::bilateralFilter(src, dst, diameter, sigma_color, sigma_space, border) for CV_8UC3
+  // (BGR), bit-identical to it. diameter <= 0: from sigma_space, as OpenCV does; border:
+  // BORDER_REFLECT_101 (BORDER_DEFAULT) or BORDER_REPLICATE. dst is (re)allocated only when
+  // its size or type differs; dst may be src (rows are read from the ring).
+  void apply(const cv::Mat &src, cv::Mat &dst, int diameter, double sigma_color, double sigma_space,
+             int border = cv::BORDER_REFLECT_101);
   // Where the CPU has AVX-512, its 16-lane kernel is used (same results as the 8-lane AVX2
   // one, faster); false keeps to the AVX2 kernel, so that tests cover both.
   void allow_avx512(bool allow) { avx512_off_ = !allow; }
 
  private:
-  void set_sigmas(double sigma_color, double sigma_space);
+  void set_params(int channels, int diameter, double sigma_color, double sigma_space);
+  // Filters src rows into dst rows (both CV_8UC1 or both CV_8UC3, same size).
+  void run(const cv::Mat &src, cv::Mat &dst, int border);
 
   bool avx512_off_ = false;
+  int channels_ = 0, diameter_ = 0;
   double sigma_color_ = -1, sigma_space_ = -1;
   int radius_ = 0;
-  std::vector<float> color_weight_;  // by |difference| 0..255
+  std::vector<float> color_weight_;  // by |difference| 0..255 (sum over 3 channels: 0..767)
   std::vector<float> space_weight_;  // by window offset, OpenCV's order (row by row)
   std::vector<int> offset_dy_, offset_dx_;
-  // Ring of 2 * radius + 1 source rows, each with radius reflected pixels either side:
+  // Ring of 2 * radius + 1 source rows, each with radius border pixels either side:
   // row p of the image lives in slot p % (2 * radius + 1) until it is no longer needed.
   std::vector<uint8_t> ring_;
   size_t ring_step_ = 0;
-  std::vector<int> border_x_;               // source column of each border pixel
-  std::vector<const uint8_t *> offset_ptr_;  // per offset: where column 0's neighbour is
+  std::vector<int> border_x_;               // source pixel of each border pixel
+  std::vector<const uint8_t *> offset_ptr_;  // per offset: where pixel 0's neighbour is
   std::vector<const uint8_t *> window_rows_;  // per row offset -r..r: its ring row (column 0)
 };
 

@@ -132,6 +132,116 @@ inline void filter_row_impl(const Row &row, const Lut &lut) {
   }
 }
 
+
+// Three channels (BGR, interleaved). OpenCV's colour weight is color_weight[|db| + |dg| +
+// |dr|] (table of 768), and per pixel, in window order: wsum += w, sum_c = v_muladd(c, w,
+// sum_c) for b, g, r. Its vector loop takes a v_uint8 of pixels at a time (4 float vectors:
+// 16 pixels on SSE2, 32 on AVX2), so its vector columns end at W - W % (4 * lanes); its
+// tail columns take the offsets four at a time (lane sums as in one channel) then one by
+// one. The result is c = cvRound(sum_c * (1 / wsum)): a reciprocal, then a multiply.
+// Here a block of pixels keeps its 16 accumulators across all offsets (the same operations
+// per pixel in the same order as OpenCV's row buffer).
+template <class Lut>
+inline void filter_row3_impl(const Row &row, const Lut &lut) {
+  const int W = row.width, taps = row.taps;
+  const uint8_t *const *nb = row.neighbour;
+  const float *sw = row.space_weight, *cw = row.color_weight;
+  const int vec_end = W - W % (4 * UWAR_BILATERAL_OPENCV_LANES);
+  int j = 0;
+#if CV_SIMD
+  constexpr int B = cv::v_uint8::nlanes;  // pixels per block: 4 float vectors
+  for (; j + B <= vec_end; j += B) {
+    cv::v_uint8 cb, cg, cr;
+    cv::v_load_deinterleave(row.centre + 3 * j, cb, cg, cr);
+    cv::v_float32 ws[4], sb[4], sg[4], sr[4];
+    for (int q = 0; q < 4; ++q) ws[q] = sb[q] = sg[q] = sr[q] = cv::vx_setzero_f32();
+    for (int k = 0; k < taps; ++k) {
+      cv::v_uint8 kb, kg, kr;
+      cv::v_load_deinterleave(nb[k] + 3 * j, kb, kg, kr);
+      cv::v_uint16 a0, a1, b0, b1, c0, c1;
+      cv::v_expand(cv::v_absdiff(kb, cb), a0, a1);
+      cv::v_expand(cv::v_absdiff(kg, cg), b0, b1);
+      cv::v_expand(cv::v_absdiff(kr, cr), c0, c1);
+      cv::v_uint32 d[4];
+      cv::v_expand(a0 + b0 + c0, d[0], d[1]);
+      cv::v_expand(a1 + b1 + c1, d[2], d[3]);
+      cv::v_float32 w[4];
+      lut.pair(cv::v_reinterpret_as_s32(d[0]), cv::v_reinterpret_as_s32(d[1]), w[0], w[1]);
+      lut.pair(cv::v_reinterpret_as_s32(d[2]), cv::v_reinterpret_as_s32(d[3]), w[2], w[3]);
+      const cv::v_float32 kw = cv::vx_setall_f32(sw[k]);
+      for (int q = 0; q < 4; ++q) {
+        w[q] = kw * w[q];
+        ws[q] = ws[q] + w[q];
+      }
+      cv::v_uint16 e0, e1;
+      cv::v_uint32 v[4];
+      cv::v_expand(kb, e0, e1);
+      cv::v_expand(e0, v[0], v[1]);
+      cv::v_expand(e1, v[2], v[3]);
+      for (int q = 0; q < 4; ++q) sb[q] = cv::v_muladd(cv::v_cvt_f32(cv::v_reinterpret_as_s32(v[q])), w[q], sb[q]);
+      cv::v_expand(kg, e0, e1);
+      cv::v_expand(e0, v[0], v[1]);
+      cv::v_expand(e1, v[2], v[3]);
+      for (int q = 0; q < 4; ++q) sg[q] = cv::v_muladd(cv::v_cvt_f32(cv::v_reinterpret_as_s32(v[q])), w[q], sg[q]);
+      cv::v_expand(kr, e0, e1);
+      cv::v_expand(e0, v[0], v[1]);
+      cv::v_expand(e1, v[2], v[3]);
+      for (int q = 0; q < 4; ++q) sr[q] = cv::v_muladd(cv::v_cvt_f32(cv::v_reinterpret_as_s32(v[q])), w[q], sr[q]);
+    }
+    const cv::v_float32 one = cv::vx_setall_f32(1.f);
+    cv::v_float32 inv[4];
+    for (int q = 0; q < 4; ++q) inv[q] = one / ws[q];
+    auto pack = [&](const cv::v_float32 *s) {
+      return cv::v_pack_u(cv::v_pack(cv::v_round(inv[0] * s[0]), cv::v_round(inv[1] * s[1])),
+                          cv::v_pack(cv::v_round(inv[2] * s[2]), cv::v_round(inv[3] * s[3])));
+    };
+    cv::v_store_interleave(row.out + 3 * j, pack(sb), pack(sg), pack(sr));
+  }
+#endif
+  // Vector columns left over when our blocks are wider than OpenCV's: its per-lane
+  // operations, one pixel at a time.
+  for (; j < vec_end; ++j) {
+    const uint8_t *c = row.centre + 3 * j;
+    float wsum = 0.f, s0 = 0.f, s1 = 0.f, s2 = 0.f;
+    for (int k = 0; k < taps; ++k) {
+      const uint8_t *p = nb[k] + 3 * j;
+      const float w = sw[k] * cw[std::abs(p[0] - c[0]) + std::abs(p[1] - c[1]) + std::abs(p[2] - c[2])];
+      wsum += w;
+      s0 = mul_add((float) p[0], w, s0);
+      s1 = mul_add((float) p[1], w, s1);
+      s2 = mul_add((float) p[2], w, s2);
+    }
+    const float inv = 1.f / wsum;
+    row.out[3 * j] = round_to_byte(inv * s0);
+    row.out[3 * j + 1] = round_to_byte(inv * s1);
+    row.out[3 * j + 2] = round_to_byte(inv * s2);
+  }
+  // OpenCV's tail columns, in its order.
+  for (; j < W; ++j) {
+    const uint8_t *c = row.centre + 3 * j;
+    float wsum = 0.f, s[3] = {0.f, 0.f, 0.f};
+    int k = 0;
+    for (; k + 4 <= taps; k += 4) {
+      float w[4], p[3][4];
+      for (int t = 0; t < 4; ++t) {
+        const uint8_t *n = nb[k + t] + 3 * j;
+        w[t] = sw[k + t] * cw[std::abs(n[0] - c[0]) + std::abs(n[1] - c[1]) + std::abs(n[2] - c[2])];
+        for (int ch = 0; ch < 3; ++ch) p[ch][t] = (float) n[ch] * w[t];  // separate multiplies there
+      }
+      wsum += (w[0] + w[2]) + (w[1] + w[3]);
+      for (int ch = 0; ch < 3; ++ch) s[ch] += (p[ch][0] + p[ch][2]) + (p[ch][1] + p[ch][3]);
+    }
+    for (; k < taps; ++k) {  // scalar C++ there, fused in OpenCV's AVX2 build as in one channel
+      const uint8_t *n = nb[k] + 3 * j;
+      const float w = sw[k] * cw[std::abs(n[0] - c[0]) + std::abs(n[1] - c[1]) + std::abs(n[2] - c[2])];
+      wsum += w;
+      for (int ch = 0; ch < 3; ++ch) s[ch] = mul_add((float) n[ch], w, s[ch]);
+    }
+    const float inv = 1.f / wsum;
+    for (int ch = 0; ch < 3; ++ch) row.out[3 * j + ch] = round_to_byte(s[ch] * inv);
+  }
+}
+
 #if CV_SIMD
 // The table through gathers (cv::v_lut), as OpenCV reads it.
 struct GatherLut {

@@ -361,11 +361,9 @@ void FusionEnhancer::set_params(const FusionParams &params) {
 void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   CV_Assert(bgr.type() == CV_8UC3 && !bgr.empty());
   CV_Assert(out.empty() || out.data != bgr.data);
-  // A new size: every frame-sized image first. Sized in the middle of the first frame
-  // instead, after cv::bilateralFilter has freed its bordered copy (6.3 MB at 1080p), they
-  // fill the heap of glibc's thread arena, and from then on that copy gets a new heap every
-  // frame, deleted when it is freed: 1528 page faults per 1080p frame, the filter 38 ms
-  // instead of 20 (measured on a worker thread).
+  // A new size: every frame-sized image first (a habit from when cv::bilateralFilter's 6.3 MB
+  // bordered copy, freed mid-frame, made glibc give it a new heap every frame: 1528 page
+  // faults per 1080p frame). Our bilateral filter allocates nothing per frame.
   const int levels = fusion_levels(bgr.size(), params_.levels);
   if (bgr.size() != reserved_size_ || levels != reserved_levels_) {
     for (int k = 0; k < 2; ++k) {
@@ -383,8 +381,9 @@ void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   // Input 1: colour corrected.
   gray_world(bgr, inputs8_[0]);
   // Input 2: denoised, then local contrast on the luminance only (keeps the colours).
-  cv::bilateralFilter(inputs8_[0], bilateral_, 2 * bilateral_radius_of(params_) + 1, params_.bilateral_sigma_color,
-                      params_.bilateral_sigma_space, cv::BORDER_REPLICATE);
+  // cv::bilateralFilter(..., BORDER_REPLICATE)'s bytes, without its per-frame allocations.
+  bilateral_filter_.apply(inputs8_[0], bilateral_, 2 * bilateral_radius_of(params_) + 1, params_.bilateral_sigma_color,
+                          params_.bilateral_sigma_space, cv::BORDER_REPLICATE);
   cv::cvtColor(bilateral_, lab8_[1], cv::COLOR_BGR2Lab);
   cv::extractChannel(lab8_[1], lab_l_, 0);
   clahe_.apply(lab_l_, params_.clahe_clip_limit, params_.clahe_tiles, params_.clahe_tiles);

@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "uwar/enhance/bilateral.hpp"
 #include "uwar/enhance/clahe.hpp"
 #include "uwar/enhance/pyramid.hpp"
 
@@ -123,6 +124,7 @@ class FusionEnhancer {
  private:
   FusionParams params_;
   Clahe clahe_;  // ours: OpenCV's result without its per-call allocations
+  BilateralFilter bilateral_filter_;  // likewise: cv::bilateralFilter's BGR result
   cv::Mat inputs8_[2], lab8_[2], bilateral_, lab_l_;
   std::vector<cv::Mat> weights_;
   WeightScratch weight_scratch_;
