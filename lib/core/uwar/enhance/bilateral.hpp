@@ -1,15 +1,19 @@
 // cv::bilateralFilter(src, dst, -1, sigma_color, sigma_space, BORDER_REFLECT_101) for
-// CV_8UC1, in place and without heap allocation per frame: OpenCV copies the frame with
-// borders, rebuilds its weight tables and allocates a row buffer per stripe on every call
-// (about 1,100 allocations and 19 MB per 1080p frame).
+// CV_8UC1, in place, and cv::bilateralFilter(src, dst, d, sigma_color, sigma_space, border)
+// for CV_8UC3 (BGR; REFLECT_101 or REPLICATE), without heap allocation per frame: OpenCV
+// copies the frame with borders, rebuilds its weight tables and allocates a row buffer per
+// stripe on every call (about 1,100 allocations and 19 MB per 1080p grey frame, 39.6 MB BGR).
 //
 // Output is bit-identical to OpenCV 4.6's: same float weight tables, and every pixel's
 // sums are built in the same order with the same roundings (fused multiply-add where
 // OpenCV's AVX2 code uses it) as the code path OpenCV dispatches to on this CPU (AVX2 if
 // present, else its SSE2 baseline). Where the CPU also has AVX-512 the AVX2 order is
 // computed 16 lanes at a time, with the colour weights looked up in registers rather than
-// gathered (5x OpenCV's speed on 1080p frames). A view is filtered as an isolated image
-// (never reads outside it), like bilateralFilter on a copy of the view.
+// gathered (5x OpenCV's speed on 1080p frames). BGR: OpenCV's colour table of 768 weights
+// by |db| + |dg| + |dr|, each channel rounded from sum * (1 / wsum), its AVX2 order on 8
+// lanes (also where AVX-512 is there) or its SSE2 one (1.5x OpenCV's speed at uwfusion's
+// defaults with AVX2). A view is filtered as an isolated image (never reads outside it),
+// like bilateralFilter on a copy of the view.
 #pragma once
 
 #include <cstdint>
