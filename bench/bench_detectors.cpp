@@ -8,8 +8,6 @@
 // Time is the CPU time of the thread doing the work (CLOCK_THREAD_CPUTIME_ID): around each
 // direct call, and between the element's sink and src pad probes, so both sides count
 // the same thing and other load on a shared machine does not.
-#include <sched.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -29,6 +27,7 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
+#include "pin_cpu.hpp"
 #include "thread_time.hpp"
 #include "uwar/apriltag_detector.hpp"
 #include "uwar/aruco_detector.hpp"
@@ -311,17 +310,7 @@ int main(int argc, char **argv) {
   // Every thread of the run (the direct calls' workers and the elements' streaming threads
   // inherit it) on one core: an element and its library then never differ by the core they
   // landed on (its cache, its clock, the other core's load).
-  // (The last CPU the process may use: under a cpuset that need not be CPU n - 1.)
-  cpu_set_t allowed, one;
-  CPU_ZERO(&one);
-  if (sched_getaffinity(0, sizeof(allowed), &allowed) == 0)
-    for (int c = CPU_SETSIZE - 1; c >= 0; --c)
-      if (CPU_ISSET(c, &allowed)) {
-        CPU_SET(c, &one);
-        break;
-      }
-  if (CPU_COUNT(&one) != 1 || sched_setaffinity(0, sizeof(one), &one) != 0)
-    perror("bench: pinning to one CPU failed, running unpinned");
+  pin_to_one_cpu();
   gst_init(&argc, &argv);
   // One thread for every side: the comparison is of the work, not of OpenCV's pool.
   cv::setNumThreads(1);

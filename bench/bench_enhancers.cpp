@@ -12,8 +12,6 @@
 // probes on its sink and src pads, so it is the element's whole chain (base class, map,
 // property snapshot, metas); the element's own UwTimingMeta entry (wall clock, transform
 // only) is printed too. Medians over the runs.
-#include <sched.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
@@ -28,6 +26,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "pin_cpu.hpp"
 #include "thread_time.hpp"
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/filters.hpp"
@@ -188,17 +187,7 @@ ElementTimes time_element(const std::string &element, const std::string &format,
 
 int main(int argc, char **argv) {
   // One core for every thread, as bench_detectors: lib and element never differ by core.
-  // (The last CPU the process may use: under a cpuset that need not be CPU n - 1.)
-  cpu_set_t allowed, one;
-  CPU_ZERO(&one);
-  if (sched_getaffinity(0, sizeof(allowed), &allowed) == 0)
-    for (int c = CPU_SETSIZE - 1; c >= 0; --c)
-      if (CPU_ISSET(c, &allowed)) {
-        CPU_SET(c, &one);
-        break;
-      }
-  if (CPU_COUNT(&one) != 1 || sched_setaffinity(0, sizeof(one), &one) != 0)
-    perror("bench: pinning to one CPU failed, running unpinned");
+  pin_to_one_cpu();
   gst_init(&argc, &argv);
   cv::setNumThreads(1);
   const int runs = argc > 1 ? std::max(3, atoi(argv[1])) : 15;
