@@ -169,6 +169,20 @@ void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const 
 
 inline void load_u8_as_f32(const uchar *p, cv::v_float32x4 f[4]) { u8_to_f32(cv::v_load(p), f); }
 
+// One row of a blended band, collapsed: dst = w (g - up_g) + up_r, or w g at the coarsest
+// level (up_g and up_r null). n floats; dst may be w (each value is read before it is written).
+void band_row(const float *w, const float *g, const float *up_g, const float *up_r, float *dst, int n) {
+  int i = 0;
+  if (!up_g) {
+    for (; i + 4 <= n; i += 4) cv::v_store(dst + i, cv::v_load(w + i) * cv::v_load(g + i));
+    for (; i < n; ++i) dst[i] = w[i] * g[i];
+    return;
+  }
+  for (; i + 4 <= n; i += 4)
+    cv::v_store(dst + i, cv::v_load(w + i) * (cv::v_load(g + i) - cv::v_load(up_g + i)) + cv::v_load(up_r + i));
+  for (; i < n; ++i) dst[i] = w[i] * (g[i] - up_g[i]) + up_r[i];
+}
+
 }  // namespace
 
 void PyramidBlender::reserve(cv::Size size, int levels) {
@@ -256,20 +270,10 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
             cv::v_store_interleave(w3 + 3 * x, wx, wx, wx);
           }
           for (; x < cols; ++x) w3[3 * x] = w3[3 * x + 1] = w3[3 * x + 2] = wr[x];
-          if (l > 0) {
-            float *o = result_[l].ptr<float>(y);
-            int i3 = 0;
-            if (coarsest) {
-              for (; i3 + 4 <= n; i3 += 4) cv::v_store(o + i3, cv::v_load(w3 + i3) * cv::v_load(gr + i3));
-              for (; i3 < n; ++i3) o[i3] = w3[i3] * gr[i3];
-            } else {
-              for (; i3 + 4 <= n; i3 += 4)
-                cv::v_store(o + i3, cv::v_load(w3 + i3) * (cv::v_load(gr + i3) - cv::v_load(up_g + i3)) +
-                                        cv::v_load(up_r + i3));
-              for (; i3 < n; ++i3) o[i3] = w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
-            }
-            continue;
-          }
+          // Levels above 0 are stored; level 0's band is made over w3, then goes to the output.
+          float *band = l > 0 ? result_[l].ptr<float>(y) : w3;
+          band_row(w3, gr, coarsest ? nullptr : up_g, coarsest ? nullptr : up_r, band, n);
+          if (l > 0) continue;
           const uchar *b = in1.ptr<uchar>(y);
           uchar *o = out.ptr<uchar>(y);
           int i3 = 0;
@@ -278,20 +282,12 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
             cv::v_float32x4 fb[4];
             load_u8_as_f32(b + i3, fb);
             cv::v_int32x4 q[4];
-            for (int j = 0; j < 4; ++j) {
-              const int e = i3 + 4 * j;
-              const cv::v_float32x4 rr =
-                  coarsest ? cv::v_load(w3 + e) * cv::v_load(gr + e)
-                           : cv::v_load(w3 + e) * (cv::v_load(gr + e) - cv::v_load(up_g + e)) + cv::v_load(up_r + e);
-              q[j] = cv::v_round(fb[j] + k * rr);  // round to nearest even, as cvRound
-            }
+            for (int j = 0; j < 4; ++j)
+              q[j] = cv::v_round(fb[j] + k * cv::v_load(band + i3 + 4 * j));  // to nearest even, as cvRound
             // Saturating packs: 32 -> 16 -> 8 bits, as saturate_cast.
             cv::v_store(o + i3, cv::v_pack_u(cv::v_pack(q[0], q[1]), cv::v_pack(q[2], q[3])));
           }
-          for (; i3 < n; ++i3) {
-            const float rr = coarsest ? w3[i3] * gr[i3] : w3[i3] * (gr[i3] - up_g[i3]) + up_r[i3];
-            o[i3] = cv::saturate_cast<uchar>(b[i3] + 255.0f * rr);
-          }
+          for (; i3 < n; ++i3) o[i3] = cv::saturate_cast<uchar>(b[i3] + 255.0f * band[i3]);
         }
       }
     }, stripes);
