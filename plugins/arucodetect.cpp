@@ -77,7 +77,7 @@ static void uw_aruco_detect_set_property(GObject *object, guint prop_id, const G
   } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
     const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
-      using T = std::remove_reference_t<decltype(s.params.*field)>;
+      using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
       if constexpr (std::is_same_v<T, int>) s.params.*field = g_value_get_int(value);
       else if constexpr (std::is_same_v<T, double>) s.params.*field = g_value_get_double(value);
       else if constexpr (std::is_same_v<T, float>) s.params.*field = (float) g_value_get_double(value);
@@ -102,7 +102,7 @@ static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue 
   } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
     const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
-      using T = std::remove_reference_t<decltype(s.params.*field)>;
+      using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
       if constexpr (std::is_same_v<T, int>) g_value_set_int(value, s.params.*field);
       else if constexpr (std::is_same_v<T, double>) g_value_set_double(value, s.params.*field);
       else if constexpr (std::is_same_v<T, float>) g_value_set_double(value, s.params.*field);
@@ -145,12 +145,22 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
   }
 }
 
+/* ARUco3 (also when a params-file switches it on) runs only where its pyramid fits. */
+static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::MarkerDetector *algorithm,
+                                                 int width, int height, std::string *error) {
+  const auto *d = dynamic_cast<uwar::ArucoDetector *>(algorithm);
+  if (!d) return TRUE;
+  *error = uwar::aruco3_frame_problem(d->parameters(), width, height);
+  return error->empty();
+}
+
 static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   gobject_class->set_property = uw_aruco_detect_set_property;
   gobject_class->get_property = uw_aruco_detect_get_property;
   gobject_class->finalize = uw_aruco_detect_finalize;
   UW_DETECTOR_CLASS(klass)->create_detector = uw_aruco_detect_create_detector;
+  UW_DETECTOR_CLASS(klass)->check_frame_size = uw_aruco_detect_check_frame_size;
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
                                         GST_PARAM_MUTABLE_PLAYING);
@@ -166,7 +176,8 @@ static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
   for (guint i = 0; i < properties().size(); i++) {
     const uwar::ArucoParameter &ps = *properties()[i];
     GParamSpec *spec = std::visit([&](auto field) -> GParamSpec * {
-      using T = std::remove_reference_t<decltype(defaults.*field)>;
+      /* defaults is const: the member's type is `const T`, strip it before comparing. */
+      using T = std::remove_cv_t<std::remove_reference_t<decltype(defaults.*field)>>;
       if constexpr (std::is_same_v<T, int>)
         return g_param_spec_int(ps.property, ps.property, ps.blurb, (int) ps.min, (int) ps.max, defaults.*field, rw);
       else if constexpr (std::is_same_v<T, bool>)

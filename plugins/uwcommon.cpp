@@ -1,5 +1,8 @@
 #include "uwcommon.h"
 
+#include <map>
+#include <string>
+
 #include "uwar/uwarmeta.h"
 
 gboolean uw_format_has_luma_plane(GstVideoFormat format) {
@@ -65,4 +68,43 @@ void uw_add_video_pad_templates(GstElementClass *klass, const char *formats) {
 gboolean uw_is_uwar_meta(const GstMeta *meta) {
   const GType api = meta->info->api;
   return api == UW_MARKER_META_API_TYPE || api == UW_TIMING_META_API_TYPE;
+}
+
+namespace {
+
+GObject *uw_factory_named_constructor(GType type, guint n, GObjectConstructParam *params);
+
+/* The constructor our class chain had before uw_element_class_name_by_factory. */
+GObjectClass *class_before_ours(GType type) {
+  GObjectClass *k = G_OBJECT_CLASS(g_type_class_peek(type));
+  while (k && k->constructor == uw_factory_named_constructor)
+    k = G_OBJECT_CLASS(g_type_class_peek_parent(k));
+  return k;
+}
+
+GObject *uw_factory_named_constructor(GType type, guint n, GObjectConstructParam *params) {
+  bool named = false;
+  for (guint i = 0; i < n; i++)
+    if (g_strcmp0(params[i].pspec->name, "name") == 0 && g_value_get_string(params[i].value)) named = true;
+  GObject *object = class_before_ours(type)->constructor(type, n, params);
+  GstElementFactory *factory = gst_element_get_factory(GST_ELEMENT(object));
+  if (!named && factory) {
+    /* Numbered per factory, never reused, like gst_object_set_name_default. */
+    static GMutex lock;
+    static auto &counts = *new std::map<std::string, guint>();
+    const std::string base = GST_OBJECT_NAME(factory);
+    g_mutex_lock(&lock);
+    const guint count = counts[base]++;
+    g_mutex_unlock(&lock);
+    gchar *name = g_strdup_printf("%s%u", base.c_str(), count);
+    gst_object_set_name(GST_OBJECT(object), name);
+    g_free(name);
+  }
+  return object;
+}
+
+}  // namespace
+
+void uw_element_class_name_by_factory(GObjectClass *klass) {
+  klass->constructor = uw_factory_named_constructor;
 }

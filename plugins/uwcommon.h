@@ -33,3 +33,7 @@ gboolean uw_is_uwar_meta(const GstMeta *meta);
 /* Gives the grey image of a mapped frame: a view of the luma plane when there is one,
  * otherwise the BT.601 luma converted into @scratch (reused across frames). */
 cv::Mat uw_gray_of(GstVideoFrame *frame, cv::Mat &scratch);
+/* Makes the default instance name of @klass's elements (and its subclasses') the factory
+ * name + N ("uwaruco0", "arucodetect0"), as every GStreamer element has, instead of
+ * GstObject's lower-cased type name ("uwuwaruco0"). A name given at construction wins. */
+void uw_element_class_name_by_factory(GObjectClass *klass);

@@ -42,6 +42,57 @@ struct Private {
   std::string factory_name;
 };
 
+/* The dictionary property's choices: nick = the name OpenCV/libapriltag use. */
+const GEnumValue kDictionaries[] = {
+    {0, "4x4 bits, 50 markers", "DICT_4X4_50"},
+    {1, "4x4 bits, 100 markers", "DICT_4X4_100"},
+    {2, "4x4 bits, 250 markers", "DICT_4X4_250"},
+    {3, "4x4 bits, 1000 markers", "DICT_4X4_1000"},
+    {4, "5x5 bits, 50 markers", "DICT_5X5_50"},
+    {5, "5x5 bits, 100 markers", "DICT_5X5_100"},
+    {6, "5x5 bits, 250 markers", "DICT_5X5_250"},
+    {7, "5x5 bits, 1000 markers", "DICT_5X5_1000"},
+    {8, "6x6 bits, 50 markers (the chapter's)", "DICT_6X6_50"},
+    {9, "6x6 bits, 100 markers", "DICT_6X6_100"},
+    {10, "6x6 bits, 250 markers", "DICT_6X6_250"},
+    {11, "6x6 bits, 1000 markers", "DICT_6X6_1000"},
+    {12, "7x7 bits, 50 markers", "DICT_7X7_50"},
+    {13, "7x7 bits, 100 markers", "DICT_7X7_100"},
+    {14, "7x7 bits, 250 markers", "DICT_7X7_250"},
+    {15, "7x7 bits, 1000 markers", "DICT_7X7_1000"},
+    {16, "The original ArUco dictionary (5x5, 1024 markers)", "DICT_ARUCO_ORIGINAL"},
+    {17, "OpenCV's AprilTag 16h5", "DICT_APRILTAG_16h5"},
+    {18, "OpenCV's AprilTag 25h9", "DICT_APRILTAG_25h9"},
+    {19, "OpenCV's AprilTag 36h10", "DICT_APRILTAG_36h10"},
+    {20, "OpenCV's AprilTag 36h11", "DICT_APRILTAG_36h11"},
+    {21, "AprilTag family tag36h11 (apriltagdetect only)", "tag36h11"},
+    {22, "AprilTag family tag25h9 (apriltagdetect only)", "tag25h9"},
+    {23, "AprilTag family tag16h5 (apriltagdetect only)", "tag16h5"},
+    {24, "AprilTag family tagStandard41h12 (apriltagdetect only)", "tagStandard41h12"},
+    {25, "AprilTag family tagStandard52h13 (apriltagdetect only)", "tagStandard52h13"},
+    {26, "AprilTag family tagCircle21h7 (apriltagdetect only)", "tagCircle21h7"},
+    {27, "AprilTag family tagCircle49h12 (apriltagdetect only)", "tagCircle49h12"},
+    {28, "AprilTag family tagCustom48h12 (apriltagdetect only)", "tagCustom48h12"},
+    {0, NULL, NULL}};
+
+GType uw_dictionary_get_type() {
+  static GType type = 0;
+  if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static("UwDictionary", kDictionaries));
+  return type;
+}
+
+int dictionary_value(const std::string &nick) {
+  for (const GEnumValue *v = kDictionaries; v->value_nick; v++)
+    if (nick == v->value_nick) return v->value;
+  return 0;
+}
+
+const char *dictionary_nick(int value) {
+  for (const GEnumValue *v = kDictionaries; v->value_nick; v++)
+    if (v->value == value) return v->value_nick;
+  return DEFAULT_DICTIONARY;
+}
+
 }  // namespace
 
 /* GObject zero-fills instances and runs no C++ constructor: the C++ state lives behind
@@ -88,12 +139,10 @@ static void uw_detector_set_property(GObject *object, guint prop_id, const GValu
   Settings &s = priv_of(self)->settings;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
-    case PROP_DICTIONARY: {
-      const gchar *v = g_value_get_string(value);
-      s.common.dictionary = v ? v : "";
+    case PROP_DICTIONARY:
+      s.common.dictionary = dictionary_nick(g_value_get_enum(value));
       s.changed = true;
       break;
-    }
     case PROP_DICTIONARY_FILE: {
       const gchar *v = g_value_get_string(value);
       s.common.dictionary_file = v ? v : "";
@@ -113,13 +162,19 @@ static void uw_detector_get_property(GObject *object, guint prop_id, GValue *val
   Settings &s = priv_of(self)->settings;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
-    case PROP_DICTIONARY: g_value_set_string(value, s.common.dictionary.c_str()); break;
+    case PROP_DICTIONARY: g_value_set_enum(value, dictionary_value(s.common.dictionary)); break;
     case PROP_DICTIONARY_FILE: g_value_set_string(value, s.common.dictionary_file.c_str()); break;
     case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
     case PROP_ROI_META: g_value_set_boolean(value, s.roi_meta); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
+}
+
+/* The error domain a detector's settings failure belongs to (docs/errors.md). */
+static void post_settings_error(UwDetector *self, const std::string &error) {
+  GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
+                    ("%s cannot build its detector", GST_OBJECT_NAME(self)));
 }
 
 /* Rebuilds the algorithm when a property changed. Posts the error and returns FALSE
@@ -142,9 +197,14 @@ static gboolean ensure_detector(UwDetector *self) {
   } catch (const std::exception &e) {
     error = e.what();
   }
+  if (d && klass->check_frame_size && GST_VIDEO_INFO_WIDTH(&p->state.info) > 0 &&
+      !klass->check_frame_size(self, d, GST_VIDEO_INFO_WIDTH(&p->state.info),
+                               GST_VIDEO_INFO_HEIGHT(&p->state.info), &error)) {
+    delete d;
+    d = nullptr;
+  }
   if (!d) {
-    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
-                      ("%s cannot build its detector", GST_OBJECT_NAME(self)));
+    post_settings_error(self, error);
     return FALSE;
   }
   p->state.detector.reset(d);
@@ -165,6 +225,7 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
   GstElementFactory *factory = gst_element_get_factory(GST_ELEMENT(self));
   priv_of(self)->factory_name = factory ? GST_OBJECT_NAME(factory) : G_OBJECT_TYPE_NAME(self);
   uw_detector_settings_changed(self);
+  gst_video_info_init(&priv_of(self)->state.info);  /* no caps yet */
   reset_stream_state(self);
   return ensure_detector(self);
 }
@@ -179,6 +240,15 @@ static gboolean uw_detector_set_caps(GstBaseTransform *trans, GstCaps *incaps, G
   State &st = priv_of(self)->state;
   if (!gst_video_info_from_caps(&st.info, incaps)) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL), ("invalid caps %" GST_PTR_FORMAT, incaps));
+    return FALSE;
+  }
+  UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
+  std::string error;
+  if (st.detector && klass->check_frame_size &&
+      !klass->check_frame_size(self, st.detector.get(), GST_VIDEO_INFO_WIDTH(&st.info),
+                               GST_VIDEO_INFO_HEIGHT(&st.info), &error)) {
+    post_settings_error(self, error);
+    gst_video_info_init(&st.info);
     return FALSE;
   }
   return TRUE;
@@ -279,16 +349,15 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
   gobject_class->set_property = uw_detector_set_property;
   gobject_class->get_property = uw_detector_get_property;
   gobject_class->finalize = uw_detector_finalize;
+  uw_element_class_name_by_factory(gobject_class);
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
                                         GST_PARAM_MUTABLE_PLAYING);
   g_object_class_install_property(gobject_class, PROP_DICTIONARY,
-      g_param_spec_string("dictionary", "Dictionary",
-          "Marker dictionary or tag family: DICT_4X4_50 ... DICT_7X7_1000, DICT_ARUCO_ORIGINAL, "
-          "DICT_APRILTAG_16h5/25h9/36h10/36h11 (apriltagdetect also takes tag36h11, tag25h9, "
-          "tag16h5, tagStandard41h12, tagStandard52h13, tagCircle21h7, tagCircle49h12, "
-          "tagCustom48h12). Checked when the element starts",
-          DEFAULT_DICTIONARY, rw));
+      g_param_spec_enum("dictionary", "Dictionary",
+          "Marker dictionary or tag family (the AprilTag families are apriltagdetect's only; the "
+          "other detectors refuse them at start)",
+          uw_dictionary_get_type(), dictionary_value(DEFAULT_DICTIONARY), rw));
   g_object_class_install_property(gobject_class, PROP_DICTIONARY_FILE,
       g_param_spec_string("dictionary-file", "Dictionary file",
           "OpenCV custom dictionary YAML (nmarkers, markersize, marker_0 ...); when set it "
@@ -315,4 +384,5 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
   trans_class->transform_ip_on_passthrough = FALSE;
 
   gst_type_mark_as_plugin_api(UW_TYPE_DETECTOR, (GstPluginAPIFlags) 0);
+  gst_type_mark_as_plugin_api(uw_dictionary_get_type(), (GstPluginAPIFlags) 0);
 }

@@ -38,6 +38,11 @@ struct _UwDetectorClass {
                                            std::string *family, std::string *error);
   /* Optional: forget frame-to-frame state (flush, new stream, restart). */
   void (*reset)(UwDetector *self);
+  /* Optional: FALSE, with *error saying why, when @algorithm (just built) cannot run on
+   * width x height frames. Called at caps and after every rebuild; the base posts
+   * RESOURCE/SETTINGS and refuses the caps (or fails the stream). */
+  gboolean (*check_frame_size)(UwDetector *self, uwar::MarkerDetector *algorithm, int width,
+                               int height, std::string *error);
 };
 
 /* Call from a subclass's set_property (any thread): the detector is rebuilt before

@@ -1,5 +1,7 @@
 #include "uwar/aruco_detector.hpp"
 
+#include <cmath>
+
 namespace uwar {
 
 cv::aruco::DetectorParameters aruco3_parameters(float min_marker_length_ratio,
@@ -9,6 +11,24 @@ cv::aruco::DetectorParameters aruco3_parameters(float min_marker_length_ratio,
   p.minMarkerLengthRatioOriginalImg = min_marker_length_ratio;
   p.minSideLengthCanonicalImg = min_side_length_canonical;
   return p;
+}
+
+std::string aruco3_frame_problem(const cv::aruco::DetectorParameters &p, int width, int height) {
+  if (!p.useAruco3Detection || width <= 0 || height <= 0) return "";
+  /* As detectMarkers computes them, in float. */
+  const float side = (float) p.minSideLengthCanonicalImg;
+  const float fxfy = side / (side + std::max(width, height) * p.minMarkerLengthRatioOriginalImg);
+  const float img_area = static_cast<float>(height * width);
+  const float min_area_marker = side * side;
+  const int num_levels = static_cast<int>(std::log2(img_area / min_area_marker) / 2.f);
+  const int closest = cvRound(std::log2(img_area / (img_area * fxfy * fxfy)) / 2.f);
+  if (num_levels >= 0 && closest <= num_levels) return "";
+  const std::string what = "min-side-length-canonical " + std::to_string(p.minSideLengthCanonicalImg) +
+                           " does not fit a " + std::to_string(width) + "x" + std::to_string(height) + " frame";
+  if (num_levels < 0) return what + " (the frame is smaller than the canonical image): lower it";
+  return what + " at min-marker-length-ratio " + cv::format("%g", p.minMarkerLengthRatioOriginalImg) +
+         " (OpenCV's ARUco3 would read pyramid level " + std::to_string(closest) + " of " +
+         std::to_string(num_levels + 1) + "): lower min-side-length-canonical or min-marker-length-ratio";
 }
 
 ArucoDetector::ArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict,

@@ -1,6 +1,8 @@
 // OpenCV's ArUco detector (classic, and its ARUco3 fast mode) behind uwar's interface.
 #pragma once
 
+#include <string>
+
 #include <opencv2/aruco.hpp>
 
 #include "uwar/marker.hpp"
@@ -13,6 +15,12 @@ namespace uwar {
 // image is shrunk so that this marker becomes min_side_length_canonical pixels wide.
 cv::aruco::DetectorParameters aruco3_parameters(float min_marker_length_ratio = 0.05f,
                                                 int min_side_length_canonical = 32);
+
+// Why OpenCV 4.6's ARUco3 mode cannot run on a width x height frame with these parameters
+// (its image pyramid would lack the level it then reads: an assertion in getMatRef), or ""
+// when it can, and always "" without useAruco3Detection. The same arithmetic as
+// cv::aruco::detectMarkers (equations (1) and (2) of Romero-Ramirez et al. 2018).
+std::string aruco3_frame_problem(const cv::aruco::DetectorParameters &p, int width, int height);
 
 class ArucoDetector final : public MarkerDetector {
  public:

@@ -11,6 +11,8 @@ namespace uwar {
 const std::vector<ArucoParameter> &aruco_parameters() {
   using P = cv::aruco::DetectorParameters;
   // Never destroyed (see dictionary.cpp): a streaming thread may read it while the process exits.
+  // OpenCV asserts that the perimeter rates and the polygon accuracy are above 0 (on the
+  // first frame): their ranges start at 1e-3.
   static const auto &t = *new std::vector<ArucoParameter>{
       {"adaptiveThreshWinSizeMin", "adaptive-thresh-win-size-min", "Smallest adaptive-threshold window (pixels)",
        &P::adaptiveThreshWinSizeMin, 3, 1001},
@@ -21,11 +23,11 @@ const std::vector<ArucoParameter> &aruco_parameters() {
       {"adaptiveThreshConstant", "adaptive-thresh-constant", "Constant subtracted from the local mean when thresholding",
        &P::adaptiveThreshConstant, -255, 255},
       {"minMarkerPerimeterRate", "min-marker-perimeter-rate", "Smallest marker perimeter, relative to the longer image side",
-       &P::minMarkerPerimeterRate, 0, 16},
+       &P::minMarkerPerimeterRate, 1e-3, 16},
       {"maxMarkerPerimeterRate", "max-marker-perimeter-rate", "Largest marker perimeter, relative to the longer image side",
-       &P::maxMarkerPerimeterRate, 0, 16},
+       &P::maxMarkerPerimeterRate, 1e-3, 16},
       {"polygonalApproxAccuracyRate", "polygonal-approx-accuracy-rate", "Polygon approximation accuracy, relative to the perimeter",
-       &P::polygonalApproxAccuracyRate, 0, 1},
+       &P::polygonalApproxAccuracyRate, 1e-3, 1},
       {"minCornerDistanceRate", "min-corner-distance-rate", "Smallest corner distance, relative to the perimeter",
        &P::minCornerDistanceRate, 0, 1},
       {"minDistanceToBorder", "min-distance-to-border", "Smallest distance of a corner to the image border (pixels)",
