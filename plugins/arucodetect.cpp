@@ -7,6 +7,7 @@
 #include "uwar/aruco_detector.hpp"
 #include "uwar/aruco_parameters.hpp"
 #include "uwar/dictionary.hpp"
+#include "uwcommon.h"
 
 using Params = cv::aruco::DetectorParameters;
 
@@ -124,6 +125,8 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
   GST_OBJECT_UNLOCK(self);
   try {
     auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
+    if (!s.params_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "params-file", s.params_file))
+      return nullptr;  /* posted */
     if (!s.params_file.empty()) {
       const auto ignored = uwar::load_detector_parameters(s.params_file, s.params);
       std::string keys;

@@ -61,6 +61,19 @@ static void uw_clahe_get_property(GObject *object, guint prop_id, GValue *value,
   GST_OBJECT_UNLOCK(self);
 }
 
+/* Why these settings cannot work on a w x h frame (0 x 0: size unknown), or "". */
+static std::string problem(const Settings &s, int w, int h) {
+  if (w > 0 && (s.tiles_x > w || s.tiles_y > h))
+    return "tile grid " + std::to_string(s.tiles_x) + "x" + std::to_string(s.tiles_y) +
+           " is finer than the " + std::to_string(w) + "x" + std::to_string(h) + " frame";
+  return "";
+}
+
+static gboolean uw_clahe_check(UwYEnhancer *base, int w, int h, std::string *error) {
+  *error = problem(UW_CLAHE(base)->p->settings, w, h);
+  return error->empty();
+}
+
 static gboolean uw_clahe_snapshot(UwYEnhancer *base) {
   Private *p = UW_CLAHE(base)->p;
   p->frame = p->settings;
@@ -69,11 +82,8 @@ static gboolean uw_clahe_snapshot(UwYEnhancer *base) {
 
 static gboolean uw_clahe_process(UwYEnhancer *base, cv::Mat &y, std::string *error) {
   Private *p = UW_CLAHE(base)->p;
-  if (p->frame.tiles_x > y.cols || p->frame.tiles_y > y.rows) {
-    *error = "tile grid " + std::to_string(p->frame.tiles_x) + "x" + std::to_string(p->frame.tiles_y) +
-             " is finer than the " + std::to_string(y.cols) + "x" + std::to_string(y.rows) + " frame";
-    return FALSE;
-  }
+  *error = problem(p->frame, y.cols, y.rows);  /* changed while playing */
+  if (!error->empty()) return FALSE;
   p->clahe.apply(y, p->frame.clip_limit, p->frame.tiles_x, p->frame.tiles_y);
   return TRUE;
 }
@@ -85,6 +95,7 @@ static void uw_clahe_class_init(UwClaheClass *klass) {
   gobject_class->finalize = uw_clahe_finalize;
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_clahe_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_clahe_process;
+  UW_Y_ENHANCER_CLASS(klass)->check = uw_clahe_check;
 
   g_object_class_install_property(gobject_class, PROP_CLIP_LIMIT,
       g_param_spec_double("clip-limit", "Clip limit",

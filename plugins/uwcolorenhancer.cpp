@@ -116,9 +116,24 @@ static GstStructure *converter_options() {
       NULL);
 }
 
+/* The subclass's check of its settings; posts RESOURCE/SETTINGS when they cannot work. */
+static gboolean check_settings(UwColorEnhancer *self, int width, int height) {
+  UwColorEnhancerClass *klass = UW_COLOR_ENHANCER_GET_CLASS(self);
+  if (!klass->check) return TRUE;
+  std::string error;
+  GST_OBJECT_LOCK(self);
+  const gboolean ok = klass->check(self, width, height, &error);
+  GST_OBJECT_UNLOCK(self);
+  if (!ok)
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
+                      ("%s: impossible settings%s", GST_OBJECT_NAME(self), width ? " for these caps" : ""));
+  return ok;
+}
+
 static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *incaps,
     GstVideoInfo *in_info, GstCaps *outcaps, GstVideoInfo *out_info) {
   UwColorEnhancer *self = UW_COLOR_ENHANCER(filter);
+  if (!check_settings(self, GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) return FALSE;
   State &st = state_of(self);
   st.clear_conversion();
   st.format = GST_VIDEO_INFO_FORMAT(in_info);
@@ -171,6 +186,7 @@ static void reset(UwColorEnhancer *self) {
 }
 
 static gboolean uw_color_enhancer_start(GstBaseTransform *trans) {
+  if (!check_settings(UW_COLOR_ENHANCER(trans), 0, 0)) return FALSE;
   reset(UW_COLOR_ENHANCER(trans));
   return TRUE;
 }

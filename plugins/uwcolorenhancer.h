@@ -15,6 +15,7 @@
  *   - snapshot() (optional): called once per frame with the object lock held, after the
  *     controller synced the properties: copy the settings process() will use. Return
  *     TRUE when they are an identity; the element then goes passthrough.
+ *   - check() (optional): refuse impossible settings at start and at caps.
  *   - reset() (optional): forget frame-to-frame state; called at start, flush-stop and
  *     stream-start.
  * The base appends the per-buffer timing (uw_buffer_add_timing) and keeps the caps.
@@ -43,6 +44,10 @@ struct _UwColorEnhancerClass {
   gboolean (*process)(UwColorEnhancer *self, cv::Mat &image, const uwar::PackedLayout &layout,
                       std::string *error);
   void (*reset)(UwColorEnhancer *self);
+  /* Optional: FALSE, with *error naming the setting, when the current settings cannot
+   * work (width x height: the negotiated frame size, 0 x 0 at start). Object lock held.
+   * Called at start and at caps: bad settings fail the state change (RESOURCE/SETTINGS). */
+  gboolean (*check)(UwColorEnhancer *self, int width, int height, std::string *error);
 };
 
 /* The negotiated input format (e.g. to tell I420 input apart in a subclass). */

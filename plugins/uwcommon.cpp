@@ -1,6 +1,11 @@
 #include "uwcommon.h"
 
+#include <cerrno>
 #include <map>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 #include <string>
 
 #include "uwar/uwarmeta.h"
@@ -107,4 +112,33 @@ GObject *uw_factory_named_constructor(GType type, guint n, GObjectConstructParam
 
 void uw_element_class_name_by_factory(GObjectClass *klass) {
   klass->constructor = uw_factory_named_constructor;
+}
+
+gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) {
+    const int err = errno;
+    if (err == ENOENT || err == ENOTDIR) {
+      GST_ELEMENT_ERROR(element, RESOURCE, NOT_FOUND, ("%s '%s': no such file", property, path.c_str()),
+                        ("%s", g_strerror(err)));
+    } else {
+      GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': cannot be read", property, path.c_str()),
+                        ("%s", g_strerror(err)));
+    }
+    return FALSE;
+  }
+  if (S_ISDIR(st.st_mode)) {
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': is a directory", property, path.c_str()), (NULL));
+    return FALSE;
+  }
+  /* Non-blocking: a FIFO without a writer must not hang the state change. */
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': cannot be opened", property, path.c_str()),
+                      ("%s", g_strerror(err)));
+    return FALSE;
+  }
+  ::close(fd);
+  return TRUE;
 }

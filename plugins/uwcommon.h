@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <string>
 
 #include <gst/gst.h>
 #include <gst/video/video.h>
@@ -37,3 +38,10 @@ cv::Mat uw_gray_of(GstVideoFrame *frame, cv::Mat &scratch);
  * name + N ("uwaruco0", "arucodetect0"), as every GStreamer element has, instead of
  * GstObject's lower-cased type name ("uwuwaruco0"). A name given at construction wins. */
 void uw_element_class_name_by_factory(GObjectClass *klass);
+
+/* Checks, before a loader reads it, that the file @path named by @property exists and can be
+ * opened for reading. Posts RESOURCE/NOT_FOUND (no such file) or RESOURCE/OPEN_READ
+ * (permission, a directory, ...) naming the property and the file, and returns FALSE;
+ * TRUE when it can be read. Content errors are the loader's (RESOURCE/SETTINGS), see
+ * docs/errors.md. */
+gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);

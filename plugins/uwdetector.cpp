@@ -192,8 +192,15 @@ static gboolean ensure_detector(UwDetector *self) {
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
   std::string family, error;
   uwar::MarkerDetector *d = nullptr;
+  if (!common.dictionary_file.empty() &&
+      !uw_check_input_file(GST_ELEMENT(self), "dictionary-file", common.dictionary_file))
+    return FALSE;
   try {
     d = klass->create_detector(self, common, &family, &error);
+  } catch (const cv::Exception &e) {  /* OpenCV refused the settings */
+    GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()),
+                      ("%s cannot build its detector", GST_OBJECT_NAME(self)));
+    return FALSE;
   } catch (const std::exception &e) {
     error = e.what();
   }
@@ -204,7 +211,7 @@ static gboolean ensure_detector(UwDetector *self) {
     d = nullptr;
   }
   if (!d) {
-    post_settings_error(self, error);
+    if (!error.empty()) post_settings_error(self, error);  /* empty: the subclass posted it */
     return FALSE;
   }
   p->state.detector.reset(d);

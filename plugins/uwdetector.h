@@ -33,7 +33,8 @@ struct _UwDetectorClass {
 
   /* Builds the algorithm from the current settings (take the object lock to read the
    * subclass's own). Sets *family to the name markers are reported under. Returns NULL
-   * and sets *error to a message naming the bad value or file on failure. */
+   * and sets *error to a message naming the bad value or file on failure (RESOURCE/SETTINGS),
+   * or leaves *error empty when it posted the error itself (e.g. uw_check_input_file). */
   uwar::MarkerDetector *(*create_detector)(UwDetector *self, const UwDetectorSettings &settings,
                                            std::string *family, std::string *error);
   /* Optional: forget frame-to-frame state (flush, new stream, restart). */

@@ -99,6 +99,20 @@ static void uw_mbwb_get_property(GObject *object, guint prop_id, GValue *value, 
   GST_OBJECT_UNLOCK(self);
 }
 
+/* Why these settings cannot work, or "". */
+static std::string problem(const Settings &s) {
+  if (s.black < s.white) return "";
+  gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)", s.black, s.white);
+  std::string r = msg;
+  g_free(msg);
+  return r;
+}
+
+static gboolean uw_mbwb_check(UwColorEnhancer *base, int, int, std::string *error) {
+  *error = problem(UW_MBWB(base)->p->settings);
+  return error->empty();
+}
+
 static gboolean uw_mbwb_snapshot(UwColorEnhancer *base) {
   Private *p = UW_MBWB(base)->p;
   p->frame = p->settings;
@@ -122,13 +136,8 @@ static gboolean uw_mbwb_process(UwColorEnhancer *base, cv::Mat &image, const uwa
   UwMbwb *self = UW_MBWB(base);
   Private *p = self->p;
   const Settings &s = p->frame;
-  if (s.black >= s.white) {
-    gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)",
-                                 s.black, s.white);
-    *error = msg;
-    g_free(msg);
-    return FALSE;
-  }
+  *error = problem(s);  /* changed while playing */
+  if (!error->empty()) return FALSE;
   bool from_markers = false;
   if (!p->frame_quads.xy.empty()) {
     const cv::Rect box = uwar::enhance::marker_region_mask(p->frame_quads.xy, p->frame_quads.width,
@@ -186,6 +195,7 @@ static void uw_mbwb_class_init(UwMbwbClass *klass) {
   UwColorEnhancerClass *ce = UW_COLOR_ENHANCER_CLASS(klass);
   ce->snapshot = uw_mbwb_snapshot;
   ce->process = uw_mbwb_process;
+  ce->check = uw_mbwb_check;
   ce->reset = uw_mbwb_reset;
   GST_BASE_TRANSFORM_CLASS(klass)->src_event = GST_DEBUG_FUNCPTR(uw_mbwb_src_event);
 

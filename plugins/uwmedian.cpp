@@ -51,6 +51,17 @@ static void uw_median_get_property(GObject *object, guint prop_id, GValue *value
   GST_OBJECT_UNLOCK(self);
 }
 
+/* Why these settings cannot work, or "". */
+static std::string problem(const Settings &s) {
+  if (s.window % 2 == 0) return "window (" + std::to_string(s.window) + ") must be odd";
+  return "";
+}
+
+static gboolean uw_median_check(UwYEnhancer *base, int, int, std::string *error) {
+  *error = problem(UW_MEDIAN(base)->p->settings);
+  return error->empty();
+}
+
 static gboolean uw_median_snapshot(UwYEnhancer *base) {
   Private *p = UW_MEDIAN(base)->p;
   p->frame = p->settings;
@@ -59,10 +70,8 @@ static gboolean uw_median_snapshot(UwYEnhancer *base) {
 
 static gboolean uw_median_process(UwYEnhancer *base, cv::Mat &y, std::string *error) {
   Private *p = UW_MEDIAN(base)->p;
-  if (p->frame.window % 2 == 0) {
-    *error = "window (" + std::to_string(p->frame.window) + ") must be odd";
-    return FALSE;
-  }
+  *error = problem(p->frame);  /* changed while playing */
+  if (!error->empty()) return FALSE;
   uwar::enhance::median(y, p->frame.window, p->scratch);
   return TRUE;
 }
@@ -74,10 +83,11 @@ static void uw_median_class_init(UwMedianClass *klass) {
   gobject_class->finalize = uw_median_finalize;
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_median_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_median_process;
+  UW_Y_ENHANCER_CLASS(klass)->check = uw_median_check;
 
   g_object_class_install_property(gobject_class, PROP_WINDOW,
       g_param_spec_int("window", "Window",
-          "Side of the square median window in pixels; odd (an even value fails the stream "
+          "Side of the square median window in pixels; odd (an even value is refused at start "
           "with an error); 1 is the identity and makes the element passthrough",
           1, 255, DEFAULT_WINDOW, UW_ENHANCER_PARAM_FLAGS));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Median filter",

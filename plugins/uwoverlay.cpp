@@ -170,6 +170,8 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
   const Settings s = *self->settings;
   GST_OBJECT_UNLOCK(self);
   State &st = *self->state;
+  if (!s.model_location.empty() && !uw_check_input_file(GST_ELEMENT(self), "model-location", s.model_location))
+    return FALSE;
   try {
     st.settings = s;
     st.target = parse_target(s.model_target);
@@ -177,7 +179,7 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
     const cv::Vec3d rotation = parse_triple("model-rotation", s.model_rotation);
     uwar::Model model = s.model_location.empty() ? uwar::default_villa() : uwar::load_obj(s.model_location);
     st.drawer.set_model(std::move(model), s.model_scale, offset, rotation);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {  /* uwar::Error: malformed model or impossible settings */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }

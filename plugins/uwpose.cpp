@@ -208,6 +208,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     if (s.calibration == kFromTruth) {
       src.from_truth = true;
     } else if (!s.calibration.empty()) {
+      if (!uw_check_input_file(GST_ELEMENT(self), "calibration", s.calibration)) return FALSE;
       src.file = uwar::load_calibration(s.calibration);
       src.have_file = true;
     }
@@ -233,12 +234,20 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     uwar::PoseSettings ps;
     ps.marker_length = s.marker_length;
     ps.marker_lengths = uwar::parse_marker_lengths(s.marker_lengths);
+    if (!s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
+      return FALSE;
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
     st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
-  } catch (const uwar::Error &e) {
+  } catch (const uwar::Error &e) {  /* malformed file or impossible settings */
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
+    return FALSE;
+  } catch (const cv::Exception &e) {  /* OpenCV refused them */
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
+    return FALSE;
+  } catch (const std::exception &e) {
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }
   return TRUE;

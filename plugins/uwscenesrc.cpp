@@ -253,6 +253,12 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
   }
   truth_location = self->settings->truth_location;
   GST_OBJECT_UNLOCK(self);
+  if (st.params.path == uwar::scene::Path::File && !st.params.trajectory_location.empty() &&
+      !uw_check_input_file(GST_ELEMENT(self), "trajectory-location", st.params.trajectory_location))
+    return FALSE;
+  if (!st.params.backdrop_location.empty() &&
+      !uw_check_input_file(GST_ELEMENT(self), "backdrop-location", st.params.backdrop_location))
+    return FALSE;
   try {
     /* A small renderer checks the dictionary, ids, backdrop and trajectory now. */
     SceneParams probe = st.params;

@@ -59,6 +59,20 @@ static void uw_wb_get_property(GObject *object, guint prop_id, GValue *value, GP
   GST_OBJECT_UNLOCK(self);
 }
 
+/* Why these settings cannot work, or "". */
+static std::string problem(const Settings &s) {
+  if (s.black < s.white) return "";
+  gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)", s.black, s.white);
+  std::string r = msg;
+  g_free(msg);
+  return r;
+}
+
+static gboolean uw_wb_check(UwColorEnhancer *base, int, int, std::string *error) {
+  *error = problem(UW_WB(base)->p->settings);
+  return error->empty();
+}
+
 static gboolean uw_wb_snapshot(UwColorEnhancer *base) {
   UwWb *self = UW_WB(base);
   self->p->frame = self->p->settings;
@@ -69,13 +83,8 @@ static gboolean uw_wb_process(UwColorEnhancer *base, cv::Mat &image, const uwar:
                               std::string *error) {
   Private *p = UW_WB(base)->p;
   const Settings &s = p->frame;
-  if (s.black >= s.white) {
-    gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)",
-                                 s.black, s.white);
-    *error = msg;
-    g_free(msg);
-    return FALSE;
-  }
+  *error = problem(s);  /* changed while playing */
+  if (!error->empty()) return FALSE;
   uwar::enhance::white_balance(image, layout, s.black, s.white, p->hist, p->lut);
   return TRUE;
 }
@@ -88,6 +97,7 @@ static void uw_wb_class_init(UwWbClass *klass) {
   UwColorEnhancerClass *ce = UW_COLOR_ENHANCER_CLASS(klass);
   ce->snapshot = uw_wb_snapshot;
   ce->process = uw_wb_process;
+  ce->check = uw_wb_check;
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
                                         GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);

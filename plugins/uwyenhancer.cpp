@@ -56,9 +56,28 @@ static gboolean run_packed(UwYEnhancer *self, State &st, GstVideoFrame *frame, s
   return TRUE;
 }
 
+/* The subclass's check of its settings; posts RESOURCE/SETTINGS when they cannot work. */
+static gboolean check_settings(UwYEnhancer *self, int width, int height) {
+  UwYEnhancerClass *klass = UW_Y_ENHANCER_GET_CLASS(self);
+  if (!klass->check) return TRUE;
+  std::string error;
+  GST_OBJECT_LOCK(self);
+  const gboolean ok = klass->check(self, width, height, &error);
+  GST_OBJECT_UNLOCK(self);
+  if (!ok)
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
+                      ("%s: impossible settings%s", GST_OBJECT_NAME(self), width ? " for these caps" : ""));
+  return ok;
+}
+
+static gboolean uw_y_enhancer_start(GstBaseTransform *trans) {
+  return check_settings(UW_Y_ENHANCER(trans), 0, 0);
+}
+
 static gboolean uw_y_enhancer_set_info(GstVideoFilter *filter, GstCaps *incaps, GstVideoInfo *in_info,
                                        GstCaps *outcaps, GstVideoInfo *out_info) {
   UwYEnhancer *self = UW_Y_ENHANCER(filter);
+  if (!check_settings(self, GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) return FALSE;
   State &st = state_of(self);
   const GstVideoFormat format = GST_VIDEO_INFO_FORMAT(in_info);
   if (uw_format_has_luma_plane(format)) {
@@ -130,6 +149,7 @@ static void uw_y_enhancer_class_init(UwYEnhancerClass *klass) {
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 
+  trans_class->start = GST_DEBUG_FUNCPTR(uw_y_enhancer_start);
   trans_class->before_transform = GST_DEBUG_FUNCPTR(uw_y_enhancer_before_transform);
   trans_class->transform_meta = GST_DEBUG_FUNCPTR(uw_y_enhancer_transform_meta);
   trans_class->passthrough_on_same_caps = FALSE;

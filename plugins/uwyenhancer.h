@@ -12,6 +12,7 @@
  *   - snapshot(): called once per frame with the object lock held, after the controller
  *     synced the properties: copy the settings process() will use. Return TRUE when they
  *     are an identity (e.g. sigma 0); the element then goes passthrough.
+ *   - check() (optional): refuse impossible settings at start and at caps.
  *   - process(): enhance the 8-bit single-channel view in place. Streaming thread, no
  *     lock held. Return FALSE and set *error to fail the stream with that message.
  * The base appends the per-buffer timing (uw_buffer_add_timing); metas stay on the
@@ -35,6 +36,11 @@ struct _UwYEnhancerClass {
 
   gboolean (*snapshot)(UwYEnhancer *self);
   gboolean (*process)(UwYEnhancer *self, cv::Mat &y, std::string *error);
+  /* Optional: FALSE, with *error naming the setting, when the current settings cannot
+   * work (width x height: the negotiated frame size, 0 x 0 at start). Object lock held.
+   * Called at start and at caps, so bad settings fail the state change (RESOURCE/SETTINGS)
+   * instead of the first frame. */
+  gboolean (*check)(UwYEnhancer *self, int width, int height, std::string *error);
 };
 
 /* GParamFlags for an enhancer's properties: read-write, changeable while PLAYING,
