@@ -1,6 +1,7 @@
 #include "uwcommon.h"
 
 #include <cerrno>
+#include <cmath>
 #include <map>
 
 #include <fcntl.h>
@@ -141,4 +142,42 @@ gboolean uw_check_input_file(GstElement *element, const char *property, const st
   }
   ::close(fd);
   return TRUE;
+}
+
+const char *uw_enum_nick(GType type, int value) {
+  GEnumClass *klass = G_ENUM_CLASS(g_type_class_ref(type));
+  const GEnumValue *v = g_enum_get_value(klass, value);
+  const char *nick = v ? v->value_nick : "";  /* static strings of a static enum */
+  g_type_class_unref(klass);
+  return nick;
+}
+
+int uw_enum_value(GType type, const std::string &nick, int fallback) {
+  GEnumClass *klass = G_ENUM_CLASS(g_type_class_ref(type));
+  const GEnumValue *v = g_enum_get_value_by_nick(klass, nick.c_str());
+  const int r = v ? v->value : fallback;
+  g_type_class_unref(klass);
+  return r;
+}
+
+std::vector<double> uw_value_array_doubles(const GValue *value) {
+  std::vector<double> out;
+  const guint n = gst_value_array_get_size(value);
+  for (guint i = 0; i < n; i++) {
+    const GValue *v = gst_value_array_get_value(value, i);
+    if (G_VALUE_HOLDS_DOUBLE(v)) out.push_back(g_value_get_double(v));
+    else if (G_VALUE_HOLDS_FLOAT(v)) out.push_back(g_value_get_float(v));
+    else if (G_VALUE_HOLDS_INT(v)) out.push_back(g_value_get_int(v));
+    else out.push_back(NAN);  /* refused by the element's check at start */
+  }
+  return out;
+}
+
+void uw_value_array_set_doubles(GValue *value, const std::vector<double> &v) {
+  for (double x : v) {
+    GValue item = G_VALUE_INIT;
+    g_value_init(&item, G_TYPE_DOUBLE);
+    g_value_set_double(&item, x);
+    gst_value_array_append_and_take_value(value, &item);
+  }
 }

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <gst/gst.h>
 #include <gst/video/video.h>
@@ -45,3 +46,12 @@ void uw_element_class_name_by_factory(GObjectClass *klass);
  * TRUE when it can be read. Content errors are the loader's (RESOURCE/SETTINGS), see
  * docs/errors.md. */
 gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);
+
+/* The nick of @value in the enum @type ("" when it has none), and the value of @nick (or
+ * @fallback): for elements that keep a closed choice as its name. */
+const char *uw_enum_nick(GType type, int value);
+int uw_enum_value(GType type, const std::string &nick, int fallback);
+/* A GstValueArray property of doubles (`<0.0, 0.1, 0.0>` in gst-launch) read into a
+ * std::vector and written from one. */
+std::vector<double> uw_value_array_doubles(const GValue *value);
+void uw_value_array_set_doubles(GValue *value, const std::vector<double> &v);

@@ -31,15 +31,16 @@ namespace {
 enum {
   PROP_0, PROP_MODEL_LOCATION, PROP_MODEL_SCALE, PROP_MODEL_OFFSET, PROP_MODEL_ROTATION, PROP_MODEL_TARGET,
   PROP_SHOW_OUTLINES, PROP_SHOW_AXES, PROP_SHOW_MODEL, PROP_SHOW_TRUTH, PROP_SHOW_STATUS, PROP_AXIS_LENGTH,
-  PROP_LINE_WIDTH,
+  PROP_LINE_WIDTH, PROP_MODEL_TARGET_ID,
 };
 
 struct Settings {
   std::string model_location;
   double model_scale = 1.0;
-  std::string model_offset = "0,0,0";
-  std::string model_rotation = "0,0,0";
-  std::string model_target = "auto";
+  std::vector<double> model_offset{0, 0, 0};
+  std::vector<double> model_rotation{0, 0, 0};
+  int model_target = 0;     /* Target::Kind */
+  int model_target_id = 0;  /* board index or marker id for board / marker */
   bool show_outlines = true, show_axes = true, show_model = true, show_truth = false, show_status = false;
   double axis_length = 0;
   int line_width = 2;
@@ -61,40 +62,27 @@ struct State {
 
 const cv::Scalar kOutline(0, 230, 0), kCorner0(0, 0, 255), kTruth(255, 0, 255), kText(255, 255, 255);
 
-cv::Vec3d parse_triple(const std::string &prop, const std::string &text) {
-  std::stringstream ss(text);
-  std::string item;
-  cv::Vec3d v(0, 0, 0);
-  int i = 0;
-  while (std::getline(ss, item, ',')) {
-    char *end = nullptr;
-    const double x = std::strtod(item.c_str(), &end);
-    while (end && (*end == ' ' || *end == '\t')) ++end;
-    if (i >= 3 || end == item.c_str() || *end != '\0' || !std::isfinite(x))
-      throw uwar::Error(prop + " '" + text + "' is not three numbers 'x,y,z'");
-    v[i++] = x;
-  }
-  if (i != 3) throw uwar::Error(prop + " '" + text + "' is not three numbers 'x,y,z'");
-  return v;
+cv::Vec3d triple(const char *prop, const std::vector<double> &v) {
+  if (v.size() != 3 || !std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
+    throw uwar::Error(std::string(prop) + " must be three finite numbers <x, y, z> (has " +
+                      std::to_string(v.size()) + " values)");
+  return cv::Vec3d(v[0], v[1], v[2]);
 }
 
-Target parse_target(const std::string &text) {
-  Target t;
-  if (text == "auto") t.kind = Target::AUTO;
-  else if (text == "boards") t.kind = Target::BOARDS;
-  else if (text == "markers") t.kind = Target::MARKERS;
-  else if (text == "none") t.kind = Target::NONE;
-  else {
-    const auto colon = text.find(':');
-    const std::string kind = text.substr(0, colon);
-    char *end = nullptr;
-    const long id = colon == std::string::npos ? -1 : std::strtol(text.c_str() + colon + 1, &end, 10);
-    if ((kind != "board" && kind != "marker") || id < 0 || *end != '\0')
-      throw uwar::Error("model-target '" + text + "' is not auto, boards, markers, none, board:N or marker:ID");
-    t.kind = kind == "board" ? Target::BOARD : Target::MARKER;
-    t.id = (int) id;
-  }
-  return t;
+/* model-target's choices, in Target::Kind's order. */
+const GEnumValue kTargets[] = {
+    {Target::AUTO, "Every board with a pose, else every marker with one", "auto"},
+    {Target::BOARDS, "Every board with a pose", "boards"},
+    {Target::MARKERS, "Every marker with a pose", "markers"},
+    {Target::BOARD, "The board of index model-target-id", "board"},
+    {Target::MARKER, "The marker of id model-target-id", "marker"},
+    {Target::NONE, "No model", "none"},
+    {0, NULL, NULL}};
+
+GType uw_overlay_target_get_type() {
+  static GType type = 0;
+  if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static("UwOverlayModelTarget", kTargets));
+  return type;
 }
 
 }  // namespace
@@ -127,9 +115,10 @@ static void uw_overlay_set_property(GObject *object, guint prop_id, const GValue
   switch (prop_id) {
     case PROP_MODEL_LOCATION: s.model_location = str(); break;
     case PROP_MODEL_SCALE: s.model_scale = g_value_get_double(value); break;
-    case PROP_MODEL_OFFSET: s.model_offset = str(); break;
-    case PROP_MODEL_ROTATION: s.model_rotation = str(); break;
-    case PROP_MODEL_TARGET: s.model_target = str(); break;
+    case PROP_MODEL_OFFSET: s.model_offset = uw_value_array_doubles(value); break;
+    case PROP_MODEL_ROTATION: s.model_rotation = uw_value_array_doubles(value); break;
+    case PROP_MODEL_TARGET: s.model_target = g_value_get_enum(value); break;
+    case PROP_MODEL_TARGET_ID: s.model_target_id = g_value_get_int(value); break;
     case PROP_SHOW_OUTLINES: s.show_outlines = g_value_get_boolean(value); break;
     case PROP_SHOW_AXES: s.show_axes = g_value_get_boolean(value); break;
     case PROP_SHOW_MODEL: s.show_model = g_value_get_boolean(value); break;
@@ -149,9 +138,10 @@ static void uw_overlay_get_property(GObject *object, guint prop_id, GValue *valu
   switch (prop_id) {
     case PROP_MODEL_LOCATION: g_value_set_string(value, s.model_location.c_str()); break;
     case PROP_MODEL_SCALE: g_value_set_double(value, s.model_scale); break;
-    case PROP_MODEL_OFFSET: g_value_set_string(value, s.model_offset.c_str()); break;
-    case PROP_MODEL_ROTATION: g_value_set_string(value, s.model_rotation.c_str()); break;
-    case PROP_MODEL_TARGET: g_value_set_string(value, s.model_target.c_str()); break;
+    case PROP_MODEL_OFFSET: uw_value_array_set_doubles(value, s.model_offset); break;
+    case PROP_MODEL_ROTATION: uw_value_array_set_doubles(value, s.model_rotation); break;
+    case PROP_MODEL_TARGET: g_value_set_enum(value, s.model_target); break;
+    case PROP_MODEL_TARGET_ID: g_value_set_int(value, s.model_target_id); break;
     case PROP_SHOW_OUTLINES: g_value_set_boolean(value, s.show_outlines); break;
     case PROP_SHOW_AXES: g_value_set_boolean(value, s.show_axes); break;
     case PROP_SHOW_MODEL: g_value_set_boolean(value, s.show_model); break;
@@ -174,9 +164,10 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
     return FALSE;
   try {
     st.settings = s;
-    st.target = parse_target(s.model_target);
-    const cv::Vec3d offset = parse_triple("model-offset", s.model_offset);
-    const cv::Vec3d rotation = parse_triple("model-rotation", s.model_rotation);
+    st.target.kind = (Target::Kind) s.model_target;
+    st.target.id = s.model_target_id;
+    const cv::Vec3d offset = triple("model-offset", s.model_offset);
+    const cv::Vec3d rotation = triple("model-rotation", s.model_rotation);
     uwar::Model model = s.model_location.empty() ? uwar::default_villa() : uwar::load_obj(s.model_location);
     st.drawer.set_model(std::move(model), s.model_scale, offset, rotation);
   } catch (const std::exception &e) {  /* uwar::Error: malformed model or impossible settings */
@@ -363,17 +354,25 @@ static void uw_overlay_class_init(UwOverlayClass *klass) {
   g_object_class_install_property(gobject_class, PROP_MODEL_SCALE,
       g_param_spec_double("model-scale", "Model scale", "Factor applied to the model's coordinates",
           1e-6, 1e6, d.model_scale, ready));
+  GParamSpec *number = g_param_spec_double("value", "Value", "A coordinate", -G_MAXDOUBLE, G_MAXDOUBLE, 0,
+                                           G_PARAM_READWRITE);
   g_object_class_install_property(gobject_class, PROP_MODEL_OFFSET,
-      g_param_spec_string("model-offset", "Model offset",
-          "'x,y,z' metres: where the model's origin sits in the board/marker frame", d.model_offset.c_str(), ready));
+      gst_param_spec_array("model-offset", "Model offset",
+          "<x, y, z> metres: where the model's origin sits in the board/marker frame", number, ready));
   g_object_class_install_property(gobject_class, PROP_MODEL_ROTATION,
-      g_param_spec_string("model-rotation", "Model rotation",
-          "'rx,ry,rz' degrees about X, then Y, then Z, applied before the offset (e.g. '90,0,0' for a Y-up OBJ)",
-          d.model_rotation.c_str(), ready));
+      gst_param_spec_array("model-rotation", "Model rotation",
+          "<rx, ry, rz> degrees about X, then Y, then Z, applied before the offset (e.g. <90.0, 0.0, 0.0> "
+          "for a Y-up OBJ)", g_param_spec_double("value", "Value", "An angle in degrees", -G_MAXDOUBLE,
+              G_MAXDOUBLE, 0, G_PARAM_READWRITE), ready));
   g_object_class_install_property(gobject_class, PROP_MODEL_TARGET,
-      g_param_spec_string("model-target", "Model target",
+      g_param_spec_enum("model-target", "Model target",
           "Where the model stands: auto (every board with a pose, else every marker with one), boards, "
-          "markers, board:N (board index), marker:ID, none", d.model_target.c_str(), ready));
+          "markers, board (index model-target-id), marker (id model-target-id), none",
+          uw_overlay_target_get_type(), d.model_target, ready));
+  g_object_class_install_property(gobject_class, PROP_MODEL_TARGET_ID,
+      g_param_spec_int("model-target-id", "Model target id",
+          "model-target=board: the board's index in the meta; model-target=marker: the marker's id",
+          0, G_MAXINT, d.model_target_id, ready));
   g_object_class_install_property(gobject_class, PROP_SHOW_OUTLINES,
       g_param_spec_boolean("show-outlines", "Show outlines", "Draw marker outlines with id and family",
           d.show_outlines, playing));

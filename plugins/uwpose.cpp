@@ -3,6 +3,7 @@
  * markers' pose fields, appends UwBoardPose entries, and records the camera it used in the
  * meta so uwoverlay can project without a calibration of its own.
  * Algorithms: uwar::PoseEstimator, uwar::load_calibration, uwar boards (lib/core/uwar/pose). */
+#include <cmath>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -37,11 +38,11 @@ enum {
 struct Settings {
   std::string calibration;
   double fx = 0, fy = 0, cx = -1, cy = -1;
-  std::string distortion;
+  std::vector<double> distortion;  /* k1, k2, p1, p2, k3; fewer allowed */
   double fov = 0;
   double marker_length = 0.19;
   std::string marker_lengths;
-  std::string board = "none";
+  guint board = 0;  /* UwPoseBoards flags; 0 = none */
   int board_columns = 3, board_rows = 3;
   double board_marker_length = 0.19, board_separation = 0.05;
   int board_first_id = 0;
@@ -74,6 +75,23 @@ struct State {
   int cached_w = -1, cached_h = -1;
   uwar::Calibration cached;  /* camera for the last frame size (file/values/fov) */
 };
+
+/* The boards property: a set of choices (gst-launch: board=baiae+grid). */
+enum { BOARD_GRID = 1 << 0, BOARD_BAIAE = 1 << 1, BOARD_SHEET = 1 << 2, BOARD_FILE = 1 << 3 };
+
+const GFlagsValue kBoards[] = {
+    {0, "No board: single-marker poses only", "none"},
+    {BOARD_GRID, "A grid board described by the board-* properties", "grid"},
+    {BOARD_BAIAE, "The Baiae board: 3x3 DICT_6X6_50, 0.19 m, 0.05 m gap, ids 0-8", "baiae"},
+    {BOARD_SHEET, "The A4 sheet: 3x2 of 0.07 m, 0.01 m gap, ids 0-5", "sheet"},
+    {BOARD_FILE, "The boards of board-file", "file"},
+    {0, NULL, NULL}};
+
+GType uw_pose_boards_get_type() {
+  static GType type = 0;
+  if (g_once_init_enter(&type)) g_once_init_leave(&type, g_flags_register_static("UwPoseBoards", kBoards));
+  return type;
+}
 
 }  // namespace
 
@@ -120,11 +138,11 @@ static void uw_pose_set_property(GObject *object, guint prop_id, const GValue *v
     case PROP_FY: s.fy = g_value_get_double(value); break;
     case PROP_CX: s.cx = g_value_get_double(value); break;
     case PROP_CY: s.cy = g_value_get_double(value); break;
-    case PROP_DISTORTION: s.distortion = str_or_empty(value); break;
+    case PROP_DISTORTION: s.distortion = uw_value_array_doubles(value); break;
     case PROP_FOV: s.fov = g_value_get_double(value); break;
     case PROP_MARKER_LENGTH: s.marker_length = g_value_get_double(value); break;
     case PROP_MARKER_LENGTHS: s.marker_lengths = str_or_empty(value); break;
-    case PROP_BOARD: s.board = str_or_empty(value); break;
+    case PROP_BOARD: s.board = g_value_get_flags(value); break;
     case PROP_BOARD_COLUMNS: s.board_columns = g_value_get_int(value); break;
     case PROP_BOARD_ROWS: s.board_rows = g_value_get_int(value); break;
     case PROP_BOARD_MARKER_LENGTH: s.board_marker_length = g_value_get_double(value); break;
@@ -150,11 +168,11 @@ static void uw_pose_get_property(GObject *object, guint prop_id, GValue *value, 
     case PROP_FY: g_value_set_double(value, s.fy); break;
     case PROP_CX: g_value_set_double(value, s.cx); break;
     case PROP_CY: g_value_set_double(value, s.cy); break;
-    case PROP_DISTORTION: g_value_set_string(value, s.distortion.c_str()); break;
+    case PROP_DISTORTION: uw_value_array_set_doubles(value, s.distortion); break;
     case PROP_FOV: g_value_set_double(value, s.fov); break;
     case PROP_MARKER_LENGTH: g_value_set_double(value, s.marker_length); break;
     case PROP_MARKER_LENGTHS: g_value_set_string(value, s.marker_lengths.c_str()); break;
-    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
+    case PROP_BOARD: g_value_set_flags(value, s.board); break;
     case PROP_BOARD_COLUMNS: g_value_set_int(value, s.board_columns); break;
     case PROP_BOARD_ROWS: g_value_set_int(value, s.board_rows); break;
     case PROP_BOARD_MARKER_LENGTH: g_value_set_double(value, s.board_marker_length); break;
@@ -170,29 +188,18 @@ static void uw_pose_get_property(GObject *object, guint prop_id, GValue *value, 
   GST_OBJECT_UNLOCK(self);
 }
 
-/* The boards named by the comma-separated 'board' property. */
+/* The boards the 'board' flags name. */
 static std::vector<uwar::Board> build_boards(const Settings &s) {
   std::vector<uwar::Board> boards;
-  std::stringstream ss(s.board);
-  std::string item;
-  bool none = false;
-  while (std::getline(ss, item, ',')) {
-    const auto b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
-    item = b == std::string::npos ? "" : item.substr(b, e - b + 1);
-    if (item.empty() || item == "none") { none = true; continue; }
-    if (item == "grid") {
-      boards.push_back(uwar::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
-                                        s.board_separation, s.board_first_id, s.board_dictionary));
-    } else if (item == "baiae" || item == "sheet") {
-      boards.push_back(uwar::preset_board(item));
-    } else if (item == "file") {
-      if (s.board_file.empty()) throw uwar::Error("board 'file' needs the board-file property");
-      for (auto &bf : uwar::load_board_file(s.board_file)) boards.push_back(std::move(bf));
-    } else {
-      throw uwar::Error("board '" + item + "' is not one of none, grid, baiae, sheet, file");
-    }
+  if (s.board & BOARD_GRID)
+    boards.push_back(uwar::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
+                                      s.board_separation, s.board_first_id, s.board_dictionary));
+  if (s.board & BOARD_BAIAE) boards.push_back(uwar::preset_board("baiae"));
+  if (s.board & BOARD_SHEET) boards.push_back(uwar::preset_board("sheet"));
+  if (s.board & BOARD_FILE) {
+    if (s.board_file.empty()) throw uwar::Error("board 'file' needs the board-file property");
+    for (auto &bf : uwar::load_board_file(s.board_file)) boards.push_back(std::move(bf));
   }
-  if (none && !boards.empty()) throw uwar::Error("board '" + s.board + "': 'none' cannot be combined with boards");
   return boards;
 }
 
@@ -221,7 +228,15 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
       src.cx = s.cx;
       src.cy = s.cy;
     }
-    src.distortion = uwar::parse_distortion(s.distortion);  /* validated even when unused */
+    /* validated even when unused */
+    if (s.distortion.size() > 5)
+      throw uwar::Error("distortion has " + std::to_string(s.distortion.size()) +
+                        " values: at most 5 (k1, k2, p1, p2, k3)");
+    for (size_t i = 0; i < s.distortion.size(); i++) {
+      if (!std::isfinite(s.distortion[i]))
+        throw uwar::Error("distortion value " + std::to_string(i + 1) + " is not a finite number");
+      src.distortion[i] = s.distortion[i];
+    }
     src.fov = s.fov;
     if (!src.have_file && !src.have_values && s.fov > 0)
       GST_ELEMENT_WARNING(self, LIBRARY, SETTINGS,
@@ -234,7 +249,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     uwar::PoseSettings ps;
     ps.marker_length = s.marker_length;
     ps.marker_lengths = uwar::parse_marker_lengths(s.marker_lengths);
-    if (!s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
+    if ((s.board & BOARD_FILE) && !s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
       return FALSE;
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
@@ -410,8 +425,10 @@ static void uw_pose_class_init(UwPoseClass *klass) {
   g_object_class_install_property(gobject_class, PROP_CY,
       g_param_spec_double("cy", "cy", "Principal point y in pixels (-1 = centre of the frame)", -1, 1e6, d.cy, rw));
   g_object_class_install_property(gobject_class, PROP_DISTORTION,
-      g_param_spec_string("distortion", "Distortion",
-          "Distortion coefficients 'k1,k2,p1,p2,k3' (fewer allowed) for fx/fy or approximate-fov", "", rw));
+      gst_param_spec_array("distortion", "Distortion",
+          "Distortion coefficients <k1, k2, p1, p2, k3> (fewer allowed; empty: none) for fx/fy or "
+          "approximate-fov", g_param_spec_double("coefficient", "Coefficient", "A distortion coefficient",
+              -G_MAXDOUBLE, G_MAXDOUBLE, 0, G_PARAM_READWRITE), rw));
   g_object_class_install_property(gobject_class, PROP_FOV,
       g_param_spec_double("approximate-fov", "Approximate field of view",
           "Horizontal field of view in degrees, used (with a warning) when there is no calibration "
@@ -424,10 +441,9 @@ static void uw_pose_class_init(UwPoseClass *klass) {
           "Per-id marker lengths in metres, 'id:length,...' e.g. '0:0.19,7:0.15'; others use marker-length",
           "", rw));
   g_object_class_install_property(gobject_class, PROP_BOARD,
-      g_param_spec_string("board", "Boards",
-          "Comma-separated boards to solve: none, grid (board-* properties), baiae (3x3 DICT_6X6_50, "
-          "0.19 m, 0.05 m gap, ids 0-8), sheet (3x2 of 0.07 m, 0.01 m gap, ids 0-5), file (board-file)",
-          d.board.c_str(), rw));
+      g_param_spec_flags("board", "Boards",
+          "Boards to solve, e.g. baiae or baiae+grid: none, grid (board-* properties), baiae, sheet, "
+          "file (board-file)", uw_pose_boards_get_type(), d.board, rw));
   g_object_class_install_property(gobject_class, PROP_BOARD_COLUMNS,
       g_param_spec_int("board-columns", "Board columns", "Markers per row of the grid board", 1, 100,
           d.board_columns, rw));

@@ -52,6 +52,42 @@ enum {
   N_PROPS
 };
 
+/* The closed choices, kept by name (the nick) as lib/core/uwar/scene takes them. */
+static const GEnumValue kEnvironments[] = {
+    {0, "Moderate turbidity, 5-7 m, GoPro 1080p (A4 sheet, approach)", "env1"},
+    {1, "High turbidity, 5-6 m, iPad 1080p (Baiae board, approach)", "env2"},
+    {2, "Moderate turbidity, 20-22 m, VIRB 1920x1440 (one marker, orbit)", "env3"},
+    {3, "Low turbidity, 7-9 m, SHIELD tablet 1080p (A4 sheet, handheld)", "env4"},
+    {4, "No preset: the properties alone", "custom"},
+    {0, NULL, NULL}};
+static const GEnumValue kTargets[] = {
+    {0, "A4 sheet, 2x3 markers of 7 cm", "sheet"},
+    {1, "The Baiae board, 3x3 markers of 19 cm", "baiae"},
+    {2, "One 15 cm marker", "single"},
+    {0, NULL, NULL}};
+static const GEnumValue kPaths[] = {
+    {0, "Far to near", "approach"},
+    {1, "Around the target", "orbit"},
+    {2, "Shake and drift", "handheld"},
+    {3, "The trajectory-location CSV", "file"},
+    {0, NULL, NULL}};
+static const GEnumValue kWaterTypes[] = {
+    {0, "Jerlov I (clearest ocean)", "I"}, {1, "Jerlov IA", "IA"}, {2, "Jerlov IB", "IB"},
+    {3, "Jerlov II", "II"}, {4, "Jerlov III", "III"}, {5, "Jerlov coastal 1C", "1C"},
+    {6, "Jerlov coastal 3C", "3C"}, {7, "Jerlov coastal 5C", "5C"}, {8, "Jerlov coastal 7C", "7C"},
+    {9, "Jerlov coastal 9C (most turbid)", "9C"}, {0, NULL, NULL}};
+
+#define UW_DEFINE_ENUM(fn, name, values)                                                   \
+  static GType fn() {                                                                      \
+    static GType type = 0;                                                                 \
+    if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static(name, values)); \
+    return type;                                                                           \
+  }
+UW_DEFINE_ENUM(environment_get_type, "UwSceneEnvironment", kEnvironments)
+UW_DEFINE_ENUM(target_get_type, "UwSceneTarget", kTargets)
+UW_DEFINE_ENUM(path_get_type, "UwScenePath", kPaths)
+UW_DEFINE_ENUM(water_type_get_type, "UwSceneWaterType", kWaterTypes)
+
 /* Settings as the user set them; under the object lock. */
 struct SceneSettings {
   std::string environment = DEFAULT_ENVIRONMENT;
@@ -155,22 +191,22 @@ static void uw_scene_src_set_property(GObject *object, guint prop_id, const GVal
   SceneSettings &s = *self->settings;
   SceneParams &v = s.values;
   switch (prop_id) {
-    case PROP_ENVIRONMENT: s.environment = str_or_empty(value); break;
-    case PROP_TARGET: v.target = str_or_empty(value); break;
+    case PROP_ENVIRONMENT: s.environment = uw_enum_nick(environment_get_type(), g_value_get_enum(value)); break;
+    case PROP_TARGET: v.target = uw_enum_nick(target_get_type(), g_value_get_enum(value)); break;
     case PROP_DICTIONARY: v.dictionary = str_or_empty(value); break;
     case PROP_MARKER_SIZE: v.marker_size = g_value_get_double(value); break;
     case PROP_COLUMNS: v.columns = g_value_get_int(value); break;
     case PROP_ROWS: v.rows = g_value_get_int(value); break;
     case PROP_GAP: v.gap = g_value_get_double(value); break;
     case PROP_FIRST_ID: v.first_id = g_value_get_int(value); break;
-    case PROP_PATH: s.path = str_or_empty(value); break;
+    case PROP_PATH: s.path = uw_enum_nick(path_get_type(), g_value_get_enum(value)); break;
     case PROP_PATH_DURATION: v.path_seconds = g_value_get_double(value); break;
     case PROP_TRAJECTORY_LOCATION: v.trajectory_location = str_or_empty(value); break;
     case PROP_FOV: v.hfov_deg = g_value_get_double(value); break;
     case PROP_FOCAL_LENGTH: v.focal_px = g_value_get_double(value); break;
     case PROP_K1: v.k1 = g_value_get_double(value); break;
     case PROP_K2: v.k2 = g_value_get_double(value); break;
-    case PROP_WATER_TYPE: v.water_type = str_or_empty(value); break;
+    case PROP_WATER_TYPE: v.water_type = uw_enum_nick(water_type_get_type(), g_value_get_enum(value)); break;
     case PROP_TURBIDITY: v.turbidity = g_value_get_double(value); break;
     case PROP_DEPTH: v.depth = g_value_get_double(value); break;
     case PROP_NOISE: v.noise = g_value_get_double(value); break;
@@ -205,8 +241,8 @@ static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *va
   }
   const SceneParams &v = resolved ? p : s.values;
   switch (prop_id) {
-    case PROP_ENVIRONMENT: g_value_set_string(value, s.environment.c_str()); break;
-    case PROP_TARGET: g_value_set_string(value, v.target.c_str()); break;
+    case PROP_ENVIRONMENT: g_value_set_enum(value, uw_enum_value(environment_get_type(), s.environment, 0)); break;
+    case PROP_TARGET: g_value_set_enum(value, uw_enum_value(target_get_type(), v.target, 0)); break;
     case PROP_DICTIONARY: g_value_set_string(value, v.dictionary.c_str()); break;
     case PROP_MARKER_SIZE: g_value_set_double(value, v.marker_size); break;
     case PROP_COLUMNS: g_value_set_int(value, v.columns); break;
@@ -214,7 +250,7 @@ static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *va
     case PROP_GAP: g_value_set_double(value, v.gap); break;
     case PROP_FIRST_ID: g_value_set_int(value, v.first_id); break;
     case PROP_PATH:
-      g_value_set_string(value, resolved ? uwar::scene::path_name(p.path) : s.path.c_str());
+      g_value_set_enum(value, uw_enum_value(path_get_type(), resolved ? uwar::scene::path_name(p.path) : s.path, 0));
       break;
     case PROP_PATH_DURATION: g_value_set_double(value, v.path_seconds); break;
     case PROP_TRAJECTORY_LOCATION: g_value_set_string(value, v.trajectory_location.c_str()); break;
@@ -222,7 +258,7 @@ static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *va
     case PROP_FOCAL_LENGTH: g_value_set_double(value, v.focal_px); break;
     case PROP_K1: g_value_set_double(value, v.k1); break;
     case PROP_K2: g_value_set_double(value, v.k2); break;
-    case PROP_WATER_TYPE: g_value_set_string(value, v.water_type.c_str()); break;
+    case PROP_WATER_TYPE: g_value_set_enum(value, uw_enum_value(water_type_get_type(), v.water_type, 0)); break;
     case PROP_TURBIDITY: g_value_set_double(value, v.turbidity); break;
     case PROP_DEPTH: g_value_set_double(value, v.depth); break;
     case PROP_NOISE: g_value_set_double(value, v.noise); break;
@@ -584,15 +620,19 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   auto dbl = [&](int id, const char *name, const char *blurb, double lo, double hi, double def) {
     g_object_class_install_property(gobject_class, id, g_param_spec_double(name, name, blurb, lo, hi, def, rw));
   };
+  auto enm = [&](int id, const char *name, const char *blurb, GType type, const std::string &def) {
+    g_object_class_install_property(gobject_class, id,
+        g_param_spec_enum(name, name, blurb, type, uw_enum_value(type, def, 0), rw));
+  };
   auto intp = [&](int id, const char *name, const char *blurb, int lo, int hi, int def) {
     g_object_class_install_property(gobject_class, id, g_param_spec_int(name, name, blurb, lo, hi, def, rw));
   };
-  str(PROP_ENVIRONMENT, "environment",
+  enm(PROP_ENVIRONMENT, "environment",
       "Recording site preset after the chapter's Table 2: env1, env2, env3, env4, or custom "
       "(water, depth, camera, frame size and rate, target and path; other properties override it)",
-      DEFAULT_ENVIRONMENT);
-  str(PROP_TARGET, "target", "Marker target preset: sheet (A4, 2x3 markers of 7 cm), baiae (3x3 of 19 cm), "
-      "single (one 15 cm marker); default: the environment's", "sheet");
+      environment_get_type(), DEFAULT_ENVIRONMENT);
+  enm(PROP_TARGET, "target", "Marker target preset: sheet (A4, 2x3 markers of 7 cm), baiae (3x3 of 19 cm), "
+      "single (one 15 cm marker); default: the environment's", target_get_type(), "sheet");
   str(PROP_DICTIONARY, "dictionary", "ArUco dictionary name (DICT_6X6_50, ...) or AprilTag family "
       "(tag36h11, tag25h9, tag16h5)", d.dictionary.c_str());
   dbl(PROP_MARKER_SIZE, "marker-size", "Marker side including its black border (m)", 0.005, 5, d.marker_size);
@@ -600,8 +640,8 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   intp(PROP_ROWS, "rows", "Rows of markers", 1, 20, d.rows);
   dbl(PROP_GAP, "gap", "Distance between neighbouring markers (m)", 0, 5, d.gap);
   intp(PROP_FIRST_ID, "first-id", "Id of the top-left marker; ids run row by row", 0, 100000, d.first_id);
-  str(PROP_PATH, "path", "Camera path: approach (far to near), orbit, handheld (shake and drift), "
-      "or file (trajectory-location)", "approach");
+  enm(PROP_PATH, "path", "Camera path: approach (far to near), orbit, handheld (shake and drift), "
+      "or file (trajectory-location); default: the environment's", path_get_type(), "approach");
   dbl(PROP_PATH_DURATION, "path-duration", "Seconds the path takes (default: the environment's video length)",
       0.1, 100000, d.path_seconds);
   str(PROP_TRAJECTORY_LOCATION, "trajectory-location", "CSV trajectory for path=file: lines "
@@ -611,8 +651,8 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   dbl(PROP_FOCAL_LENGTH, "focal-length", "Focal length in pixels (0: from fov)", 0, 100000, d.focal_px);
   dbl(PROP_K1, "k1", "Radial distortion k1 (OpenCV model)", -1, 1, d.k1);
   dbl(PROP_K2, "k2", "Radial distortion k2 (OpenCV model)", -1, 1, d.k2);
-  str(PROP_WATER_TYPE, "water-type", "Jerlov water type: I, IA, IB, II, III, 1C, 3C, 5C, 7C, 9C",
-      d.water_type.c_str());
+  enm(PROP_WATER_TYPE, "water-type", "Jerlov water type: I, IA, IB, II, III, 1C, 3C, 5C, 7C, 9C; "
+      "default: the environment's", water_type_get_type(), d.water_type);
   dbl(PROP_TURBIDITY, "turbidity", "Scale of the water's attenuation and scattering (0: clear)", 0, 10, d.turbidity);
   dbl(PROP_DEPTH, "depth", "Depth below the surface (m): sunlight loses red first", 0, 200, d.depth);
   dbl(PROP_NOISE, "noise", "Sensor noise scale (shot + read noise, 0: none)", 0, 10, d.noise);

@@ -366,7 +366,7 @@ TEST(AprilTagDetect, PropertiesHaveLibapriltagDefaults) {
   gdouble decimate = 0, sigma = 1, sharpening = 0;
   gint threads = 0, hamming = 0;
   gboolean refine = FALSE;
-  gchar *dict = nullptr;
+  gint dict = -1;
   g_object_get(e, "quad-decimate", &decimate, "quad-sigma", &sigma, "threads", &threads, "refine-edges", &refine,
                "decode-sharpening", &sharpening, "max-hamming", &hamming, "dictionary", &dict, nullptr);
   apriltag_detector_t *td = apriltag_detector_create();
@@ -376,9 +376,11 @@ TEST(AprilTagDetect, PropertiesHaveLibapriltagDefaults) {
   EXPECT_EQ((bool) refine, td->refine_edges);
   EXPECT_DOUBLE_EQ(sharpening, td->decode_sharpening);
   EXPECT_EQ(hamming, 2);  // apriltag_detector_add_family's
-  EXPECT_STREQ(dict, "DICT_6X6_50");
+  GEnumValue *dict_value = g_enum_get_value(G_ENUM_CLASS(g_type_class_peek(
+      G_PARAM_SPEC_VALUE_TYPE(g_object_class_find_property(G_OBJECT_GET_CLASS(e), "dictionary")))), dict);
+  ASSERT_NE(dict_value, nullptr);
+  EXPECT_STREQ(dict_value->value_nick, "DICT_6X6_50");
   apriltag_detector_destroy(td);
-  g_free(dict);
   gst_object_unref(e);
 }
 

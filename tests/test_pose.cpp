@@ -534,8 +534,11 @@ TEST(PoseCalibration, ElementRefusesToStartWithoutCalibration) {
   EXPECT_NE(missing.error.find("/nonexistent/cam.yml"), std::string::npos) << missing.error;
   auto bad_board = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose approximate-fov=60 board=baiea");
   EXPECT_NE(bad_board.error.find("baiea"), std::string::npos) << bad_board.error;
-  auto bad_dist = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose fx=500 fy=500 distortion=\"0.1,zz\"");
+  auto bad_dist = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose fx=500 fy=500 distortion=\"<0.1,zz>\"");
   EXPECT_NE(bad_dist.error.find("zz"), std::string::npos) << bad_dist.error;
+  auto long_dist = uwtest::run_on_image(frame, "BGR", kDetect +
+      " ! uwpose fx=500 fy=500 distortion=\"<0.1, 0.0, 0.0, 0.0, 0.0, 0.2>\"");
+  EXPECT_NE(long_dist.error.find("at most 5"), std::string::npos) << long_dist.error;
   auto no_board_file = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose fx=500 fy=500 board=file");
   EXPECT_NE(no_board_file.error.find("board-file"), std::string::npos) << no_board_file.error;
   // approximate-fov alone starts (with a warning) and gives poses.
@@ -726,8 +729,8 @@ TEST(Overlay, ObjModelAndItsErrors) {
   write_file(obj, "v 0 0 0\nv 1 0 0\nf 1 2 3\n");
   auto range = uwtest::run_on_image(in, "BGR", overlay_chain("model-location=" + obj));
   EXPECT_NE(range.error.find("line 3"), std::string::npos) << range.error;
-  auto bad_offset = uwtest::run_on_image(in, "BGR", overlay_chain("model-offset=1,2"));
-  EXPECT_NE(bad_offset.error.find("1,2"), std::string::npos) << bad_offset.error;
+  auto bad_offset = uwtest::run_on_image(in, "BGR", overlay_chain("model-offset=\"<1.0, 2.0>\""));
+  EXPECT_NE(bad_offset.error.find("model-offset must be three finite numbers"), std::string::npos) << bad_offset.error;
   std::remove(obj.c_str());
 }
 
