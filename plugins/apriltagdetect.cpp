@@ -17,6 +17,8 @@ enum {
 struct _UwAprilTagDetect {
   UwDetector parent;
   uwar::AprilTagParams *params; /* under the object lock; libapriltag's defaults */
+  int built_max_hamming;        /* streaming thread: the decode table's */
+  int built_threads;            /* streaming thread: the worker pool's */
 };
 
 #define UW_TYPE_APRILTAG_DETECT (uw_apriltag_detect_get_type())
@@ -82,6 +84,8 @@ static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base
   try {
     auto fam = uwar::AprilTagFamily::resolve(common.dictionary, common.dictionary_file, family);
     auto *det = new uwar::AprilTagDetector(std::move(fam), params);
+    self->built_max_hamming = params.max_hamming;
+    self->built_threads = params.threads;
     if (det->hamming() < params.max_hamming)
       GST_INFO_OBJECT(self, "family %s corrects at most %d bits (max-hamming %d)",
                       family->c_str(), det->hamming(), params.max_hamming);
@@ -92,12 +96,29 @@ static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base
   }
 }
 
+/* Everything but max-hamming (the decode table) changes in place: a rebuild per change
+ * made a new libapriltag worker pool each time, which crashed (issue 20). */
+static gboolean uw_apriltag_detect_update(UwDetector *base, uwar::MarkerDetector *algorithm) {
+  UwAprilTagDetect *self = UW_APRILTAG_DETECT(base);
+  auto *det = dynamic_cast<uwar::AprilTagDetector *>(algorithm);
+  GST_OBJECT_LOCK(self);
+  const uwar::AprilTagParams params = *self->params;
+  GST_OBJECT_UNLOCK(self);
+  if (!det || params.max_hamming != self->built_max_hamming) return FALSE;
+  if (params.threads != self->built_threads)
+    GST_INFO_OBJECT(self, "threads %d takes effect at the next start (now %d)", params.threads,
+                    self->built_threads);
+  det->update(params);
+  return TRUE;
+}
+
 static void uw_apriltag_detect_class_init(UwAprilTagDetectClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   gobject_class->set_property = uw_apriltag_detect_set_property;
   gobject_class->get_property = uw_apriltag_detect_get_property;
   gobject_class->finalize = uw_apriltag_detect_finalize;
   UW_DETECTOR_CLASS(klass)->create_detector = uw_apriltag_detect_create_detector;
+  UW_DETECTOR_CLASS(klass)->update_detector = uw_apriltag_detect_update;
   GST_DEBUG_CATEGORY_INIT(uw_apriltag_detect_debug, "apriltagdetect", 0, "uwar AprilTag detector");
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
@@ -113,7 +134,9 @@ static void uw_apriltag_detect_class_init(UwAprilTagDetectClass *klass) {
           "Gaussian blur sigma (pixels) of the image quads are searched on; negative values "
           "sharpen, 0 leaves it as it is", -10.0, 10.0, d.quad_sigma, rw));
   g_object_class_install_property(gobject_class, PROP_THREADS,
-      g_param_spec_int("threads", "Threads", "Worker threads of libapriltag", 1, 64, d.threads, rw));
+      g_param_spec_int("threads", "Threads", "Worker threads of libapriltag; read at start (a new "
+          "count while PLAYING would need a new libapriltag worker pool, which can crash)", 1, 64, d.threads,
+          (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY)));
   g_object_class_install_property(gobject_class, PROP_REFINE_EDGES,
       g_param_spec_boolean("refine-edges", "Refine edges",
           "Snap the quad edges to the strongest gradients of the full-resolution image",

@@ -27,6 +27,7 @@ struct State {
   std::unique_ptr<uwar::MarkerDetector> detector;
   std::string family;
   GQuark family_quark = 0;
+  UwDetectorSettings built;  /* the common settings the detector was built with */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -190,6 +191,10 @@ static gboolean ensure_detector(UwDetector *self) {
   if (!changed) return TRUE;
 
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
+  if (p->state.detector && klass->update_detector && common.dictionary == p->state.built.dictionary &&
+      common.dictionary_file == p->state.built.dictionary_file &&
+      klass->update_detector(self, p->state.detector.get()))
+    return TRUE;
   std::string family, error;
   uwar::MarkerDetector *d = nullptr;
   if (!common.dictionary_file.empty() &&
@@ -215,6 +220,7 @@ static gboolean ensure_detector(UwDetector *self) {
     return FALSE;
   }
   p->state.detector.reset(d);
+  p->state.built = common;
   p->state.family = family;
   p->state.family_quark = g_quark_from_string(family.c_str());
   GST_INFO_OBJECT(self, "detector ready, family %s", family.c_str());

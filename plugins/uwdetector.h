@@ -42,6 +42,10 @@ struct _UwDetectorClass {
   /* Optional: FALSE, with *error saying why, when @algorithm (just built) cannot run on
    * width x height frames. Called at caps and after every rebuild; the base posts
    * RESOURCE/SETTINGS and refuses the caps (or fails the stream). */
+  /* Optional: apply changed subclass settings to @algorithm in place (no rebuild) and
+   * return TRUE, or FALSE when it must be rebuilt. Called instead of create_detector when
+   * only the subclass's own settings changed (streaming thread). */
+  gboolean (*update_detector)(UwDetector *self, uwar::MarkerDetector *algorithm);
   gboolean (*check_frame_size)(UwDetector *self, uwar::MarkerDetector *algorithm, int width,
                                int height, std::string *error);
 };

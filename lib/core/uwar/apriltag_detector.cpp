@@ -196,12 +196,17 @@ AprilTagDetector::AprilTagDetector(std::unique_ptr<AprilTagFamily> family,
     : family_(std::move(family)) {
   hamming_ = std::min(std::max(params.max_hamming, 0), family_->hamming_limit());
   td_ = apriltag_detector_create();
+  apriltag_detector_add_family_bits(td_, family_->get(), hamming_);
+  td_->nthreads = std::max(params.threads, 1);
+  update(params);
+}
+
+void AprilTagDetector::update(const AprilTagParams &params) {
   td_->quad_decimate = std::max(params.quad_decimate, 1.0f);
   td_->quad_sigma = params.quad_sigma;
-  td_->nthreads = std::max(params.threads, 1);
   td_->refine_edges = params.refine_edges;
   td_->decode_sharpening = params.decode_sharpening;
-  apriltag_detector_add_family_bits(td_, family_->get(), hamming_);
+  /* threads is kept: a new count would make libapriltag start a new pool (see the .hpp). */
 }
 
 AprilTagDetector::~AprilTagDetector() {

@@ -98,6 +98,14 @@ class AprilTagDetector final : public MarkerDetector {
   // confidence = libapriltag's decision margin.
   void detect(const cv::Mat &gray, Markers &out) override;
 
+  // Takes new quad-decimate, quad-sigma, refine-edges and decode-sharpening for the next
+  // detect, in place: no new decode table, no new libapriltag detector and worker pool.
+  // A rebuild per change made a new pool per change, and libapriltag 3.3's new pools can
+  // crash in their first runs (issue 20: a segfault within seconds of quad-sigma set every
+  // 1 ms at 4 threads; toggling threads 2 of 3 runs). `threads` is not taken here: a new
+  // thread count needs a new pool, so it applies when the detector is next built (start).
+  void update(const AprilTagParams &params);
+
   const AprilTagFamily &family() const { return *family_; }
   int hamming() const { return hamming_; }  // bits corrected at most, after the caps
 
