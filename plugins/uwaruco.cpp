@@ -127,7 +127,7 @@ static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
 
 /* Flush, new stream, restart: the next frame is searched without last frame's mask. */
 static void uw_uwaruco_reset(UwDetector *base) {
-  if (auto *d = dynamic_cast<uwar::UwArucoDetector *>(uw_detector_get_algorithm(base))) d->reset();
+  if (uwar::MarkerDetector *d = uw_detector_get_algorithm(base)) d->reset();
 }
 
 static void uw_uwaruco_class_init(UwUwArucoClass *klass) {

@@ -256,6 +256,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
     }
     um.hamming = m.hamming;
     um.confidence = m.confidence;
+    um.flags = m.flags; /* uwar::MarkerFlag and UwMarkerFlags share their bits */
     uw_marker_meta_add_marker(meta, &um);
   }
   if (roi_meta) add_roi_metas(buf, meta, st.family.c_str());

@@ -92,7 +92,7 @@ class UwArucoDetector final : public MarkerDetector {
 
   // Forgets the previous frame's markers: the next frame is searched without a mask
   // (unless fixed thresholds are set).
-  void reset();
+  void reset() override;
 
   const UwArucoFeedback &feedback() const { return next_; }
   const UwArucoParams &parameters() const { return params_; }

@@ -418,6 +418,12 @@ uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
       gst_structure_set (ms, "reprojection-error", G_TYPE_DOUBLE, mk->reprojection_error,
           "board", G_TYPE_INT, mk->board_id, NULL);
     }
+    if (mk->flags & UW_MARKER_FLAG_TRACKED)
+      gst_structure_set (ms, "tracked", G_TYPE_BOOLEAN, TRUE, NULL);
+    if (mk->flags & UW_MARKER_FLAG_RECOVERED)
+      gst_structure_set (ms, "recovered", G_TYPE_BOOLEAN, TRUE, NULL);
+    if (mk->flags & UW_MARKER_FLAG_OCCLUDED)
+      gst_structure_set (ms, "occluded", G_TYPE_BOOLEAN, TRUE, NULL);
     if (meta->flags & UW_MARKER_META_FLAG_TRUTH)
       gst_structure_set (ms, "visible-fraction", G_TYPE_DOUBLE, (gdouble) mk->visible_fraction,
           "distance", G_TYPE_DOUBLE, (gdouble) mk->distance, NULL);

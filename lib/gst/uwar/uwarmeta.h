@@ -20,6 +20,15 @@ typedef enum {
   UW_MARKER_META_FLAG_TRUTH = 1 << 0, /* ground truth, not a detection */
 } UwMarkerMetaFlags;
 
+/* How a marker came to be reported (UwMarker.flags). */
+typedef enum {
+  UW_MARKER_FLAG_NONE = 0,
+  UW_MARKER_FLAG_TRACKED = 1 << 0,   /* not detected in this frame: carried by a tracker */
+  UW_MARKER_FLAG_RECOVERED = 1 << 1, /* decoded by a second look (board-aware recovery, a
+                                        retry on a predicted or rejected quad) */
+  UW_MARKER_FLAG_OCCLUDED = 1 << 2,  /* truth: partly hidden by something in front of it */
+} UwMarkerFlags;
+
 /* One marker. */
 typedef struct {
   gint id;
@@ -37,6 +46,7 @@ typedef struct {
    * frame and not hidden by particles, and its distance from the camera in metres. */
   gfloat visible_fraction;
   gfloat distance;
+  guint flags;          /* UwMarkerFlags */
 } UwMarker;
 
 /* Pose of one board (several markers carrying one object), filled by uwpose. */
