@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/aruco_detector.hpp"
 #include "uwar/uwarmeta.h"
 
 using uwtest::Found;
@@ -472,4 +473,38 @@ TEST(Aruco3Detect, FindsTheLargerMarkers) {
     ASSERT_TRUE(by_id.count(f.id)) << "false marker " << f.id;
     EXPECT_LE(max_corner_error(f.corners, by_id[f.id]->corners), tol);
   }
+}
+
+// Issue 20: aruco3detect refuses, at caps, the settings OpenCV 4.6's ARUco3 fails on (its
+// pyramid lacks the level it reads): the prediction must never let through a frame size
+// detectMarkers throws on, and refuses only what OpenCV throws on.
+TEST(Aruco3FrameCheck, RefusesExactlyTheSizesOpenCvThrowsOn) {
+  int refused = 0, checked = 0;
+  for (const cv::Size size : {cv::Size(24, 24), cv::Size(64, 48), cv::Size(320, 240), cv::Size(640, 480),
+                              cv::Size(1920, 1080), cv::Size(1080, 1920), cv::Size(4000, 30)}) {
+    const cv::Mat gray(size, CV_8UC1, cv::Scalar(128));
+    for (int canonical : {8, 16, 32, 64, 128, 256, 512, 1024}) {
+      for (float ratio : {0.f, 0.02f, 0.05f, 0.2f, 1.f}) {
+        const cv::aruco::DetectorParameters p = uwar::aruco3_parameters(ratio, canonical);
+        const std::string problem = uwar::aruco3_frame_problem(p, size.width, size.height);
+        auto params = cv::makePtr<cv::aruco::DetectorParameters>(p);
+        std::vector<std::vector<cv::Point2f>> corners, rejected;
+        std::vector<int> ids;
+        bool threw = false;
+        try {
+          cv::aruco::detectMarkers(gray, cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), corners, ids,
+                                   params, rejected);
+        } catch (const cv::Exception &) {
+          threw = true;
+        }
+        EXPECT_EQ(threw, !problem.empty()) << size << " canonical " << canonical << " ratio " << ratio << ": "
+                                           << problem;
+        refused += !problem.empty();
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(refused, 0);
+  EXPECT_LT(refused, checked);
+  std::cout << "ARUco3 frame check: " << refused << " of " << checked << " settings x sizes refused\n";
 }

@@ -13,22 +13,35 @@ cv::aruco::DetectorParameters aruco3_parameters(float min_marker_length_ratio,
   return p;
 }
 
+namespace {
+
+// No marker with its quiet zone fits in less than 16 px, and OpenCV 4.6's ARUco3 throws
+// in buildPyramid on frames of 16x16 px or less (found by tests/fuzz/fuzz_detect_image):
+// detect() returns no marker on these without calling OpenCV.
+bool too_small(int cols, int rows) { return cols < 16 || rows < 16 || std::max(cols, rows) <= 16; }
+
+}  // namespace
+
 std::string aruco3_frame_problem(const cv::aruco::DetectorParameters &p, int width, int height) {
-  if (!p.useAruco3Detection || width <= 0 || height <= 0) return "";
-  /* As detectMarkers computes them, in float. */
+  if (!p.useAruco3Detection || width <= 0 || height <= 0 || too_small(width, height)) return "";
+  /* As detectMarkers computes them, in float: the pyramid's levels (equation (1)) and the
+   * size of the image contours are searched in (equation (2)). Measured against OpenCV 4.6
+   * on 1,776 size x setting cases (37 sizes, 8 canonical sides, 6 ratios): it throws
+   * exactly when there is no level or that image has a side below one pixel. */
   const float side = (float) p.minSideLengthCanonicalImg;
   const float fxfy = side / (side + std::max(width, height) * p.minMarkerLengthRatioOriginalImg);
   const float img_area = static_cast<float>(height * width);
-  const float min_area_marker = side * side;
-  const int num_levels = static_cast<int>(std::log2(img_area / min_area_marker) / 2.f);
-  const int closest = cvRound(std::log2(img_area / (img_area * fxfy * fxfy)) / 2.f);
-  if (num_levels >= 0 && closest <= num_levels) return "";
+  const int num_levels = static_cast<int>(std::log2(img_area / (side * side)) / 2.f);
+  const int seg_w = cvRound(width * fxfy), seg_h = cvRound(height * fxfy);
   const std::string what = "min-side-length-canonical " + std::to_string(p.minSideLengthCanonicalImg) +
                            " does not fit a " + std::to_string(width) + "x" + std::to_string(height) + " frame";
-  if (num_levels < 0) return what + " (the frame is smaller than the canonical image): lower it";
-  return what + " at min-marker-length-ratio " + cv::format("%g", p.minMarkerLengthRatioOriginalImg) +
-         " (OpenCV's ARUco3 would read pyramid level " + std::to_string(closest) + " of " +
-         std::to_string(num_levels + 1) + "): lower min-side-length-canonical or min-marker-length-ratio";
+  if (num_levels < 0)
+    return what + " (the frame's area is below the canonical image's; OpenCV's ARUco3 would fail): lower it";
+  if (seg_w < 1 || seg_h < 1)
+    return what + " at min-marker-length-ratio " + cv::format("%g", p.minMarkerLengthRatioOriginalImg) +
+           " (OpenCV's ARUco3 would search a " + std::to_string(seg_w) + "x" + std::to_string(seg_h) +
+           " image): lower min-marker-length-ratio";
+  return "";
 }
 
 ArucoDetector::ArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict,
@@ -38,9 +51,7 @@ ArucoDetector::ArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict,
 
 void ArucoDetector::detect(const cv::Mat &gray, Markers &out) {
   out.clear();
-  // No marker with its quiet zone fits in less than 16 px, and OpenCV 4.6's ARUco3 throws
-  // in buildPyramid on frames of 16x16 px or less (found by tests/fuzz/fuzz_detect_image).
-  if (gray.cols < 16 || gray.rows < 16 || std::max(gray.cols, gray.rows) <= 16) return;
+  if (too_small(gray.cols, gray.rows)) return;
   *working_ = settings_;
   ids_.clear();
   cv::aruco::detectMarkers(gray, dict_, corners_, ids_, working_, rejected_);

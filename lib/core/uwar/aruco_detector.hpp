@@ -17,8 +17,9 @@ cv::aruco::DetectorParameters aruco3_parameters(float min_marker_length_ratio = 
                                                 int min_side_length_canonical = 32);
 
 // Why OpenCV 4.6's ARUco3 mode cannot run on a width x height frame with these parameters
-// (its image pyramid would lack the level it then reads: an assertion in getMatRef), or ""
-// when it can, and always "" without useAruco3Detection. The same arithmetic as
+// (no pyramid level, or a contour-search image of no pixel: an assertion), or ""
+// when it can, and always "" without useAruco3Detection and on frames ArucoDetector skips
+// (shorter than 16 px: no marker, OpenCV not called). The same arithmetic as
 // cv::aruco::detectMarkers (equations (1) and (2) of Romero-Ramirez et al. 2018).
 std::string aruco3_frame_problem(const cv::aruco::DetectorParameters &p, int width, int height);
 
