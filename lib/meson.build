@@ -22,6 +22,7 @@ uwar_core_sources = files(
   'core/uwar/contours.cpp',
   'core/uwar/alloc_free.cpp',
   'core/uwar/marker_bits.cpp',
+  'core/uwar/id_set.cpp',
   'core/uwar/aruco_detector.cpp',
   'core/uwar/scene/scene.cpp',
   'core/uwar/uwaruco_detector.cpp',
@@ -63,9 +64,10 @@ uwar_core_dep = declare_dependency(link_with : uwar_core,
 
 # uwar-meta: the public GStreamer metadata (C API), installed with a pkg-config file.
 uwar_meta_inc = include_directories('gst')
+libm_dep = meson.get_compiler('c').find_library('m', required : false)
 uwar_meta = library('uwarmeta-' + gst_api, 'gst/uwar/uwarmeta.c',
   include_directories : uwar_meta_inc,
-  dependencies : [gst_dep, gstvideo_dep],
+  dependencies : [gst_dep, gstvideo_dep, libm_dep],
   version : '0.1.0', install : true)
 install_headers('gst/uwar/uwarmeta.h', subdir : 'uwar-' + gst_api + '/uwar')
 uwar_meta_dep = declare_dependency(link_with : uwar_meta,

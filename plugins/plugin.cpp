@@ -34,4 +34,4 @@ static gboolean plugin_init(GstPlugin *plugin) {
 
 GST_PLUGIN_DEFINE(GST_VERSION_MAJOR, GST_VERSION_MINOR, uwar,
     "Marker-based augmented reality under water: enhancers, detectors, pose, overlay, scoring",
-    plugin_init, "0.1.0", "LGPL", "uwar", "https://example.invalid/uwar")
+    plugin_init, "0.1.0", "LGPL", "uwar", "uwar")

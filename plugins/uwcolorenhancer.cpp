@@ -1,5 +1,7 @@
 #include "uwcolorenhancer.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include "uwar/enhance/yuv420.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
@@ -7,7 +9,8 @@
 GST_DEBUG_CATEGORY_STATIC(uw_color_enhancer_debug);
 #define GST_CAT_DEFAULT uw_color_enhancer_debug
 
-#define UW_COLOR_ENHANCER_FORMATS UW_PACKED_RGB_FORMATS ", I420, NV12"
+/* Every format the detectors take, so decode -> enhance -> detect needs no videoconvert. */
+#define UW_COLOR_ENHANCER_FORMATS UW_PACKED_RGB_FORMATS ", " UW_LUMA_FORMATS
 
 namespace {
 
@@ -75,13 +78,31 @@ static gboolean run_packed(UwColorEnhancer *self, State &st, GstVideoFrame *fram
 static uwar::enhance::Yuv420Views yuv_views(GstVideoFrame *frame) {
   uwar::enhance::Yuv420Views v;
   v.y = uw_plane_view(frame, 0);
-  if (GST_VIDEO_FRAME_FORMAT(frame) == GST_VIDEO_FORMAT_NV12) {
-    v.uv = uw_plane_view(frame, 1);
-  } else {
-    v.u = uw_plane_view(frame, 1);
-    v.v = uw_plane_view(frame, 2);
+  switch (GST_VIDEO_FRAME_FORMAT(frame)) {
+    case GST_VIDEO_FORMAT_NV12: case GST_VIDEO_FORMAT_NV21:
+      v.uv = uw_plane_view(frame, 1);
+      v.v_first = GST_VIDEO_FRAME_FORMAT(frame) == GST_VIDEO_FORMAT_NV21;
+      break;
+    case GST_VIDEO_FORMAT_YV12:  /* V is plane 1 */
+      v.v = uw_plane_view(frame, 1);
+      v.u = uw_plane_view(frame, 2);
+      break;
+    default:
+      v.u = uw_plane_view(frame, 1);
+      v.v = uw_plane_view(frame, 2);
+      break;
   }
   return v;
+}
+
+/* GRAY8: the algorithm runs on the grey image as RGB with R = G = B (its colour maths then
+ * reduces to what it does to brightness), and the result's BT.601 luma is written back. */
+static gboolean run_gray(UwColorEnhancer *self, State &st, GstVideoFrame *frame, std::string *error) {
+  cv::Mat gray = uw_plane_view(frame, 0);
+  cv::cvtColor(gray, st.rgb_scratch, cv::COLOR_GRAY2RGB);
+  if (!UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, st.rgb_scratch, st.layout, error)) return FALSE;
+  cv::cvtColor(st.rgb_scratch, gray, cv::COLOR_RGB2GRAY);  /* same size and type: into the frame */
+  return TRUE;
 }
 
 static gboolean run_yuv420(UwColorEnhancer *self, State &st, GstVideoFrame *frame, std::string *error) {
@@ -126,7 +147,14 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
     st.run = run_packed;
     return TRUE;
   }
-  if (st.format != GST_VIDEO_FORMAT_I420 && st.format != GST_VIDEO_FORMAT_NV12) {
+  const bool yuv420 = st.format == GST_VIDEO_FORMAT_I420 || st.format == GST_VIDEO_FORMAT_YV12 ||
+                      st.format == GST_VIDEO_FORMAT_NV12 || st.format == GST_VIDEO_FORMAT_NV21;
+  if (st.format == GST_VIDEO_FORMAT_GRAY8) {
+    st.layout = uwar::PackedLayout{3, 0, 1, 2};
+    st.run = run_gray;
+    return TRUE;
+  }
+  if (!yuv420 && st.format != GST_VIDEO_FORMAT_Y42B && st.format != GST_VIDEO_FORMAT_Y444) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL),
                       ("unsupported format %s", gst_video_format_to_string(st.format)));
     return FALSE;
@@ -140,11 +168,11 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
   st.rgb_info.par_d = in_info->par_d;
   st.rgb_info.interlace_mode = in_info->interlace_mode;
   st.layout = uwar::PackedLayout{3, 0, 1, 2};
-  if (uwar::enhance::Yuv420Rgb::supported(GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) {
+  if (yuv420 && uwar::enhance::Yuv420Rgb::supported(GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) {
     st.run = run_yuv420;
     return TRUE;
   }
-  /* Odd sizes: GstVideoConverter, told to read the frame as BT.601 limited range like
+  /* Y42B, Y444 and odd-sized 4:2:0 (OpenCV converts neither): GstVideoConverter, told to read the frame as BT.601 limited range like
    * the OpenCV path, so both give the same RGB; the caps are not changed. */
   GstVideoInfo yuv_info = *in_info;
   yuv_info.colorimetry.matrix = GST_VIDEO_COLOR_MATRIX_BT601;

@@ -1,11 +1,13 @@
 /* UwColorEnhancer: the base class of the colour enhancers (uwwb, uwmbwb, uwfusion, uwbcp).
  *
- * Caps: the packed RGB formats (UW_PACKED_RGB_FORMATS) worked on in place, and I420
- * and NV12, converted into a packed RGB scratch frame and back, so "decodebin ! uwwb !
- * arucodetect" needs no videoconvert: at even sizes with OpenCV's SIMD cvtColor
+ * Caps: every format the detectors take. The packed RGB formats (UW_PACKED_RGB_FORMATS)
+ * are worked on in place; the YUV formats (I420, YV12, NV12, NV21, Y42B, Y444) are
+ * converted into a packed RGB scratch frame and back, so "decodebin ! uwwb ! arucodetect"
+ * needs no videoconvert: 4:2:0 at even sizes with OpenCV's SIMD cvtColor
  * (uwar::enhance::Yuv420Rgb, in place on the frame when its planes are laid out as
- * OpenCV's I420), at odd sizes with GstVideoConverter (one thread); both read the
- * Y'CbCr as BT.601 limited range, whatever the caps' colorimetry. Same caps in and
+ * OpenCV's I420), 4:2:2, 4:4:4 and odd-sized 4:2:0 with GstVideoConverter (one thread);
+ * both read the Y'CbCr as BT.601 limited range, whatever the caps' colorimetry. GRAY8 is
+ * processed as RGB with R = G = B and its luma written back. Same caps in and
  * out, in place: metas on the buffer (marker truth, timing, ...) stay on it.
  *
  * A subclass supplies:

@@ -1,9 +1,11 @@
 #include "uwdetector.h"
 
+#include <algorithm>
 #include <exception>
 
 #include <gst/video/gstvideometa.h>
 
+#include "uwar/id_set.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -12,7 +14,7 @@ GST_DEBUG_CATEGORY_STATIC(uw_detector_debug);
 
 #define DEFAULT_DICTIONARY "DICT_6X6_50"
 
-enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META };
+enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META, PROP_IDS };
 
 namespace {
 
@@ -21,6 +23,8 @@ struct Settings {
   bool post_messages = false;
   bool roi_meta = false;
   bool changed = true;  /* the algorithm must be (re)built before the next frame */
+  std::string ids;      /* id filter text, "" = every id */
+  bool ids_changed = true;
 };
 
 struct State {
@@ -30,6 +34,7 @@ struct State {
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
+  uwar::IdSet ids;  /* parsed from settings.ids */
   /* Index of the next buffer to arrive and of the one being detected: counted before the
    * base class's QoS check, so a dropped late frame keeps its number (truth files and
    * scoring match frames by it). */
@@ -102,6 +107,12 @@ static void uw_detector_set_property(GObject *object, guint prop_id, const GValu
     }
     case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
     case PROP_ROI_META: s.roi_meta = g_value_get_boolean(value); break;
+    case PROP_IDS: {
+      const gchar *v = g_value_get_string(value);
+      s.ids = v ? v : "";
+      s.ids_changed = true;
+      break;
+    }
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -117,6 +128,7 @@ static void uw_detector_get_property(GObject *object, guint prop_id, GValue *val
     case PROP_DICTIONARY_FILE: g_value_set_string(value, s.common.dictionary_file.c_str()); break;
     case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
     case PROP_ROI_META: g_value_set_boolean(value, s.roi_meta); break;
+    case PROP_IDS: g_value_set_string(value, s.ids.c_str()); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -154,6 +166,26 @@ static gboolean ensure_detector(UwDetector *self) {
   return TRUE;
 }
 
+/* Parses the id filter when it changed. Posts the error and returns FALSE when the text
+ * is malformed (at start, or on the next frame when set while playing). */
+static gboolean ensure_ids(UwDetector *self) {
+  Private *p = priv_of(self);
+  GST_OBJECT_LOCK(self);
+  const bool changed = p->settings.ids_changed;
+  const std::string text = p->settings.ids;
+  p->settings.ids_changed = false;
+  GST_OBJECT_UNLOCK(self);
+  if (!changed) return TRUE;
+  try {
+    p->state.ids = uwar::IdSet::parse(text);
+  } catch (const uwar::Error &e) {
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()),
+                      ("%s: property 'ids'", GST_OBJECT_NAME(self)));
+    return FALSE;
+  }
+  return TRUE;
+}
+
 static void reset_stream_state(UwDetector *self) {
   priv_of(self)->state.next_frame = 0;
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
@@ -165,8 +197,11 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
   GstElementFactory *factory = gst_element_get_factory(GST_ELEMENT(self));
   priv_of(self)->factory_name = factory ? GST_OBJECT_NAME(factory) : G_OBJECT_TYPE_NAME(self);
   uw_detector_settings_changed(self);
+  GST_OBJECT_LOCK(self);
+  priv_of(self)->settings.ids_changed = true;
+  GST_OBJECT_UNLOCK(self);
   reset_stream_state(self);
-  return ensure_detector(self);
+  return ensure_ids(self) && ensure_detector(self);
 }
 
 static gboolean uw_detector_stop(GstBaseTransform *trans) {
@@ -196,7 +231,14 @@ static gboolean uw_detector_sink_event(GstBaseTransform *trans, GstEvent *event)
   return GST_BASE_TRANSFORM_CLASS(uw_detector_parent_class)->sink_event(trans, event);
 }
 
+/* One ROI meta per marker, with the whole detection as its "uw-marker" param. ROI ids are
+ * unique on the buffer: numbered on from the highest one already there (another detector
+ * upstream may have added some). */
 static void add_roi_metas(GstBuffer *buf, const UwMarkerMeta *meta, const char *family) {
+  gint next_id = 0;
+  gpointer iter = NULL;
+  while (GstMeta *m = gst_buffer_iterate_meta_filtered(buf, &iter, GST_VIDEO_REGION_OF_INTEREST_META_API_TYPE))
+    next_id = MAX(next_id, ((GstVideoRegionOfInterestMeta *) m)->id + 1);
   for (guint i = 0; i < meta->markers->len; i++) {
     const UwMarker *m = &g_array_index(meta->markers, UwMarker, i);
     float x0 = m->corners[0], x1 = m->corners[0], y0 = m->corners[1], y1 = m->corners[1];
@@ -208,7 +250,21 @@ static void add_roi_metas(GstBuffer *buf, const UwMarkerMeta *meta, const char *
     y0 = CLAMP(y0, 0.f, (float) meta->height); y1 = CLAMP(y1, 0.f, (float) meta->height);
     GstVideoRegionOfInterestMeta *roi = gst_buffer_add_video_region_of_interest_meta(
         buf, family, (guint) x0, (guint) y0, (guint) (x1 - x0 + 1), (guint) (y1 - y0 + 1));
-    roi->id = m->id;
+    roi->id = next_id++;
+    roi->parent_id = -1;
+    GValue corners = G_VALUE_INIT, v = G_VALUE_INIT;
+    gst_value_array_init(&corners, 8);
+    g_value_init(&v, G_TYPE_DOUBLE);
+    for (int k = 0; k < 8; k++) {
+      g_value_set_double(&v, m->corners[k]);
+      gst_value_array_append_value(&corners, &v);
+    }
+    g_value_unset(&v);
+    GstStructure *s = gst_structure_new("uw-marker", "family", G_TYPE_STRING, family, "id", G_TYPE_INT, m->id,
+                                        "confidence", G_TYPE_DOUBLE, (gdouble) m->confidence,
+                                        "hamming", G_TYPE_INT, m->hamming, NULL);
+    gst_structure_take_value(s, "corners", &corners);
+    gst_video_region_of_interest_meta_add_param(roi, s);
   }
 }
 
@@ -223,7 +279,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   State &st = p->state;
   const guint64 t0 = uw_now_us();
 
-  if (!ensure_detector(self)) return GST_FLOW_ERROR;
+  if (!ensure_detector(self) || !ensure_ids(self)) return GST_FLOW_ERROR;
   GST_OBJECT_LOCK(self);
   const bool post_messages = p->settings.post_messages, roi_meta = p->settings.roi_meta;
   GST_OBJECT_UNLOCK(self);
@@ -242,6 +298,11 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
     return GST_FLOW_ERROR;
   }
   gst_video_frame_unmap(&frame);
+  /* The id filter: what it drops reaches neither the meta nor the message nor the quads event. */
+  if (!st.ids.all())
+    st.markers.erase(std::remove_if(st.markers.begin(), st.markers.end(),
+                                    [&](const uwar::Marker &m) { return !st.ids.contains(m.id); }),
+                     st.markers.end());
 
   UwMarkerMeta *meta = uw_buffer_add_marker_meta(buf, p->factory_name.c_str(), GST_VIDEO_INFO_WIDTH(&st.info), GST_VIDEO_INFO_HEIGHT(&st.info));
   meta->frame = st.frame;
@@ -300,8 +361,15 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
           FALSE, rw));
   g_object_class_install_property(gobject_class, PROP_ROI_META,
       g_param_spec_boolean("roi-meta", "ROI meta",
-          "Also attach a GstVideoRegionOfInterestMeta per marker (for encoders that act on ROIs)",
+          "Also attach a GstVideoRegionOfInterestMeta per marker (for encoders that act on ROIs); each "
+          "carries a 'uw-marker' param (family, id, confidence, hamming, corners); ROI ids are unique per frame",
           FALSE, rw));
+  g_object_class_install_property(gobject_class, PROP_IDS,
+      g_param_spec_string("ids", "Ids",
+          "Keep only these marker ids, e.g. '0-8,21' (ids and inclusive ranges, comma-separated); "
+          "others are dropped before the meta, the message and the upstream quads event. Empty = every id. "
+          "Checked when the element starts",
+          "", rw));
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 

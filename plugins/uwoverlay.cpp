@@ -3,8 +3,9 @@
  * (a Wavefront OBJ file or the built-in villa) at a board's or a marker's pose, filled and
  * shaded, painted far to near. Optional: the truth corners and a status line. The camera
  * comes from the marker meta (uwpose records it), so no calibration is needed here.
- * Draws on packed RGB directly and on the Y and chroma planes of I420/YV12/NV12/NV21
- * (no conversion, no copy). Algorithms: uwar::Canvas, uwar::SceneDrawer (lib/core/uwar/pose). */
+ * Draws on packed RGB directly and on the Y and chroma planes of I420/YV12/NV12/NV21/
+ * Y42B/Y444 and on GRAY8's luma (no conversion, no copy). Text grows with the frame
+ * height (its 720p size up to 720 lines, proportionally above). Algorithms: uwar::Canvas, uwar::SceneDrawer (lib/core/uwar/pose). */
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -24,7 +25,8 @@ GST_DEBUG_CATEGORY_STATIC(uw_overlay_debug);
 #define UW_TYPE_OVERLAY (uw_overlay_get_type())
 G_DECLARE_FINAL_TYPE(UwOverlay, uw_overlay, UW, OVERLAY, GstVideoFilter)
 
-#define OVERLAY_FORMATS "{ I420, YV12, NV12, NV21, BGR, RGB, BGRx, RGBx, xRGB, xBGR, BGRA, RGBA, ARGB, ABGR }"
+/* Every format the detectors take (UW_LUMA_FORMATS, UW_PACKED_RGB_FORMATS), and ARGB/ABGR. */
+#define OVERLAY_FORMATS "{ " UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS ", ARGB, ABGR }"
 
 namespace {
 
@@ -196,8 +198,11 @@ static gboolean setup_canvas(uwar::Canvas &canvas, GstVideoFrame *frame) {
   const cv::Mat y = uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 0)), w, h,
                                      GST_VIDEO_FRAME_PLANE_STRIDE(frame, 0));
   switch (fmt) {
-    case GST_VIDEO_FORMAT_I420: case GST_VIDEO_FORMAT_YV12:
-      canvas.set_yuv420(y, comp_view(GST_VIDEO_COMP_U, 1), comp_view(GST_VIDEO_COMP_V, 1));
+    case GST_VIDEO_FORMAT_I420: case GST_VIDEO_FORMAT_YV12: case GST_VIDEO_FORMAT_Y42B: case GST_VIDEO_FORMAT_Y444:
+      canvas.set_planar(y, comp_view(GST_VIDEO_COMP_U, 1), comp_view(GST_VIDEO_COMP_V, 1));
+      return TRUE;
+    case GST_VIDEO_FORMAT_GRAY8:
+      canvas.set_gray(y);
       return TRUE;
     case GST_VIDEO_FORMAT_NV12: case GST_VIDEO_FORMAT_NV21: {
       const cv::Mat uv = uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 1)),
@@ -232,6 +237,10 @@ static double auto_axis_length(const UwMarker *m, const uwar::Calibration &camer
   return 0.5 * side * m->tvec[2] / camera.fx();
 }
 
+/* Text and marks grow with the frame: their 720p size up to 720 lines, proportionally above
+ * (readable on 1440p and 4K output). */
+static double text_factor(int height) { return std::max(1.0, height / 720.0); }
+
 static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwOverlay *self = UW_OVERLAY(filter);
   State &st = *self->state;
@@ -259,6 +268,9 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
         gst_video_format_to_string(GST_VIDEO_FRAME_FORMAT(frame))), (NULL));
     return GST_FLOW_ERROR;
   }
+  const double tf = text_factor(canvas.height());
+  const int text_thickness = std::max(1, (int) std::lround(tf));
+  const float tfp = (float) tf;
   /* Corners refer to meta->width x height; follow a scaled frame. */
   auto scale_of = [&](const UwMarkerMeta *m, double *sx, double *sy) {
     *sx = m->width > 0 ? (double) canvas.width() / m->width : 1.0;
@@ -288,10 +300,11 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
       if (show_outlines) {
         quad_of(mk, sx, sy);
         canvas.polyline(st.quad, true, kOutline, lw);
-        canvas.fill({st.quad[0] - cv::Point2f(2, 2), st.quad[0] + cv::Point2f(2, -2), st.quad[0] + cv::Point2f(2, 2),
-                     st.quad[0] + cv::Point2f(-2, 2)}, kCorner0);
+        const float c = 2 * tfp;
+        canvas.fill({st.quad[0] - cv::Point2f(c, c), st.quad[0] + cv::Point2f(c, -c), st.quad[0] + cv::Point2f(c, c),
+                     st.quad[0] + cv::Point2f(-c, c)}, kCorner0);
         st.text = std::to_string(mk->id) + " " + (uw_marker_family(mk) ? uw_marker_family(mk) : "");
-        canvas.text(st.text, st.quad[0] + cv::Point2f(4, -6), 0.45, kOutline, 1);
+        canvas.text(st.text, st.quad[0] + cv::Point2f(4 * tfp, -6 * tfp), 0.45 * tf, kOutline, text_thickness);
       }
       if (show_axes && can_project && mk->has_pose)
         st.drawer.draw_axes(canvas, camera, cv::Vec3d(mk->rvec), cv::Vec3d(mk->tvec),
@@ -335,8 +348,8 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
     char line[160];
     g_snprintf(line, sizeof line, "%s: %u markers, %.1f ms/frame", meta ? uw_marker_meta_detector(meta) : "no detector",
                n, total_us / 1000.0);
-    canvas.text(line, cv::Point2f(8, 20), 0.5, cv::Scalar(0, 0, 0), 3);
-    canvas.text(line, cv::Point2f(8, 20), 0.5, kText, 1);
+    canvas.text(line, cv::Point2f(8 * tfp, 20 * tfp), 0.5 * tf, cv::Scalar(0, 0, 0), 3 * text_thickness);
+    canvas.text(line, cv::Point2f(8 * tfp, 20 * tfp), 0.5 * tf, kText, text_thickness);
   }
   uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
   return GST_FLOW_OK;
@@ -398,7 +411,7 @@ static void uw_overlay_class_init(UwOverlayClass *klass) {
   gst_element_class_add_pad_template(element_class, gst_pad_template_new("sink", GST_PAD_SINK, GST_PAD_ALWAYS, caps));
   gst_element_class_add_pad_template(element_class, gst_pad_template_new("src", GST_PAD_SRC, GST_PAD_ALWAYS, caps));
   gst_caps_unref(caps);
-  gst_element_class_set_static_metadata(element_class, "Augmented reality overlay", "Filter/Effect/Video",
+  gst_element_class_set_static_metadata(element_class, "Augmented reality overlay", "Filter/Editor/Video",
       "Draws marker outlines, pose axes and a shaded 3D model at the poses in the uwar marker metadata",
       "uwar developers");
   GST_DEBUG_CATEGORY_INIT(uw_overlay_debug, "uwoverlay", 0, "uwar overlay");

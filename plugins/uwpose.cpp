@@ -67,6 +67,11 @@ struct State {
   std::unique_ptr<uwar::PoseEstimator> estimator;
   CameraSource source;
   bool warned_no_truth_camera = false;
+  bool warned_no_meta = false;
+  std::vector<GQuark> board_names;  /* per board of the estimator */
+  GstVideoInfo info;                /* negotiated (for the message of a buffer without meta) */
+  bool have_info = false;
+  guint64 frame = 0;                /* buffers seen since start/flush */
   /* scratch */
   std::vector<uwar::PoseInput> inputs;
   std::vector<uwar::MarkerPose> poses;
@@ -237,6 +242,8 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
     st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
+    for (const uwar::Board &b : st.estimator->settings().boards)
+      st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
@@ -250,10 +257,17 @@ static gboolean uw_pose_stop(GstBaseTransform *trans) {
   return TRUE;
 }
 
+static gboolean uw_pose_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstCaps *outcaps) {
+  State &st = *UW_POSE(trans)->state;
+  st.have_info = gst_video_info_from_caps(&st.info, incaps);
+  return TRUE;
+}
+
 static gboolean uw_pose_sink_event(GstBaseTransform *trans, GstEvent *event) {
   UwPose *self = UW_POSE(trans);
   if (GST_EVENT_TYPE(event) == GST_EVENT_FLUSH_STOP || GST_EVENT_TYPE(event) == GST_EVENT_STREAM_START) {
     if (self->state->estimator) self->state->estimator->reset();
+    self->state->frame = 0;
   }
   return GST_BASE_TRANSFORM_CLASS(uw_pose_parent_class)->sink_event(trans, event);
 }
@@ -310,6 +324,16 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
   GST_OBJECT_UNLOCK(self);
 
   UwMarkerMeta *meta = uw_buffer_get_marker_meta(buf, NULL);
+  const guint64 frame_index = st.frame++;
+  if (!meta && !st.warned_no_meta) {
+    /* Nothing to pose, and the user would see nothing at all: say why, once. */
+    GST_ELEMENT_WARNING(self, STREAM, FORMAT,
+        ("uwpose: the buffers carry no marker metadata, so there is nothing to pose"),
+        ("no detector (arucodetect, uwaruco, aruco3detect, apriltagdetect) upstream, or an element "
+         "between the detector and %s dropped the metadata (e.g. videocrop, which keeps no custom meta; "
+         "crop before the detector); frame %" G_GUINT64_FORMAT, GST_OBJECT_NAME(self), frame_index));
+    st.warned_no_meta = true;
+  }
   uwar::Calibration camera;
   if (meta && meta->width > 0 && meta->height > 0 &&
       camera_for(self, buf, meta->width, meta->height, &camera)) {
@@ -349,6 +373,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
       }
       bp.n_markers = b.n_markers;
       bp.reprojection_error = b.rms;
+      bp.name = b.board >= 0 && (size_t) b.board < st.board_names.size() ? st.board_names[b.board] : 0;
       g_array_append_val(meta->boards, bp);
     }
     /* The camera the poses are in: uwoverlay projects with it. */
@@ -358,8 +383,14 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
   }
   uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
 
-  if (post_messages && meta) {
+  if (post_messages) {
     GstStructure *s = uw_marker_meta_to_structure(meta, buf, &trans->segment);
+    if (!meta) {  /* one message per frame all the same: no markers, the frame's index and size */
+      gst_structure_set(s, "frame", G_TYPE_UINT64, frame_index, "detector", G_TYPE_STRING, "", NULL);
+      if (st.have_info)
+        gst_structure_set(s, "width", G_TYPE_INT, GST_VIDEO_INFO_WIDTH(&st.info), "height", G_TYPE_INT,
+                          GST_VIDEO_INFO_HEIGHT(&st.info), NULL);
+    }
     if (!gst_structure_has_field(s, "boards")) {  /* always present in uwpose's message */
       GValue empty = G_VALUE_INIT;
       g_value_init(&empty, GST_TYPE_LIST);
@@ -380,6 +411,7 @@ static void uw_pose_class_init(UwPoseClass *klass) {
   trans_class->start = uw_pose_start;
   trans_class->stop = uw_pose_stop;
   trans_class->sink_event = uw_pose_sink_event;
+  trans_class->set_caps = uw_pose_set_caps;
   trans_class->transform_ip = uw_pose_transform_ip;
 
   /* Read at start (the estimator is built then), except post-messages. */

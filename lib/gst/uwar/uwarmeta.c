@@ -1,6 +1,7 @@
 /* uwar marker and timing metadata. See uwarmeta.h and docs/metadata.md. */
 #include "uwarmeta.h"
 
+#include <math.h>
 #include <string.h>
 #include <gst/video/video.h>
 
@@ -374,6 +375,28 @@ append_doubles (GstStructure *s, const gchar *field, const gdouble *vals, guint 
   gst_structure_take_value (s, field, &arr);
 }
 
+/* The unit quaternion (x, y, z, w) of a rotation vector (axis * angle, OpenCV's rvec). */
+static void
+quaternion_of_rvec (const gdouble *rvec, gdouble *q)
+{
+  gdouble angle = sqrt (rvec[0] * rvec[0] + rvec[1] * rvec[1] + rvec[2] * rvec[2]);
+  gdouble s = angle > 1e-12 ? sin (0.5 * angle) / angle : 0.5; /* sin(a/2)/a -> 1/2 */
+  q[0] = rvec[0] * s;
+  q[1] = rvec[1] * s;
+  q[2] = rvec[2] * s;
+  q[3] = cos (0.5 * angle);
+}
+
+static void
+append_pose (GstStructure *s, const gdouble *rvec, const gdouble *tvec)
+{
+  gdouble q[4];
+  append_doubles (s, "rvec", rvec, 3);
+  append_doubles (s, "tvec", tvec, 3);
+  quaternion_of_rvec (rvec, q);
+  append_doubles (s, "quaternion", q, 4);
+}
+
 GstStructure *
 uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
     const GstSegment *segment)
@@ -384,6 +407,23 @@ uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
   GstStructure *s;
   guint i, k;
 
+  if (!meta) {
+    /* No detection on this buffer: the same message with an empty markers list. */
+    s = gst_structure_new ("uw-markers",
+        "timestamp", G_TYPE_UINT64, (guint64) ts, NULL);
+    if (segment && segment->format == GST_FORMAT_TIME && GST_CLOCK_TIME_IS_VALID (ts)) {
+      stream_time = gst_segment_to_stream_time (segment, GST_FORMAT_TIME, ts);
+      running_time = gst_segment_to_running_time (segment, GST_FORMAT_TIME, ts);
+    }
+    gst_structure_set (s, "stream-time", G_TYPE_UINT64, (guint64) stream_time,
+        "running-time", G_TYPE_UINT64, (guint64) running_time,
+        "duration", G_TYPE_UINT64, (guint64) GST_BUFFER_DURATION (buffer),
+        "frame", G_TYPE_UINT64, (guint64) 0, "detect-time-us", G_TYPE_UINT64, (guint64) 0,
+        "detector", G_TYPE_STRING, "", "width", G_TYPE_INT, 0, "height", G_TYPE_INT, 0, NULL);
+    g_value_init (&list, GST_TYPE_LIST);
+    gst_structure_take_value (s, "markers", &list);
+    return s;
+  }
   if (segment && segment->format == GST_FORMAT_TIME && GST_CLOCK_TIME_IS_VALID (ts)) {
     stream_time = gst_segment_to_stream_time (segment, GST_FORMAT_TIME, ts);
     running_time = gst_segment_to_running_time (segment, GST_FORMAT_TIME, ts);
@@ -394,6 +434,7 @@ uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
       "running-time", G_TYPE_UINT64, (guint64) running_time,
       "duration", G_TYPE_UINT64, (guint64) GST_BUFFER_DURATION (buffer),
       "frame", G_TYPE_UINT64, meta->frame,
+      "detect-time-us", G_TYPE_UINT64, meta->detect_time_us,
       "detector", G_TYPE_STRING, uw_marker_meta_detector (meta),
       "width", G_TYPE_INT, meta->width, "height", G_TYPE_INT, meta->height, NULL);
   if (meta->flags & UW_MARKER_META_FLAG_TRUTH)
@@ -413,8 +454,7 @@ uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
       corners[k] = mk->corners[k];
     append_doubles (ms, "corners", corners, 8);
     if (mk->has_pose) {
-      append_doubles (ms, "rvec", mk->rvec, 3);
-      append_doubles (ms, "tvec", mk->tvec, 3);
+      append_pose (ms, mk->rvec, mk->tvec);
       gst_structure_set (ms, "reprojection-error", G_TYPE_DOUBLE, mk->reprojection_error,
           "board", G_TYPE_INT, mk->board_id, NULL);
     }
@@ -434,8 +474,9 @@ uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
       GstStructure *bs = gst_structure_new ("board", "id", G_TYPE_INT, b->id,
           "markers", G_TYPE_INT, b->n_markers,
           "reprojection-error", G_TYPE_DOUBLE, b->reprojection_error, NULL);
-      append_doubles (bs, "rvec", b->rvec, 3);
-      append_doubles (bs, "tvec", b->tvec, 3);
+      if (b->name)
+        gst_structure_set (bs, "name", G_TYPE_STRING, g_quark_to_string (b->name), NULL);
+      append_pose (bs, b->rvec, b->tvec);
       g_value_take_boxed (&item, bs);
       gst_value_list_append_value (&blist, &item);
     }

@@ -46,6 +46,7 @@ typedef struct {
   gdouble tvec[3];
   gint n_markers;
   gdouble reprojection_error;
+  GQuark name;          /* the board's name ("baiae", "grid", a board file's name), 0 if unknown */
 } UwBoardPose;
 
 typedef struct {
@@ -116,7 +117,8 @@ gboolean uw_marker_quads_event_parse (GstEvent *event, gint *width, gint *height
     GArray *quads);
 
 /* The "uw-markers" element message of a meta, as documented in docs/metadata.md.
- * Timestamps come from the buffer and the segment. */
+ * Timestamps come from the buffer and the segment. @meta may be NULL (a buffer without
+ * a detection): then markers is empty, detector "", frame, width and height 0. */
 GstStructure *uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
     const GstSegment *segment);
 

@@ -20,7 +20,7 @@ bool Yuv420Rgb::view_as_packed(const Yuv420Views &f, cv::Mat &packed) const {
 void Yuv420Rgb::to_rgb(const Yuv420Views &f, cv::Mat &rgb) {
   CV_Assert(f.y.type() == CV_8UC1 && supported(f.y.cols, f.y.rows));
   if (!f.uv.empty()) {  // NV12: OpenCV takes the two planes with their own strides
-    cv::cvtColorTwoPlane(f.y, f.uv, rgb, cv::COLOR_YUV2RGB_NV12);
+    cv::cvtColorTwoPlane(f.y, f.uv, rgb, f.v_first ? cv::COLOR_YUV2RGB_NV21 : cv::COLOR_YUV2RGB_NV12);
     return;
   }
   cv::Mat packed;
@@ -49,8 +49,8 @@ void Yuv420Rgb::from_rgb(const cv::Mat &rgb, Yuv420Views &f) {
   const cv::Mat u(h / 2, w / 2, CV_8UC1, packed_.ptr(h));
   const cv::Mat v(h / 2, w / 2, CV_8UC1, packed_.ptr(h) + (size_t) (w / 2) * (h / 2));
   if (!f.uv.empty()) {
-    const cv::Mat planes[2] = {u, v};
-    cv::merge(planes, 2, f.uv);  // interleave into the NV12 chroma plane
+    const cv::Mat planes[2] = {f.v_first ? v : u, f.v_first ? u : v};
+    cv::merge(planes, 2, f.uv);  // interleave into the NV12/NV21 chroma plane
   } else {
     u.copyTo(f.u);
     v.copyTo(f.v);

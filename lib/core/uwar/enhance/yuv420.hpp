@@ -1,4 +1,4 @@
-// 4:2:0 frames (I420, NV12) to and from packed 3-byte RGB with OpenCV's SIMD
+// 4:2:0 frames (I420, YV12, NV12, NV21) to and from packed 3-byte RGB with OpenCV's SIMD
 // conversions, for the colour enhancers on decoder output. The Y'CbCr is read and
 // written as BT.601 limited range (OpenCV's convention, whatever the stream's caps say):
 // the round trip is its own inverse up to rounding, and a per-channel stretch only runs
@@ -12,8 +12,10 @@ namespace uwar::enhance {
 
 // Plane views of one 4:2:0 frame (stride honoured). I420: u and v (w/2 x h/2, CV_8UC1);
 // NV12: uv (w/2 x h/2, CV_8UC2, U first) and u, v empty.
+// NV21: uv holds V first (v_first). YV12 is I420 with the u and v views swapped.
 struct Yuv420Views {
   cv::Mat y, u, v, uv;
+  bool v_first = false;
 };
 
 class Yuv420Rgb {

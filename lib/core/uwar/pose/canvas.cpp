@@ -31,19 +31,26 @@ void Canvas::set_packed(const cv::Mat &view, const PackedLayout &layout) {
   height_ = view.rows;
 }
 
-void Canvas::set_yuv420(const cv::Mat &y, const cv::Mat &u, const cv::Mat &v) {
+void Canvas::set_planar(const cv::Mat &y, const cv::Mat &u, const cv::Mat &v) {
   targets_.clear();
-  targets_.push_back({y, 1.0, Target::Y, {}});
-  targets_.push_back({u, (double) u.cols / y.cols, Target::U, {}});
-  targets_.push_back({v, (double) v.cols / y.cols, Target::V, {}});
+  targets_.push_back({y, 1.0, 1.0, Target::Y, {}});
+  targets_.push_back({u, (double) u.cols / y.cols, (double) u.rows / y.rows, Target::U, {}});
+  targets_.push_back({v, (double) v.cols / y.cols, (double) v.rows / y.rows, Target::V, {}});
+  width_ = y.cols;
+  height_ = y.rows;
+}
+
+void Canvas::set_gray(const cv::Mat &y) {
+  targets_.clear();
+  targets_.push_back({y, 1.0, 1.0, Target::Y, {}});
   width_ = y.cols;
   height_ = y.rows;
 }
 
 void Canvas::set_nv(const cv::Mat &y, const cv::Mat &uv, bool v_first) {
   targets_.clear();
-  targets_.push_back({y, 1.0, Target::Y, {}});
-  targets_.push_back({uv, (double) uv.cols / y.cols, v_first ? Target::VU : Target::UV, {}});
+  targets_.push_back({y, 1.0, 1.0, Target::Y, {}});
+  targets_.push_back({uv, (double) uv.cols / y.cols, (double) uv.rows / y.rows, v_first ? Target::VU : Target::UV, {}});
   width_ = y.cols;
   height_ = y.rows;
 }
@@ -66,12 +73,18 @@ cv::Scalar Canvas::colour_for(const Target &t, const cv::Scalar &bgr) const {
   }
 }
 
-void Canvas::to_fixed(const std::vector<cv::Point2f> &pts, double scale) {
+void Canvas::to_fixed(const std::vector<cv::Point2f> &pts, double sx, double sy) {
   fixed_.resize(pts.size());
   // Pixel centres: x' + 0.5 = (x + 0.5) * scale.
   for (size_t i = 0; i < pts.size(); ++i)
-    fixed_[i] = cv::Point((int) std::lround(((pts[i].x + 0.5) * scale - 0.5) * (1 << kShift)),
-                          (int) std::lround(((pts[i].y + 0.5) * scale - 0.5) * (1 << kShift)));
+    fixed_[i] = cv::Point((int) std::lround(((pts[i].x + 0.5) * sx - 0.5) * (1 << kShift)),
+                          (int) std::lround(((pts[i].y + 0.5) * sy - 0.5) * (1 << kShift)));
+}
+
+// Lines keep their full width along the plane's finer axis (a 4:2:2 chroma line is as wide
+// as the luma line vertically and covers it horizontally).
+static int plane_thickness(int thickness, double sx, double sy) {
+  return std::max(1, (int) std::lround(thickness * std::max(sx, sy)));
 }
 
 void Canvas::line(cv::Point2f a, cv::Point2f b, const cv::Scalar &bgr, int thickness) {
@@ -81,10 +94,10 @@ void Canvas::line(cv::Point2f a, cv::Point2f b, const cv::Scalar &bgr, int thick
 void Canvas::polyline(const std::vector<cv::Point2f> &pts, bool closed, const cv::Scalar &bgr, int thickness) {
   if (pts.size() < 2) return;
   for (Target &t : targets_) {
-    to_fixed(pts, t.scale);
+    to_fixed(pts, t.sx, t.sy);
     const cv::Point *p = fixed_.data();
     const int n = (int) fixed_.size();
-    cv::polylines(t.view, &p, &n, 1, closed, colour_for(t, bgr), std::max(1, (int) std::lround(thickness * t.scale)),
+    cv::polylines(t.view, &p, &n, 1, closed, colour_for(t, bgr), plane_thickness(thickness, t.sx, t.sy),
                   cv::LINE_AA, kShift);
   }
 }
@@ -92,7 +105,7 @@ void Canvas::polyline(const std::vector<cv::Point2f> &pts, bool closed, const cv
 void Canvas::fill(const std::vector<cv::Point2f> &pts, const cv::Scalar &bgr) {
   if (pts.size() < 3) return;
   for (Target &t : targets_) {
-    to_fixed(pts, t.scale);
+    to_fixed(pts, t.sx, t.sy);
     const cv::Point *p = fixed_.data();
     const int n = (int) fixed_.size();
     cv::fillPoly(t.view, &p, &n, 1, colour_for(t, bgr), cv::LINE_AA, kShift);
@@ -101,9 +114,47 @@ void Canvas::fill(const std::vector<cv::Point2f> &pts, const cv::Scalar &bgr) {
 
 void Canvas::text(const std::string &s, cv::Point2f org, double scale, const cv::Scalar &bgr, int thickness) {
   for (Target &t : targets_) {
-    const cv::Point o((int) std::lround(org.x * t.scale), (int) std::lround(org.y * t.scale));
-    cv::putText(t.view, s, o, cv::FONT_HERSHEY_SIMPLEX, scale * t.scale, colour_for(t, bgr),
-                std::max(1, (int) std::lround(thickness * t.scale)), cv::LINE_AA);
+    if (std::abs(t.sx - t.sy) > 1e-9) {
+      text_resampled(t, s, cv::Point((int) std::lround(org.x), (int) std::lround(org.y)), scale, colour_for(t, bgr),
+                     thickness);
+      continue;
+    }
+    const cv::Point o((int) std::lround(org.x * t.sx), (int) std::lround(org.y * t.sy));
+    cv::putText(t.view, s, o, cv::FONT_HERSHEY_SIMPLEX, scale * t.sx, colour_for(t, bgr),
+                std::max(1, (int) std::lround(thickness * t.sx)), cv::LINE_AA);
+  }
+}
+
+void Canvas::text_resampled(Target &t, const std::string &s, cv::Point org, double scale, const cv::Scalar &colour,
+                            int thickness) {
+  // Integer subsampling factors (4:2:2: 2 x 1), the text's box at full resolution on
+  // multiples of them, so the box maps onto whole plane pixels.
+  const int fx = std::max(1, (int) std::lround(1 / t.sx)), fy = std::max(1, (int) std::lround(1 / t.sy));
+  int baseline = 0;
+  const cv::Size size = cv::getTextSize(s, cv::FONT_HERSHEY_SIMPLEX, scale, thickness, &baseline);
+  const int m = thickness + 2;
+  int x0 = org.x - m, y0 = org.y - size.height - m, x1 = org.x + size.width + m, y1 = org.y + baseline + m;
+  x0 = std::max(0, x0 - ((x0 % fx) + fx) % fx);
+  y0 = std::max(0, y0 - ((y0 % fy) + fy) % fy);
+  x1 = std::min(t.view.cols * fx, x1 + (fx - x1 % fx) % fx);
+  y1 = std::min(t.view.rows * fy, y1 + (fy - y1 % fy) % fy);
+  if (x1 <= x0 || y1 <= y0) return;
+  if (mask_.rows < t.view.rows * fy || mask_.cols < t.view.cols * fx) mask_.create(t.view.rows * fy, t.view.cols * fx, CV_8UC1);
+  if (cmask_.rows < t.view.rows || cmask_.cols < t.view.cols) cmask_.create(t.view.rows, t.view.cols, CV_8UC1);
+  const cv::Rect box(x0, y0, x1 - x0, y1 - y0), cbox(x0 / fx, y0 / fy, (x1 - x0) / fx, (y1 - y0) / fy);
+  cv::Mat mask = mask_(box), cmask = cmask_(cbox);
+  mask.setTo(0);
+  cv::putText(mask, s, org - box.tl(), cv::FONT_HERSHEY_SIMPLEX, scale, cv::Scalar(255), thickness, cv::LINE_AA);
+  cv::resize(mask, cmask, cbox.size(), 0, 0, cv::INTER_AREA);  // into the scratch: no allocation
+  const int channels = t.view.channels();
+  for (int r = 0; r < cbox.height; ++r) {
+    const uint8_t *a = cmask.ptr<uint8_t>(r);
+    uint8_t *p = t.view.ptr<uint8_t>(cbox.y + r) + (size_t) cbox.x * channels;
+    for (int c = 0; c < cbox.width; ++c, p += channels) {
+      if (!a[c]) continue;
+      for (int k = 0; k < channels; ++k)
+        p[k] = cv::saturate_cast<uint8_t>(p[k] + (colour[k] - p[k]) * (a[c] / 255.0));
+    }
   }
 }
 

@@ -1,7 +1,7 @@
 // Drawing on a video frame in place, whatever its layout: packed RGB (3 or 4 bytes a pixel)
-// or planar/semi-planar YUV 4:2:0, where every primitive is drawn on the luma plane and,
-// at half scale, on the chroma plane(s) with the colour converted to BT.601 YUV. No copy
-// of the frame; colours are given as BGR.
+// planar YUV (4:2:0, 4:2:2, 4:4:4), semi-planar 4:2:0 or grey, where every primitive is
+// drawn on the luma plane and, at the chroma planes' scale, on the chroma plane(s) with the
+// colour converted to BT.601 YUV. No copy of the frame; colours are given as BGR.
 #pragma once
 
 #include <string>
@@ -19,7 +19,12 @@ class Canvas {
  public:
   void set_packed(const cv::Mat &view, const PackedLayout &layout);
   // I420/YV12 (u and v separate) or NV12/NV21 (uv interleaved, v_first for NV21).
-  void set_yuv420(const cv::Mat &y, const cv::Mat &u, const cv::Mat &v);
+  void set_yuv420(const cv::Mat &y, const cv::Mat &u, const cv::Mat &v) { set_planar(y, u, v); }
+  // Any planar Y'CbCr: the chroma scale is taken from the planes' sizes (Y42B: half width,
+  // full height; Y444: full size).
+  void set_planar(const cv::Mat &y, const cv::Mat &u, const cv::Mat &v);
+  // GRAY8: the colour's BT.601 luma only.
+  void set_gray(const cv::Mat &y);
   void set_nv(const cv::Mat &y, const cv::Mat &uv, bool v_first);
 
   int width() const { return width_; }
@@ -32,14 +37,19 @@ class Canvas {
  private:
   struct Target {
     cv::Mat view;
-    double scale = 1;
+    double sx = 1, sy = 1;  // plane size / frame size
     enum Kind { PACKED, Y, U, V, UV, VU } kind = PACKED;
     PackedLayout layout;
   };
   cv::Scalar colour_for(const Target &t, const cv::Scalar &bgr) const;
-  void to_fixed(const std::vector<cv::Point2f> &pts, double scale);
+  void to_fixed(const std::vector<cv::Point2f> &pts, double sx, double sy);
+  // Text on a plane scaled differently along x and y (4:2:2 chroma): drawn at full
+  // resolution into mask_, averaged down into cmask_ and blended in.
+  void text_resampled(Target &t, const std::string &s, cv::Point org, double scale, const cv::Scalar &colour,
+                      int thickness);
   std::vector<Target> targets_;
   std::vector<cv::Point> fixed_;  // scratch, 4 fractional bits
+  cv::Mat mask_, cmask_;          // scratch, frame and plane sized (reallocated when those change)
   int width_ = 0, height_ = 0;
 };
 
