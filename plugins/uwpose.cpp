@@ -328,7 +328,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
   if (!meta && !st.warned_no_meta) {
     /* Nothing to pose, and the user would see nothing at all: say why, once. */
     GST_ELEMENT_WARNING(self, STREAM, FORMAT,
-        ("uwpose: the buffers carry no marker metadata, so there is nothing to pose"),
+        ("the buffers carry no marker metadata, so there is nothing to pose"),
         ("no detector (arucodetect, uwaruco, aruco3detect, apriltagdetect) upstream, or an element "
          "between the detector and %s dropped the metadata (e.g. videocrop, which keeps no custom meta; "
          "crop before the detector); frame %" G_GUINT64_FORMAT, GST_OBJECT_NAME(self), frame_index));

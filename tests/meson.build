@@ -40,6 +40,7 @@ uwar_tests = [
   ['fuzz_regressions', files('test_fuzz_regressions.cpp')],
   ['storage_file', files('test_storage_file.cpp')],
   ['id_set', files('test_id_set.cpp')],
+  ['chain', files('test_chain.cpp')],
 ]
 
 foreach t : uwar_tests
