@@ -76,3 +76,16 @@ pkg = import('pkgconfig')
 pkg.generate(uwar_meta, name : 'uwar-meta-' + gst_api,
   description : 'uwar marker and timing metadata for GStreamer buffers',
   subdirs : 'uwar-' + gst_api, requires : ['gstreamer-1.0', 'gstreamer-video-1.0'])
+
+# GObject-Introspection typelib (Uwar-1.0): Python and other bindings read UwMarkerMeta with
+# gi alone (docs/metadata.md). Found from the build folder with GI_TYPELIB_PATH=build/lib.
+gnome = import('gnome')
+uwar_meta_gir = gnome.generate_gir(uwar_meta,
+  sources : files('gst/uwar/uwarmeta.h', 'gst/uwar/uwarmeta.c'),
+  namespace : 'Uwar', nsversion : '1.0',
+  identifier_prefix : 'Uw', symbol_prefix : 'uw',
+  includes : ['Gst-1.0'],
+  header : 'uwar/uwarmeta.h',
+  export_packages : 'uwar-meta-' + gst_api,
+  extra_args : ['--quiet', '--warn-all'],
+  install : true)

@@ -5,7 +5,9 @@
 gives a dict per frame with the documented fields of the "uw-markers" message
 (docs/metadata.md): frame, detector, width, height, timestamp and a list of markers,
 each with id, family, corners (4 (x, y) pairs: TL, TR, BR, BL), hamming, confidence,
-and rvec/tvec/reprojection-error when a pose element filled them.
+and rvec/tvec/quaternion (x, y, z, w)/reprojection-error/board when a pose element filled
+them; detect-time-us (the detector's time on the frame); uwpose's boards (id, name,
+markers, rvec, tvec, quaternion, reprojection-error).
 """
 
 import gi
@@ -31,6 +33,7 @@ def parse_markers(s):
         return None
     out = {k: s.get_value(k) for k in ("frame", "detector", "width", "height", "timestamp",
                                        "stream-time", "running-time", "duration")}
+    out["detect-time-us"] = s.get_value("detect-time-us") if s.has_field("detect-time-us") else None
     out["markers"] = []
     for m in _structure_list(s, "markers"):
         c = _doubles(m.get_value("corners"))
@@ -41,18 +44,22 @@ def parse_markers(s):
             "hamming": m.get_value("hamming"),
             "confidence": m.get_value("confidence"),
         }
-        for key in ("rvec", "tvec"):
+        for key in ("rvec", "tvec", "quaternion"):
             if m.has_field(key):
                 marker[key] = _doubles(m.get_value(key))
-        if m.has_field("reprojection-error"):
-            marker["reprojection-error"] = m.get_value("reprojection-error")
+        for key in ("reprojection-error", "board"):
+            if m.has_field(key):
+                marker[key] = m.get_value(key)
         out["markers"].append(marker)
     if s.has_field("boards"):
         out["boards"] = []
         for b in _structure_list(s, "boards"):
             out["boards"].append({"id": b.get_value("id"), "markers": b.get_value("markers"),
+                                  "name": b.get_value("name") if b.has_field("name") else None,
                                   "rvec": _doubles(b.get_value("rvec")),
-                                  "tvec": _doubles(b.get_value("tvec"))})
+                                  "tvec": _doubles(b.get_value("tvec")),
+                                  "quaternion": _doubles(b.get_value("quaternion")),
+                                  "reprojection-error": b.get_value("reprojection-error")})
     return out
 
 

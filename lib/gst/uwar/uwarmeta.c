@@ -219,6 +219,41 @@ uw_marker_meta_detector (const UwMarkerMeta *meta)
   return g_quark_to_string (meta->detector);
 }
 
+void
+uw_marker_get_corner (const UwMarker *marker, guint index, gfloat *x, gfloat *y)
+{
+  g_return_if_fail (index < 4);
+  *x = marker->corners[2 * index];
+  *y = marker->corners[2 * index + 1];
+}
+
+gboolean
+uw_marker_get_pose (const UwMarker *marker, gdouble *rvec, gdouble *tvec)
+{
+  memcpy (rvec, marker->rvec, sizeof (marker->rvec));
+  memcpy (tvec, marker->tvec, sizeof (marker->tvec));
+  return marker->has_pose;
+}
+
+guint
+uw_marker_meta_n_boards (const UwMarkerMeta *meta)
+{
+  return meta->boards->len;
+}
+
+UwBoardPose *
+uw_marker_meta_get_board (UwMarkerMeta *meta, guint index)
+{
+  g_return_val_if_fail (index < meta->boards->len, NULL);
+  return &g_array_index (meta->boards, UwBoardPose, index);
+}
+
+const gchar *
+uw_board_pose_name (const UwBoardPose *board)
+{
+  return board->name ? g_quark_to_string (board->name) : NULL;
+}
+
 /* ----------------------------------------------------------------- timing */
 
 GType

@@ -71,21 +71,79 @@ const GstMetaInfo *uw_marker_meta_get_info (void);
 #define UW_MARKER_META_API_TYPE (uw_marker_meta_api_get_type ())
 #define UW_MARKER_META_INFO (uw_marker_meta_get_info ())
 
-/* Adds an empty meta. */
+/**
+ * uw_buffer_add_marker_meta: (skip)
+ * Adds an empty meta.
+ */
 UwMarkerMeta *uw_buffer_add_marker_meta (GstBuffer *buffer, const gchar *detector,
     gint width, gint height);
-/* The newest detection meta (not truth) of @detector, or of any detector when NULL. */
+/**
+ * uw_buffer_get_marker_meta:
+ * @buffer: a buffer
+ * @detector: (nullable): element factory name of the detector, or %NULL for any
+ *
+ * The newest detection meta (not truth) of @detector, or of any detector when NULL.
+ *
+ * Returns: (transfer none) (nullable): the meta, owned by @buffer
+ */
 UwMarkerMeta *uw_buffer_get_marker_meta (GstBuffer *buffer, const gchar *detector);
-/* The truth meta, or NULL. */
+/**
+ * uw_buffer_get_truth_meta:
+ * @buffer: a buffer
+ *
+ * Returns: (transfer none) (nullable): the truth meta, or %NULL
+ */
 UwMarkerMeta *uw_buffer_get_truth_meta (GstBuffer *buffer);
 
 /* A marker with every field zero/unknown: board_id -1, visible_fraction 1, distance -1. */
 void uw_marker_init (UwMarker *marker);
 void uw_marker_meta_add_marker (UwMarkerMeta *meta, const UwMarker *marker);
 guint uw_marker_meta_n_markers (const UwMarkerMeta *meta);
+/**
+ * uw_marker_meta_get_marker:
+ * @meta: a marker meta
+ * @index: 0 .. n_markers - 1
+ *
+ * Returns: (transfer none): the marker, owned by the meta
+ */
 UwMarker *uw_marker_meta_get_marker (UwMarkerMeta *meta, guint index);
 const gchar *uw_marker_family (const UwMarker *marker);
 const gchar *uw_marker_meta_detector (const UwMarkerMeta *meta);
+
+/* For bindings (GObject-Introspection: Python's gi reaches no C array or GArray field). */
+/**
+ * uw_marker_get_corner:
+ * @marker: a marker
+ * @index: corner 0 .. 3 (top-left, top-right, bottom-right, bottom-left)
+ * @x: (out): x in pixels
+ * @y: (out): y in pixels
+ */
+void uw_marker_get_corner (const UwMarker *marker, guint index, gfloat *x, gfloat *y);
+/**
+ * uw_marker_get_pose:
+ * @marker: a marker
+ * @rvec: (out caller-allocates) (array fixed-size=3): rotation vector
+ * @tvec: (out caller-allocates) (array fixed-size=3): translation, metres
+ *
+ * Returns: whether the marker has a pose (uwpose ran)
+ */
+gboolean uw_marker_get_pose (const UwMarker *marker, gdouble *rvec, gdouble *tvec);
+guint uw_marker_meta_n_boards (const UwMarkerMeta *meta);
+/**
+ * uw_marker_meta_get_board:
+ * @meta: a marker meta
+ * @index: 0 .. n_boards - 1
+ *
+ * Returns: (transfer none): the board pose, owned by the meta
+ */
+UwBoardPose *uw_marker_meta_get_board (UwMarkerMeta *meta, guint index);
+/**
+ * uw_board_pose_name:
+ * @board: a board pose
+ *
+ * Returns: (nullable): the board's name, or %NULL when unknown
+ */
+const gchar *uw_board_pose_name (const UwBoardPose *board);
 
 /* Timing: one entry per element that processed the buffer, in pipeline order. */
 typedef struct {
@@ -102,6 +160,12 @@ GType uw_timing_meta_api_get_type (void);
 const GstMetaInfo *uw_timing_meta_get_info (void);
 #define UW_TIMING_META_API_TYPE (uw_timing_meta_api_get_type ())
 
+/**
+ * uw_buffer_get_timing_meta:
+ * @buffer: a buffer
+ *
+ * Returns: (transfer none) (nullable): the timing meta, or %NULL
+ */
 UwTimingMeta *uw_buffer_get_timing_meta (GstBuffer *buffer);
 /* Appends (element, time_us), adding the meta when the buffer has none. */
 void uw_buffer_add_timing (GstBuffer *buffer, const gchar *element, guint64 time_us);
@@ -111,14 +175,28 @@ void uw_buffer_add_timing (GstBuffer *buffer, const gchar *element, guint64 time
  * detector (string), frame (guint64), width, height (int), quads (GstValueArray of
  * doubles, 8 per marker in corner order). */
 #define UW_MARKER_QUADS_EVENT_NAME "uw-marker-quads"
+/**
+ * uw_marker_quads_event_new: (skip)
+ */
 GstEvent *uw_marker_quads_event_new (const UwMarkerMeta *meta);
-/* TRUE when @event is a quads event; fills @quads (8 floats per marker, may be NULL). */
+/**
+ * uw_marker_quads_event_parse: (skip)
+ * TRUE when @event is a quads event; fills @quads (8 floats per marker, may be NULL).
+ */
 gboolean uw_marker_quads_event_parse (GstEvent *event, gint *width, gint *height,
     GArray *quads);
 
 /* The "uw-markers" element message of a meta, as documented in docs/metadata.md.
  * Timestamps come from the buffer and the segment. @meta may be NULL (a buffer without
  * a detection): then markers is empty, detector "", frame, width and height 0. */
+/**
+ * uw_marker_meta_to_structure:
+ * @meta: (nullable): a marker meta
+ * @buffer: its buffer
+ * @segment: (nullable): the segment, for stream and running time
+ *
+ * Returns: (transfer full): the message structure
+ */
 GstStructure *uw_marker_meta_to_structure (const UwMarkerMeta *meta, GstBuffer *buffer,
     const GstSegment *segment);
 
