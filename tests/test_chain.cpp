@@ -140,8 +140,9 @@ TEST(Chain, OverlayDrawsOutlinesInEveryFormat) {
   }
   for (const char *format : kDetectorFormats) {
     EXPECT_GE(luma[format], luma["BGR"] / 2) << format << ": outline pixels changed in luma";
-    if (std::string(format) != "GRAY8")
+    if (std::string(format) != "GRAY8") {
       EXPECT_GE(green[format], green["BGR"] / 3) << format << ": green outline pixels (BGR has " << green["BGR"] << ")";
+    }
   }
   EXPECT_GT(green["BGR"], 300);
   EXPECT_EQ(green["GRAY8"], 0);  // grey stays grey
@@ -230,7 +231,7 @@ TEST(Chain, OverlayOn422PutsColourWhereTheLumaChanged) {
 // No detector upstream, or an element that drops the meta (videocrop): one warning saying
 // why, and with post-messages one (empty) message per frame all the same.
 TEST(Chain, PoseWithoutMarkerMetaWarnsOnceAndStillPostsEveryFrame) {
-  for (const std::string src : {std::string("videotestsrc num-buffers=5 ! video/x-raw,width=320,height=240"),
+  for (const std::string &src : {std::string("videotestsrc num-buffers=5 ! video/x-raw,width=320,height=240"),
                                 std::string(kScene).replace(std::string(kScene).find("num-buffers=2"), 13, "num-buffers=5") +
                                     " ! uwaruco ! videocrop left=8"}) {
     uwtest::RunResult r = uwtest::run_launch(src + " ! uwpose approximate-fov=60 post-messages=true ! appsink name=sink");
@@ -278,7 +279,7 @@ TEST(Chain, IdsFilterDropsOtherMarkersFromMetaMessageAndQuadsEvent) {
     // filter is checked on a drawn board below.
     if (std::string(det) == "aruco3detect") continue;
     const std::string dict = std::string(det) == "apriltagdetect" ? " dictionary=DICT_6X6_50" : "";
-    for (const std::string ids : {std::string(""), std::string("0-3,7")}) {
+    for (const std::string &ids : {std::string(""), std::string("0-3,7")}) {
       const std::string desc = std::string(kScene) + " ! identity name=before ! " + det + dict +
                                (ids.empty() ? "" : " ids=" + ids) + " post-messages=true ! fakesink";
       GError *err = nullptr;
@@ -346,7 +347,7 @@ TEST(Chain, IdsFilterWorksOnAruco3Detect) {
     cv::cvtColor(m, m, cv::COLOR_GRAY2BGR);
     m.copyTo(img(cv::Rect(x, y, 120, 120)));
   }
-  for (const std::string ids : {std::string(""), std::string("1-2")}) {
+  for (const std::string &ids : {std::string(""), std::string("1-2")}) {
     uwtest::RunResult r = uwtest::run_on_image(img, "I420", "aruco3detect" + (ids.empty() ? "" : " ids=" + ids));
     ASSERT_EQ(r.error, "");
     std::set<int> got;
