@@ -11,79 +11,9 @@ Runs gst-launch-1.0 with the built plugin (GST_PLUGIN_PATH from ./uwar).
 """
 import argparse
 import os
-import shlex
-import subprocess
 import sys
 
-# avenc_mpeg4's output re-timed in Python on its way to mp4mux (see run_retimed).
-MP4 = "avenc_mpeg4 bitrate=12000000 max-bframes=0 ! appsink name=es sync=false appsrc name=mux format=time ! video/mpeg,mpegversion=4,systemstream=false ! mp4mux"
-
-# name, width, height, fps (num, den), seconds, [(suffix, encoder+muxer, width, height)]
-ENVS = {
-    "env1": ((30000, 1001), 31.0, [("mp4", MP4, 1920, 1080)]),
-    # mpegpsmux loses the last GOPs of mpeg2enc's output (39 of 60 frames); mpegtsmux keeps them all.
-    "env2": ((30, 1), 85.0, [("ts", "mpeg2enc format=3 constraints=false ! mpegvideoparse ! mpegtsmux", 1920, 1080)]),
-    "env3": ((24, 1), 160.0, [("mp4", MP4, 1920, 1440)]),
-    "env4": ((30, 1), 81.0, [("mp4", MP4, 1920, 1080),
-                             ("y4m", "y4menc", 1280, 720)]),
-}
-
-
-def frames_of(fps, seconds):
-    return max(1, int(round(seconds * fps[0] / fps[1])))
-
-
-def pipeline(env, fps, frames, path_seconds, encode, width, height, video, truth, seed):
-    # path-duration keeps the chapter's camera path when --seconds shortens the video: the
-    # approach then covers the whole way in the shorter time.
-    return (f"uwscenesrc environment={env} num-buffers={frames} seed={seed} "
-            f"path-duration={path_seconds} truth-location={shlex.quote(truth)} ! "
-            f"video/x-raw,format=I420,width={width},height={height},framerate={fps[0]}/{fps[1]} ! "
-            f"{encode} ! filesink location={shlex.quote(video)}")
-
-
-def run_retimed(desc, fps):
-    """Runs desc, which has '... avenc_mpeg4 ! appsink name=es' and 'appsrc name=mux ! mp4mux ...':
-    Debian 12's avenc_mpeg4 (gst-libav 1.22.0 with FFmpeg 5.1) drops every timestamp, and
-    mp4mux refuses buffers without one. The frames come out in order and one per input
-    frame (no B-frames), so their times are put back from the frame index and rate."""
-    import gi
-    gi.require_version("Gst", "1.0")
-    from gi.repository import Gst
-    Gst.init(None)
-    p = Gst.parse_launch(desc)
-    es, mux = p.get_by_name("es"), p.get_by_name("mux")
-    # The muxer's branch prerolls only on what we push, which waits on appsink: don't let
-    # the file sink hold the pipeline in PAUSED for it.
-    it = p.iterate_sinks()
-    while True:
-        ok, sink = it.next()
-        if ok != Gst.IteratorResult.OK:
-            break
-        if sink is not es:
-            sink.set_property("async", False)
-    p.set_state(Gst.State.PLAYING)
-    n = 0
-    while True:
-        sample = es.emit("pull-sample")
-        if sample is None:
-            break
-        if n == 0:
-            mux.set_property("caps", sample.get_caps())
-        buf = sample.get_buffer().copy()  # a new buffer (same memory) that we may stamp
-        buf.pts = buf.dts = Gst.util_uint64_scale(n, fps[1] * Gst.SECOND, fps[0])
-        buf.duration = Gst.util_uint64_scale(n + 1, fps[1] * Gst.SECOND, fps[0]) - buf.pts
-        if mux.emit("push-buffer", buf) != Gst.FlowReturn.OK:
-            break
-        n += 1
-    mux.emit("end-of-stream")
-    msg = p.get_bus().timed_pop_filtered(Gst.CLOCK_TIME_NONE, Gst.MessageType.EOS | Gst.MessageType.ERROR)
-    rc = 0
-    if msg.type == Gst.MessageType.ERROR:
-        print(f"synth: {msg.parse_error()[0].message}", file=sys.stderr)
-        rc = 1
-    p.set_state(Gst.State.NULL)
-    return rc
+from uwbench.scenes import ENVS, frames_of, pipeline, render  # the one table of the sites
 
 
 def main(argv=None):
@@ -110,10 +40,7 @@ def main(argv=None):
             desc = pipeline(env, fps, frames, seconds, encode, w, h, video, truth, args.seed)
             print(f"synth: {video} ({w}x{h}, {frames} frames) + {os.path.basename(truth)}",
                   file=sys.stderr)
-            if "appsrc name=mux" in desc:
-                rc = run_retimed(desc, fps)
-            else:
-                rc = subprocess.run(["gst-launch-1.0", "-q", "-e"] + shlex.split(desc)).returncode
+            rc = render(desc, fps)
             if rc != 0:
                 print(f"synth: gst-launch-1.0 failed ({rc}) for {video}", file=sys.stderr)
                 return rc

@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <ctime>
 
 #include <gst/gst.h>
 #include <gst/video/video.h>
@@ -14,8 +15,19 @@
 #define UW_LUMA_FORMATS "GRAY8, I420, YV12, NV12, NV21, Y42B, Y444"
 #define UW_PACKED_RGB_FORMATS "BGR, RGB, BGRx, RGBx, xRGB, xBGR, BGRA, RGBA"
 
-/* Monotonic microseconds, for the per-element timing meta. */
+/* Microseconds for the per-element timing meta: monotonic wall-clock time, or, with
+ * UWAR_TIMING_CLOCK=thread-cpu in the environment, the calling thread's CPU time (what the
+ * element itself spent, whatever else the machine runs; the scorer's Table 5 uses it). */
 static inline guint64 uw_now_us() {
+  static const bool thread_cpu = [] {
+    const char *c = g_getenv("UWAR_TIMING_CLOCK");
+    return c && g_str_equal(c, "thread-cpu");
+  }();
+  if (thread_cpu) {
+    struct timespec ts;
+    if (clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts) == 0)
+      return (guint64) ts.tv_sec * 1000000u + (guint64) ts.tv_nsec / 1000u;
+  }
   return (guint64) std::chrono::duration_cast<std::chrono::microseconds>(
              std::chrono::steady_clock::now().time_since_epoch()).count();
 }

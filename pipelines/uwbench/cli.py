@@ -1,59 +1,178 @@
-"""./uwar score EXPERIMENT.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT]"""
+"""uwbench EXPERIMENT.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--timing]
+(./uwar score). Exit code 0: every run done; 1: some run failed; 2: the experiment, an
+input, a preset or --out is wrong (nothing was run)."""
 import argparse
+import datetime
+import json
 import os
 import shutil
-import subprocess
 import sys
+import tempfile
+import time
 
-from uwbench import experiment, report, runner
+from uwbench import experiment, files, preflight, provenance, report, runner
 
 
-def missing_elements(specs, env):
-    names = sorted({n for s in specs for n in s["needs"]})
-    return [n for n in names if subprocess.run(["gst-inspect-1.0", n], env=env, capture_output=True).returncode != 0]
+def _fail(msg):
+    print(f"uwbench: {msg}", file=sys.stderr)
+    return 2
+
+
+def _build_dir():
+    return os.path.abspath(os.environ.get("UWAR_BUILD") or os.path.join(
+        os.path.dirname(os.path.abspath(__file__)), "..", "..", "build"))
+
+
+def _check_out(out):
+    """--out must be a folder we can write; refuses with a message, not a traceback."""
+    try:
+        os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".uwbench-write-test-"):
+            pass
+    except OSError as e:
+        return f"--out {out}: cannot write there ({e.strerror or e})"
+    return None
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="uwar score", description="Score enhancer x detector pipelines.")
+    ap = argparse.ArgumentParser(prog="uwbench", description="Score enhancer x detector pipelines (docs/scoring.md).")
     ap.add_argument("experiment", help="experiment file (TOML), see docs/scoring.md")
     ap.add_argument("--out", help="report folder (default: results/<experiment name>)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="local runs at once (default: cores)")
     ap.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://10.0.0.5:8786: run there")
     ap.add_argument("--timeout", type=float, default=3600, help="seconds one run may take (default 3600)")
+    ap.add_argument("--timing", action="store_true",
+                    help="run only the grids with table5, one run at a time, for publishable times")
+    ap.add_argument("--cache", help="render cache of synthetic inputs (default: $UWBENCH_CACHE or ~/.cache/uwbench)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
+    t_start = time.time()
+    started = datetime.datetime.now(datetime.timezone.utc)
     try:
         exp = experiment.load(args.experiment)
     except experiment.ExperimentError as e:
-        print(f"uwbench: {e}", file=sys.stderr)
-        return 2
+        return _fail(str(e))
+    if args.timing:
+        exp.grids = [g for g in exp.grids if "table5" in g.tables]
+        if not exp.grids:
+            return _fail(f"{args.experiment}: --timing: no grid has table5")
+        args.jobs = 1
     if shutil.which(runner.LAUNCH) is None:
-        print(f"uwbench: {runner.LAUNCH} is not installed", file=sys.stderr)
-        return 2
-    out = args.out or os.path.join("results", exp.name)
-    os.makedirs(out, exist_ok=True)
-    build = os.environ.get("UWAR_BUILD", os.path.join(os.path.dirname(__file__), "..", "..", "build"))
-    plugin_path = os.path.abspath(os.path.join(build, "plugins"))
-    specs = experiment.runs(exp)
-    for s in specs:
-        s.update(plugin_path=plugin_path, registry=os.path.abspath(os.path.join(build, "registry-uwbench.bin")),
-                 timeout=args.timeout)
-    if not args.scheduler:  # a cluster's workers may have other plugins; check locally only
-        env = dict(os.environ, GST_PLUGIN_PATH=plugin_path)
-        env.setdefault("GST_REGISTRY", specs[0]["registry"])
-        missing = missing_elements(specs, env)
+        return _fail(f"{runner.LAUNCH} is not installed")
+    out = os.path.abspath(args.out or os.path.join("results", exp.name))
+    problem = _check_out(out)
+    if problem:
+        return _fail(problem)
+    build = _build_dir()
+    plugin_path = os.path.join(build, "plugins")
+    registry = os.path.join(build, "registry-uwbench.bin")
+    # The checks run in this process, with the plugins the runs use.
+    os.environ["GST_PLUGIN_PATH"] = os.environ.get("UWAR_PLUGIN_PATH") or plugin_path
+    os.environ.setdefault("GST_REGISTRY", registry)
+    cache = os.path.abspath(args.cache) if args.cache else runner.default_cache_dir()
+
+    # ---- before any run: the build, every element and property, every input
+    try:
+        info = provenance.build_info(build)
+        combos = experiment.combinations(exp)
+        missing = preflight.missing_elements(sorted({n for c in combos for n in experiment.needs(exp, *c)}))
         if missing:
-            print(f"uwbench: {args.experiment}: elements not available: {', '.join(missing)} "
-                  f"(plugin path {plugin_path})", file=sys.stderr)
-            return 2
-    done, failures = runner.execute(specs, os.path.join(out, "runs"), jobs=args.jobs,
-                                    scheduler=args.scheduler, progress=not args.no_progress)
-    for s in specs:  # the report knows each run's coordinates
-        if s["key"] in done:
-            done[s["key"]].update(input=s["input"], enhancer=s["enhancer"], detector=s["detector"])
-    report.write(exp, done, failures, out)
-    print(f"uwbench: {len(done)} of {len(specs)} runs done, {len(failures)} failed; report in "
-          f"{os.path.join(out, 'report.md')}", file=sys.stderr)
+            return _fail(f"{args.experiment}: elements not available: {', '.join(missing)} "
+                         f"(plugin path {os.environ['GST_PLUGIN_PATH']})")
+        element_props = {}
+        for _, e, d in combos:
+            for step in experiment.element_steps(exp, e, d):
+                if step not in element_props:
+                    try:
+                        element_props[step] = preflight.element_properties(step)
+                    except preflight.PreflightError as err:
+                        name = e if step in experiment.enhancer_launch(exp.enhancers[e]) else d
+                        kind = "enhancer" if name == e else "detector"
+                        raise preflight.PreflightError(f"{kind} '{name}': {err}") from None
+        for inp in exp.inputs.values():
+            if inp.synthetic:
+                props = preflight.check_synth_query(inp)
+                every = tuple(sorted((k, v) for k, v in props.items() if k != "truth-location"))
+                inp.synth = experiment.SynthSource(**{**inp.synth.__dict__, "every_property": every,
+                                                      "build": info["digest"]})
+                inp.identity = {"kind": "synth", "render": runner.render_key(inp.synth)}
+        truths = preflight.check_inputs(exp)
+    except preflight.PreflightError as e:
+        return _fail(f"{args.experiment}: {e}")
+
+    run_env = {"UWAR_TIMING_CLOCK": "thread-cpu", "OPENCV_FOR_THREADS_NUM": "1"}
+    specs = experiment.run_specs(exp, info["digest"], element_props, timing=args.timing, plugin_path=plugin_path,
+                                 registry=registry, timeout=args.timeout,
+                                 cache_dir=None if args.scheduler else cache, env=run_env)
+
+    # ---- render every synthetic input once (locally; on Dask each worker renders what it lacks)
+    render_wall, renders = 0.0, {}
+    if not args.scheduler:
+        todo = {runner.render_key(inp.synth): inp for inp in exp.inputs.values() if inp.synthetic
+                and any(s.input == inp.name for s in specs)}
+        if todo:
+            from concurrent.futures import ThreadPoolExecutor
+            env = dict(os.environ)
+            t0 = time.time()
+
+            def one(inp):
+                try:
+                    return inp.name, runner.ensure_rendered(inp.synth, cache, env, args.timeout)[2], None
+                except (RuntimeError, OSError) as e:
+                    return inp.name, 0.0, str(e)
+            with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+                for name, secs, err in pool.map(one, todo.values()):
+                    renders[name] = secs
+                    if err:
+                        print(f"uwbench: input '{name}': {err}", file=sys.stderr)
+            render_wall = time.time() - t0
+
+    t_runs = time.time()
+    runs_dir = os.path.join(out, "runs")
+
+    def write_run(r):
+        files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
+    done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
+                                            progress=not args.no_progress, write_run=write_run)
+    runs_wall = time.time() - t_runs
+    fresh = [r for k, r in done.items() if k not in reused]
+    peak = max([r.get("concurrency") or 0 for r in fresh] or [0])
+    contention = (f"Contention: --jobs {args.jobs}{' (--timing: one run at a time)' if args.timing else ''}, "
+                  f"up to {peak} of this scorer's runs at once, load average at start "
+                  f"{provenance.machine_info()['loadavg_at_start']}" if not args.scheduler else
+                  f"Contention: runs on the Dask cluster {args.scheduler}, unknown other load")
+    machine = provenance.machine_info()
+    head = {
+        "uwar": f"{info['uwar_version']}, commit {info['commit']}"
+                f"{' (dirty, diff ' + str(info['diff_digest']) + ')' if info['dirty'] else ' (clean)'}",
+        "GStreamer": info["gstreamer"], "OpenCV": info["opencv"], "libapriltag": info["apriltag"],
+        "Python": machine["python"],
+        "CPU": f"{machine['cpu']}, {machine['cores']} cores ({machine['usable_cores']} usable), host {machine['host']}",
+        "--jobs": args.jobs, "scheduler": args.scheduler or "local", "mode": "timing" if args.timing else "full",
+        "date": started.strftime("%Y-%m-%d %H:%M:%S UTC"),
+        "wall time": f"{time.time() - t_start:.1f} s (rendering {render_wall:.1f} s, runs {runs_wall:.1f} s)",
+        "rendered here": ", ".join(f"{k} {v:.1f} s" for k, v in sorted(renders.items()) if v) or "nothing (cached)",
+        "experiment digest": f"sha256 {exp.digest}",
+        "build digest": info["digest"][:16],
+        "load average at start": machine["loadavg_at_start"],
+        "render cache": cache if not args.scheduler else "each worker's",
+    }
+    index = [{"input": s.input, "enhancer": s.enhancer, "detector": s.detector, "key": s.key,
+              "status": "failed" if s.key in failures else ("reused" if s.key in reused else
+                                                            ("done" if s.key in done else "not run"))}
+             for s in specs]
+    try:
+        files.write_text(os.path.join(out, "runs.json"), json.dumps({"runs": index}, indent=1))
+        report.write(exp, done, failures, out, head=head, reused=reused, truths=truths, contention=contention)
+    except OSError as e:
+        return _fail(f"--out {out}: cannot write the report ({e})")
+    print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
+          f"rendering {render_wall:.1f} s, runs {runs_wall:.1f} s; report in {os.path.join(out, 'report.md')}",
+          file=sys.stderr)
     return 1 if failures else 0
+
+
+def entry_point():
+    sys.exit(main())

@@ -1,52 +1,48 @@
 """The experiment file: parsing, checking, and the list of runs it asks for."""
+import dataclasses
+import hashlib
+import json
 import os
 import re
 from fractions import Fraction
 import shlex
 import tomllib
-from dataclasses import dataclass, field
 from urllib.parse import parse_qsl
 
-from synth import ENVS as SYNTH_ENVS  # pipelines/synth.py
+from uwbench.scenes import ENVS as SYNTH_ENVS
+from uwbench.spec import Experiment, Grid, Input, RunSpec, SynthSource  # noqa: F401 (re-exported)
 
 TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth")
+NAME = re.compile(r"[A-Za-z0-9_-]+")
+# Query keys of a synthetic input that are the scorer's, not uwscenesrc properties.
+SCORER_KEYS = ("seconds", "fps")
+# uwscenesrc properties the scorer sets itself.
+RESERVED_PROPS = ("num-buffers", "truth-location", "name", "environment")
+PROP_KEY = re.compile(r"[a-z][a-z0-9-]*")
+PROP_VALUE = re.compile(r"[A-Za-z0-9_.,:+/-]*")
 
 
 class ExperimentError(Exception):
     """A problem with the experiment file; the message names the file (and line)."""
 
 
-@dataclass
-class Input:
-    name: str
-    source: str              # as written
-    launch: str              # gst-launch source part, ends in raw video
-    truth: str | None = None  # truth JSONL beside a video file, when present
-    synthetic: bool = False
-
-
-@dataclass
-class Grid:
-    name: str
-    inputs: list
-    enhancers: list
-    detectors: list
-    tables: list
-
-
-@dataclass
-class Experiment:
-    path: str
-    name: str
-    match_distance: float
-    inputs: dict = field(default_factory=dict)     # name -> Input
-    enhancers: dict = field(default_factory=dict)  # name -> preset text
-    detectors: dict = field(default_factory=dict)  # name -> element text
-    grids: list = field(default_factory=list)
-
-
 # Frame rates of uwscenesrc's environment presets, as ./uwar synth writes them.
 SYNTH_FPS = {env: spec[0] for env, spec in SYNTH_ENVS.items()}
+
+
+def digest(obj):
+    """sha256 of a JSON-able object (sorted keys): run and render keys."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def quote_props(props):
+    return "".join(f" {k}={shlex.quote(str(v))}" for k, v in props)
+
+
+def check_name(path, what, name):
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        _fail(path, f"{what} name {name!r} may hold only letters, digits, '_' and '-'")
+    return name
 
 
 def _fail(path, msg):
@@ -70,6 +66,43 @@ def enhancer_launch(preset):
     return parts
 
 
+def _synth(path, name, spec):
+    env, _, query = spec[len("synth:"):].partition("?")
+    if env not in SYNTH_ENVS:
+        _fail(path, f"input '{name}': unknown synthetic environment '{env}' in '{spec}' "
+                    f"(known: {', '.join(SYNTH_ENVS)})")
+    params = {}
+    for k, v in parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query)) if query else []:
+        if not PROP_KEY.fullmatch(k):
+            _fail(path, f"input '{name}': '{k}' in '{spec}' is not a uwscenesrc property name")
+        if k in RESERVED_PROPS:
+            _fail(path, f"input '{name}': '{k}' is set by the scorer, not in the query ('{spec}')")
+        if not PROP_VALUE.fullmatch(v):
+            _fail(path, f"input '{name}': the value of '{k}' in '{spec}' may hold only letters, digits "
+                        f"and . , : + / _ -")
+        if k in params:
+            _fail(path, f"input '{name}': '{k}' given twice in '{spec}'")
+        params[k] = v
+    # As ./uwar synth --seconds: the environment's frame rate, and its whole camera path
+    # (the approach from far to near) in the shortened clip, unless the query says otherwise.
+    native, _, outputs = SYNTH_ENVS[env]
+    try:
+        seconds = float(params.pop("seconds", "10"))
+        rate = float(params["fps"]) if "fps" in params else native[0] / native[1]
+    except ValueError:
+        _fail(path, f"input '{name}': seconds and fps must be numbers in '{spec}'")
+    if not (0 < seconds < 1e9 and 0 < rate <= 1000 and 1 <= seconds * rate < 2 ** 31):
+        _fail(path, f"input '{name}': seconds and fps must be > 0 (fps at most 1000) and give 1 to "
+                    f"2^31 frames in '{spec}'")
+    fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
+    path_duration = params.pop("path-duration", f"{seconds:g}")
+    suffix, encode, width, height = outputs[0]   # the chapter's file type (env4: its MP4)
+    src = SynthSource(env=env, frames=max(1, round(seconds * fps)), fps=(fps.numerator, fps.denominator),
+                      path_duration=path_duration, properties=tuple(sorted(params.items())),
+                      width=width, height=height, suffix=suffix, encode=encode)
+    return Input(name, spec, "synth", synth=src, expected_frames=src.frames)
+
+
 def _source(path, name, spec):
     base = os.path.dirname(os.path.abspath(path))
     truth = None
@@ -83,32 +116,19 @@ def _source(path, name, spec):
     if not isinstance(spec, str):
         _fail(path, f"input '{name}': source must be a string, got {spec!r}")
     if spec.startswith("synth:"):
-        env, _, query = spec[len("synth:"):].partition("?")
-        if not re.fullmatch(r"[A-Za-z0-9_-]+", env):
-            _fail(path, f"input '{name}': bad synthetic environment '{env}' in '{spec}'")
-        params = dict(parse_qsl(query, keep_blank_values=True))
-        # As ./uwar synth --seconds: the environment's frame rate, and its whole camera path
-        # (the approach from far to near) in the shortened clip, unless the query says otherwise.
-        native = SYNTH_FPS.get(env, (30, 1))
-        try:
-            seconds = float(params.pop("seconds", "10"))
-            rate = float(params["fps"]) if "fps" in params else native[0] / native[1]
-        except ValueError:
-            _fail(path, f"input '{name}': seconds and fps must be numbers in '{spec}'")
-        if not (0 < seconds < 1e9 and 0 < rate <= 1000 and 1 <= seconds * rate < 2 ** 31):
-            _fail(path, f"input '{name}': seconds and fps must be > 0 (fps at most 1000) and give 1 to "
-                        f"2^31 frames in '{spec}'")
-        fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
-        params.setdefault("path-duration", f"{seconds:g}")
-        props = " ".join(f"{k}={shlex.quote(v)}" for k, v in params.items())
-        launch = (f"uwscenesrc environment={env} num-buffers={max(1, round(seconds * fps))} {props} ! "
-                  f"video/x-raw,framerate={fps.numerator}/{fps.denominator}")
-        return Input(name, spec, launch, None, True)
+        if truth is not None:
+            _fail(path, f"input '{name}': a synthetic input has its own truth")
+        return _synth(path, name, spec)
     if spec.startswith("frames:"):
         pattern, _, query = spec[len("frames:"):].partition("?")
         params = dict(parse_qsl(query))
+        unknown = set(params) - {"fps"}
+        if unknown:
+            _fail(path, f"input '{name}': unknown key {', '.join(sorted(unknown))} in '{spec}' (known: fps)")
         pattern = os.path.join(base, pattern)
         fps = params.get("fps", "30")
+        if not re.fullmatch(r"[0-9]{1,4}", fps) or int(fps) < 1:
+            _fail(path, f"input '{name}': fps must be a whole number 1..9999 in '{spec}'")
         ext = os.path.splitext(pattern)[1].lower()
         mime = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg"}.get(ext)
         if not mime:
@@ -116,17 +136,19 @@ def _source(path, name, spec):
         launch = (f"multifilesrc location={shlex.quote(pattern)} index=0 "
                   f"caps={shlex.quote(f'{mime},framerate={fps}/1')} ! decodebin")
         default_truth = os.path.join(os.path.dirname(pattern), "truth.jsonl")
+        kind, where = "frames", pattern
     else:
         video = os.path.join(base, spec)
         launch = f"filesrc location={shlex.quote(video)} ! decodebin"
         default_truth = os.path.splitext(video)[0] + ".truth.jsonl"
+        kind, where = "file", video
     if truth is not None:
         truth = os.path.join(base, truth)
         if not os.path.isfile(truth):
             _fail(path, f"input '{name}': truth file '{truth}' does not exist")
     elif os.path.isfile(default_truth):
         truth = default_truth
-    return Input(name, spec, launch, truth, False)
+    return Input(name, spec, kind, launch=launch, path=where, truth=truth)
 
 
 def _names(path, grid, key, known, what):
@@ -168,13 +190,24 @@ def load(path):
         _fail(path, f"experiment.match_distance must be a number, got {meta.get('match_distance')!r}")
     if not 0 <= match_distance <= 10000:
         _fail(path, f"experiment.match_distance must be in 0..10000, got {match_distance}")
-    exp = Experiment(path, str(meta.get("name", os.path.splitext(os.path.basename(path))[0])), match_distance)
+    unknown = set(meta) - {"name", "match_distance", "chapter"}
+    if unknown:
+        _fail(path, f"unknown key {', '.join(sorted(unknown))} in [experiment] (known: name, match_distance, chapter)")
+    ename = meta.get("name", os.path.splitext(os.path.basename(path))[0])
+    check_name(path, "experiment", ename)
+    chapter = meta.get("chapter", False)
+    if not isinstance(chapter, bool):
+        _fail(path, f"experiment.chapter must be true or false, got {chapter!r}")
+    with open(path, "rb") as f:
+        file_digest = hashlib.sha256(f.read()).hexdigest()
+    exp = Experiment(path, ename, match_distance, chapter=chapter, digest=file_digest)
     for section in ("inputs", "enhancers", "detectors"):
         if not data.get(section) or not isinstance(data[section], dict):
             _fail(path, f"section [{section}] is missing, empty or not a table")
     for name, spec in data["inputs"].items():
-        exp.inputs[name] = _source(path, name, spec)
+        exp.inputs[check_name(path, "input", name)] = _source(path, name, spec)
     for name, preset in data["enhancers"].items():
+        check_name(path, "enhancer", name)
         if not isinstance(preset, str):
             _fail(path, f"enhancer '{name}' must be a string like \"clahe clip-limit=2\"")
         try:
@@ -183,7 +216,8 @@ def load(path):
             _fail(path, f"enhancer '{name}': {e}")
         exp.enhancers[name] = preset
     for name, det in data["detectors"].items():
-        if not isinstance(det, str) or not det.strip() or "!" in det:
+        check_name(path, "detector", name)
+        if not isinstance(det, str) or not det.strip() or "!" in det or not _words_ok(det):
             _fail(path, f"detector '{name}' must be one element with its properties, e.g. \"arucodetect\"")
         exp.detectors[name] = det.strip()
     grids = data.get("grid") or [{"name": "all"}]
@@ -206,41 +240,67 @@ def load(path):
     return exp
 
 
-def run_key(inp, enh, det):
-    return f"{inp}__{enh}__{det}"
+def _words_ok(text):
+    try:
+        words = shlex.split(text)
+    except ValueError:
+        return False
+    return bool(words) and all("=" in w for w in words[1:])
 
 
-def pipeline(exp, inp, enh, det):
-    """The gst-launch description of one run, minus the sink's file locations.
-    Enhancers are named enh0.., the detector det: their times are the pipeline's."""
-    parts = [exp.inputs[inp].launch, "videoconvert"]
+def pipeline(exp, enh, det):
+    """The gst-launch description of a run after its source, minus the sink: enhancers are
+    named enh0.., the detector det: their times are the pipeline's."""
+    parts = ["videoconvert"]
     for i, step in enumerate(enhancer_launch(exp.enhancers[enh])):
         words = step.split(" ", 1)
         parts += [" ".join([words[0], f"name=enh{i}"] + words[1:]), "videoconvert"]
-    dwords = exp.detectors[det].split(" ", 1)
-    parts.append(" ".join([dwords[0], "name=det"] + dwords[1:]))
+    dwords = shlex.split(exp.detectors[det])
+    parts.append(" ".join([dwords[0], "name=det"] + [shlex.quote(w) for w in dwords[1:]]))
     return " ! ".join(parts)
 
 
-def runs(exp):
+def element_steps(exp, enh, det):
+    """The gst-launch text of each element of a run after its source (for the preflight)."""
+    dwords = shlex.split(exp.detectors[det])
+    return enhancer_launch(exp.enhancers[enh]) + [" ".join(shlex.quote(w) for w in dwords)]
+
+
+def combinations(exp):
     """Every (input, enhancer, detector) the grids ask for, once, in grid order."""
     seen = {}
     for g in exp.grids:
         for i in g.inputs:
             for e in g.enhancers:
                 for d in g.detectors:
-                    key = run_key(i, e, d)
-                    if key not in seen:
-                        seen[key] = {"key": key, "input": i, "enhancer": e, "detector": d,
-                                     "pipeline": pipeline(exp, i, e, d),
-                                     "match_distance": exp.match_distance,
-                                     "needs": sorted(_elements(exp, i, e, d))}
-    return list(seen.values())
+                    seen.setdefault((i, e, d), None)
+    return list(seen)
 
 
-def _elements(exp, inp, enh, det):
-    names = {"uwcountsink", exp.detectors[det].split()[0]}
+def needs(exp, inp, enh, det):
+    names = {"uwcountsink", shlex.split(exp.detectors[det])[0]}
     names.update(step.split()[0] for step in enhancer_launch(exp.enhancers[enh]))
     if exp.inputs[inp].synthetic:
         names.add("uwscenesrc")
-    return names
+    return tuple(sorted(names))
+
+
+def run_specs(exp, build, element_props=None, timing=False, **common):
+    """RunSpecs of every combination, keyed by the digest of what determines the result:
+    the launch line, every property of every element (element_props: step text -> dict),
+    the input's identity and the build (build: its digest). common: RunSpec fields."""
+    element_props = element_props or {}
+    out = []
+    for i, e, d in combinations(exp):
+        inp = exp.inputs[i]
+        middle = pipeline(exp, e, d)
+        described = {"kind": inp.kind, "path": inp.path, "launch": inp.launch,
+                     "synth": dataclasses.asdict(inp.synth) if inp.synth else None, "identity": inp.identity}
+        key = digest({"input": described, "middle": middle, "match_distance": exp.match_distance,
+                      "elements": [element_props.get(st) for st in element_steps(exp, e, d)],
+                      "build": build, "timing": timing})
+        out.append(RunSpec(key=key, input=i, enhancer=e, detector=d, middle=middle,
+                           match_distance=exp.match_distance, needs=needs(exp, i, e, d),
+                           source_launch=inp.launch, synth=inp.synth, expected_frames=inp.expected_frames,
+                           frame_tolerance=1 if inp.kind == "file" else 0, timing=timing, **common))
+    return out

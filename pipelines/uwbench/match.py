@@ -53,9 +53,10 @@ def _truth_marker(m):
 
 def load_truth(path):
     """Truth JSONL: one line per frame, {"frame": N, "markers": [{family, id, corners}]};
-    corners flat or as [x, y] pairs. Raises ValueError "FILE: line N: ..." for a bad line."""
+    corners flat or as [x, y] pairs. Raises ValueError "FILE: line N: ..." for a bad line
+    (not UTF-8, not JSON, a frame given twice)."""
     import json
-    by_frame = {}
+    by_frame, first_line = {}, {}
     with open(path, "rb") as f:
         for n, raw in enumerate(f, 1):
             try:
@@ -69,7 +70,12 @@ def load_truth(path):
                 markers = rec.get("markers", [])
                 if not isinstance(markers, list):
                     raise ValueError("'markers' must be a list")
+                if frame in by_frame:
+                    raise ValueError(f"frame {frame} again (first on line {first_line[frame]})")
+                first_line[frame] = n
                 by_frame[frame] = [_truth_marker(m) for m in markers]
+            except UnicodeDecodeError:
+                raise ValueError(f"{path}: line {n}: not UTF-8 text") from None
             except (ValueError, KeyError, TypeError, AttributeError) as e:
                 raise ValueError(f"{path}: line {n}: not a truth record ({e})") from None
     return by_frame

@@ -1,6 +1,7 @@
 """uwbench, the batch scorer: tables from hand-made logs, real gst-launch runs on frames
-rendered here (with a truth file), SIGINT, a real Dask cluster, resume after SIGKILL,
-malformed experiment files. Runs under /usr/bin/python3 (./uwar test)."""
+rendered here (with a truth file), SIGINT, a real Dask cluster of plain dask-workers, resume
+after SIGKILL, malformed experiment files. Runs under /usr/bin/python3 (./uwar test), with
+uwbench imported as a package (PYTHONPATH=pipelines, as ./uwar test sets it, or installed)."""
 import csv
 import json
 import os
@@ -15,13 +16,14 @@ import pytest
 
 ROOT = os.environ.get("UWAR_ROOT", os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..")))
 BUILD = os.environ.get("UWAR_BUILD", os.path.join(ROOT, "build"))
-sys.path.insert(0, os.path.join(ROOT, "pipelines"))
 
-from uwbench import experiment, report  # noqa: E402
+from uwbench import experiment, report
 
 ENV = dict(os.environ, GST_PLUGIN_PATH=os.path.join(BUILD, "plugins"),
            GST_REGISTRY=os.path.join(BUILD, "registry-test-uwbench.bin"),
            PYTHONPATH=os.path.join(ROOT, "pipelines"), UWAR_BUILD=BUILD)
+# Plain workers: no PYTHONPATH, nothing of the checkout but the built plugins.
+WORKER_ENV = {k: v for k, v in ENV.items() if k not in ("PYTHONPATH", "UWAR_BUILD", "UWAR_ROOT")}
 
 
 def have(*elements):
@@ -70,22 +72,31 @@ def result(frames, rmse=0.0):
             "summary": {"markers_found": sum(len(f["markers"]) for f in frames), "corner_rmse": rmse}}
 
 
+def keyed(results):
+    """{"in/enh/det": result} -> results by key, each knowing its coordinates (as the runner writes them)."""
+    out = {}
+    for n, (coords, r) in enumerate(results.items()):
+        i, e, d = coords.split("/")
+        out[f"k{n}"] = dict(r, key=f"k{n}", input=i, enhancer=e, detector=d)
+    return out
+
+
 def test_tables_from_hand_made_logs(tmp_path):
     path = tmp_path / "hand.toml"
     path.write_text(HAND_TOML)
     exp = experiment.load(str(path))
     t = lambda tp, fp, misses, sizes_found: {"tp": tp, "fp": fp, "misses": misses, "markers": [
         {"size_px": s, "found": fnd} for s, fnd in sizes_found]}
-    results = {
+    results = keyed({
         # env1, none: frame 0 {1,2}, frame 1 {1}; env1, clahe: frame 0 {1,3}, frame 1 {1,2}
-        "env1__none__aruco": result([frame(0, [1, 2], det_us=2000, truth=t(2, 0, 1, [(10, True), (40, True), (40, False)])),
+        "env1/none/aruco": result([frame(0, [1, 2], det_us=2000, truth=t(2, 0, 1, [(10, True), (40, True), (40, False)])),
                                      frame(1, [1], det_us=4000, truth=t(1, 0, 2, [(10, True), (40, False), (40, False)]))],
                                     rmse=0.5),
-        "env1__clahe__aruco": result([frame(0, [1, 3], 1000, 2000), frame(1, [1, 2], 3000, 2000)]),
+        "env1/clahe/aruco": result([frame(0, [1, 3], 1000, 2000), frame(1, [1, 2], 3000, 2000)]),
         # env2: none finds nothing in its single frame, clahe finds {5}
-        "env2__none__aruco": result([frame(0, [], det_us=1000)]),
-        "env2__clahe__aruco": result([frame(0, [5], 1000, 1000)]),
-    }
+        "env2/none/aruco": result([frame(0, [], det_us=1000)]),
+        "env2/clahe/aruco": result([frame(0, [5], 1000, 1000)]),
+    })
     tables, figures = report.build(exp, results)
     by = {tb.name: tb for tb in tables}
 
@@ -112,9 +123,11 @@ def test_tables_from_hand_made_logs(tmp_path):
     # Truth: only env1/none has it: tp 3, fp 0, misses 3 -> recall 0.5, precision 1.
     tt = by["truth_g"]
     assert tt.rows == [["env1", "none + aruco", 2, 3, 0, 3, 0.5, 1.0, 0.5]]
-    # Recall against size: size 10 (bin 8-16) 2 of 2, size 40 (bin 32-48) 1 of 4.
+    # Recall against size, per input and pooled: size 10 (bin 8-16) 2 of 2, size 40 (bin 32-48) 1 of 4.
     rs = by["recall_size_g"]
-    assert rs.rows == [["none + aruco", "8-16", 2, 2, 1.0], ["none + aruco", "32-48", 4, 1, 0.25]]
+    assert rs.rows == [["env1", "none + aruco", "8-16", 2, 2, 1.0], ["env1", "none + aruco", "32-48", 4, 1, 0.25],
+                       ["all", "none + aruco", "8-16", 2, 2, 1.0], ["all", "none + aruco", "32-48", 4, 1, 0.25]]
+    assert "thread CPU time" in t5.note and t5.header[4] == "cpu_ms_per_frame"
 
     names = [f[0] for f in figures]
     assert "figure3_g_env1_aruco" in names and "recall_size_g" in names
@@ -185,6 +198,21 @@ def score(exp, out, *args, wait=True):
     return subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
 
 
+def run_files(out, failed=False):
+    """(input, enhancer, detector) -> (file name, result) of this experiment's runs in out/runs
+    (runs.json names them; results of earlier settings stay beside them, under their keys)."""
+    got = {}
+    for e in json.loads((out / "runs.json").read_text())["runs"]:
+        if (e["status"] == "failed") != failed:
+            continue
+        name = e["key"] + (".failed.json" if failed else ".json")
+        r = json.loads((out / "runs" / name).read_text())
+        assert r["key"] == e["key"] and (r["input"], r["enhancer"], r["detector"]) == (
+            e["input"], e["enhancer"], e["detector"])
+        got[(r["input"], r["enhancer"], r["detector"])] = (name, r)
+    return got
+
+
 def numbers(out):
     """Every CSV of a report, as text: the numbers two reports must share."""
     return {p: (out / p).read_text() for p in sorted(os.listdir(out)) if p.endswith(".csv")}
@@ -196,7 +224,7 @@ def test_local_run_with_truth_file(tmp_path):
     out = tmp_path / "out"
     r = score(exp, out, "--jobs", "2")
     assert r.returncode == 0, r.stderr
-    assert sorted(os.listdir(out / "runs")) == ["clip0__gauss__aruco.json", "clip0__none__aruco.json"]
+    assert sorted(run_files(out)) == [("clip0", "gauss", "aruco"), ("clip0", "none", "aruco")]
     t3 = read_csv(out / "table3_g_aruco.csv")
     assert t3[0] == ["input", "none", "gauss"]
     assert t3[1] == ["clip0", "16", "16"]  # both markers in all 8 frames
@@ -220,16 +248,18 @@ def test_failed_run_is_reported_and_retried(tmp_path):
     out = tmp_path / "out"
     r = score(exp, out)
     assert r.returncode == 1
-    failed = json.loads((out / "runs" / "clip0__gauss__aruco.failed.json").read_text())
+    _, failed = run_files(out, failed=True)[("clip0", "gauss", "aruco")]
     assert "window" in failed["error"] or "4" in failed["error"], failed["error"]
-    assert "clip0__gauss__aruco" in (out / "report.md").read_text()
+    assert "clip0 / gauss / aruco" in (out / "report.md").read_text()
     # Fixed experiment: the failed run runs again, the done one is kept.
     exp.write_text(text.replace("median window=4", "median window=3"))
-    done_before = (out / "runs" / "clip0__none__aruco.json").stat().st_mtime_ns
+    name, _ = run_files(out)[("clip0", "none", "aruco")]
+    done_before = (out / "runs" / name).stat().st_mtime_ns
     r = score(exp, out)
     assert r.returncode == 0, r.stderr
-    assert not (out / "runs" / "clip0__gauss__aruco.failed.json").exists()
-    assert (out / "runs" / "clip0__none__aruco.json").stat().st_mtime_ns == done_before
+    assert "Failed runs" not in (out / "report.md").read_text()
+    assert ("clip0", "gauss", "aruco") in run_files(out)
+    assert (out / "runs" / name).stat().st_mtime_ns == done_before
 
 
 @needs_elements
@@ -240,12 +270,14 @@ def test_resume_after_sigkill(tmp_path):
     out = tmp_path / "out"
     # A half-written result (never renamed) and a truncated one must not count.
     (out / "runs").mkdir(parents=True)
-    (out / "runs" / "clip2__none__aruco.json.tmp.1").write_text('{"ok": true, "key": "clip2__none')
-    (out / "runs" / "clip2__gauss__aruco.json").write_text('{"ok": true, "key": "clip2__gau')
+    ref_runs = run_files(ref)
+    k_none, k_gauss = ref_runs[("clip2", "none", "aruco")][0], ref_runs[("clip2", "gauss", "aruco")][0]
+    (out / "runs" / (k_none + ".tmp.1")).write_text('{"ok": true, "key": "clip2__none')
+    (out / "runs" / k_gauss).write_text('{"ok": true, "key": "clip2__gau')
     p = score(exp, out, "--jobs", "1", wait=False)
     deadline = time.time() + 120
     while time.time() < deadline:
-        done = [f for f in os.listdir(out / "runs") if f.endswith("aruco.json") and f != "clip2__gauss__aruco.json"]
+        done = [f for f in os.listdir(out / "runs") if f.endswith(".json") and f != k_gauss]
         if len(done) >= 2:
             break
         time.sleep(0.05)
@@ -254,10 +286,10 @@ def test_resume_after_sigkill(tmp_path):
     assert len(done) < 6, "the scorer finished before it could be killed"
     r = score(exp, out, "--jobs", "1")
     assert r.returncode == 0, r.stderr
-    runs = sorted(f for f in os.listdir(out / "runs") if f.endswith(".json"))
-    assert runs == sorted(f"clip{k}__{e}__aruco.json" for k in range(3) for e in ("none", "gauss"))
-    for f in runs:  # each present exactly once, complete
-        assert len(json.loads((out / "runs" / f).read_text())["frames"]) == 30
+    runs = run_files(out)  # each present exactly once, complete
+    assert sorted(runs) == sorted((f"clip{k}", e, "aruco") for k in range(3) for e in ("none", "gauss"))
+    for name, res in runs.values():
+        assert len(res["frames"]) == 30
     a, b = numbers(ref), numbers(out)
     # Times differ between runs; every marker count must not.
     a.pop("table5_g.csv"), b.pop("table5_g.csv")
@@ -282,13 +314,23 @@ def free_port():
         return s.getsockname()[1]
 
 
-needs_dask = pytest.mark.skipif(not shutil.which("dask-scheduler") or not shutil.which("dask-worker"),
-                                reason="python3-distributed (dask-scheduler, dask-worker) is not installed")
+def _have_distributed():
+    return subprocess.run(["/usr/bin/python3", "-c", "import distributed"], capture_output=True).returncode == 0
+
+
+needs_dask = pytest.mark.skipif(not _have_distributed(), reason="python3-distributed is not installed")
+
+
+def dask_command(what):
+    """dask-scheduler / dask-worker: the Debian scripts, or the modules under /usr/bin/python3."""
+    return [shutil.which(f"dask-{what}")] if shutil.which(f"dask-{what}") else \
+        ["/usr/bin/python3", "-m", f"distributed.cli.dask_{what}"]
 
 
 class DaskCluster:
-    """A scheduler and `workers` dask-worker commands (each a nanny with one worker
-    process) on localhost, for the length of a with-block."""
+    """A scheduler and `workers` plain `dask-worker tcp://HOST:PORT` commands (each a nanny
+    with one worker process; no PYTHONPATH, started outside the checkout) on localhost, for
+    the length of a with-block."""
 
     def __init__(self, tmp_path, workers=2):
         self.tmp, self.n = tmp_path, workers
@@ -297,13 +339,15 @@ class DaskCluster:
     def __enter__(self):
         self.logs = open(self.tmp / "dask.log", "w")
         port = self.addr.rsplit(":", 1)[1]
-        self.procs = [subprocess.Popen(["dask-scheduler", "--host", "127.0.0.1", "--port", port,
+        self.procs = [subprocess.Popen(dask_command("scheduler") + ["--host", "127.0.0.1", "--port", port,
                                         "--dashboard-address", ":0", "--no-show"], env=ENV,
                                        stdout=self.logs, stderr=self.logs)]
         for _ in range(self.n):
-            self.procs.append(subprocess.Popen(["dask-worker", self.addr, "--nthreads", "1", "--no-dashboard",
+            (self.tmp / "worker-cwd").mkdir(exist_ok=True)
+            self.procs.append(subprocess.Popen(dask_command("worker") + [self.addr, "--nthreads", "1", "--no-dashboard",
                                                 "--local-directory", str(self.tmp / "dask-work")],
-                                               env=ENV, stdout=self.logs, stderr=self.logs, cwd=str(self.tmp)))
+                                               env=dict(WORKER_ENV, UWBENCH_CACHE=str(self.tmp / "worker-cache")),
+                                               stdout=self.logs, stderr=self.logs, cwd=str(self.tmp / "worker-cwd")))
         from distributed import Client
         with Client(self.addr, timeout=60) as c:
             c.wait_for_workers(self.n, timeout=60)
@@ -353,8 +397,9 @@ def test_dask_cluster_gives_the_same_numbers(tmp_path):
         r = score(exp, remote, "--scheduler", cluster.addr)
         assert r.returncode == 0, r.stderr + cluster.log()
         # The runs ran in the workers' processes (children of the dask-worker commands).
-        for f in os.listdir(remote / "runs"):
-            pid = json.loads((remote / "runs" / f).read_text())["pid"]
+        assert len(run_files(remote)) == 4
+        for f, res in run_files(remote).values():
+            pid = res["pid"]
             assert cluster.nannies() & ancestors(pid), f"{f} ran in process {pid}, not under a dask-worker"
         assert score(exp, local, "--jobs", "2").returncode == 0
         a, b = numbers(remote), numbers(local)
@@ -387,10 +432,9 @@ def test_dask_worker_killed_mid_run(tmp_path):
         stdout, stderr = p.communicate(timeout=300)
         assert killed is not None, "no run was caught running on a worker"
         assert p.returncode == 0, stderr + cluster.log()
-    runs = sorted(f for f in os.listdir(out / "runs") if f.endswith(".json"))
-    assert runs == sorted(f"clip{k}__{e}__aruco.json" for k in range(3) for e in ("none", "gauss"))
-    for f in runs:
-        r = json.loads((out / "runs" / f).read_text())
+    runs = run_files(out)
+    assert sorted(runs) == sorted((f"clip{k}", e, "aruco") for k in range(3) for e in ("none", "gauss"))
+    for f, r in runs.values():
         assert r["pid"] != killed
         assert len(r["frames"]) == 30
     a, b = numbers(ref), numbers(out)
@@ -453,14 +497,14 @@ def test_experiment_errors_name_the_problem(tmp_path, text, words):
 def test_chapter_experiments_parse():
     for name in ("chapter", "quick"):
         exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", name + ".toml"))
-        runs = experiment.runs(exp)
-        assert len({r["key"] for r in runs}) == len(runs)
-        assert {"env1", "env2", "env3", "env4"} <= set(exp.inputs)
+        runs = experiment.run_specs(exp, "build")
+        assert len({r.key for r in runs}) == len(runs) == (116 if name == "quick" else 116)
+        assert {"env1", "env2", "env3", "env4"} <= set(exp.inputs) and exp.chapter
         # First test: the original and the ten enhancers, with ARUco, on every environment.
         first = next(g for g in exp.grids if g.name == "first")
         assert len(first.enhancers) == 11 and first.detectors == ["aruco"] and len(first.inputs) == 4
         for r in runs:
-            assert r["pipeline"].startswith("uwscenesrc environment=")
+            assert r.synth.element().startswith("uwscenesrc environment=") and r.expected_frames == r.synth.frames
 
 
 def test_synthetic_inputs_are_the_shortened_environments(tmp_path):
@@ -471,7 +515,375 @@ def test_synthetic_inputs_are_the_shortened_environments(tmp_path):
                  'c = "synth:env1?seconds=2&fps=25"\n'
                  '[enhancers]\nnone = "none"\n[detectors]\nd = "arucodetect"\n')
     exp = experiment.load(str(p))
-    a, b, c = exp.inputs["a"].launch, exp.inputs["b"].launch, exp.inputs["c"].launch
-    assert "num-buffers=72 " in a and "path-duration=3 " in a and "framerate=24/1" in a
-    assert "num-buffers=90 " in b and "path-duration=85 " in b and "path-duration=3" not in b
-    assert "num-buffers=50 " in c and "framerate=25/1" in c
+    a, b, c = exp.inputs["a"].synth, exp.inputs["b"].synth, exp.inputs["c"].synth
+    assert (a.frames, a.path_duration, a.fps, a.suffix, a.width, a.height) == (72, "3", (24, 1), "mp4", 1920, 1440)
+    assert (b.frames, b.path_duration, b.fps, b.suffix) == (90, "85", (30, 1), "ts")
+    assert (c.frames, c.fps) == (50, (25, 1))
+    assert "mpeg2enc" in b.encode and "avenc_mpeg4" in a.encode  # the chapter's codecs, as ./uwar synth
+
+
+# ---------------------------------------------------------------- integrity (issue 15)
+
+@needs_elements
+def test_a_changed_preset_runs_again_and_the_report_names_the_reused_runs(tmp_path):
+    """Runs are keyed by what determines them: gaussian sigma=1 -> sigma=2 re-runs the gauss
+    runs (other numbers), keeps the none runs, and the report says which were reused."""
+    exp = write_experiment(tmp_path, n_inputs=1, frames=4)
+    out = tmp_path / "out"
+    assert score(exp, out).returncode == 0
+    first = run_files(out)
+    exp.write_text(exp.read_text().replace("gaussian sigma=1", "gaussian sigma=2"))
+    r = score(exp, out)
+    assert r.returncode == 0, r.stderr
+    second = run_files(out)
+    assert second[("clip0", "none", "aruco")][0] == first[("clip0", "none", "aruco")][0]
+    assert second[("clip0", "gauss", "aruco")][0] != first[("clip0", "gauss", "aruco")][0]
+    assert "sigma=2" in second[("clip0", "gauss", "aruco")][1]["launch"]
+    assert "1 reused" in r.stderr, r.stderr
+    md = (out / "report.md").read_text()
+    assert "1 of the done runs reused" in md and "clip0/none/aruco" in md.split("reused from an earlier")[2]
+
+
+def test_run_keys_are_digests_that_do_not_collide(tmp_path):
+    """'p__q' + 'r' and 'p' + 'q__r' were one key ('in__p__q__r'): 3 of 4 runs."""
+    p = tmp_path / "k.toml"
+    p.write_text('[inputs]\nin = "synth:env1?seconds=1"\n[enhancers]\np__q = "none"\np = "clahe"\n'
+                 '[detectors]\nr = "arucodetect"\nq__r = "uwaruco"\n')
+    specs = experiment.run_specs(experiment.load(str(p)), "build")
+    assert len(specs) == 4 and len({s.key for s in specs}) == 4
+    assert all(len(s.key) == 64 and set(s.key) <= set("0123456789abcdef") for s in specs)
+    # A changed build changes every key.
+    assert not {s.key for s in specs} & {s.key for s in experiment.run_specs(experiment.load(str(p)), "other")}
+
+
+@needs_elements
+def test_a_failed_run_is_a_mark_in_every_table_its_error_listed_and_exit_1(tmp_path):
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(exp.read_text().replace('gauss = "gaussian sigma=1"', 'gauss = "median window=4"'))
+    out = tmp_path / "out"
+    r = score(exp, out)
+    assert r.returncode == 1
+    t3 = read_csv(out / "table3_g_aruco.csv")
+    assert t3[1] == ["clip0", "4", "failed"] and t3[2] == ["total", "4", "failed"]  # the cell and its total
+    t1 = read_csv(out / "table1_g.csv")
+    gauss_row = next(row for row in t1 if row[0] == "gauss + aruco")
+    assert set(gauss_row[1:]) == {"failed"}
+    none_row = next(row for row in t1 if row[0] == "none + aruco")
+    assert none_row[1] == "4" and none_row[3] == "failed"
+    t5 = read_csv(out / "table5_g.csv")
+    assert next(row for row in t5 if row[0] == "gauss + aruco")[1:] == ["failed"] * 4
+    truth = read_csv(out / "truth_g.csv")
+    assert next(row for row in truth if row[1] == "gauss + aruco")[2:] == ["failed"] * 7
+    md = (out / "report.md").read_text()
+    assert "✗ failed" in md and "## Failed runs" in md
+    failed_line = next(line for line in md.splitlines() if line.startswith("- [clip0 / gauss / aruco]"))
+    assert "window" in failed_line
+
+
+@needs_elements
+def test_a_run_time_error_keeps_the_file_path(tmp_path):
+    """'Resource not found.' alone lost which file: the debug line with the path is kept."""
+    from uwbench import runner
+    from uwbench.spec import RunSpec
+    missing = tmp_path / "gone.mp4"
+    spec = RunSpec(key="k", input="i", enhancer="none", detector="aruco", middle="videoconvert ! arucodetect name=det",
+                   match_distance=5, source_launch=f"filesrc location={missing} ! decodebin",
+                   plugin_path=os.path.join(BUILD, "plugins"), registry=ENV["GST_REGISTRY"], timeout=60)
+    r = runner.run_one(spec)
+    assert not r["ok"] and str(missing) in r["error"], r["error"]
+
+
+@needs_elements
+@pytest.mark.parametrize("what, change, words", [
+    ("missing file", lambda t, d: t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"', 'clip0 = "nothere.mp4"'),
+     "nothere.mp4' does not exist"),
+    ("a folder", lambda t, d: (d / "afolder.mp4").mkdir() or t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
+                                                                      'clip0 = "afolder.mp4"'), "not a regular file"),
+    ("unknown element", lambda t, d: t.replace('"gaussian sigma=1"', '"gausian sigma=1"'), "uwgausian"),
+    ("unknown property", lambda t, d: t.replace('"gaussian sigma=1"', '"gaussian sigmaa=1"'), "sigmaa"),
+    ("not a uwar detector", lambda t, d: t.replace('"arucodetect"', '"filesink location=/tmp/x"'),
+     "not a uwar element"),
+    ("synth key not a property", lambda t, d: t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
+                                                        'clip0 = "synth:env1?seconds=1&turbidty=2"'), "turbidty"),
+    ("synth value does not parse", lambda t, d: t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
+                                                          'clip0 = "synth:env1?seconds=1&turbidity=lots"'), "turbidity"),
+])
+def test_inputs_and_presets_are_checked_before_any_run(tmp_path, what, change, words):
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(change(exp.read_text(), tmp_path))
+    out = tmp_path / "out"
+    r = score(exp, out)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not os.path.exists(out / "runs") or not os.listdir(out / "runs"), "a run was launched"
+
+
+# ---------------------------------------------------------------- issue 20: names, truth, --out, files
+
+@pytest.mark.parametrize("text, words", [
+    ('[inputs]\n"../../escaped" = "synth:env1"\n', "input name '../../escaped'"),
+    ('[inputs]\n"dive/3" = "synth:env1"\n', "input name 'dive/3'"),
+    ('[experiment]\nname = "/abs"\n[inputs]\na = "synth:env1"\n', "experiment name '/abs'"),
+    ('[inputs]\na = "synth:env1?seconds=1&x ! filesink location=/tmp/esc.ts ! fakesrc x=1"\n',
+     "is not a uwscenesrc property name"),
+    ('[inputs]\na = "synth:env1?seconds=1&noise=1 ! filesink location=/tmp/x"\n', "may hold only"),
+    ('[inputs]\na = "synth:env1?num-buffers=5"\n', "set by the scorer"),
+])
+def test_names_and_synth_queries_that_could_escape_are_refused(tmp_path, text, words):
+    p = tmp_path / "n.toml"
+    p.write_text(text + '[enhancers]\nnone = "none"\n[detectors]\nd = "arucodetect"\n')
+    with pytest.raises(experiment.ExperimentError) as e:
+        experiment.load(str(p))
+    assert words in str(e.value)
+
+
+@needs_elements
+def test_nothing_is_written_outside_out(tmp_path):
+    """A real scoring run writes under --out (and the render cache it is given) only."""
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    before = set(os.listdir(tmp_path)) | {"out", "cache"}
+    r = score(exp, tmp_path / "out", "--cache", str(tmp_path / "cache"))
+    assert r.returncode == 0, r.stderr
+    assert set(os.listdir(tmp_path)) <= before
+
+
+@needs_elements
+@pytest.mark.parametrize("bad, words", [
+    (lambda lines: lines[:3] + [lines[2]] + lines[3:], "line 4: not a truth record (frame 2 again (first on line 3))"),
+    (lambda lines: lines[:1] + ['{"frame": 1, "markers": [], "note": "\xff"}'] + lines[2:], "line 2: not UTF-8"),
+])
+def test_bad_truth_files_stop_the_scorer_before_any_run(tmp_path, bad, words):
+    exp = write_experiment(tmp_path, n_inputs=1, frames=4)
+    truth = tmp_path / "shots0" / "truth.jsonl"
+    lines = bad(truth.read_text().splitlines())
+    truth.write_bytes("\n".join(lines).encode("utf-8").replace("\xff".encode("utf-8"), b"\xff") + b"\n")
+    out = tmp_path / "out"
+    r = score(exp, out)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and str(truth) in r.stderr, r.stderr
+    assert not os.listdir(out / "runs")
+
+
+@needs_elements
+def test_truth_of_frames_never_decoded_counts_as_misses(tmp_path):
+    """Truth for 8 frames, a video of 4: recall 0.5, not 1.0."""
+    exp = write_experiment(tmp_path, n_inputs=1, frames=8)
+    for k in range(4, 8):
+        os.remove(tmp_path / "shots0" / f"f_{k:03d}.png")
+    r = score(exp, tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    row = {r[1]: r for r in read_csv(tmp_path / "out" / "truth_g.csv")[1:]}["none + aruco"]
+    assert row[2:6] == ["4", "8", "0", "8"] and float(row[6]) == 0.5
+
+
+def test_an_unwritable_out_is_exit_2_with_a_message(tmp_path):
+    exp = tmp_path / "e.toml"
+    exp.write_text('[inputs]\na = "synth:env1?seconds=1"\n[enhancers]\nnone = "none"\n[detectors]\nd = "arucodetect"\n')
+    (tmp_path / "file").write_text("x")
+    r = score(exp, tmp_path / "file" / "out")
+    assert r.returncode == 2 and "cannot write there" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_reports_follow_symlinks_write_devices_through_and_refuse_fifos(tmp_path):
+    from uwbench import files
+    target = tmp_path / "elsewhere.md"
+    target.write_text("old")
+    link = tmp_path / "report.md"
+    link.symlink_to(target)
+    files.write_text(str(link), "new")
+    assert link.is_symlink() and target.read_text() == "new"
+    regular = tmp_path / "plain.csv"
+    files.write_text(str(regular), "a")
+    files.write_text(str(regular), "b")
+    assert regular.read_text() == "b" and not [p for p in os.listdir(tmp_path) if ".tmp." in p]
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(OSError, match="not a regular file"):
+        files.write_text(str(fifo), "x")
+    if os.geteuid() == 0:
+        null = tmp_path / "null"
+        os.mknod(null, 0o666 | __import__("stat").S_IFCHR, os.makedev(1, 3))
+        files.write_text(str(null), "through")
+        assert __import__("stat").S_ISCHR(os.stat(null).st_mode), "the device node was replaced"
+
+
+@needs_elements
+def test_a_truncated_run_is_failed_and_runs_again(tmp_path):
+    """SIGINT to one run's gst-launch (-e turns it into EOS) after a few of its 60 frames: the
+    summary says complete, but the run delivered fewer frames than its input has, so it is
+    failed, and the next start runs it again."""
+    from uwbench import runner
+    from uwbench.spec import RunSpec
+    spec = RunSpec(key="t" * 64, input="live", enhancer="none", detector="aruco",
+                   middle="videoconvert ! arucodetect name=det", match_distance=5,
+                   source_launch="videotestsrc is-live=true num-buffers=60 ! video/x-raw,width=160,height=120,"
+                                 "framerate=30/1", expected_frames=60,
+                   plugin_path=os.path.join(BUILD, "plugins"), registry=ENV["GST_REGISTRY"], timeout=60)
+    stop = __import__("threading").Event()
+
+    def interrupt():  # once the run's sink has written 4 frames
+        while not stop.is_set():
+            for pid, parent in gst_launch_children().items():
+                if parent == os.getpid():
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        args = f.read().decode().split("\0")
+                    log = next(a.split("=", 1)[1] for a in args if a.startswith("location="))
+                    while not stop.is_set():
+                        if os.path.exists(log) and len(open(log).read().splitlines()) >= 4:
+                            os.kill(pid, signal.SIGINT)
+                            return
+                        time.sleep(0.005)
+            time.sleep(0.01)
+    t = __import__("threading").Thread(target=interrupt)
+    t.start()
+    runs = tmp_path / "runs"
+    done, failures, _ = runner.execute([spec], str(runs), jobs=1, progress=False)
+    stop.set()
+    t.join()
+    assert not done and "incomplete" in failures[spec.key]["error"], failures
+    assert failures[spec.key]["frames_seen"] < 60
+    done, failures, reused = runner.execute([spec], str(runs), jobs=1, progress=False)
+    assert spec.key in done and not reused and len(done[spec.key]["frames"]) == 60
+
+
+# ---------------------------------------------------------------- reproducibility, speed
+
+@needs_elements
+def test_the_report_states_its_provenance_and_links_each_cell_to_its_run(tmp_path):
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    out = tmp_path / "out"
+    assert score(exp, out, "--jobs", "2").returncode == 0
+    md = (out / "report.md").read_text()
+    for words in ("GStreamer: 1.", "OpenCV: 4.", "libapriltag: ", "Python: 3.", "CPU: ", "--jobs: 2",
+                  "scheduler: local", "date: 20", "wall time: ", "experiment digest: sha256 ", "commit "):
+        assert words in md, words
+    name, r = run_files(out)[("clip0", "gauss", "aruco")]
+    link = f"](runs/{r['key']}.md)"
+    assert link in md
+    page = (out / "runs" / f"{r['key']}.md").read_text()
+    assert "uwgaussian name=enh0 sigma=1" in page and "gst-launch-1.0" in page
+    assert "thread CPU time" in md and "Contention: --jobs 2" in md
+
+
+@needs_elements
+def test_timing_mode_runs_the_table5_grids_alone(tmp_path):
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(exp.read_text() + '\n[[grid]]\nname = "t5"\nenhancers = ["none"]\ntables = ["table5"]\n')
+    out = tmp_path / "out"
+    r = score(exp, out, "--timing", "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    runs = run_files(out)
+    assert sorted(runs) == [("clip0", "none", "aruco")]
+    assert runs[("clip0", "none", "aruco")][1]["concurrency"] == 1
+    assert sorted(p for p in os.listdir(out) if p.endswith(".csv")) == ["table5_t5.csv"]
+    md = (out / "report.md").read_text()
+    assert "mode: timing" in md and "one run at a time" in md
+
+
+@needs_elements
+@pytest.mark.skipif(not have("uwscenesrc", "avenc_mpeg4", "mp4mux"), reason="uwscenesrc or the MPEG-4 encoder is absent")
+def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
+    exp = tmp_path / "s.toml"
+    exp.write_text('[inputs]\ns = "synth:env1?seconds=0.1"\n[enhancers]\nnone = "none"\ngauss = "gaussian sigma=1"\n'
+                   '[detectors]\naruco = "arucodetect"\n')
+    cache = tmp_path / "cache"
+    r = score(exp, tmp_path / "a", "--cache", str(cache), "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    videos = [p for p in os.listdir(cache) if p.endswith(".mp4")]
+    assert len(videos) == 1 and not [p for p in os.listdir(cache) if ".part." in p]
+    with open(cache / videos[0], "rb") as f:
+        assert f.read(12)[4:8] == b"ftyp"   # the chapter's MP4, as ./uwar synth writes it
+    for _, res in run_files(tmp_path / "a").values():
+        assert str(cache / videos[0]) in res["launch"] and "uwscenesrc" not in res["launch"]
+        assert len(res["frames"]) == 3 and res["lost_truth"] == []
+    assert "rendered here: s " in (tmp_path / "a" / "report.md").read_text()
+    # A later invocation (another --out) renders nothing.
+    r = score(exp, tmp_path / "b", "--cache", str(cache))
+    assert r.returncode == 0, r.stderr
+    assert "rendered here: nothing (cached)" in (tmp_path / "b" / "report.md").read_text()
+    assert numbers(tmp_path / "a").keys() == numbers(tmp_path / "b").keys()
+
+
+# ---------------------------------------------------------------- the chapter beside ours
+
+def chapter_results(change=None, fail=None):
+    """Runs whose counts are the chapter's own Tables 3 and 4 (and some Table 5 detectors)."""
+    from uwbench import chapter
+    res = {}
+    marker = {"family": "D", "id": 0, "corners": [0] * 8}
+
+    def add(i, e, d, markers, ms):
+        fr = [{"frame": 0, "markers": [marker] * markers, "times_us": {"det": int(ms * 1000)}}]
+        res[f"{i}/{e}/{d}"] = result(fr)
+    for d, table in (("aruco", chapter.TABLE3), ("apriltag", chapter.TABLE4)):
+        for e, counts in table.items():
+            for k, i in enumerate(chapter.ENVS):
+                add(i, e, d, counts[k], chapter.TABLE5.get((e, d), (0, 50.0))[1])
+    for i in chapter.ENVS:
+        add(i, "original", "uwaruco", 5000, 62.9)
+        add(i, "original", "aruco3", 3000, 2.4)
+    if change:
+        change(res)
+    out = keyed(res)
+    failures = {}
+    for k, r in list(out.items()):
+        if f"{r['input']}/{r['enhancer']}/{r['detector']}" == fail:
+            failures[k] = dict(r, ok=False, error="boom")
+            del out[k]
+    return out, failures
+
+
+def chapter_experiment(tmp_path):
+    exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "quick.toml"))
+    return exp
+
+
+def test_the_chapter_side_by_side_and_its_findings_on_its_own_numbers():
+    exp = chapter_experiment(None)
+    results, failures = chapter_results()
+    tables, finds = report.chapter_tables(exp, results, failures)
+    by = {t.name: t for t in tables}
+    t3 = by["chapter_aruco"]
+    for row in t3.rows:   # ours == chapter in every environment
+        for k in range(4):
+            assert row[1 + 2 * k] == pytest.approx(row[2 + 2 * k]), row
+    assert t3.rows[1][3] == pytest.approx(3904 / 512)
+    verdicts = [v for _, v, _ in finds]
+    assert verdicts[:5] == ["held"] * 5, finds
+
+
+def test_a_finding_not_held_and_one_that_cannot_be_told():
+    exp = chapter_experiment(None)
+
+    def worse_mbwb(res):   # MBUWWB 3/97 below WB 3/97 in env3
+        res["env3/mbwb3_97/aruco"] = result([{"frame": 0, "markers": [], "times_us": {}}])
+    results, failures = chapter_results(change=worse_mbwb, fail="env2/clahe6/apriltag")
+    tables, finds = report.chapter_tables(exp, results, failures)
+    v = {text: verdict for text, verdict, _ in finds}
+    assert v["MBUWWB 3/97 >= WB 3/97 (ARUco) in every environment"] == "not held"
+    assert v["CLAHE 6 lowers AprilTag's count in every environment"] == "cannot tell"
+    t4 = {t.name: t for t in tables}["chapter_apriltag"]
+    assert t4.rows[3][3] is report.FAILED   # CLAHE 6, env2 ours
+
+
+@needs_elements
+def test_the_package_installs_with_pip_and_runs_as_uwbench(tmp_path):
+    """pipelines/ is a pip-installable project: a venv with Debian's site packages, no network."""
+    venv = tmp_path / "venv"
+    assert subprocess.run(["/usr/bin/python3", "-m", "venv", "--system-site-packages", str(venv)]).returncode == 0
+    # A copy: pip builds in the source folder, which is the checkout's otherwise.
+    shutil.copytree(os.path.join(ROOT, "pipelines"), tmp_path / "src", ignore=shutil.ignore_patterns(
+        "__pycache__", "*.egg-info", "build"))
+    pip = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--no-build-isolation", "--no-index",
+                          str(tmp_path / "src")], capture_output=True, text=True, timeout=300,
+                         env={k: v for k, v in os.environ.items() if k != "PYTHONPATH"})
+    assert pip.returncode == 0, pip.stdout + pip.stderr
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    env = {k: v for k, v in ENV.items() if k != "PYTHONPATH"}
+    r = subprocess.run([str(venv / "bin" / "uwbench"), str(exp), "--out", str(tmp_path / "out"), "--no-progress"],
+                       env=env, capture_output=True, text=True, timeout=300, cwd=str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "out" / "table3_g_aruco.csv").exists()
+    which = subprocess.run([str(venv / "bin" / "python"), "-c", "import uwbench; print(uwbench.__file__)"], env=env,
+                           capture_output=True, text=True, cwd=str(tmp_path))
+    assert str(venv) in which.stdout

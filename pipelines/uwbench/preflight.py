@@ -1,0 +1,177 @@
+"""Checks before any run starts, in the scorer's process with the built plugins: every
+element and property of every preset exists (and is uwar's), every synthetic query key is a
+uwscenesrc property whose value parses, every input file is there and readable (and how many
+frames it has), every truth file is valid. Also the property values that key the runs."""
+import os
+
+from uwbench.match import load_truth
+
+_gst = None
+
+
+class PreflightError(Exception):
+    """A problem found before any run: the message names the input, preset or file."""
+
+
+def gst():
+    global _gst
+    if _gst is None:
+        import gi
+        gi.require_version("Gst", "1.0")
+        gi.require_version("GstPbutils", "1.0")
+        from gi.repository import Gst
+        Gst.init(None)
+        _gst = Gst
+    return _gst
+
+
+def _value(v):
+    if v is None or isinstance(v, (bool, int, float, str)):
+        return v
+    if hasattr(v, "value_nick"):
+        return v.value_nick
+    if hasattr(v, "first_value_nick"):  # flags
+        return int(v)
+    to_string = getattr(v, "to_string", None)
+    return to_string() if to_string else None
+
+
+def element_properties(text, uwar_only=True):
+    """Makes the element of gst-launch text 'uwclahe clip-limit=2'; returns every readable
+    property's value after the settings (name -> value). Raises PreflightError naming an
+    unknown element, an unknown property or a value that does not parse."""
+    Gst = gst()
+    try:
+        el = Gst.parse_launch(text)
+    except Exception as e:  # GLib.Error: no element, no property, bad value
+        raise PreflightError(f"'{text}': {getattr(e, 'message', e)}") from None
+    factory = el.get_factory()
+    if factory is None or factory.get_name() in ("pipeline", "bin"):
+        raise PreflightError(f"'{text}': must be one element")
+    plugin = factory.get_plugin_name() if factory else None
+    if uwar_only and plugin != "uwar":
+        raise PreflightError(f"'{text}': {factory.get_name() if factory else text} is not a uwar element")
+    out = {}
+    for p in el.list_properties():
+        if p.name in ("name", "parent") or not (p.flags & 1):  # G_PARAM_READABLE
+            continue
+        try:
+            out[p.name] = _value(el.get_property(p.name))
+        except Exception:
+            continue
+    return out
+
+
+def check_synth_query(inp):
+    """Every query key of a synthetic input is a uwscenesrc property and its value parses."""
+    Gst = gst()
+    src = inp.synth
+    try:
+        el = Gst.ElementFactory.make("uwscenesrc", None)
+    except Exception:
+        el = None
+    if el is None:
+        raise PreflightError(f"input '{inp.name}': uwscenesrc is not available")
+    for k, _ in src.properties:
+        if el.find_property(k) is None:
+            raise PreflightError(f"input '{inp.name}': '{k}' is not a uwscenesrc property ('{inp.source}')")
+    props = element_properties(src.element(), uwar_only=True)
+    # A value that does not parse leaves the property at its default: say so.
+    for k, v in src.properties:
+        got = props.get(k)
+        if isinstance(got, float):
+            try:
+                ok = abs(float(v) - got) <= 1e-6 * max(1.0, abs(got))
+            except ValueError:
+                ok = False
+        elif isinstance(got, bool):
+            ok = v.lower() in (("true", "1", "yes") if got else ("false", "0", "no"))
+        elif isinstance(got, int):
+            try:
+                ok = int(v, 0) == got
+            except ValueError:
+                ok = False
+        else:
+            ok = str(got) == v or (isinstance(got, str) and got.lower() == v.lower())
+        if not ok:
+            raise PreflightError(f"input '{inp.name}': {k}={v} is not a valid value for uwscenesrc "
+                                 f"(it reads back as {got!r})")
+    return props
+
+
+def _frames_of_pattern(pattern):
+    n = 0
+    while os.path.isfile(pattern % n) if "%" in pattern else False:
+        n += 1
+    return n
+
+
+def _readable(path, what):
+    if not os.path.exists(path):
+        raise PreflightError(f"{what}: '{path}' does not exist")
+    if not os.path.isfile(path):
+        raise PreflightError(f"{what}: '{path}' is not a regular file")
+    try:
+        with open(path, "rb") as f:
+            f.read(1)
+    except OSError as e:
+        raise PreflightError(f"{what}: '{path}' cannot be read ({e.strerror})") from None
+
+
+def file_frames(path):
+    """Frames of a video file from its container: the stream's frame count when the
+    discoverer knows it, else duration x frame rate."""
+    Gst = gst()
+    from gi.repository import GstPbutils
+    try:
+        info = GstPbutils.Discoverer.new(30 * Gst.SECOND).discover_uri(Gst.filename_to_uri(path))
+    except Exception as e:
+        raise PreflightError(f"'{path}': not a video GStreamer can read ({getattr(e, 'message', e)})") from None
+    videos = info.get_video_streams()
+    if not videos:
+        raise PreflightError(f"'{path}': has no video stream")
+    v = videos[0]
+    num, den = v.get_framerate_num(), v.get_framerate_denom()
+    dur = info.get_duration()
+    if not num or not den or dur in (0, Gst.CLOCK_TIME_NONE):
+        return None
+    return int(round(dur * num / (den * Gst.SECOND)))
+
+
+def check_inputs(exp):
+    """Files there and readable, frame counts, truth files valid; fills Input.identity and
+    expected_frames. Returns the loaded truth by input name."""
+    truths = {}
+    for inp in exp.inputs.values():
+        what = f"input '{inp.name}'"
+        if inp.kind == "file":
+            _readable(inp.path, what)
+            st = os.stat(inp.path)
+            inp.expected_frames = file_frames(inp.path)
+            inp.identity = {"kind": "file", "path": os.path.abspath(inp.path), "size": st.st_size,
+                            "mtime_ns": st.st_mtime_ns}
+        elif inp.kind == "frames":
+            n = _frames_of_pattern(inp.path)
+            if n == 0:
+                raise PreflightError(f"{what}: no frame '{inp.path % 0 if '%' in inp.path else inp.path}'")
+            files = [inp.path % k for k in range(n)]
+            for p in files:
+                _readable(p, what)
+            inp.expected_frames = n
+            inp.identity = {"kind": "frames", "path": os.path.abspath(inp.path),
+                            "files": [[os.path.getsize(p), os.stat(p).st_mtime_ns] for p in files]}
+        if inp.truth:
+            _readable(inp.truth, f"{what}: truth")
+            try:
+                truths[inp.name] = load_truth(inp.truth)
+            except ValueError as e:
+                raise PreflightError(str(e)) from None
+            st = os.stat(inp.truth)
+            inp.identity["truth"] = [os.path.abspath(inp.truth), st.st_size, st.st_mtime_ns]
+    return truths
+
+
+def missing_elements(names):
+    Gst = gst()
+    return [n for n in names if Gst.ElementFactory.find(n) is None]
+
