@@ -58,7 +58,7 @@ def build_info(build):
         "commit": commit,
         "dirty": dirty,
         "diff_digest": diff_digest,
-        "gstreamer": Gst.version_string(),
+        "gstreamer": ".".join(str(v) for v in Gst.version()),
         "opencv": _pkg_version("opencv4", "opencv"),
         "apriltag": _pkg_version("apriltag"),
     }

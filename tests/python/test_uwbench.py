@@ -768,7 +768,8 @@ def test_the_report_states_its_provenance_and_links_each_cell_to_its_run(tmp_pat
 @needs_elements
 def test_timing_mode_runs_the_table5_grids_alone(tmp_path):
     exp = write_experiment(tmp_path, n_inputs=1, frames=2)
-    exp.write_text(exp.read_text() + '\n[[grid]]\nname = "t5"\nenhancers = ["none"]\ntables = ["table5"]\n')
+    exp.write_text(exp.read_text().replace('name = "g"\n', 'name = "g"\ntables = ["table1", "table3"]\n') +
+                   '\n[[grid]]\nname = "t5"\nenhancers = ["none"]\ntables = ["table5"]\n')
     out = tmp_path / "out"
     r = score(exp, out, "--timing", "--jobs", "2")
     assert r.returncode == 0, r.stderr
