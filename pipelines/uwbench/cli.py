@@ -5,6 +5,7 @@ import argparse
 import datetime
 import json
 import os
+import resource
 import shutil
 import sys
 import tempfile
@@ -108,6 +109,10 @@ def main(argv=None):
                                  cache_dir=None if args.scheduler else cache, env=run_env)
 
     # ---- render every synthetic input once (locally; on Dask each worker renders what it lacks)
+    def child_cpu():  # CPU seconds of every finished child process (renders, gst-launch runs)
+        ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return ru.ru_utime + ru.ru_stime
+    cpu0 = child_cpu()
     render_wall, renders = 0.0, {}
     if not args.scheduler:
         todo = {runner.render_key(inp.synth): inp for inp in exp.inputs.values() if inp.synthetic
@@ -129,6 +134,7 @@ def main(argv=None):
                         print(f"uwbench: input '{name}': {err}", file=sys.stderr)
             render_wall = time.time() - t0
 
+    render_cpu = child_cpu() - cpu0
     t_runs = time.time()
     runs_dir = os.path.join(out, "runs")
 
@@ -137,6 +143,7 @@ def main(argv=None):
     done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
                                             progress=not args.no_progress, write_run=write_run)
     runs_wall = time.time() - t_runs
+    runs_cpu = child_cpu() - cpu0 - render_cpu
     fresh = [r for k, r in done.items() if k not in reused]
     peak = max([r.get("concurrency") or 0 for r in fresh] or [0])
     contention = (f"Contention: --jobs {args.jobs}{' (--timing: one run at a time)' if args.timing else ''}, "
@@ -153,6 +160,8 @@ def main(argv=None):
         "--jobs": args.jobs, "scheduler": args.scheduler or "local", "mode": "timing" if args.timing else "full",
         "date": started.strftime("%Y-%m-%d %H:%M:%S UTC"),
         "wall time": f"{time.time() - t_start:.1f} s (rendering {render_wall:.1f} s, runs {runs_wall:.1f} s)",
+        "CPU time of the child processes": f"rendering {render_cpu:.1f} s, runs {runs_cpu:.1f} s "
+                                           f"(user + system; what the work costs whatever else the machine runs)",
         "rendered here": ", ".join(f"{k} {v:.1f} s" for k, v in sorted(renders.items()) if v) or "nothing (cached)",
         "experiment digest": f"sha256 {exp.digest}",
         "build digest": info["digest"][:16],
@@ -169,7 +178,8 @@ def main(argv=None):
     except OSError as e:
         return _fail(f"--out {out}: cannot write the report ({e})")
     print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
-          f"rendering {render_wall:.1f} s, runs {runs_wall:.1f} s; report in {os.path.join(out, 'report.md')}",
+          f"rendering {render_wall:.1f} s ({render_cpu:.1f} s CPU), runs {runs_wall:.1f} s ({runs_cpu:.1f} s CPU); "
+          f"report in {os.path.join(out, 'report.md')}",
           file=sys.stderr)
     return 1 if failures else 0
 

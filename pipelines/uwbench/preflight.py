@@ -3,6 +3,7 @@ element and property of every preset exists (and is uwar's), every synthetic que
 uwscenesrc property whose value parses, every input file is there and readable (and how many
 frames it has), every truth file is valid. Also the property values that key the runs."""
 import os
+import warnings
 
 from uwbench.match import load_truth
 
@@ -56,7 +57,9 @@ def element_properties(text, uwar_only=True):
         if p.name in ("name", "parent") or not (p.flags & 1):  # G_PARAM_READABLE
             continue
         try:
-            out[p.name] = _value(el.get_property(p.name))
+            with warnings.catch_warnings():  # a GLib critical of one element's getter is not ours to print
+                warnings.simplefilter("ignore")
+                out[p.name] = _value(el.get_property(p.name))
         except Exception:
             continue
     return out

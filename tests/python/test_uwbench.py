@@ -709,15 +709,15 @@ def test_reports_follow_symlinks_write_devices_through_and_refuse_fifos(tmp_path
 
 @needs_elements
 def test_a_truncated_run_is_failed_and_runs_again(tmp_path):
-    """SIGINT to one run's gst-launch (-e turns it into EOS) after a few of its 60 frames: the
+    """SIGINT to one run's gst-launch (-e turns it into EOS) after a few of its 240 frames: the
     summary says complete, but the run delivered fewer frames than its input has, so it is
     failed, and the next start runs it again."""
     from uwbench import runner
     from uwbench.spec import RunSpec
     spec = RunSpec(key="t" * 64, input="live", enhancer="none", detector="aruco",
                    middle="videoconvert ! arucodetect name=det", match_distance=5,
-                   source_launch="videotestsrc is-live=true num-buffers=60 ! video/x-raw,width=160,height=120,"
-                                 "framerate=30/1", expected_frames=60,
+                   source_launch="videotestsrc is-live=true num-buffers=240 ! video/x-raw,width=160,height=120,"
+                                 "framerate=60/1", expected_frames=240,
                    plugin_path=os.path.join(BUILD, "plugins"), registry=ENV["GST_REGISTRY"], timeout=60)
     stop = __import__("threading").Event()
 
@@ -741,9 +741,9 @@ def test_a_truncated_run_is_failed_and_runs_again(tmp_path):
     stop.set()
     t.join()
     assert not done and "incomplete" in failures[spec.key]["error"], failures
-    assert failures[spec.key]["frames_seen"] < 60
+    assert failures[spec.key]["frames_seen"] < 240
     done, failures, reused = runner.execute([spec], str(runs), jobs=1, progress=False)
-    assert spec.key in done and not reused and len(done[spec.key]["frames"]) == 60
+    assert spec.key in done and not reused and len(done[spec.key]["frames"]) == 240
 
 
 # ---------------------------------------------------------------- reproducibility, speed
