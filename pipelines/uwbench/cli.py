@@ -51,6 +51,7 @@ def main(argv=None):
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     t_start = time.time()
     started = datetime.datetime.now(datetime.timezone.utc)
+    machine = provenance.machine_info()
     try:
         exp = experiment.load(args.experiment)
     except experiment.ExperimentError as e:
@@ -108,49 +109,56 @@ def main(argv=None):
                                  registry=registry, timeout=args.timeout,
                                  cache_dir=None if args.scheduler else cache, env=run_env)
 
-    # ---- render every synthetic input once (locally; on Dask each worker renders what it lacks)
+    # ---- render every synthetic input once (locally: in the runs' pool, slowest first, each
+    # input's runs after the renders; on Dask each worker renders what its runs lack)
     def child_cpu():  # CPU seconds of every finished child process (renders, gst-launch runs)
         ru = resource.getrusage(resource.RUSAGE_CHILDREN)
         return ru.ru_utime + ru.ru_stime
     cpu0 = child_cpu()
-    render_wall, renders = 0.0, {}
+    render_wall, renders, render_errors = {}, {}, {}
+    first = []
     if not args.scheduler:
-        todo = {runner.render_key(inp.synth): inp for inp in exp.inputs.values() if inp.synthetic
-                and any(s.input == inp.name for s in specs)}
-        if todo:
-            from concurrent.futures import ThreadPoolExecutor
-            env = dict(os.environ)
-            t0 = time.time()
+        todo = {}
+        already = runner.load_done(os.path.join(out, "runs"), [s.key for s in specs])
+        for inp in exp.inputs.values():
+            if inp.synthetic and any(s.input == inp.name and s.key not in already for s in specs):
+                todo.setdefault(runner.render_key(inp.synth), inp)
+        env = dict(os.environ)
 
-            def one(inp):
+        def render_job(inp):
+            def job():
+                t0 = time.time()
                 try:
-                    return inp.name, runner.ensure_rendered(inp.synth, cache, env, args.timeout)[2], None
+                    renders[inp.name] = runner.ensure_rendered(inp.synth, cache, env, args.timeout)[2]
                 except (RuntimeError, OSError) as e:
-                    return inp.name, 0.0, str(e)
-            with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-                for name, secs, err in pool.map(one, todo.values()):
-                    renders[name] = secs
-                    if err:
-                        print(f"uwbench: input '{name}': {err}", file=sys.stderr)
-            render_wall = time.time() - t0
+                    render_errors[inp.name] = str(e)
+                render_wall[inp.name] = time.time() - t0
+            return job
+        # mpeg2enc (env2) costs ~5x MPEG-4 per frame: start it first
+        cost = lambda inp: inp.synth.frames * (5 if "mpeg2enc" in inp.synth.encode else 1)
+        order = sorted(todo.values(), key=cost, reverse=True)
+        first = [render_job(inp) for inp in order]
+        rank = {inp.name: n for n, inp in enumerate(reversed(order))}
+        specs.sort(key=lambda s: rank.get(s.input, -1))  # runs of quickly rendered inputs first
 
-    render_cpu = child_cpu() - cpu0
     t_runs = time.time()
     runs_dir = os.path.join(out, "runs")
 
     def write_run(r):
         files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
     done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
-                                            progress=not args.no_progress, write_run=write_run)
-    runs_wall = time.time() - t_runs
+                                            progress=not args.no_progress, write_run=write_run, first=first)
+    for name, err in render_errors.items():
+        print(f"uwbench: input '{name}': {err}", file=sys.stderr)
+    total_wall = time.time() - t_runs
+    render_cpu = sum(runner.RENDER_CPU.values())
     runs_cpu = child_cpu() - cpu0 - render_cpu
     fresh = [r for k, r in done.items() if k not in reused]
     peak = max([r.get("concurrency") or 0 for r in fresh] or [0])
     contention = (f"Contention: --jobs {args.jobs}{' (--timing: one run at a time)' if args.timing else ''}, "
                   f"up to {peak} of this scorer's runs at once, load average at start "
-                  f"{provenance.machine_info()['loadavg_at_start']}" if not args.scheduler else
+                  f"{machine['loadavg_at_start']}" if not args.scheduler else
                   f"Contention: runs on the Dask cluster {args.scheduler}, unknown other load")
-    machine = provenance.machine_info()
     head = {
         "uwar": f"{info['uwar_version']}, commit {info['commit']}"
                 f"{' (dirty, diff ' + str(info['diff_digest']) + ')' if info['dirty'] else ' (clean)'}",
@@ -159,10 +167,12 @@ def main(argv=None):
         "CPU": f"{machine['cpu']}, {machine['cores']} cores ({machine['usable_cores']} usable), host {machine['host']}",
         "--jobs": args.jobs, "scheduler": args.scheduler or "local", "mode": "timing" if args.timing else "full",
         "date": started.strftime("%Y-%m-%d %H:%M:%S UTC"),
-        "wall time": f"{time.time() - t_start:.1f} s (rendering {render_wall:.1f} s, runs {runs_wall:.1f} s)",
+        "wall time": f"{time.time() - t_start:.1f} s (renders and runs {total_wall:.1f} s; each render's wall "
+                     f"time below)",
         "CPU time of the child processes": f"rendering {render_cpu:.1f} s, runs {runs_cpu:.1f} s "
                                            f"(user + system; what the work costs whatever else the machine runs)",
         "rendered here": ", ".join(f"{k} {v:.1f} s" for k, v in sorted(renders.items()) if v) or "nothing (cached)",
+        "render failures": "; ".join(f"{k}: {v}" for k, v in sorted(render_errors.items())) or "none",
         "experiment digest": f"sha256 {exp.digest}",
         "build digest": info["digest"][:16],
         "load average at start": machine["loadavg_at_start"],
@@ -177,8 +187,10 @@ def main(argv=None):
         report.write(exp, done, failures, out, head=head, reused=reused, truths=truths, contention=contention)
     except OSError as e:
         return _fail(f"--out {out}: cannot write the report ({e})")
+    rendered = sum(v for v in renders.values())
     print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
-          f"rendering {render_wall:.1f} s ({render_cpu:.1f} s CPU), runs {runs_wall:.1f} s ({runs_cpu:.1f} s CPU); "
+          f"rendering {rendered:.1f} s wall ({render_cpu:.1f} s CPU), renders and runs {total_wall:.1f} s "
+          f"({runs_cpu:.1f} s CPU in runs); "
           f"report in {os.path.join(out, 'report.md')}",
           file=sys.stderr)
     return 1 if failures else 0

@@ -21,6 +21,7 @@ from uwbench.match import load_truth, match_frame
 
 LAUNCH = "gst-launch-1.0"
 LOG_LIMIT = 20000  # characters of a run's log kept
+RENDER_CPU = {}    # render key -> CPU seconds of the renders this process made
 
 
 def _die_with_parent():
@@ -77,8 +78,9 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         tmp_video, tmp_truth = f"{base}.part.{src.suffix}", f"{base}.part.truth.jsonl"
         desc = pipeline(src.env, src.fps, src.frames, src.path_duration, src.encode, src.width, src.height,
                         tmp_video, tmp_truth, props=src.properties)
+        cpu_out = f"{base}.part.cpu"
         with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as job:
-            json.dump({"pipeline": desc, "fps": list(src.fps)}, job)
+            json.dump({"pipeline": desc, "fps": list(src.fps), "cpu_out": cpu_out}, job)
         penv = dict(env)
         penv["PYTHONPATH"] = _package_path() + (os.pathsep + penv["PYTHONPATH"] if penv.get("PYTHONPATH") else "")
         try:
@@ -97,7 +99,15 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         os.replace(tmp_video, video)
         os.replace(tmp_truth, truth)
         seconds = round(time.time() - t0, 3)
-        files.write_text(meta, json.dumps({"pipeline": desc, "frames": src.frames, "seconds": seconds}))
+        try:
+            with open(cpu_out) as f:
+                cpu = round(float(json.load(f)), 3)
+            os.unlink(cpu_out)
+        except (OSError, ValueError):
+            cpu = None
+        files.write_text(meta, json.dumps({"pipeline": desc.replace(".part.", "."), "frames": src.frames,
+                                           "seconds": seconds, "cpu_seconds": cpu}))
+        RENDER_CPU[key] = cpu or 0.0
         return video, truth, seconds
 
 
@@ -246,8 +256,11 @@ class _Concurrency:
             self.n -= 1
 
 
-def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run=None):
-    """Runs what is not done yet; returns (results by key, failures by key, reused keys)."""
+def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run=None, first=()):
+    """Runs what is not done yet; returns (results by key, failures by key, reused keys).
+    first: callables (local only) that go into the same pool before the runs: the renders,
+    so that runs of an input already rendered use a core while a slow input still renders
+    (the runs of the inputs in `first`'s order come after them)."""
     os.makedirs(runs_dir, exist_ok=True)
     done = load_done(runs_dir, [s.key for s in specs])
     reused = set(done)
@@ -293,7 +306,7 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
                          "ok": False, "error": f"dask: {type(e).__name__}: {e}"}
                 r["concurrency"] = None
                 finish(r)
-    elif todo:
+    elif todo or first:
         conc = _Concurrency()
 
         def counted(s):
@@ -302,6 +315,8 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
                 r["concurrency"] = max(n, conc.n)
                 return r
         with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+            for f in first:
+                pool.submit(f)
             for fut in as_completed([pool.submit(counted, s) for s in todo]):
                 finish(fut.result())
     if bar:

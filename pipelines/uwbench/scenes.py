@@ -100,6 +100,12 @@ def render(desc, fps):
 
 if __name__ == "__main__":
     # python3 -m uwbench.scenes JOB.json: {"pipeline": ..., "fps": [n, d]} (the render cache)
+    import resource
     with open(sys.argv[1]) as f:
         job = json.load(f)
-    sys.exit(render(job["pipeline"], tuple(job["fps"])))
+    rc = render(job["pipeline"], tuple(job["fps"]))
+    if job.get("cpu_out"):  # this process's and its children's CPU seconds, for the report
+        self_, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+        with open(job["cpu_out"], "w") as f:
+            json.dump(self_.ru_utime + self_.ru_stime + kids.ru_utime + kids.ru_stime, f)
+    sys.exit(rc)
