@@ -42,6 +42,13 @@ def ratio(a, b):
     return a / b if b else float("nan")
 
 
+def times(a, b):
+    """'3.10x', or what a ratio to zero is."""
+    if b:
+        return f"{a / b:.2f}x"
+    return "n/a: 0 of 0" if not a else "∞: from 0"
+
+
 def findings(count, table5):
     """[(finding, verdict, evidence)]: verdict 'held', 'not held' or 'cannot tell'.
     count(input, enhancer, detector) -> markers found (raises Unknown);
@@ -61,13 +68,13 @@ def findings(count, table5):
         worst = min(got, key=got.get)
         best = max(got, key=got.get)
         ok = all(v >= 3 * base for v in got.values()) and got["mbwb3_97"] >= max(got.values())
-        return ok, (f"original {base}; lowest {worst} {got[worst]} ({ratio(got[worst], base):.2f}x); "
+        return ok, (f"original {base}; lowest {worst} {got[worst]} ({times(got[worst], base)}); "
                     f"best {best} {got[best]}; mbwb3_97 {got['mbwb3_97']}")
     check("env2: every enhancer at least triples ARUco's count, and MBUWWB 3/97 is the best", env2_triples)
 
     def env2_apriltag():
         a, t = count("env2", "original", "aruco"), count("env2", "original", "apriltag")
-        return t > 5 * a, f"AprilTag {t}, ARUco {a} ({ratio(t, a):.2f}x)"
+        return t > 5 * a, f"AprilTag {t}, ARUco {a} ({times(t, a)})"
     check("env2: AprilTag on the original video finds more than 5x what ARUco finds", env2_apriltag)
 
     def clahe2():

@@ -376,7 +376,7 @@ def _md_table(t):
 def write(exp, results, failures, out, head=None, reused=(), truths=None, contention=""):
     tables, figures = build(exp, results, failures, truths, contention)
     chapter_part = chapter_tables(exp, results, failures) if exp.chapter else None
-    all_tables = tables + (chapter_part[0] if chapter_part else [])
+    all_tables = (chapter_part[0] if chapter_part else []) + tables  # the comparison first, under the findings
     for t in all_tables:
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
