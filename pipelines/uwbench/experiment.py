@@ -72,7 +72,11 @@ def _synth(path, name, spec):
         _fail(path, f"input '{name}': unknown synthetic environment '{env}' in '{spec}' "
                     f"(known: {', '.join(SYNTH_ENVS)})")
     params = {}
-    for k, v in parse_qsl(query, keep_blank_values=True, strict_parsing=bool(query)) if query else []:
+    try:
+        fields = parse_qsl(query, keep_blank_values=True, strict_parsing=True) if query else []
+    except ValueError:
+        _fail(path, f"input '{name}': '{query}' in '{spec}' is not KEY=VALUE&KEY=VALUE")
+    for k, v in fields:
         if not PROP_KEY.fullmatch(k):
             _fail(path, f"input '{name}': '{k}' in '{spec}' is not a uwscenesrc property name")
         if k in RESERVED_PROPS:

@@ -75,7 +75,7 @@ def load_truth(path):
                 first_line[frame] = n
                 by_frame[frame] = [_truth_marker(m) for m in markers]
             except UnicodeDecodeError:
-                raise ValueError(f"{path}: line {n}: not UTF-8 text") from None
+                raise ValueError(f"{path}: line {n}: not a truth record (not UTF-8 text)") from None
             except (ValueError, KeyError, TypeError, AttributeError) as e:
                 raise ValueError(f"{path}: line {n}: not a truth record ({e})") from None
     return by_frame

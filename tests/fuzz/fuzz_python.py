@@ -105,9 +105,9 @@ def run_experiment(path):
             if not re.search(r"line \d+, column \d+|at end of document", msg):  # TOML syntax
                 raise AssertionError(f"TOML syntax error without its line: {msg!r}")
         return "error"
-    for r in experiment.runs(exp):
-        assert isinstance(r["pipeline"], str) and r["pipeline"], r
-        assert math.isfinite(r["match_distance"])
+    for r in experiment.run_specs(exp, "fuzz"):
+        assert isinstance(r.middle, str) and r.middle and len(r.key) == 64, r
+        assert math.isfinite(r.match_distance)
     return "ok"
 
 

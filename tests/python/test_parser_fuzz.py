@@ -6,10 +6,9 @@ import sys
 
 import pytest
 
-ROOT = os.environ.get("UWAR_ROOT", os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..")))
-sys.path.insert(0, os.path.join(ROOT, "pipelines"))
+from uwbench import experiment, match
 
-from uwbench import experiment, match  # noqa: E402
+ROOT = os.environ.get("UWAR_ROOT", os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..")))
 
 
 def write(tmp_path, name, data):

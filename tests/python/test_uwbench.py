@@ -650,7 +650,7 @@ def test_nothing_is_written_outside_out(tmp_path):
 @needs_elements
 @pytest.mark.parametrize("bad, words", [
     (lambda lines: lines[:3] + [lines[2]] + lines[3:], "line 4: not a truth record (frame 2 again (first on line 3))"),
-    (lambda lines: lines[:1] + ['{"frame": 1, "markers": [], "note": "\xff"}'] + lines[2:], "line 2: not UTF-8"),
+    (lambda lines: lines[:1] + ['{"frame": 1, "markers": [], "note": "\xff"}'] + lines[2:], "line 2: not a truth record (not UTF-8"),
 ])
 def test_bad_truth_files_stop_the_scorer_before_any_run(tmp_path, bad, words):
     exp = write_experiment(tmp_path, n_inputs=1, frames=4)
