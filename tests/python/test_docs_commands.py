@@ -47,6 +47,8 @@ SKIPPED = [
     (r"^/usr/bin/python3 tests/fuzz/fuzz_python\.py", "a 600 s fuzzing run"),
     (r"^tests/run-one fuzz_regressions", "the suite runs fuzz_regressions already"),
     (r"^cd /opt/uwar ", "a Dask worker on another machine"),
+    (r"^/usr/bin/python3 -m venv ", "makes a virtual environment in the home folder (test_uwbench.py installs uwbench "
+                                    "into one in a temporary folder)"),
 ]
 
 PROGRAMS = r"(\./uwar|gst-launch-1\.0|gst-inspect-1\.0|tests/|build-fuzz/|/usr/bin/python3|nice|dask-|cd )"
