@@ -137,7 +137,7 @@ def main(argv=None):
         # mpeg2enc (env2) costs ~5x MPEG-4 per frame: start it first
         cost = lambda inp: inp.synth.frames * (5 if "mpeg2enc" in inp.synth.encode else 1)
         order = sorted(todo.values(), key=cost, reverse=True)
-        first = [render_job(inp) for inp in order]
+        first = [(inp.name, render_job(inp)) for inp in order]
         rank = {inp.name: n for n, inp in enumerate(reversed(order))}
         specs.sort(key=lambda s: rank.get(s.input, -1))  # runs of quickly rendered inputs first
 

@@ -258,7 +258,7 @@ class _Concurrency:
 
 def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run=None, first=()):
     """Runs what is not done yet; returns (results by key, failures by key, reused keys).
-    first: callables (local only) that go into the same pool before the runs: the renders,
+    first: (input name, callable) pairs (local only) that go into the same pool before the runs: the renders,
     so that runs of an input already rendered use a core while a slow input still renders
     (the runs of the inputs in `first`'s order come after them)."""
     os.makedirs(runs_dir, exist_ok=True)
@@ -309,14 +309,26 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
     elif todo or first:
         conc = _Concurrency()
 
+        ready = {}
+        for name, _ in first:
+            ready.setdefault(name, threading.Event())
+
+        def rendered_first(name, f):
+            try:
+                f()
+            finally:
+                ready[name].set()
+
         def counted(s):
+            if s.input in ready:  # its input's render job (ahead in the pool) renders it, not this run
+                ready[s.input].wait()
             with conc as n:
                 r = run_one(s)
                 r["concurrency"] = max(n, conc.n)
                 return r
         with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
-            for f in first:
-                pool.submit(f)
+            for name, f in first:
+                pool.submit(rendered_first, name, f)
             for fut in as_completed([pool.submit(counted, s) for s in todo]):
                 finish(fut.result())
     if bar:

@@ -709,27 +709,27 @@ def test_reports_follow_symlinks_write_devices_through_and_refuse_fifos(tmp_path
 
 @needs_elements
 def test_a_truncated_run_is_failed_and_runs_again(tmp_path):
-    """SIGINT to one run's gst-launch (-e turns it into EOS) after a few of its 240 frames: the
+    """SIGINT to one run's gst-launch (-e turns it into EOS) after a few of its 600 frames: the
     summary says complete, but the run delivered fewer frames than its input has, so it is
     failed, and the next start runs it again."""
     from uwbench import runner
     from uwbench.spec import RunSpec
     spec = RunSpec(key="t" * 64, input="live", enhancer="none", detector="aruco",
                    middle="videoconvert ! arucodetect name=det", match_distance=5,
-                   source_launch="videotestsrc is-live=true num-buffers=240 ! video/x-raw,width=160,height=120,"
-                                 "framerate=60/1", expected_frames=240,
+                   source_launch="videotestsrc is-live=true num-buffers=600 ! video/x-raw,width=160,height=120,"
+                                 "framerate=60/1", expected_frames=600,
                    plugin_path=os.path.join(BUILD, "plugins"), registry=ENV["GST_REGISTRY"], timeout=60)
     stop = __import__("threading").Event()
 
-    def interrupt():  # once the run's sink has written 4 frames
+    def interrupt():  # once the pipeline streams (its threads are up), a moment later
         while not stop.is_set():
             for pid, parent in gst_launch_children().items():
                 if parent == os.getpid():
-                    with open(f"/proc/{pid}/cmdline", "rb") as f:
-                        args = f.read().decode().split("\0")
-                    log = next(a.split("=", 1)[1] for a in args if a.startswith("location="))
                     while not stop.is_set():
-                        if os.path.exists(log) and len(open(log).read().splitlines()) >= 4:
+                        with open(f"/proc/{pid}/status") as f:
+                            threads = int(next(l for l in f if l.startswith("Threads:")).split()[1])
+                        if threads >= 3:
+                            time.sleep(0.5)
                             os.kill(pid, signal.SIGINT)
                             return
                         time.sleep(0.005)
@@ -741,9 +741,9 @@ def test_a_truncated_run_is_failed_and_runs_again(tmp_path):
     stop.set()
     t.join()
     assert not done and "incomplete" in failures[spec.key]["error"], failures
-    assert failures[spec.key]["frames_seen"] < 240
+    assert failures[spec.key]["frames_seen"] < 600
     done, failures, reused = runner.execute([spec], str(runs), jobs=1, progress=False)
-    assert spec.key in done and not reused and len(done[spec.key]["frames"]) == 240
+    assert spec.key in done and not reused and len(done[spec.key]["frames"]) == 600
 
 
 # ---------------------------------------------------------------- reproducibility, speed
