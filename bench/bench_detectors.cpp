@@ -29,6 +29,7 @@
 
 #include "pin_cpu.hpp"
 #include "thread_time.hpp"
+#include "uwar/files.hpp"
 #include "uwar/apriltag_detector.hpp"
 #include "uwar/aruco_detector.hpp"
 #include "uwar/dictionary.hpp"
@@ -427,23 +428,31 @@ int main(int argc, char **argv) {
            median(ratio), *lo, *hi);
   }
   if (!json_path.empty()) {
-    FILE *f = fopen(json_path.c_str(), "w");
-    if (!f) {
-      fprintf(stderr, "bench: cannot write %s\n", json_path.c_str());
-      return 1;
-    }
-    fprintf(f, "[\n");
+    // Written whole through uwar/files.hpp: atomically, a symlink's target, a device through;
+    // a full disk is an error (exit 1), never a truncated file.
+    std::string j = "[\n";
+    char buf[512];
     for (size_t i = 0; i < results.size(); ++i) {
       const auto &r = results[i];
-      fprintf(f, "  {\"clip\": \"%s\", \"detector\": \"%s\", \"kind\": \"%s\", \"ms_median\": %.4f, \"ms\": [",
-              r.clip.c_str(), r.name.c_str(), r.kind.c_str(), median(r.ms));
-      for (size_t k = 0; k < r.ms.size(); ++k) fprintf(f, "%s%.4f", k ? ", " : "", r.ms[k]);
-      fprintf(f, "], \"markers\": %zu, \"tp\": %zu, \"fp\": %zu, \"misses\": %zu, \"recall\": %.4f, \"precision\": %.4f}%s\n",
-              r.score.found, r.score.tp, r.score.fp, r.score.misses, r.score.recall(), r.score.precision(),
-              i + 1 < results.size() ? "," : "");
+      snprintf(buf, sizeof buf, "  {\"clip\": \"%s\", \"detector\": \"%s\", \"kind\": \"%s\", \"ms_median\": %.4f, \"ms\": [",
+               r.clip.c_str(), r.name.c_str(), r.kind.c_str(), median(r.ms));
+      j += buf;
+      for (size_t k = 0; k < r.ms.size(); ++k) {
+        snprintf(buf, sizeof buf, "%s%.4f", k ? ", " : "", r.ms[k]);
+        j += buf;
+      }
+      snprintf(buf, sizeof buf, "], \"markers\": %zu, \"tp\": %zu, \"fp\": %zu, \"misses\": %zu, \"recall\": %.4f, \"precision\": %.4f}%s\n",
+               r.score.found, r.score.tp, r.score.fp, r.score.misses, r.score.recall(), r.score.precision(),
+               i + 1 < results.size() ? "," : "");
+      j += buf;
     }
-    fprintf(f, "]\n");
-    fclose(f);
+    j += "]\n";
+    try {
+      uwar::write_file_replacing(json_path, "bench JSON", j);
+    } catch (const std::exception &e) {
+      fprintf(stderr, "bench: %s\n", e.what());
+      return 1;
+    }
   }
   return 0;
 }

@@ -18,6 +18,7 @@ uwar_core_sources = files(
   'core/uwar/dictionary.cpp',
   'core/uwar/aruco_parameters.cpp',
   'core/uwar/storage_file.cpp',
+  'core/uwar/files.cpp',
   'core/uwar/polygon.cpp',
   'core/uwar/contours.cpp',
   'core/uwar/alloc_free.cpp',

@@ -16,6 +16,7 @@
 #include <gst/base/gstbasesink.h>
 
 #include "plugin.h"
+#include "uwar/files.hpp"
 #include "uwar/score/match.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -84,7 +85,7 @@ struct ElementTime {
 /* Streaming-thread state, reset at start. */
 struct State {
   Settings s;          /* copied at start: the files and filter are fixed while running */
-  FILE *log = nullptr;
+  uwar::OutputFile log;
   std::string line;    /* reused per frame */
   std::vector<uwar::score::Quad> truth, detections;
   uwar::score::FrameMatch match;
@@ -94,6 +95,10 @@ struct State {
   std::map<std::pair<std::string, int>, guint64> per_id;
   std::vector<std::pair<GQuark, ElementTime>> times; /* pipeline order */
   bool got_eos = false, summary_written = false, failed = false;
+  /* Set from the bus (any thread) when an element of the pipeline posts an error. */
+  struct ErrorWatch *watch = nullptr;
+  GstBus *bus = nullptr;
+  gulong watch_id = 0;
 
   void reset() {
     line.clear();
@@ -105,6 +110,57 @@ struct State {
     got_eos = summary_written = failed = false;
   }
 };
+
+/* Shared by the sink and its bus handler (whose closure may outlive a disconnect that races
+ * with an emission in another thread): refcounted. */
+struct ErrorWatch {
+  gint refs = 2;
+  gint error = 0;
+};
+
+void error_watch_unref(gpointer data, GClosure *) {
+  auto *w = static_cast<ErrorWatch *>(data);
+  if (g_atomic_int_dec_and_test(&w->refs)) delete w;
+}
+
+void on_bus_error(GstBus *, GstMessage *, gpointer data) {
+  g_atomic_int_set(&static_cast<ErrorWatch *>(data)->error, 1);
+}
+
+/* An error anywhere in the pipeline (an upstream element failing mid-stream, after which
+ * the source sends EOS) makes the run incomplete: watched on the top-level bus, where every
+ * element's messages arrive, in the posting thread (before that thread sends EOS on). */
+void watch_errors(GstElement *sink, State &st) {
+  GstObject *top = GST_OBJECT(gst_object_ref(sink));
+  while (GstObject *parent = gst_object_get_parent(top)) {
+    gst_object_unref(top);
+    top = parent;
+  }
+  st.bus = gst_element_get_bus(GST_ELEMENT(top));
+  gst_object_unref(top);
+  st.watch = new ErrorWatch();
+  if (!st.bus) {
+    st.watch->refs = 1;
+    return;
+  }
+  gst_bus_enable_sync_message_emission(st.bus);
+  st.watch_id = g_signal_connect_data(st.bus, "sync-message::error", G_CALLBACK(on_bus_error), st.watch,
+                                      error_watch_unref, (GConnectFlags) 0);
+}
+
+void unwatch_errors(State &st) {
+  if (st.bus) {
+    g_signal_handler_disconnect(st.bus, st.watch_id);
+    gst_bus_disable_sync_message_emission(st.bus);
+    gst_object_unref(st.bus);
+    st.bus = nullptr;
+    st.watch_id = 0;
+  }
+  if (st.watch) error_watch_unref(st.watch, nullptr);
+  st.watch = nullptr;
+}
+
+bool pipeline_failed(const State &st) { return st.watch && g_atomic_int_get(&st.watch->error); }
 
 }  // namespace
 
@@ -124,7 +180,7 @@ static void uw_count_sink_init(UwCountSink *self) {
 
 static void uw_count_sink_finalize(GObject *object) {
   UwCountSink *self = UW_COUNT_SINK(object);
-  if (self->state->log) fclose(self->state->log);
+  unwatch_errors(*self->state);
   delete self->state;
   delete self->settings;
   G_OBJECT_CLASS(uw_count_sink_parent_class)->finalize(object);
@@ -161,25 +217,6 @@ static void uw_count_sink_get_property(GObject *object, guint prop_id, GValue *v
   GST_OBJECT_UNLOCK(self);
 }
 
-/* The summary file is written at the end (tmp + rename), so at start only check that
- * it can be: its folder is writable and an existing file is too. */
-static bool summary_writable(const std::string &path, std::string *why) {
-  gchar *dir = g_path_get_dirname(path.c_str());
-  bool ok = true;
-  if (access(dir, W_OK) != 0) {
-    *why = std::string("its folder ") + dir + " is not writable: " + g_strerror(errno);
-    ok = false;
-  } else if (access(path.c_str(), F_OK) == 0 && access(path.c_str(), W_OK) != 0) {
-    *why = g_strerror(errno);
-    ok = false;
-  } else if (g_file_test(path.c_str(), G_FILE_TEST_IS_DIR)) {
-    *why = "it is a folder";
-    ok = false;
-  }
-  g_free(dir);
-  return ok;
-}
-
 static gboolean uw_count_sink_start(GstBaseSink *sink) {
   UwCountSink *self = UW_COUNT_SINK(sink);
   State &st = *self->state;
@@ -187,23 +224,25 @@ static gboolean uw_count_sink_start(GstBaseSink *sink) {
   st.s = *self->settings;
   GST_OBJECT_UNLOCK(self);
   st.reset();
-  if (!st.s.location.empty()) {
-    st.log = fopen(st.s.location.c_str(), "w");
-    if (!st.log) {
-      GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE,
-          ("Cannot open location \"%s\" for writing: %s", st.s.location.c_str(), g_strerror(errno)),
-          (NULL));
-      return FALSE;
-    }
-  }
-  std::string why;
-  if (!st.s.summary_location.empty() && !summary_writable(st.s.summary_location, &why)) {
-    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE,
-        ("Cannot write summary-location \"%s\": %s", st.s.summary_location.c_str(), why.c_str()),
-        (NULL));
-    if (st.log) fclose(st.log), st.log = nullptr;
+  /* Files follow uwar/files.hpp: a symlink's target is written, a device or FIFO written
+   * through, a folder, block device or socket refused. */
+  if (!st.s.location.empty() && !st.s.summary_location.empty() &&
+      uwar::same_output_file(st.s.location, st.s.summary_location)) {
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS,
+        ("location and summary-location are the same file (\"%s\", \"%s\"): the summary would replace the log",
+         st.s.location.c_str(), st.s.summary_location.c_str()), (NULL));
     return FALSE;
   }
+  try {
+    /* The summary is written at the end (atomically): now only check that it can be. */
+    if (!st.s.summary_location.empty()) uwar::resolve_output(st.s.summary_location, "summary-location", true);
+    if (!st.s.location.empty()) st.log.open(st.s.location, "location");
+  } catch (const std::exception &e) {
+    GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE, ("%s", e.what()), (NULL));
+    st.log.close_quietly();
+    return FALSE;
+  }
+  watch_errors(GST_ELEMENT(self), st);
   return TRUE;
 }
 
@@ -330,11 +369,15 @@ static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
   }
   l += "}\n";
   st.frames++;
-  if (st.log && (fwrite(l.data(), 1, l.size(), st.log) != l.size() || fflush(st.log) != 0)) {
-    GST_ELEMENT_ERROR(self, RESOURCE, WRITE,
-        ("Cannot write to location \"%s\": %s", st.s.location.c_str(), g_strerror(errno)), (NULL));
-    st.failed = true;
-    return GST_FLOW_ERROR;
+  if (st.log.is_open()) {
+    try {
+      st.log.write(l);
+    } catch (const std::exception &e) {
+      GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (NULL));
+      st.log.close_quietly();
+      st.failed = true;
+      return GST_FLOW_ERROR;
+    }
   }
   return GST_FLOW_OK;
 }
@@ -438,23 +481,19 @@ static GstStructure *summary_structure(const State &st, bool complete, const std
   return s;
 }
 
-/* Writes summary-location atomically (tmp + rename): a reader never sees half a file. */
+/* Writes summary-location: a regular file atomically (a reader never sees half a file), a
+ * symlink's target, a device or FIFO through (uwar/files.hpp). */
 static bool write_summary(UwCountSink *self, const std::string &json) {
   State &st = *self->state;
   st.summary_written = true;
   if (st.s.summary_location.empty()) return true;
-  const std::string tmp = st.s.summary_location + ".tmp";
-  FILE *f = fopen(tmp.c_str(), "w");
-  bool ok = f && fwrite(json.data(), 1, json.size(), f) == json.size();
-  if (f) ok = (fclose(f) == 0) && ok;
-  ok = ok && rename(tmp.c_str(), st.s.summary_location.c_str()) == 0;
-  if (!ok) {
-    GST_ELEMENT_ERROR(self, RESOURCE, WRITE,
-        ("Cannot write summary-location \"%s\": %s", st.s.summary_location.c_str(), g_strerror(errno)),
-        (NULL));
-    unlink(tmp.c_str());
+  try {
+    uwar::write_file_replacing(st.s.summary_location, "summary-location", json);
+  } catch (const std::exception &e) {
+    GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (NULL));
+    return false;
   }
-  return ok;
+  return true;
 }
 
 static gboolean uw_count_sink_event(GstBaseSink *sink, GstEvent *event) {
@@ -462,9 +501,11 @@ static gboolean uw_count_sink_event(GstBaseSink *sink, GstEvent *event) {
   State &st = *self->state;
   if (GST_EVENT_TYPE(event) == GST_EVENT_EOS && !st.summary_written) {
     st.got_eos = true;
-    const bool complete = !st.failed;
-    const std::string json = summary_json(st, complete);
-    write_summary(self, json);
+    /* Complete only when the stream ended with EOS and nothing failed: an upstream error
+     * also ends in EOS (a source sends it after a flow error). */
+    bool complete = !st.failed && !pipeline_failed(st);
+    std::string json = summary_json(st, complete);
+    if (!write_summary(self, json) && complete) json = summary_json(st, complete = false);
     /* Posted here, before chaining up: the base class posts EOS after this returns. */
     gst_element_post_message(GST_ELEMENT(self),
         gst_message_new_element(GST_OBJECT(self), summary_structure(st, complete, json)));
@@ -480,7 +521,14 @@ static gboolean uw_count_sink_stop(GstBaseSink *sink) {
     const std::string json = summary_json(st, false);
     write_summary(self, json);
   }
-  if (st.log) fclose(st.log), st.log = nullptr;
+  unwatch_errors(st);
+  if (st.log.is_open()) {
+    try {
+      st.log.close();
+    } catch (const std::exception &e) {
+      GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (NULL));
+    }
+  }
   return TRUE;
 }
 

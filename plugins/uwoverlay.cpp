@@ -177,7 +177,7 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
     const cv::Vec3d rotation = parse_triple("model-rotation", s.model_rotation);
     uwar::Model model = s.model_location.empty() ? uwar::default_villa() : uwar::load_obj(s.model_location);
     st.drawer.set_model(std::move(model), s.model_scale, offset, rotation);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {  /* uwar::Error, and bad_alloc: never past start */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }

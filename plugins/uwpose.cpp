@@ -3,6 +3,8 @@
  * markers' pose fields, appends UwBoardPose entries, and records the camera it used in the
  * meta so uwoverlay can project without a calibration of its own.
  * Algorithms: uwar::PoseEstimator, uwar::load_calibration, uwar boards (lib/core/uwar/pose). */
+#include <algorithm>
+#include <cmath>
 #include <memory>
 #include <sstream>
 #include <string>
@@ -237,7 +239,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
     st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {  /* uwar::Error, and bad_alloc or cv::Exception: never past start */
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }
@@ -256,6 +258,20 @@ static gboolean uw_pose_sink_event(GstBaseTransform *trans, GstEvent *event) {
     if (self->state->estimator) self->state->estimator->reset();
   }
   return GST_BASE_TRANSFORM_CLASS(uw_pose_parent_class)->sink_event(trans, event);
+}
+
+/* A calibration made for another image size is scaled to the frame; far from it (another
+ * aspect ratio, or more than 4x either way) the result is likely wrong: said once per size. */
+static void warn_if_scaled_far(UwPose *self, const uwar::Calibration &c, int w, int h) {
+  if (c.width <= 0 || c.height <= 0 || (c.width == w && c.height == h)) return;
+  const double sx = (double) w / c.width, sy = (double) h / c.height;
+  const double aspect = sx / sy, scale = std::max(sx, sy) >= 1 ? std::max(sx, sy) : 1 / std::min(sx, sy);
+  if (std::abs(aspect - 1) <= 0.02 && scale <= 4) return;
+  GST_ELEMENT_WARNING(self, STREAM, FORMAT,
+      ("the calibration is for %dx%d images but the frames are %dx%d: it is scaled by %.3g x %.3g, and "
+       "poses may be wrong", c.width, c.height, w, h, sx, sy),
+      ("a calibration far from the frame size (another aspect ratio, or scaled more than 4x) is "
+       "probably not this camera's"));
 }
 
 /* The camera for a frame of w x h, or FALSE when none is known for it. */
@@ -285,6 +301,7 @@ static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Cal
   if (w != st.cached_w || h != st.cached_h) {
     if (src.have_file) {
       st.cached = src.file.scaled_to(w, h);
+      warn_if_scaled_far(self, src.file, w, h);
     } else if (src.have_values) {
       st.cached = uwar::Calibration();
       st.cached.camera_matrix = cv::Matx33d(src.fx, 0, src.cx >= 0 ? src.cx : 0.5 * (w - 1), 0, src.fy,
@@ -324,7 +341,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
     }
     try {
       st.estimator->estimate(st.inputs, camera, st.poses, st.boards);
-    } catch (const cv::Exception &e) {
+    } catch (const std::exception &e) {
       GST_ELEMENT_ERROR(self, STREAM, FAILED, ("pose estimation failed: %s", e.what()), (NULL));
       return GST_FLOW_ERROR;
     }

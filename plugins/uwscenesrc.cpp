@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "plugin.h"
+#include "uwar/files.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"
@@ -69,7 +70,7 @@ struct SceneState {
   GstVideoInfo info;
   cv::Mat bgr, yuv;            /* scratch, reused every frame */
   uwar::scene::FrameTruth truth;
-  FILE *truth_file = nullptr;
+  uwar::OutputFile truth_file;  /* every write and the close checked (uwar/files.hpp) */
   guint64 frame = 0;
   guint64 rendered = 0, skipped = 0;  /* live: frames pushed, and lost (behind the clock) */
   GstClockTime origin = GST_CLOCK_TIME_NONE;  /* live: running time of frame 0's exposure */
@@ -137,7 +138,6 @@ static void uw_scene_src_init(UwSceneSrc *self) {
 static void uw_scene_src_finalize(GObject *object) {
   UwSceneSrc *self = UW_SCENE_SRC(object);
   delete self->state->renderer;
-  if (self->state->truth_file) fclose(self->state->truth_file);
   delete self->state;
   delete self->settings;
   G_OBJECT_CLASS(uw_scene_src_parent_class)->finalize(object);
@@ -200,7 +200,7 @@ static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *va
   bool resolved = true;
   try {
     p = resolve_params(s);
-  } catch (const uwar::Error &) {
+  } catch (const std::exception &) {
     resolved = false;
   }
   const SceneParams &v = resolved ? p : s.values;
@@ -246,7 +246,7 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
   GST_OBJECT_LOCK(self);
   try {
     st.params = resolve_params(*self->settings);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {
     GST_OBJECT_UNLOCK(self);
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (nullptr));
     return FALSE;
@@ -259,15 +259,15 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
     probe.width = 32;
     probe.height = 32;
     uwar::scene::SceneRenderer check(probe);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {  /* uwar::Error, and cv::Exception or bad_alloc: never past start */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (nullptr));
     return FALSE;
   }
   if (!truth_location.empty()) {
-    st.truth_file = fopen(truth_location.c_str(), "w");
-    if (!st.truth_file) {
-      GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE,
-                        ("cannot write truth file '%s'", truth_location.c_str()), GST_ERROR_SYSTEM);
+    try {
+      st.truth_file.open(truth_location, "truth-location");
+    } catch (const std::exception &e) {
+      GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE, ("%s", e.what()), (nullptr));
       return FALSE;
     }
   }
@@ -277,11 +277,18 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
 }
 
 static gboolean uw_scene_src_stop(GstBaseSrc *base) {
-  SceneState &st = *UW_SCENE_SRC(base)->state;
+  UwSceneSrc *self = UW_SCENE_SRC(base);
+  SceneState &st = *self->state;
   delete st.renderer;
   st.renderer = nullptr;
-  if (st.truth_file) fclose(st.truth_file);
-  st.truth_file = nullptr;
+  if (st.truth_file.is_open()) {
+    try {
+      st.truth_file.close();
+    } catch (const std::exception &e) {
+      GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (nullptr));
+      return FALSE;
+    }
+  }
   return TRUE;
 }
 
@@ -292,7 +299,7 @@ static GstCaps *uw_scene_src_fixate(GstBaseSrc *base, GstCaps *caps) {
   GST_OBJECT_LOCK(self);
   try {
     p = resolve_params(*self->settings);
-  } catch (const uwar::Error &) {
+  } catch (const std::exception &) {
     /* start() has reported it already. */
   }
   GST_OBJECT_UNLOCK(self);
@@ -339,7 +346,7 @@ static gboolean uw_scene_src_set_caps(GstBaseSrc *base, GstCaps *caps) {
     delete st.renderer;
     st.renderer = nullptr;
     st.renderer = new uwar::scene::SceneRenderer(p);
-  } catch (const uwar::Error &e) {
+  } catch (const std::exception &e) {
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (nullptr));
     return FALSE;
   }
@@ -504,7 +511,7 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
         write_yuv(st.bgr, st.yuv, &frame);
       }
     }
-  } catch (const cv::Exception &e) {
+  } catch (const std::exception &e) {  /* cv::Exception, bad_alloc */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("rendering frame %" G_GUINT64_FORMAT " failed: %s",
                       st.frame, e.what()), (nullptr));
@@ -524,10 +531,16 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   GST_BUFFER_OFFSET(buf) = st.frame;
   GST_BUFFER_OFFSET_END(buf) = st.frame + 1;
   attach_truth(self, buf, st.truth);
-  if (st.truth_file) {
-    const std::string line = uwar::scene::truth_json(st.truth, (int64_t) pts);
-    fputs(line.c_str(), st.truth_file);
-    fputc('\n', st.truth_file);
+  if (st.truth_file.is_open()) {
+    std::string line = uwar::scene::truth_json(st.truth, (int64_t) pts);
+    line += '\n';
+    try {
+      st.truth_file.write(line);
+    } catch (const std::exception &e) {  /* a full disk: the truth would be lost */
+      GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (nullptr));
+      st.truth_file.close_quietly();
+      return GST_FLOW_ERROR;
+    }
   }
   ++st.frame;
   ++st.rendered;

@@ -442,3 +442,19 @@ TEST(AprilTagDetect, SmallFramesAtAnyDecimation) {
     }
   }
 }
+
+TEST(AprilTagDetect, FramesTooWideForLibapriltagAreAnErrorNotAnAbort) {
+  // Before: libapriltag's assert(w < 32768) aborted the process on a 32768x64 GRAY8 frame at
+  // quad-decimate=1. Now an error gives the reason; decimated below the limit, it is searched.
+  cv::Mat gray(64, 32768, CV_8UC1, cv::Scalar(128));
+  const std::string caps = "video/x-raw,format=GRAY8,width=32768,height=64,framerate=30/1";
+  uwtest::RunResult r = uwtest::run_launch("appsrc name=src ! apriltagdetect quad-decimate=1 ! appsink name=sink",
+                                           {gray}, caps);
+  EXPECT_NE(r.error.find("libapriltag takes sides below 32768 px after decimation"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("raise quad-decimate"), std::string::npos) << r.error;
+  uwtest::RunResult ok = uwtest::run_launch("appsrc name=src ! apriltagdetect quad-decimate=2 ! appsink name=sink",
+                                            {gray}, caps);
+  EXPECT_EQ(ok.error, "");
+  ASSERT_EQ(ok.buffers.size(), 1u);
+  EXPECT_TRUE(uwtest::markers_of(ok.buffers[0]).empty());
+}

@@ -1,13 +1,18 @@
 // Scoring: the truth-matching rules (uwar::score, lib/core) and uwcountsink in real
 // pipelines (appsrc ! arucodetect ! uwcountsink) on frames the test renders, with a
 // truth meta attached by a pad probe (what uwscenesrc does for synthetic video).
+#include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdio>
 #include <fstream>
 #include <map>
 #include <memory>
 #include <sstream>
 #include <stdexcept>
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <unistd.h>
 
 #include <gst/app/gstappsrc.h>
@@ -570,4 +575,143 @@ TEST(CountSink, FramesWithoutMetaAreLoggedToo) {
   EXPECT_EQ(s["frames"].num, 3);
   EXPECT_EQ(s["markers_found"].num, 0);
   EXPECT_TRUE(s["complete"].b);
+}
+
+// ---------------------------------------------------------------- files and completeness
+
+namespace {
+
+// Runs DESC (a gst-launch line with a uwcountsink) until EOS, or after an error until the
+// uw-summary message (posted at EOS) arrives or 10 s pass: the sink sees the EOS that a
+// source sends after an upstream error, and must not call that run complete.
+struct SinkRun {
+  std::string error;
+  bool summary_posted = false, summary_complete = false;
+};
+SinkRun run_until_summary(const std::string &desc) {
+  SinkRun r;
+  GError *err = nullptr;
+  GstElement *pipeline = gst_parse_launch(desc.c_str(), &err);
+  if (!pipeline || err) {
+    r.error = err ? err->message : "parse failed";
+    if (err) g_error_free(err);
+    return r;
+  }
+  GstBus *bus = gst_element_get_bus(pipeline);
+  gst_element_set_state(pipeline, GST_STATE_PLAYING);
+  for (gint64 deadline = g_get_monotonic_time() + 20 * G_USEC_PER_SEC; g_get_monotonic_time() < deadline;) {
+    GstMessage *msg = gst_bus_timed_pop(bus, 50 * GST_MSECOND);
+    if (!msg) continue;
+    bool done = false;
+    if (GST_MESSAGE_TYPE(msg) == GST_MESSAGE_EOS) {
+      done = true;
+    } else if (GST_MESSAGE_TYPE(msg) == GST_MESSAGE_ERROR && r.error.empty()) {
+      GError *e = nullptr;
+      gst_message_parse_error(msg, &e, nullptr);
+      r.error = e->message;
+      g_error_free(e);
+      deadline = std::min(deadline, g_get_monotonic_time() + 10 * G_USEC_PER_SEC);
+    } else if (GST_MESSAGE_TYPE(msg) == GST_MESSAGE_ELEMENT && gst_message_has_name(msg, "uw-summary")) {
+      r.summary_posted = true;
+      gboolean c = FALSE;
+      gst_structure_get_boolean(gst_message_get_structure(msg), "complete", &c);
+      r.summary_complete = c;
+      done = true;
+    }
+    gst_message_unref(msg);
+    if (done) break;
+  }
+  gst_element_set_state(pipeline, GST_STATE_NULL);
+  gst_object_unref(bus);
+  gst_object_unref(pipeline);
+  return r;
+}
+
+bool is_char_device(const std::string &p) {
+  struct stat st;
+  return lstat(p.c_str(), &st) == 0 && S_ISCHR(st.st_mode);
+}
+
+bool is_symlink(const std::string &p) {
+  struct stat st;
+  return lstat(p.c_str(), &st) == 0 && S_ISLNK(st.st_mode);
+}
+
+}  // namespace
+
+TEST(CountSink, AnUpstreamErrorMakesTheSummaryIncompleteAlthoughEosFollows) {
+  // Before: an element failing at frame 10 of 30 gave "complete": true, "frames": 9 (the
+  // source sends EOS after the flow error).
+  TempDir dir;
+  const SinkRun r = run_until_summary("videotestsrc num-buffers=30 ! identity error-after=10 ! uwcountsink location=" +
+                                      dir / "f.jsonl" + " summary-location=" + dir / "s.json");
+  EXPECT_NE(r.error, "");
+  ASSERT_TRUE(r.summary_posted) << "no uw-summary after the error: the test cannot tell";
+  EXPECT_FALSE(r.summary_complete);
+  Json s = parse_json(slurp(dir / "s.json"));
+  EXPECT_FALSE(s["complete"].b);
+  EXPECT_EQ(s["frames"].num, 9);
+  EXPECT_EQ(read_lines(dir / "f.jsonl").size(), 9u);
+  // The same sink on a run without error is complete.
+  const SinkRun ok = run_until_summary("videotestsrc num-buffers=5 ! uwcountsink summary-location=" + dir / "ok.json");
+  EXPECT_EQ(ok.error, "");
+  EXPECT_TRUE(ok.summary_complete);
+  EXPECT_TRUE(parse_json(slurp(dir / "ok.json"))["complete"].b);
+}
+
+TEST(CountSink, SummaryOnANullDeviceLeavesTheDeviceInPlace) {
+  // Before: summary-location was written as PATH.tmp and rename()d over the device node.
+  if (geteuid() != 0) GTEST_SKIP() << "mknod needs root";
+  TempDir dir;
+  const std::string dev = dir / "null";
+  ASSERT_EQ(mknod(dev.c_str(), S_IFCHR | 0666, makedev(1, 3)), 0) << strerror(errno);
+  const SinkRun r = run_until_summary("videotestsrc num-buffers=3 ! uwcountsink location=" + dev +
+                                      " summary-location=" + dev);
+  EXPECT_EQ(r.error, "");
+  EXPECT_TRUE(r.summary_complete);
+  EXPECT_TRUE(is_char_device(dev));
+}
+
+TEST(CountSink, SummaryThroughASymlinkWritesItsTargetAndKeepsTheLink) {
+  TempDir dir;
+  const std::string link = dir / "latest.json";
+  ASSERT_EQ(symlink("run-1.json", link.c_str()), 0);
+  std::ofstream(dir / "run-1.json") << "old";
+  const SinkRun r = run_until_summary("videotestsrc num-buffers=3 ! uwcountsink summary-location=" + link);
+  EXPECT_EQ(r.error, "");
+  EXPECT_TRUE(is_symlink(link));
+  Json s = parse_json(slurp(dir / "run-1.json"));
+  EXPECT_EQ(s["frames"].num, 3);
+}
+
+TEST(CountSink, LocationEqualToSummaryLocationIsRefusedAtStart) {
+  TempDir dir;
+  std::ofstream(dir / "run.json") << "";
+  ASSERT_EQ(symlink("run.json", (dir / "alias.json").c_str()), 0);
+  for (const std::string &other : {dir / "run.json", dir.path + "/./run.json", dir / "alias.json"}) {
+    uwtest::RunResult r = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink location=" + dir / "run.json" +
+                                             " summary-location=" + other);
+    EXPECT_NE(r.error.find("location and summary-location are the same file"), std::string::npos) << other << ": " << r.error;
+  }
+  // A new path, spelt two ways.
+  uwtest::RunResult r = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink location=" + dir / "new.json" +
+                                           " summary-location=" + dir.path + "//new.json");
+  EXPECT_NE(r.error.find("the same file"), std::string::npos) << r.error;
+}
+
+TEST(CountSink, AFullDiskIsAnErrorForTheLogAndTheSummary) {
+  uwtest::RunResult r = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink location=/dev/full");
+  EXPECT_NE(r.error.find("No space left on device"), std::string::npos) << r.error;
+  const SinkRun s = run_until_summary("videotestsrc num-buffers=2 ! uwcountsink summary-location=/dev/full");
+  EXPECT_NE(s.error.find("No space left on device"), std::string::npos) << s.error;
+}
+
+TEST(CountSink, AFolderOrAFifoWithoutReaderIsAClearErrorAtStart) {
+  TempDir dir;
+  uwtest::RunResult r = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink summary-location=" + dir.path);
+  EXPECT_NE(r.error.find("is a directory"), std::string::npos) << r.error;
+  const std::string fifo = dir / "log.fifo";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  uwtest::RunResult f = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink location=" + fifo);
+  EXPECT_NE(f.error.find("is a FIFO that no process reads"), std::string::npos) << f.error;
 }

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <sstream>
 #include <set>
 
 #include <gst/video/video.h>
@@ -13,6 +14,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "testutil.h"
@@ -749,4 +751,107 @@ TEST(Overlay, WritesAPlayableMp4) {
   ASSERT_EQ(back.error, "");
   EXPECT_EQ(back.buffers.size(), frames.size());
   std::remove(mp4.c_str());
+}
+
+// ---------------------------------------------------------------- calibrations that make no sense
+
+namespace {
+
+bool finite_pose(const UwMarker *m) {
+  for (int k = 0; k < 3; ++k)
+    if (!std::isfinite(m->rvec[k]) || !std::isfinite(m->tvec[k])) return false;
+  return std::isfinite(m->reprojection_error);
+}
+
+std::string calibration_yaml(double f, double cx, double cy, int w, int h) {
+  std::ostringstream o;
+  o.precision(17);
+  o << "image_width: " << w << "\nimage_height: " << h << "\ncamera_matrix: {rows: 3, cols: 3, data: [" << f
+    << ", 0, " << cx << ", 0, " << f << ", " << cy << ", 0, 0, 1]}\ndistortion_coefficients: [0, 0, 0, 0, 0]\n";
+  return o.str();
+}
+
+}  // namespace
+
+TEST(PoseCalibration, ATinyFocalLengthGivesNoPoseNeverANaNPose) {
+  // Before: fx = 1e-300 gave has_pose true with NaN rvec/tvec (NaN passes "z <= 0: behind").
+  const auto marker = single_marker(7, 0.19);
+  const cv::Vec3d r = rvec_of(20, 10, 0), t(0.02, -0.01, 1.2);
+  const std::vector<cv::Mat> frames = {render(marker, r, t, margin_quad(0.14, 0.14))};
+  const std::string file = tmp_path("tiny-f.yml");
+  write_file(file, calibration_yaml(1e-300, 319.5, 239.5, kW, kH));
+  for (const std::string &cam : {std::string("fx=1e-300 fy=1e-300 cx=319.5 cy=239.5"), "calibration=" + file}) {
+    auto res = uwtest::run_launch("appsrc name=src ! videoconvert ! " + kDetect + " ! uwpose " + cam +
+                                  " marker-length=0.19 board=baiae ! appsink name=sink", frames, bgr_caps());
+    ASSERT_EQ(res.error, "") << cam;
+    ASSERT_EQ(res.buffers.size(), 1u);
+    UwMarkerMeta *meta = uw_buffer_get_marker_meta(res.buffers[0], NULL);
+    const UwMarker *m = find_marker(meta, 7);
+    ASSERT_NE(m, nullptr) << "test setup: marker not detected";
+    EXPECT_TRUE(!m->has_pose || finite_pose(m)) << cam << ": a pose with non-finite values was reported";
+    for (guint i = 0; meta->boards && i < meta->boards->len; ++i) {
+      const UwBoardPose &b = g_array_index(meta->boards, UwBoardPose, i);
+      for (int k = 0; k < 3; ++k) EXPECT_TRUE(std::isfinite(b.rvec[k]) && std::isfinite(b.tvec[k])) << cam;
+    }
+  }
+  // The same in uwar-core: every pose the estimator reports ok is finite.
+  uwar::PoseSettings ps;
+  ps.marker_length = 0.19;
+  uwar::PoseEstimator est(ps);
+  uwar::Calibration cal;
+  cal.camera_matrix = cv::Matx33d(1e-300, 0, 319.5, 0, 1e-300, 239.5, 0, 0, 1);
+  const auto px = project(std::vector<cv::Point3f>(marker[0].corners.begin(), marker[0].corners.end()), r, t, kK);
+  uwar::PoseInput in;
+  in.id = 7;
+  in.family = "DICT_6X6_50";
+  for (int k = 0; k < 4; ++k) in.corners[k] = px[k];
+  std::vector<uwar::MarkerPose> poses;
+  std::vector<uwar::BoardPose> boards;
+  est.estimate({in}, cal, poses, boards);
+  ASSERT_EQ(poses.size(), 1u);
+  if (poses[0].ok) {
+    for (int k = 0; k < 3; ++k) EXPECT_TRUE(std::isfinite(poses[0].rvec[k]) && std::isfinite(poses[0].tvec[k]));
+  }
+  std::remove(file.c_str());
+}
+
+TEST(PoseCalibration, ACalibrationForAFarOtherImageSizeIsAWarning) {
+  // Before: a calibration for 1x1 was scaled x640 without a word.
+  const auto marker = single_marker(7, 0.19);
+  const std::vector<cv::Mat> frames = {render(marker, rvec_of(20, 10, 0), cv::Vec3d(0, 0, 1.2), margin_quad(0.14, 0.14))};
+  const std::string file = tmp_path("size.yml");
+  auto warnings_for = [&](const std::string &yaml) {
+    write_file(file, yaml);
+    auto res = uwtest::run_launch("appsrc name=src ! videoconvert ! " + kDetect + " ! uwpose calibration=" + file +
+                                  " marker-length=0.19 ! appsink name=sink", frames, bgr_caps());
+    EXPECT_EQ(res.error, "");
+    std::string all;
+    for (const auto &w : res.warnings) all += w + "\n";
+    return all;
+  };
+  std::string w = warnings_for(calibration_yaml(1.25, 0, 0, 1, 1));
+  EXPECT_NE(w.find("the calibration is for 1x1 images but the frames are 640x480"), std::string::npos) << w;
+  w = warnings_for(calibration_yaml(800, 319.5, 239.5, 640, 240));  // another aspect ratio
+  EXPECT_NE(w.find("is for 640x240 images"), std::string::npos) << w;
+  // Scaled by 2, same aspect: a usual case, no warning. The frame's own size: none.
+  EXPECT_EQ(warnings_for(calibration_yaml(1600, 639.5, 479.5, 1280, 960)), "");
+  EXPECT_EQ(warnings_for(calibration_yaml(800, 319.5, 239.5, 640, 480)), "");
+  std::remove(file.c_str());
+}
+
+TEST(PoseCalibration, DevicesAndFifosAreRefusedAtStartNotReadForever) {
+  // Before: calibration=/dev/zero grew to 2 GB and aborted on std::bad_alloc; a FIFO blocked.
+  const cv::Mat frame(kH, kW, CV_8UC3, cv::Scalar(128, 128, 128));
+  const std::string fifo = tmp_path("cam.fifo");
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string &p : {std::string("/dev/zero"), std::string("/dev/urandom"), fifo}) {
+    auto res = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose calibration=" + p);
+    EXPECT_NE(res.error.find("not a regular file"), std::string::npos) << p << ": " << res.error;
+    EXPECT_NE(res.error.find(p), std::string::npos) << res.error;
+    auto board = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose fx=500 fy=500 board=file board-file=" + p);
+    EXPECT_NE(board.error.find("not a regular file"), std::string::npos) << p << ": " << board.error;
+    auto model = uwtest::run_on_image(frame, "BGR", "uwoverlay model-location=" + p);
+    EXPECT_NE(model.error.find("not a regular file"), std::string::npos) << p << ": " << model.error;
+  }
+  std::remove(fifo.c_str());
 }

@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <fstream>
 #include <map>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <gst/app/gstappsink.h>
 #include <gst/video/video.h>
@@ -538,4 +540,81 @@ TEST(SceneSrc, BadInputFailsBeforePlaying) {
   EXPECT_NE(e.find(bad), std::string::npos) << e;
   EXPECT_NE(e.find("line 2"), std::string::npos) << e;
   std::remove(bad.c_str());
+}
+
+// ---------------------------------------------------------------- bounds and files
+
+TEST(SceneTexture, AHugeSheetAtASmallFrameStaysWithinItsTextureBound) {
+  // Before: gap=5 columns=20 rows=2 at 160x90 (inside the documented ranges) built an 8.7 GB
+  // texture for 93 s before the first frame.
+  SceneParams p = clear_params();
+  p.columns = 20;
+  p.rows = 2;
+  p.gap = 5;
+  p.width = 160;
+  p.height = 90;
+  SceneRenderer r(p);
+  EXPECT_LE(r.texture_bytes(), (size_t) (uwar::scene::kMaxTextureTexels * 4 / 3 + 1));
+  EXPECT_GE(r.texels_per_cell(), 1);
+  cv::Mat out;
+  FrameTruth t;
+  r.render(0, out, t);
+  EXPECT_EQ(out.size(), cv::Size(160, 90));
+  // Through the element: two frames, no error.
+  uwtest::RunResult e = uwtest::run_launch(
+      "uwscenesrc num-buffers=2 gap=5 columns=20 rows=2 ! video/x-raw,width=160,height=90 ! appsink name=sink");
+  EXPECT_EQ(e.error, "");
+  EXPECT_EQ(e.buffers.size(), 2u);
+}
+
+TEST(SceneTexture, TexelsPerCellFollowWhatTheFrameShowsUpToThirtyTwo) {
+  // Close up at 1280x720 a cell spans many pixels: the full 32 texels per cell. The same
+  // scene at 64x36 shows cells 20 times smaller: fewer texels, same pictures (render()
+  // never samples the finer levels there; docs/uwscenesrc.md).
+  SceneParams p = clear_params();
+  SceneRenderer big(p);
+  EXPECT_EQ(big.texels_per_cell(), 32);
+  p.width = 64;
+  p.height = 36;
+  SceneRenderer small(p);
+  EXPECT_LT(small.texels_per_cell(), 32);
+  EXPECT_LT(small.texture_bytes(), big.texture_bytes());
+}
+
+TEST(SceneSrc, TruthOnAFullDiskIsAnErrorNotLost) {
+  // Before: truth-location=/dev/full exited 0 with no truth written.
+  uwtest::RunResult r = uwtest::run_launch("uwscenesrc num-buffers=2 truth-location=/dev/full ! "
+                                           "video/x-raw,width=64,height=36 ! appsink name=sink");
+  EXPECT_NE(r.error.find("No space left on device"), std::string::npos) << r.error;
+  EXPECT_NE(r.error.find("truth-location '/dev/full'"), std::string::npos) << r.error;
+}
+
+TEST(SceneSrc, TruthThroughASymlinkWritesItsTarget) {
+  const std::string target = temp_file("truth-target.jsonl", "");
+  const std::string link = target + ".link";
+  ASSERT_EQ(symlink(target.c_str(), link.c_str()), 0);
+  uwtest::RunResult r = uwtest::run_launch("uwscenesrc num-buffers=3 truth-location=" + link +
+                                           " ! video/x-raw,width=64,height=36 ! appsink name=sink");
+  EXPECT_EQ(r.error, "");
+  struct stat st;
+  ASSERT_EQ(lstat(link.c_str(), &st), 0);
+  EXPECT_TRUE(S_ISLNK(st.st_mode));
+  std::ifstream in(target);
+  int lines = 0;
+  for (std::string l; std::getline(in, l);) ++lines;
+  EXPECT_EQ(lines, 3);
+  std::remove(link.c_str());
+  std::remove(target.c_str());
+}
+
+TEST(SceneSrc, SettingsFilesOnDevicesAndFifosFailAtStart) {
+  const std::string fifo = std::string(g_get_tmp_dir()) + "/uwscene-" + std::to_string(getpid()) + ".fifo";
+  ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string &p : {std::string("/dev/zero"), fifo}) {
+    for (const char *prop : {"path=file trajectory-location=", "backdrop-location="}) {
+      uwtest::RunResult r = uwtest::run_launch("uwscenesrc num-buffers=1 " + std::string(prop) + p + " ! appsink name=sink");
+      EXPECT_NE(r.error.find("not a regular file"), std::string::npos) << prop << p << ": " << r.error;
+    }
+  }
+  std::remove(fifo.c_str());
 }

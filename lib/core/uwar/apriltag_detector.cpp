@@ -219,6 +219,13 @@ void AprilTagDetector::detect(const cv::Mat &gray, Markers &out) {
   // has fewer than 3 rows or no column (measured on every size up to 70x70).
   const cv::Size quad = quad_image_size(gray.size(), td_->quad_decimate);
   if (quad.height < 3 || quad.width < 1) return;
+  // ... and aborts the process (assert(w < 32768) in its quad thresholding) when a side of
+  // the quad image is 32768 px or more: refused with the reason instead.
+  if (quad.width >= kMaxAprilTagQuadSide || quad.height >= kMaxAprilTagQuadSide)
+    throw Error("AprilTag cannot search a " + std::to_string(gray.cols) + "x" + std::to_string(gray.rows) +
+                " frame at quad-decimate=" + std::to_string(td_->quad_decimate) + ": libapriltag takes sides below " +
+                std::to_string(kMaxAprilTagQuadSide) + " px after decimation (this one is " +
+                std::to_string(quad.width) + "x" + std::to_string(quad.height) + "); raise quad-decimate or scale the frame down");
   // A view, no copy: libapriltag reads the image, and decimates into a copy. But it blurs
   // (quad_sigma) the full-resolution image in place when it does not decimate: then it
   // gets a copy in our scratch (its refinement and decoding also see the blurred one,

@@ -15,6 +15,10 @@ struct apriltag_detector;
 
 namespace uwar {
 
+// libapriltag asserts (aborts the process) on a quad image (the frame after quad-decimate)
+// with a side of this many pixels or more; AprilTagDetector::detect throws uwar::Error then.
+constexpr int kMaxAprilTagQuadSide = 32768;
+
 // libapriltag's detector settings; the defaults are libapriltag's own.
 struct AprilTagParams {
   // Quads are searched on the image shrunk by this factor (1: full resolution). Faster,

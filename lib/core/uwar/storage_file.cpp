@@ -1,5 +1,7 @@
 #include "uwar/storage_file.hpp"
 
+#include "uwar/files.hpp"
+
 #include <sys/stat.h>
 
 #include <algorithm>
@@ -828,19 +830,8 @@ StorageNode parse_storage_text(const std::string &text, const std::string &path,
 StorageNode read_storage_file(const std::string &path, const std::string &what) {
   if (path.size() >= 3 && path.compare(path.size() - 3, 3, ".gz") == 0)
     throw Error(what + " '" + path + "': gzipped files are not read (gunzip it first)");
-  struct stat st;
-  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode)) throw Error(what + " '" + path + "': is a directory");
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(what + " '" + path + "': cannot be opened");
-  in.seekg(0, std::ios::end);
-  const std::streamoff size = in.tellg();
-  if (size < 0) throw Error(what + " '" + path + "': cannot be read");
-  if ((size_t) size > kMaxStorageFileBytes)
-    throw Error(what + " '" + path + "': is larger than " + std::to_string(kMaxStorageFileBytes >> 20) +
-                " MB: not a settings file");
-  in.seekg(0);
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw Error(what + " '" + path + "': cannot be read");
+  // Only a regular file, and bounded by the bytes actually read (uwar/files.hpp).
+  const std::string text = read_regular_file(path, what, kMaxStorageFileBytes);
   return parse_storage_text(text, path, what);
 }
 

@@ -5,11 +5,14 @@
 #include <fstream>
 #include <sstream>
 
+#include "uwar/files.hpp"
+
 namespace uwar {
 
 Model load_obj(const std::string &path, const cv::Scalar &bgr) {
-  std::ifstream in(path);
-  if (!in) throw Error("model file '" + path + "': cannot be opened");
+  // A regular file of at most kMaxModelFileBytes (counted as read): a FIFO, device or sparse
+  // giant is refused before it is read (uwar/files.hpp).
+  std::istringstream in(read_regular_file(path, "model file", kMaxModelFileBytes));
   Model m;
   std::string line;
   int line_no = 0;
@@ -29,7 +32,7 @@ Model load_obj(const std::string &path, const cv::Scalar &bgr) {
       // Metres as float: a finite double beyond float's range would become inf.
       const auto fits = [](double v) { return std::isfinite(v) && std::abs(v) <= FLT_MAX; };
       if (!(ss >> x >> y >> z) || !fits(x) || !fits(y) || !fits(z))
-        fail("expected 'v x y z', got '" + line + "'");
+        fail("expected 'v x y z', got '" + excerpt(line) + "'");
       m.vertices.emplace_back((float) x, (float) y, (float) z);
     } else if (kw == "f") {
       std::vector<int> idx;
@@ -38,19 +41,19 @@ Model load_obj(const std::string &path, const cv::Scalar &bgr) {
         char *end = nullptr;
         const long v = std::strtol(tok.c_str(), &end, 10);
         if (end == tok.c_str() || (*end != '\0' && *end != '/') || v == 0)
-          fail("bad vertex reference '" + tok + "' in '" + line + "'");
+          fail("bad vertex reference '" + excerpt(tok) + "' in '" + excerpt(line) + "'");
         const long resolved = v > 0 ? v - 1 : (long) m.vertices.size() + v;
         if (resolved < 0 || resolved >= (long) m.vertices.size())
           fail("vertex " + std::to_string(v) + " is not defined (" + std::to_string(m.vertices.size()) + " so far)");
         idx.push_back((int) resolved);
       }
-      if (idx.size() < 3) fail("a face needs at least 3 vertices: '" + line + "'");
+      if (idx.size() < 3) fail("a face needs at least 3 vertices: '" + excerpt(line) + "'");
       m.faces.push_back({idx, bgr});
     } else if (kw == "vn" || kw == "vt" || kw == "vp" || kw == "o" || kw == "g" || kw == "s" ||
                kw == "usemtl" || kw == "mtllib" || kw == "l") {
       continue;
     } else {
-      fail("unknown statement '" + kw + "'");
+      fail("unknown statement '" + excerpt(kw) + "'");
     }
   }
   if (m.faces.empty()) throw Error("model file '" + path + "': no faces ('f' lines)");

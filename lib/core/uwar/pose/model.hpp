@@ -22,7 +22,10 @@ struct Model {
 
 // Reads "v x y z" and "f i j k ..." lines (i, i/t, i//n, i/t/n, negative indices); other
 // statements (vn, vt, o, g, s, usemtl, mtllib, l) are ignored. Throws uwar::Error naming the
-// file and the line for a missing file, a malformed v/f line or an index out of range.
+// file and the line for a missing file, a malformed v/f line or an index out of range
+// (quoting at most 60 characters of it). Only a regular file of at most kMaxModelFileBytes is
+// read (uwar::FileError otherwise, uwar/files.hpp).
+constexpr size_t kMaxModelFileBytes = 256u << 20;
 Model load_obj(const std::string &path, const cv::Scalar &bgr = cv::Scalar(180, 200, 215));
 
 // A small villa with a colonnade standing on the board: floor slab, inner walls, columns,

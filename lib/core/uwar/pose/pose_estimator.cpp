@@ -31,6 +31,12 @@ double rotation_angle_between(const cv::Vec3d &a, const cv::Vec3d &b) {
 
 namespace {
 
+bool finite_pose(const cv::Vec3d &r, const cv::Vec3d &t) {
+  for (int k = 0; k < 3; ++k)
+    if (!std::isfinite(r[k]) || !std::isfinite(t[k])) return false;
+  return true;
+}
+
 cv::Vec4d to_quaternion(const cv::Vec3d &rvec) {
   const double angle = cv::norm(rvec);
   if (angle < 1e-12) return {1, 0, 0, 0};
@@ -139,11 +145,14 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
     if (rvecs_.empty()) return false;
     for (size_t s = 0; s < rvecs_.size(); ++s) {
       cv::Vec3d r(rvecs_[s].ptr<double>()), t(tvecs_[s].ptr<double>());
+      if (!finite_pose(r, t)) continue;
       if (obj_.size() > 4) cv::solvePnPRefineLM(obj_, img_, camera.camera_matrix, camera.distortion_mat(), r, t);
+      if (!finite_pose(r, t)) continue;
       rv.push_back(r);
       tv.push_back(t);
       err.push_back(reprojection_rms(obj_, img_, r, t, camera, proj_));
     }
+    if (rv.empty()) return false;
     if (rv.size() == 2 && err[1] < err[0]) {
       std::swap(rv[0], rv[1]);
       std::swap(tv[0], tv[1]);
@@ -173,6 +182,7 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
     if (per[worst] <= limit) break;
     inliers.erase(inliers.begin() + worst);
   }
+  if (!finite_pose(rvec, tvec)) return false;  // never reported (see the single markers)
   track.raw_rvec = rvec;
   track.raw_tvec = tvec;
   smooth(track, rvec, tvec);
@@ -221,10 +231,13 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
     std::vector<cv::Vec3d> rv, tv;
     std::vector<double> err;
     for (size_t s = 0; s < rvecs_.size(); ++s) {
-      rv.emplace_back(rvecs_[s].ptr<double>());
-      tv.emplace_back(tvecs_[s].ptr<double>());
-      err.push_back(reprojection_rms(obj_, img_, rv.back(), tv.back(), camera, proj_));
+      const cv::Vec3d r(rvecs_[s].ptr<double>()), t(tvecs_[s].ptr<double>());
+      if (!finite_pose(r, t)) continue;
+      rv.push_back(r);
+      tv.push_back(t);
+      err.push_back(reprojection_rms(obj_, img_, r, t, camera, proj_));
     }
+    if (rv.empty()) continue;
     if (rv.size() == 2 && err[1] < err[0]) {
       std::swap(rv[0], rv[1]);
       std::swap(tv[0], tv[1]);
@@ -236,7 +249,9 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
     p.rvec = rv[pick];
     p.tvec = tv[pick];
     p.rms = err[pick];
-    if (p.tvec[2] <= 0) continue;  // behind the camera: not a physical pose
+    // Behind the camera, or not finite (a focal length like 1e-300 makes NaN, which the
+    // test for "behind" alone would let through): no pose.
+    if (!finite_pose(p.rvec, p.tvec) || !(p.tvec[2] > 0)) continue;
     track.raw_rvec = p.rvec;
     track.raw_tvec = p.tvec;
     smooth(track, p.rvec, p.tvec);

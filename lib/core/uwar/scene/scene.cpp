@@ -18,6 +18,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/dictionary.hpp"
+#include "uwar/files.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/parallel_rows.hpp"
 
@@ -56,7 +57,7 @@ constexpr double kPaperWhite = 0.85, kInkBlack = 0.04;
 // Texels per marker cell at the finest texture level; a power of two so that every cell
 // edge lies on a texel edge at every mip level (box-filtered edges stay where they are).
 constexpr int kTexelsPerCell = 32;
-constexpr int kMipLevels = 6;  // level 5: one texel per cell
+// (levels go down to one texel per cell: 6 levels at 32)
 // Sensor: full-well electrons at unit gain and read noise (electrons).
 constexpr double kFullWell = 2000.0, kReadNoise = 3.0, kMaxGain = 16.0;
 
@@ -178,8 +179,8 @@ Path path_from_name(const std::string &name) {
 constexpr double kMaxTrajectoryValue = 1000;
 
 std::vector<PoseSample> load_trajectory(const std::string &path) {
-  std::ifstream in(path);
-  if (!in) throw Error("cannot read trajectory file '" + path + "'");
+  // A regular file of at most kMaxTrajectoryFileBytes, counted as read (uwar/files.hpp).
+  std::istringstream in(read_regular_file(path, "trajectory file", kMaxTrajectoryFileBytes));
   std::vector<PoseSample> out;
   std::string line;
   int lineno = 0;
@@ -196,7 +197,7 @@ std::vector<PoseSample> load_trajectory(const std::string &path) {
     const bool extra = bool(ss >> rest);
     const std::string where = "trajectory file '" + path + "' line " + std::to_string(lineno);
     if (n != 7 || extra)
-      throw Error(where + ": expected 7 numbers 't, x, y, z, rx, ry, rz', got '" + trim(line) + "'");
+      throw Error(where + ": expected 7 numbers 't, x, y, z, rx, ry, rz', got '" + excerpt(trim(line)) + "'");
     for (double x : v)
       if (!std::isfinite(x)) throw Error(where + ": value is not finite");
     // Beyond this the projected corners overflow float (and pixel arithmetic int).
@@ -353,10 +354,14 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
                   " markers exceeds dictionary " + p.dictionary + " (" +
                   std::to_string(m.art.count) + " ids)");
 
+    if (p.path == Path::File) {
+      if (p.trajectory_location.empty())
+        throw Error("path 'file' needs trajectory-location");
+      m.trajectory = load_trajectory(p.trajectory_location);
+    }
+
     // Target layout, snapped to the cell grid (see kTexelsPerCell).
     const double cell = p.marker_size / m.art.cells;
-    m.texel = cell / kTexelsPerCell;
-    const int cell_tex = kTexelsPerCell;
     auto cells_of = [cell](double metres) { return (int) std::lround(metres / cell); };
     const int marker_c = m.art.cells, gap_c = cells_of(p.gap);
     const int margin_c = std::max(cells_of(std::max(p.margin, 0.2 * p.marker_size)),
@@ -370,6 +375,17 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     m.sheet_h = sheet_hc * cell;
     m.x0 = -m.sheet_w / 2;
     m.y0 = -m.sheet_h / 2;
+    // Texels per cell: what the frame can show. render() samples level 0 only while a texel
+    // at the target centre spans more than 0.75 px, so level 0 needs no more texels per cell
+    // than 4/3 of the most pixels a cell spans there over the whole path (sampled; 2x for
+    // margin, as a power of two): the frames are the same as with kTexelsPerCell. And level 0
+    // stays within kMaxTextureTexels (a huge sheet then looks softer up close).
+    const double focal = p.focal_px > 0 ? p.focal_px : p.width / (2.0 * std::tan(p.hfov_deg * CV_PI / 360.0));
+    const double need = 2 * focal * cell * max_centre_scale(m.trajectory);
+    int cell_tex = kTexelsPerCell;
+    while (cell_tex > 1 && cell_tex / 2 >= need) cell_tex /= 2;
+    while (cell_tex > 1 && (double) sheet_wc * sheet_hc * cell_tex * cell_tex > kMaxTextureTexels) cell_tex /= 2;
+    m.texel = cell / cell_tex;
     cv::Mat tex(sheet_hc * cell_tex, sheet_wc * cell_tex, CV_8UC1, cv::Scalar(255));
     cv::Mat art;
     for (int r = 0; r < p.rows; ++r)
@@ -377,6 +393,9 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
         const int id = p.first_id + r * p.columns + c;
         const int cx = mx0 + c * (marker_c + gap_c), cy = my0 + r * (marker_c + gap_c);
         m.art.draw(id, art);
+        // Halved as the pyramid below halves (2x2 means, block-aligned): the same texels.
+        while (art.cols > marker_c * cell_tex)
+          cv::resize(art, art, cv::Size(art.cols / 2, art.rows / 2), 0, 0, cv::INTER_AREA);
         art.copyTo(tex(cv::Rect(cx * cell_tex, cy * cell_tex, art.cols, art.rows)));
         const float X0 = (float) (m.x0 + cx * cell), Y0 = (float) (m.y0 + cy * cell);
         const float S = (float) (marker_c * cell);
@@ -386,7 +405,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       }
     // Box-filtered pyramid: each level averages 2x2 texels, so an edge's 50% crossing stays put.
     m.mips.push_back(tex);
-    for (int l = 1; l < kMipLevels; ++l) {
+    for (int l = 1; (1 << l) <= cell_tex; ++l) {  // down to one texel per cell
       const cv::Mat &prev = m.mips.back();
       cv::Mat next;
       cv::resize(prev, next, cv::Size(prev.cols / 2, prev.rows / 2), 0, 0, cv::INTER_AREA);
@@ -424,12 +443,6 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       }
     }
 
-    if (p.path == Path::File) {
-      if (p.trajectory_location.empty())
-        throw Error("path 'file' needs trajectory-location");
-      m.trajectory = load_trajectory(p.trajectory_location);
-    }
-
     // Water: beam attenuation beta = turbidity * (K_d + b); sunlight at depth exp(-K_d z);
     // veiling light B = 0.5 E b / (K_d + b) (single-scattering albedo of the water times light).
     const Water &w = water_of(p.water_type);
@@ -448,7 +461,10 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     // Backdrop, already in exposed units.
     cv::RNG rng(mix64(p.seed ^ 0xB4C4D809ull));
     if (!p.backdrop_location.empty()) {
-      cv::Mat photo = cv::imread(p.backdrop_location, cv::IMREAD_COLOR);
+      // A regular file of at most kMaxBackdropFileBytes (uwar/files.hpp): imread would wait
+      // on a FIFO forever.
+      const std::string bytes = read_regular_file(p.backdrop_location, "backdrop-location", kMaxBackdropFileBytes);
+      cv::Mat photo = cv::imdecode(cv::Mat(1, (int) bytes.size(), CV_8UC1, (void *) bytes.data()), cv::IMREAD_COLOR);
       if (photo.empty())
         throw Error("cannot read backdrop image '" + p.backdrop_location + "'");
       cv::resize(photo, photo, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
@@ -500,6 +516,47 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
 }
 
 SceneRenderer::~SceneRenderer() { delete impl_; }
+
+size_t SceneRenderer::texture_bytes() const {
+  size_t n = 0;
+  for (const cv::Mat &l : impl_->mips) n += l.total() * l.elemSize();
+  return n;
+}
+
+int SceneRenderer::texels_per_cell() const {
+  return (int) std::lround(p_.marker_size / impl_->art.cells / impl_->texel);
+}
+
+// The largest cos(view) / distance of the target centre seen from the camera over the path
+// (render()'s mip footprint, per metre of target and pixel of focal length): sampled over
+// the path and 200 s beyond its start (the handheld path's slowest drift has a 70 s period),
+// at the trajectory's samples and between them for path=file.
+double SceneRenderer::max_centre_scale(const std::vector<PoseSample> &trajectory) const {
+  auto scale = [](const cv::Vec3d &C) {
+    const double dc = cv::norm(C);
+    const double cosv = std::max(0.05, std::abs(C[2]) / std::max(dc, 1e-9));
+    return cosv / std::max(dc, 1e-6);
+  };
+  double best = 0;
+  if (p_.path == Path::File) {
+    for (size_t i = 0; i < trajectory.size(); ++i) {
+      const cv::Vec3d a = trajectory[i].position;
+      const cv::Vec3d b = trajectory[std::min(i + 1, trajectory.size() - 1)].position;
+      for (int k = 0; k < 8; ++k) best = std::max(best, scale(a + (k / 8.0) * (b - a)));
+    }
+    return best;
+  }
+  const double span = std::max(p_.path_seconds, 200.0);
+  constexpr int kSamples = 8192;
+  for (int k = 0; k <= kSamples; ++k) {
+    cv::Vec3d rvec, tvec;
+    pose_at(span * k / kSamples, rvec, tvec);
+    cv::Matx33d Rcw;
+    cv::Rodrigues(rvec, Rcw);
+    best = std::max(best, scale(-(Rcw.t() * tvec)));
+  }
+  return best;
+}
 
 void SceneRenderer::pose_at(double t, cv::Vec3d &rvec, cv::Vec3d &tvec) const {
   const SceneParams &p = p_;
@@ -594,7 +651,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const double cosv = std::max(0.05, std::abs(C[2]) / std::max(dc, 1e-9));
   const double px_per_texel = K_(0, 0) * m.texel * cosv / std::max(dc, 1e-6);
   int level = 0;
-  while (level + 1 < kMipLevels && px_per_texel * (1 << (level + 1)) <= 1.5) ++level;
+  while (level + 1 < (int) m.mips.size() && px_per_texel * (1 << (level + 1)) <= 1.5) ++level;
   const double tx = m.texel * (1 << level);
   const cv::Mat &tex = m.mips[level];
 

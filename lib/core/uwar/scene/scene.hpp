@@ -33,7 +33,11 @@ struct PoseSample {
 };
 // Reads CSV lines "t, x, y, z, rx, ry, rz" ('#' comments and blank lines skipped, t
 // increasing; positions and rotations within +-1000 m / rad); throws uwar::Error naming
-// the file and line of the first bad one.
+// the file and line of the first bad one. Only a regular file of at most
+// kMaxTrajectoryFileBytes is read (uwar::FileError otherwise, uwar/files.hpp).
+constexpr size_t kMaxTrajectoryFileBytes = 64u << 20;
+// backdrop-location: an image file of at most this many bytes.
+constexpr size_t kMaxBackdropFileBytes = 256u << 20;
 std::vector<PoseSample> load_trajectory(const std::string &path);
 
 struct SceneParams {
@@ -104,6 +108,10 @@ struct FrameTruth {
 // camera {matrix, distortion, rvec, tvec} and markers [{id, family, corners, visible, distance}].
 std::string truth_json(const FrameTruth &truth, int64_t pts_ns);
 
+// Level 0 of the target texture holds at most this many texels (bytes): a target of 20 x 2
+// markers 5 m apart would otherwise need gigabytes.
+constexpr double kMaxTextureTexels = 32.0 * (1 << 20);
+
 class SceneRenderer {
  public:
   // Validates everything (dictionary, ids, backdrop file, trajectory file, ranges) and
@@ -125,8 +133,14 @@ class SceneRenderer {
   // Marker corners in the target frame, TL, TR, BR, BL (z = 0), by marker index.
   const std::vector<std::array<cv::Point3f, 4>> &marker_corners() const { return obj_corners_; }
   const std::vector<int> &marker_ids() const { return ids_; }
+  // The target texture: bytes of all its levels, and texels per marker cell at the finest
+  // (at most 32: fewer when no frame of the path shows a cell that large, or when the sheet
+  // is so large that kMaxTextureTexels would be exceeded; docs/uwscenesrc.md).
+  size_t texture_bytes() const;
+  int texels_per_cell() const;
 
  private:
+  double max_centre_scale(const std::vector<PoseSample> &trajectory) const;
   struct Impl;
   SceneParams p_;
   cv::Matx33d K_;
