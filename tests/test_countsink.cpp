@@ -702,8 +702,16 @@ TEST(CountSink, LocationEqualToSummaryLocationIsRefusedAtStart) {
 TEST(CountSink, AFullDiskIsAnErrorForTheLogAndTheSummary) {
   uwtest::RunResult r = uwtest::run_launch("videotestsrc num-buffers=2 ! uwcountsink location=/dev/full");
   EXPECT_NE(r.error.find("No space left on device"), std::string::npos) << r.error;
-  const SinkRun s = run_until_summary("videotestsrc num-buffers=2 ! uwcountsink summary-location=/dev/full");
+  // The summary on a full device of its own: the code before this fix replaced the device
+  // node by a file (run as root against /dev/full, it broke the machine's /dev/full).
+  if (geteuid() != 0) GTEST_SKIP() << "mknod needs root";
+  TempDir dir;
+  const std::string full = dir / "full";
+  ASSERT_EQ(mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)), 0) << strerror(errno);
+  const SinkRun s = run_until_summary("videotestsrc num-buffers=2 ! uwcountsink summary-location=" + full);
   EXPECT_NE(s.error.find("No space left on device"), std::string::npos) << s.error;
+  EXPECT_TRUE(is_char_device(full));
+  EXPECT_FALSE(s.summary_complete);  // the summary was not written: not complete
 }
 
 TEST(CountSink, AFolderOrAFifoWithoutReaderIsAClearErrorAtStart) {

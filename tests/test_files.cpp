@@ -6,7 +6,9 @@
 #include <sys/sysmacros.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -292,7 +294,14 @@ TEST(FileWriting, AFullDiskIsAnErrorOnTheWrite) {
     EXPECT_EQ(e.kind(), Kind::WriteFailed);
     EXPECT_NE(std::string(e.what()).find("No space left on device"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(uwar::write_file_replacing("/dev/full", "summary-location", "x"), uwar::FileError);
+  // Whole-file writes on a full device of its own (never /dev/full: a writer that replaces
+  // devices would break the machine's).
+  if (geteuid() != 0) GTEST_SKIP() << "mknod needs root";
+  TempDir dir;
+  const std::string full = dir / "full";
+  ASSERT_EQ(mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)), 0) << strerror(errno);
+  EXPECT_THROW(uwar::write_file_replacing(full, "summary-location", "x"), uwar::FileError);
+  EXPECT_TRUE(is_char_device(full));
 }
 
 TEST(FileWriting, SameOutputFileComparesResolvedPaths) {
