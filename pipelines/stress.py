@@ -90,6 +90,18 @@ def longrun(args):
         g10, at = growth(warm[0][3] + 10000)
         rows.append(("RSS growth over the 10,000 frames after warm-up (MB)",
                      f"{g10:+.2f} (frames {warm[0][3]} -> {at})", g10 < 2))
+    # The RSS slope after warm-up: a least-squares line through (seconds, MB), in MB per hour
+    # (a leak shows as a steady slope; allocator steps early on as growth, not slope).
+    slope = None
+    if len(warm) >= 3:
+        xs = [s[0] for s in warm]
+        ys = [s[1] / 1024 for s in warm]
+        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+        den = sum((x - mx) ** 2 for x in xs)
+        slope = 3600 * sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / den if den > 0 else 0.0
+    if slope is not None:
+        rows.append(("RSS slope after warm-up (MB per hour, least squares)",
+                     f"{slope:+.3f} over {warm[-1][0] - warm[0][0]:.0f} s, {len(warm)} samples", slope < 1))
     fd_growth = (warm[-1][2] - warm[0][2]) if warm else None
     rows += [
         ("RSS after warm-up -> end (MB)",
