@@ -22,6 +22,7 @@ uwar_core_sources = files(
   'core/uwar/contours.cpp',
   'core/uwar/alloc_free.cpp',
   'core/uwar/marker_bits.cpp',
+  'core/uwar/quad_decoder.cpp',
   'core/uwar/aruco_detector.cpp',
   'core/uwar/scene/scene.cpp',
   'core/uwar/uwaruco_detector.cpp',

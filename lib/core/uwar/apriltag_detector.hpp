@@ -98,6 +98,11 @@ class AprilTagDetector final : public MarkerDetector {
   // confidence = libapriltag's decision margin.
   void detect(const cv::Mat &gray, Markers &out) override;
 
+  // rejected() stays empty: libapriltag 3's apriltag_detector_detect frees its quads inside
+  // and returns only decoded tags. (apriltag_quad_thresh is exported but undeclared; calling
+  // it would repeat the quad search, the main cost.) Board-aware recovery therefore samples
+  // the predicted quads of an AprilTag board directly.
+
   const AprilTagFamily &family() const { return *family_; }
   int hamming() const { return hamming_; }  // bits corrected at most, after the caps
 

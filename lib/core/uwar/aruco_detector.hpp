@@ -18,6 +18,8 @@ class ArucoDetector final : public MarkerDetector {
  public:
   ArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict, const cv::aruco::DetectorParameters &params);
   void detect(const cv::Mat &gray, Markers &out) override;
+  // OpenCV's rejectedImgPoints of the last detect(), in its corner order.
+  const std::vector<Quad> &rejected() const override { return rejected_quads_; }
 
   const cv::aruco::DetectorParameters &parameters() const { return settings_; }
 
@@ -30,6 +32,7 @@ class ArucoDetector final : public MarkerDetector {
   MarkerDecoder decoder_;
   std::vector<std::vector<cv::Point2f>> corners_, rejected_;
   std::vector<int> ids_;
+  std::vector<Quad> rejected_quads_;
 };
 
 }  // namespace uwar

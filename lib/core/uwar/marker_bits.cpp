@@ -8,11 +8,7 @@
 
 namespace uwar {
 
-namespace {
-
-// The homography taking src[i] to dst[i], as cv::getPerspectiveTransform computes it
-// (h33 = 1, the 8x8 system solved by LU), on the stack: no heap allocation per quad.
-cv::Matx33d perspective(const cv::Point2f *src, const cv::Point2f *dst) {
+cv::Matx33d quad_homography(const cv::Point2f *src, const cv::Point2f *dst) {
   cv::Matx<double, 8, 8> a;
   cv::Vec<double, 8> b;
   for (int i = 0; i < 4; ++i) {
@@ -29,8 +25,6 @@ cv::Matx33d perspective(const cv::Point2f *src, const cv::Point2f *dst) {
   const cv::Vec<double, 8> h = a.solve(b, cv::DECOMP_LU);
   return cv::Matx33d(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0);
 }
-
-}  // namespace
 
 DictionaryCodes::DictionaryCodes(const cv::aruco::Dictionary &dict)
     : dict_(&dict), max_correction_bits_(dict.maxCorrectionBits) {
@@ -136,7 +130,7 @@ bool MarkerDecoder::read_cells(const cv::Mat &gray, const std::array<cv::Point2f
   // The canonical image sampled directly, nearest pixel, 0 outside the frame: what
   // warpPerspective(INTER_NEAREST, BORDER_CONSTANT) gives, without its per-call set-up and
   // allocations (it was most of the per-marker cost). Histogram and sums on the way.
-  const cv::Matx33d h = perspective(dst, quad.data());  // canonical -> image
+  const cv::Matx33d h = quad_homography(dst, quad.data());  // canonical -> image
   canonical_.create(side, side, CV_8UC1);
   int hist[256] = {0};
   double sum = 0, sum_sq = 0;

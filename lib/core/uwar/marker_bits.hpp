@@ -12,6 +12,10 @@
 
 namespace uwar {
 
+// The homography taking src[i] to dst[i] (i = 0..3), as cv::getPerspectiveTransform
+// computes it (h33 = 1, the 8x8 system solved by LU), on the stack: no heap allocation.
+cv::Matx33d quad_homography(const cv::Point2f *src, const cv::Point2f *dst);
+
 struct DecodeParams {
   int pixels_per_cell = 4;            // canonical image resolution (ArUco: perspectiveRemovePixelPerCell)
   double ignored_margin_per_cell = 0.13;

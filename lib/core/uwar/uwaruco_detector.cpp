@@ -229,10 +229,14 @@ void UwArucoDetector::collect_candidates(const cv::Mat &gray, cv::Point2f to_ful
 // then the widest decision margin); the biggest quad read as that id gives the corners.
 void UwArucoDetector::decode_and_merge(const cv::Mat &gray, Markers &out) {
   found_.clear();
+  rejected_.clear();
   for (const Candidate &c : candidates_) {
     auto quad = c.quad;
     Decoded d;
-    if (!decoder_.decode(gray, quad, d)) continue;
+    if (!decoder_.decode(gray, quad, d)) {
+      rejected_.push_back(c.quad);
+      continue;
+    }
     Found f;
     f.marker.id = d.id;
     f.marker.corners = quad;
@@ -275,6 +279,32 @@ void UwArucoDetector::decode_and_merge(const cv::Mat &gray, Markers &out) {
       out_area_.push_back({f.area, f.order});
     }
   }
+  // Rejected candidates: one per place (the biggest of those sharing a centre, as the
+  // passes and the inner edge of a border give), none on a decoded marker.
+  auto area = [](const Quad &q) {
+    float a = 0;
+    for (int k = 0; k < 4; ++k) a += q[k].x * q[(k + 1) % 4].y - q[(k + 1) % 4].x * q[k].y;
+    return std::fabs(a) * 0.5f;
+  };
+  size_t kept = 0;
+  for (size_t i = 0; i < rejected_.size(); ++i) {
+    const Quad q = rejected_[i];
+    const cv::Point2f c = centroid(q);
+    bool on_marker = false;
+    for (const Marker &m : out) on_marker = on_marker || inside_quad(m.corners, c);
+    if (on_marker) continue;
+    const float a = area(q);
+    bool merged = false;
+    for (size_t j = 0; j < kept && !merged; ++j) {
+      const cv::Point2f d = centroid(rejected_[j]) - c;
+      const float aj = area(rejected_[j]);
+      if (d.dot(d) > 0.0625f * std::min(a, aj)) continue;
+      merged = true;
+      if (a > aj) rejected_[j] = q;
+    }
+    if (!merged) rejected_[kept++] = q;
+  }
+  rejected_.resize(kept);
 }
 
 void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, cv::Point2f to_full) {
@@ -332,6 +362,7 @@ void UwArucoDetector::update_feedback(const cv::Mat &gray, const Markers &marker
 void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
   CV_Assert(gray.type() == CV_8UC1);
   out.clear();
+  rejected_.clear();
   // No room for the smallest window and a quad: nothing to find, and nothing to follow.
   if (gray.cols < 8 || gray.rows < 8) {
     update_feedback(gray, out);

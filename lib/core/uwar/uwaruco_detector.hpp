@@ -93,6 +93,10 @@ class UwArucoDetector final : public MarkerDetector {
   // Forgets the previous frame's markers: the next frame is searched without a mask
   // (unless fixed thresholds are set).
   void reset() override;
+  // The candidate quads of the last detect() that did not decode (contour order, full-frame
+  // pixels), one per place: a candidate inside a decoded marker or inside an earlier
+  // rejected one (the same quad seen by another threshold pass) is left out.
+  const std::vector<Quad> &rejected() const override { return rejected_; }
 
   const UwArucoFeedback &feedback() const { return next_; }
   const UwArucoParams &parameters() const { return params_; }
@@ -139,6 +143,7 @@ class UwArucoDetector final : public MarkerDetector {
   std::vector<std::pair<int, int>> approx_stack_;
   std::vector<Candidate> candidates_;
   std::vector<Found> found_;
+  std::vector<Quad> rejected_;
   std::vector<std::pair<float, int>> out_area_;  // area and order of each output's quad
   std::vector<cv::Point2f> refine_;
 };
