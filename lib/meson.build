@@ -23,6 +23,8 @@ uwar_core_sources = files(
   'core/uwar/alloc_free.cpp',
   'core/uwar/marker_bits.cpp',
   'core/uwar/quad_decoder.cpp',
+  'core/uwar/board_recovery.cpp',
+  'core/uwar/tracker.cpp',
   'core/uwar/aruco_detector.cpp',
   'core/uwar/scene/scene.cpp',
   'core/uwar/uwaruco_detector.cpp',

@@ -21,6 +21,8 @@ uwar_plugin_sources = files(
   'aruco3detect.cpp',
   'uwaruco.cpp',
   'apriltagdetect.cpp',
+  # tracking
+  'uwtrack.cpp',
   # scoring
   'uwcountsink.cpp',
   # pose and augmented reality

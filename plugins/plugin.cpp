@@ -22,6 +22,8 @@ static gboolean plugin_init(GstPlugin *plugin) {
   ok &= GST_ELEMENT_REGISTER(aruco3detect, plugin);
   ok &= GST_ELEMENT_REGISTER(uwaruco, plugin);
   ok &= GST_ELEMENT_REGISTER(apriltagdetect, plugin);
+  /* tracking */
+  ok &= GST_ELEMENT_REGISTER(uwtrack, plugin);
   /* scoring */
   ok &= GST_ELEMENT_REGISTER(uwcountsink, plugin);
   /* pose and augmented reality */

@@ -20,6 +20,8 @@ GST_ELEMENT_REGISTER_DECLARE(arucodetect);
 GST_ELEMENT_REGISTER_DECLARE(aruco3detect);
 GST_ELEMENT_REGISTER_DECLARE(uwaruco);
 GST_ELEMENT_REGISTER_DECLARE(apriltagdetect);
+/* tracking */
+GST_ELEMENT_REGISTER_DECLARE(uwtrack);
 /* scoring */
 GST_ELEMENT_REGISTER_DECLARE(uwcountsink);
 /* pose and augmented reality */

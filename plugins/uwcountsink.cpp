@@ -14,6 +14,7 @@
 #include <vector>
 
 #include <gst/base/gstbasesink.h>
+#include <opencv2/calib3d.hpp>
 
 #include "plugin.h"
 #include "uwar/score/match.hpp"
@@ -77,6 +78,27 @@ void json_array(std::string &out, const T *v, int n) {
   out += ']';
 }
 
+/* AR metrics (docs/uwcountsink.md): the target's pose against the truth camera. */
+constexpr double kArMaxRotationDeg = 2.0, kArMaxDistanceRate = 0.02;
+constexpr double kFalseRotationDeg = 5.0, kFalseDistanceRate = 0.05;
+
+struct ArTotals {
+  guint64 frames = 0;        /* frames with at least one visible truth marker */
+  guint64 pose_frames = 0;   /* of those, with a target pose */
+  guint64 available = 0;     /* of those, with the pose within 2 deg and 2 % of the distance */
+  guint64 false_pose = 0;    /* frames with a pose off by more than 5 deg or 5 % */
+  double jitter_sq = 0;      /* frame-to-frame rotation error, squared degrees */
+  guint64 jitter_pairs = 0;
+  bool have_prev = false;
+  cv::Matx33d prev_est, prev_true;
+  guint64 tracked_tp = 0, tracked_fp = 0, recovered_tp = 0, recovered_fp = 0;
+};
+
+double rotation_deg(const cv::Matx33d &r) {
+  const double c = std::max(-1.0, std::min(1.0, (r(0, 0) + r(1, 1) + r(2, 2) - 1) / 2));
+  return std::acos(c) * 180.0 / M_PI;
+}
+
 struct ElementTime {
   guint64 total_us = 0, frames = 0;
 };
@@ -90,6 +112,7 @@ struct State {
   uwar::score::FrameMatch match;
   uwar::score::ScoreTotals totals;
   bool any_truth = false;
+  ArTotals ar;
   guint64 frames = 0, markers = 0;
   std::map<std::pair<std::string, int>, guint64> per_id;
   std::vector<std::pair<GQuark, ElementTime>> times; /* pipeline order */
@@ -99,6 +122,7 @@ struct State {
     line.clear();
     totals = {};
     any_truth = false;
+    ar = {};
     frames = markers = 0;
     per_id.clear();
     times.clear();
@@ -244,6 +268,84 @@ static void append_marker(std::string &l, const UwMarker *m) {
   if (m->board_id >= 0) l += ",\"board_id\":" + std::to_string(m->board_id);
 }
 
+/* The target's pose in the frame: the board pose of most markers, else (a one-marker target)
+ * the pose of the detected marker of the truth's only id. Board and marker frames are X
+ * right, Y up, Z out of the print; the truth's target frame is X right, Y down, Z into it:
+ * R_target = R_board * diag(1, -1, -1). */
+static bool target_pose(UwMarkerMeta *det, UwMarkerMeta *truth, cv::Matx33d &r, cv::Vec3d &t) {
+  if (!det) return false;
+  const double *rv = nullptr, *tv = nullptr;
+  int best = -1;
+  for (guint i = 0; i < det->boards->len; ++i) {
+    const UwBoardPose &b = g_array_index(det->boards, UwBoardPose, i);
+    if (b.n_markers > best) best = b.n_markers, rv = b.rvec, tv = b.tvec;
+  }
+  if (!rv && uw_marker_meta_n_markers(truth) == 1) {
+    const UwMarker *tm = uw_marker_meta_get_marker(truth, 0);
+    for (guint i = 0; i < uw_marker_meta_n_markers(det); ++i) {
+      const UwMarker *m = uw_marker_meta_get_marker(det, i);
+      if (m->has_pose && m->id == tm->id && m->family == tm->family) {
+        rv = m->rvec, tv = m->tvec;
+        break;
+      }
+    }
+  }
+  if (!rv) return false;
+  cv::Rodrigues(cv::Vec3d(rv[0], rv[1], rv[2]), r);
+  r = r * cv::Matx33d(1, 0, 0, 0, -1, 0, 0, 0, -1);
+  t = cv::Vec3d(tv[0], tv[1], tv[2]);
+  return true;
+}
+
+/* Scores the frame's AR pose (ArTotals); appends its "ar" object to the line. */
+static void score_ar(State &st, UwMarkerMeta *det, UwMarkerMeta *truth, std::string &l) {
+  ArTotals &a = st.ar;
+  bool visible = false;
+  for (guint i = 0; i < uw_marker_meta_n_markers(truth); ++i)
+    visible = visible || uw_marker_meta_get_marker(truth, i)->visible_fraction > 0;
+  if (visible) a.frames++;
+  cv::Matx33d r_est, r_true;
+  cv::Vec3d t_est;
+  const bool posed = truth->has_camera && target_pose(det, truth, r_est, t_est);
+  if (!posed) {
+    a.have_prev = false;
+    return;
+  }
+  cv::Rodrigues(cv::Vec3d(truth->camera_rvec), r_true);
+  const cv::Vec3d t_true(truth->camera_tvec);
+  const double rot = rotation_deg(r_est.t() * r_true);
+  const double dist = cv::norm(t_est - t_true) / std::max(1e-9, cv::norm(t_true));
+  const bool ok = rot <= kArMaxRotationDeg && dist <= kArMaxDistanceRate;
+  const bool wrong = rot > kFalseRotationDeg || dist > kFalseDistanceRate;
+  if (visible) {
+    a.pose_frames++;
+    a.available += ok;
+  }
+  a.false_pose += wrong;
+  double jitter = -1;
+  if (a.have_prev) {
+    /* The estimate's frame-to-frame rotation against the truth's: noise, not motion. */
+    jitter = rotation_deg((r_est * a.prev_est.t()).t() * (r_true * a.prev_true.t()));
+    a.jitter_sq += jitter * jitter;
+    a.jitter_pairs++;
+  }
+  a.have_prev = true;
+  a.prev_est = r_est;
+  a.prev_true = r_true;
+  l += ",\"ar\":{\"rotation_error_deg\":";
+  json_number(l, rot);
+  l += ",\"distance_error\":";
+  json_number(l, dist);
+  l += ",\"available\":";
+  l += ok && visible ? "true" : "false";
+  l += ",\"false_pose\":";
+  l += wrong ? "true" : "false";
+  l += ",\"jitter_deg\":";
+  if (jitter >= 0) json_number(l, jitter);
+  else l += "null";
+  l += '}';
+}
+
 static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
   UwCountSink *self = UW_COUNT_SINK(sink);
   State &st = *self->state;
@@ -255,6 +357,13 @@ static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
     uwar::score::match_frame(st.truth, st.detections, st.s.match_distance, st.match);
     st.totals.add(st.match);
     st.any_truth = true;
+    /* Tracked and recovered markers are detections; also counted apart. */
+    for (guint i = 0; det && i < uw_marker_meta_n_markers(det); ++i) {
+      const guint f = uw_marker_meta_get_marker(det, i)->flags;
+      const bool tp = st.match.detection_to_truth[i] >= 0;
+      if (f & UW_MARKER_FLAG_TRACKED) (tp ? st.ar.tracked_tp : st.ar.tracked_fp)++;
+      else if (f & UW_MARKER_FLAG_RECOVERED) (tp ? st.ar.recovered_tp : st.ar.recovered_fp)++;
+    }
   }
 
   std::string &l = st.line;
@@ -326,7 +435,9 @@ static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
       else l += "null";
       l += '}';
     }
-    l += "]}";
+    l += ']';
+    score_ar(st, det, truth, l);
+    l += '}';
   }
   l += "}\n";
   st.frames++;
@@ -390,6 +501,29 @@ static std::string summary_json(const State &st, bool complete) {
     json_number(j, st.totals.precision());
     j += ",\"corner_rmse\":";
     json_number(j, st.totals.corner_rmse());
+    const ArTotals &a = st.ar;
+    j += ",\"tracked_tp\":";
+    json_uint(j, a.tracked_tp);
+    j += ",\"tracked_fp\":";
+    json_uint(j, a.tracked_fp);
+    j += ",\"recovered_tp\":";
+    json_uint(j, a.recovered_tp);
+    j += ",\"recovered_fp\":";
+    json_uint(j, a.recovered_fp);
+    j += ",\"ar_frames\":";
+    json_uint(j, a.frames);
+    j += ",\"pose_frames\":";
+    json_uint(j, a.pose_frames);
+    j += ",\"ar_available_frames\":";
+    json_uint(j, a.available);
+    j += ",\"ar_availability\":";
+    json_number(j, a.frames ? (double) a.available / a.frames : 0.0);
+    j += ",\"false_pose_frames\":";
+    json_uint(j, a.false_pose);
+    j += ",\"pose_jitter_deg\":";
+    json_number(j, a.jitter_pairs ? std::sqrt(a.jitter_sq / a.jitter_pairs) : 0.0);
+    j += ",\"jitter_pairs\":";
+    json_uint(j, a.jitter_pairs);
   }
   j += "}\n";
   return j;
@@ -434,7 +568,10 @@ static GstStructure *summary_structure(const State &st, bool complete, const std
     gst_structure_set(s, "tp", G_TYPE_UINT64, (guint64) st.totals.tp, "fp", G_TYPE_UINT64,
         (guint64) st.totals.fp, "misses", G_TYPE_UINT64, (guint64) st.totals.misses, "recall",
         G_TYPE_DOUBLE, st.totals.recall(), "precision", G_TYPE_DOUBLE, st.totals.precision(),
-        "corner-rmse", G_TYPE_DOUBLE, st.totals.corner_rmse(), NULL);
+        "corner-rmse", G_TYPE_DOUBLE, st.totals.corner_rmse(), "ar-availability", G_TYPE_DOUBLE,
+        st.ar.frames ? (double) st.ar.available / st.ar.frames : 0.0, "false-pose-frames", G_TYPE_UINT64,
+        st.ar.false_pose, "pose-jitter-deg", G_TYPE_DOUBLE,
+        st.ar.jitter_pairs ? std::sqrt(st.ar.jitter_sq / st.ar.jitter_pairs) : 0.0, NULL);
   return s;
 }
 

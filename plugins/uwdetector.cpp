@@ -4,6 +4,7 @@
 
 #include <gst/video/gstvideometa.h>
 
+#include "uwar/board_recovery.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -12,7 +13,7 @@ GST_DEBUG_CATEGORY_STATIC(uw_detector_debug);
 
 #define DEFAULT_DICTIONARY "DICT_6X6_50"
 
-enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META };
+enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META, PROP_BOARD, PROP_BOARD_FILE };
 
 namespace {
 
@@ -20,11 +21,13 @@ struct Settings {
   UwDetectorSettings common{DEFAULT_DICTIONARY, ""};
   bool post_messages = false;
   bool roi_meta = false;
+  std::string board = "none", board_file; /* board-aware recovery (uwar::BoardRecovery) */
   bool changed = true;  /* the algorithm must be (re)built before the next frame */
 };
 
 struct State {
   std::unique_ptr<uwar::MarkerDetector> detector;
+  std::unique_ptr<uwar::BoardRecovery> recovery; /* when a board is set */
   std::string family;
   GQuark family_quark = 0;
   GstVideoInfo info;
@@ -102,6 +105,18 @@ static void uw_detector_set_property(GObject *object, guint prop_id, const GValu
     }
     case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
     case PROP_ROI_META: s.roi_meta = g_value_get_boolean(value); break;
+    case PROP_BOARD: {
+      const gchar *v = g_value_get_string(value);
+      s.board = v ? v : "";
+      s.changed = true;
+      break;
+    }
+    case PROP_BOARD_FILE: {
+      const gchar *v = g_value_get_string(value);
+      s.board_file = v ? v : "";
+      s.changed = true;
+      break;
+    }
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -117,6 +132,8 @@ static void uw_detector_get_property(GObject *object, guint prop_id, GValue *val
     case PROP_DICTIONARY_FILE: g_value_set_string(value, s.common.dictionary_file.c_str()); break;
     case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
     case PROP_ROI_META: g_value_set_boolean(value, s.roi_meta); break;
+    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
+    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -127,9 +144,12 @@ static void uw_detector_get_property(GObject *object, guint prop_id, GValue *val
 static gboolean ensure_detector(UwDetector *self) {
   Private *p = priv_of(self);
   UwDetectorSettings common;
+  std::string board, board_file;
   GST_OBJECT_LOCK(self);
   const bool changed = p->settings.changed || !p->state.detector;
   common = p->settings.common;
+  board = p->settings.board;
+  board_file = p->settings.board_file;
   p->settings.changed = false;
   GST_OBJECT_UNLOCK(self);
   if (!changed) return TRUE;
@@ -137,9 +157,21 @@ static gboolean ensure_detector(UwDetector *self) {
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
   std::string family, error;
   uwar::MarkerDetector *d = nullptr;
+  std::unique_ptr<uwar::BoardRecovery> recovery;
   try {
     d = klass->create_detector(self, common, &family, &error);
+    /* Board-aware recovery: on whenever a board is named. */
+    if (d) {
+      if (auto b = uwar::named_board(board, board_file)) {
+        if (!b->family.empty() && b->family != family)
+          throw uwar::Error("board '" + board + "' is made of " + b->family + " markers, the detector reads " + family);
+        recovery = std::make_unique<uwar::BoardRecovery>(
+            *b, uwar::Codebook::resolve(common.dictionary, common.dictionary_file));
+      }
+    }
   } catch (const std::exception &e) {
+    delete d;
+    d = nullptr;
     error = e.what();
   }
   if (!d) {
@@ -148,6 +180,7 @@ static gboolean ensure_detector(UwDetector *self) {
     return FALSE;
   }
   p->state.detector.reset(d);
+  p->state.recovery = std::move(recovery);
   p->state.family = family;
   p->state.family_quark = g_quark_from_string(family.c_str());
   GST_INFO_OBJECT(self, "detector ready, family %s", family.c_str());
@@ -171,6 +204,7 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
 
 static gboolean uw_detector_stop(GstBaseTransform *trans) {
   priv_of(UW_DETECTOR(trans))->state.detector.reset();
+  priv_of(UW_DETECTOR(trans))->state.recovery.reset();
   return TRUE;
 }
 
@@ -236,6 +270,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
   try {
     st.detector->detect(gray, st.markers);
+    if (st.recovery) st.recovery->recover(gray, st.markers, st.detector->rejected());
   } catch (const std::exception &e) {  /* cv::Exception, uwar::Error, bad_alloc: never past a GStreamer callback */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("detection failed: %s", e.what()), (NULL));
@@ -303,6 +338,16 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
       g_param_spec_boolean("roi-meta", "ROI meta",
           "Also attach a GstVideoRegionOfInterestMeta per marker (for encoders that act on ROIs)",
           FALSE, rw));
+
+  g_object_class_install_property(gobject_class, PROP_BOARD,
+      g_param_spec_string("board", "Board",
+          "Board-aware recovery: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
+          "(board-file). With a board, its markers not detected are decoded where the found ones put "
+          "them (flagged recovered). Checked when the element starts",
+          "none", rw));
+  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
+      g_param_spec_string("board-file", "Board file",
+          "uwpose board file (one board) for board=file", "", rw));
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 

@@ -1,11 +1,12 @@
-// Tracking and recovery (issue #16): the quad decoder every detector shares and the
-// detectors' rejected candidates.
+// Tracking and recovery (issue #16): the quad decoder every detector shares, the detectors'
+// rejected candidates, board-aware recovery, and the uwtrack element.
 #include <cmath>
 #include <cstdlib>
 #include <map>
 #include <memory>
 #include <random>
 #include <set>
+#include <tuple>
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
@@ -15,8 +16,12 @@
 #include "testutil.h"
 #include "uwar/apriltag_detector.hpp"
 #include "uwar/aruco_detector.hpp"
+#include "uwar/board_recovery.hpp"
+#include "uwar/marker_bits.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwar/quad_decoder.hpp"
+#include "uwar/tracker.hpp"
+#include "uwar/uwarmeta.h"
 #include "uwar/uwaruco_detector.hpp"
 
 namespace {
@@ -205,3 +210,259 @@ TEST(Rejected, EveryDetectorReportsAnUndecodedSquareAndNotItsMarkers) {
   EXPECT_TRUE(at.rejected().empty()) << "libapriltag does not return its undecoded quads";
 }
 
+// ---- board-aware recovery ----
+
+namespace {
+
+// The Baiae board (3x3 DICT_6X6_50, ids 0-8) seen in perspective on a 640x480 grey frame.
+// Markers in `cut` get a 4-pixel white line across them at a cell boundary: their black
+// border no longer forms a quad (no detector finds them), their cells are still readable.
+struct BoardScene {
+  cv::Mat gray;
+  std::map<int, uwar::Quad> truth;
+};
+
+BoardScene board_scene(const std::set<int> &cut) {
+  const uwar::Board board = uwar::preset_board("baiae");
+  const cv::Point2f plane[4] = {{-0.335f, 0.335f}, {0.335f, 0.335f}, {0.335f, -0.335f}, {-0.335f, -0.335f}};
+  const cv::Point2f image[4] = {{130, 70}, {540, 100}, {520, 430}, {110, 400}};
+  const cv::Matx33d h = uwar::quad_homography(plane, image);
+  BoardScene s;
+  s.gray = cv::Mat(480, 640, CV_8UC1, cv::Scalar(210));
+  for (const auto &[id, corners] : board.markers) {
+    uwar::Quad q;
+    for (int k = 0; k < 4; ++k) q[k] = uwar::apply_homography(h, uwar::board_plane_point(corners[k]));
+    cv::Mat m = aruco_marker("DICT_6X6_50", id, 160);
+    if (cut.count(id)) m(cv::Rect(0, 58, 160, 5)).setTo(255);
+    // paste() maps pixel centres -0.5..s-0.5 onto the quad: the quad is the outer edge.
+    paste(s.gray, m, q);
+    s.truth[id] = q;
+  }
+  cv::GaussianBlur(s.gray, s.gray, cv::Size(3, 3), 0.8);
+  return s;
+}
+
+std::vector<std::pair<std::string, std::unique_ptr<uwar::MarkerDetector>>> four_detectors() {
+  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+  std::vector<std::pair<std::string, std::unique_ptr<uwar::MarkerDetector>>> d;
+  d.emplace_back("arucodetect", new uwar::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  d.emplace_back("aruco3detect", new uwar::ArucoDetector(dict, uwar::aruco3_parameters()));
+  d.emplace_back("uwaruco", new uwar::UwArucoDetector(dict, uwar::UwArucoParams{}));
+  d.emplace_back("apriltagdetect", new uwar::AprilTagDetector(uwar::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr),
+                                                             uwar::AprilTagParams{}));
+  return d;
+}
+
+}  // namespace
+
+TEST(BoardRecovery, ABoardWithFourOfNineMarkersDetectedGetsTheOtherFiveRecoveredByEveryDetector) {
+  const BoardScene s = board_scene({1, 3, 5, 7, 8});
+  for (auto &[name, det] : four_detectors()) {
+    uwar::Markers found;
+    det->detect(s.gray, found);
+    std::set<int> ids;
+    for (const auto &m : found) ids.insert(m.id);
+    ASSERT_EQ(ids, (std::set<int>{0, 2, 4, 6})) << name << ": the scene must leave 5 markers undetected";
+    uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+    EXPECT_EQ(rec.recover(s.gray, found, det->rejected()), 5) << name;
+    ASSERT_EQ(found.size(), 9u) << name;
+    for (const auto &m : found) {
+      const bool recovered = (m.flags & uwar::kMarkerRecovered) != 0;
+      EXPECT_EQ(recovered, !ids.count(m.id)) << name << " id " << m.id;
+      if (!recovered) continue;
+      EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.5) << name << " id " << m.id;
+    }
+  }
+}
+
+TEST(BoardRecovery, RecoversNothingWhereTheBoardsMissingMarkersAreNotInTheImage) {
+  // Only markers 0, 2, 4 and 6 are printed: the predicted places of the others are blank.
+  BoardScene s = board_scene({});
+  for (int id : {1, 3, 5, 7, 8}) {
+    std::vector<cv::Point> poly;
+    for (const auto &p : s.truth[id]) poly.emplace_back(cvRound(p.x), cvRound(p.y));
+    cv::fillConvexPoly(s.gray, poly, cv::Scalar(210));
+  }
+  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::Markers found;
+  det.detect(s.gray, found);
+  ASSERT_EQ(found.size(), 4u);
+  uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+  EXPECT_EQ(rec.recover(s.gray, found, det.rejected()), 0);
+  EXPECT_EQ(found.size(), 4u);
+}
+
+TEST(BoardRecovery, AFoundMarkerOffTheBoardsHomographyIsAnOutlier) {
+  const BoardScene s = board_scene({});
+  uwar::Markers found;
+  for (int id : {0, 1, 2, 4}) {
+    uwar::Marker m;
+    m.id = id;
+    m.corners = s.truth.at(id);
+    found.push_back(m);
+  }
+  // A false 8 far from where the board puts it.
+  uwar::Marker f;
+  f.id = 8;
+  f.corners = square(20, 20, 60);
+  found.push_back(f);
+  uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+  cv::Matx33d h;
+  std::vector<int> outliers;
+  ASSERT_TRUE(rec.fit(found, h, &outliers));
+  EXPECT_EQ(outliers, std::vector<int>{4});
+  uwar::Quad q;
+  ASSERT_TRUE(rec.predict(h, 8, q));
+  EXPECT_LT(max_error(q, s.truth.at(8)), 1.0);
+}
+
+// ---- tracking (uwar::MarkerTracker, uwtrack) ----
+
+namespace {
+
+// Frame k of a marker (DICT_6X6_50 id 3, 120 px) moving 2 px right per frame over a
+// textured background; in frames [hide_from, hide_to) its cells are covered by a grey patch
+// (the border and its corners stay visible: no detector reads it, the flow can follow it).
+cv::Mat moving_marker(int k, int hide_from, int hide_to, uwar::Quad *truth) {
+  cv::Mat g(360, 480, CV_8UC1);
+  cv::RNG rng(7);
+  rng.fill(g, cv::RNG::UNIFORM, 150, 230);
+  cv::GaussianBlur(g, g, cv::Size(9, 9), 3);
+  cv::Mat m = aruco_marker("DICT_6X6_50", 3, 160);
+  if (k >= hide_from && k < hide_to) m(cv::Rect(24, 24, 112, 112)).setTo(128);
+  const uwar::Quad q = square(120.f + 2.f * k, 100.f + 0.5f * k, 120.f);
+  paste(g, m, q);
+  if (truth) *truth = q;
+  return g;
+}
+
+}  // namespace
+
+TEST(MarkerTracker, AMarkerHiddenForTenFramesIsCarriedByTheTrackAndFlaggedTracked) {
+  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::MarkerTracker tr(uwar::TrackerParams{}, uwar::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
+  float last_confidence = 1e9f;
+  for (int k = 0; k < 20; ++k) {
+    uwar::Quad truth;
+    const cv::Mat g = moving_marker(k, 5, 15, &truth);
+    uwar::Markers found;
+    det.detect(g, found);
+    const bool hidden = k >= 5 && k < 15;
+    ASSERT_EQ(found.size(), hidden ? 0u : 1u) << "frame " << k << ": the scene must hide the marker from the detector";
+    tr.update(g, det.rejected(), found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k;
+    EXPECT_EQ(found[0].id, 3);
+    EXPECT_EQ((found[0].flags & uwar::kMarkerTracked) != 0, hidden) << "frame " << k;
+    EXPECT_LT(max_error(found[0].corners, truth), 1.5) << "frame " << k;
+    if (hidden) {
+      EXPECT_LT(found[0].confidence, last_confidence) << "frame " << k << ": confidence decays";
+      last_confidence = found[0].confidence;
+      EXPECT_EQ(tr.stats().flowed, 1);
+    }
+  }
+}
+
+TEST(MarkerTracker, AMarkerHiddenLongerThanMaxAgeIsDropped) {
+  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::TrackerParams p;
+  p.max_age = 3;
+  uwar::MarkerTracker tr(p, uwar::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
+  for (int k = 0; k < 12; ++k) {
+    const cv::Mat g = moving_marker(k, 5, 100, nullptr);
+    uwar::Markers found;
+    det.detect(g, found);
+    tr.update(g, det.rejected(), found);
+    EXPECT_EQ(found.size(), k < 5 + 3 ? 1u : 0u) << "frame " << k;
+  }
+}
+
+TEST(MarkerTracker, AFalseQuadOffTheBoardAndAnIdNotOnItAreRejected) {
+  // The board without its marker 4, which is printed far from its place instead, and a
+  // marker 20 (not on the board) beside it.
+  BoardScene s = board_scene({});
+  std::vector<cv::Point> poly;
+  for (const auto &p : s.truth[4]) poly.emplace_back(cvRound(p.x), cvRound(p.y));
+  cv::fillConvexPoly(s.gray, poly, cv::Scalar(210));
+  cv::Mat wide(480, 760, CV_8UC1, cv::Scalar(210));
+  s.gray.copyTo(wide(cv::Rect(0, 0, 640, 480)));
+  paste(wide, aruco_marker("DICT_6X6_50", 4, 80), square(660, 20, 80));
+  paste(wide, aruco_marker("DICT_6X6_50", 20, 80), square(660, 300, 80));
+  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::Markers found;
+  det.detect(wide, found);
+  ASSERT_EQ(found.size(), 10u);
+  uwar::MarkerTracker tr(uwar::TrackerParams{}, uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::preset_board("baiae"));
+  tr.update(wide, det.rejected(), found);
+  EXPECT_EQ(tr.stats().rejected, 2);
+  EXPECT_EQ(found.size(), 8u);
+  for (const auto &m : found) {
+    EXPECT_NE(m.id, 20);
+    EXPECT_NE(m.id, 4) << "nothing at marker 4's place either";
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.5);
+  }
+}
+
+TEST(Uwtrack, AddsNoLatencyAndFlagsTheCarriedMarkerInItsMetaAndMessage) {
+  // Latency: a live source, with and without uwtrack.
+  auto latency = [](const std::string &middle) {
+    GError *err = nullptr;
+    GstElement *p = gst_parse_launch(("videotestsrc is-live=true ! video/x-raw,format=GRAY8,width=320,height=240,"
+                                      "framerate=30/1 ! uwaruco ! " + middle + "fakesink name=out").c_str(), &err);
+    EXPECT_TRUE(p && !err);
+    gst_element_set_state(p, GST_STATE_PLAYING);
+    gst_element_get_state(p, nullptr, nullptr, 10 * GST_SECOND);
+    GstQuery *q = gst_query_new_latency();
+    gboolean live = FALSE;
+    GstClockTime min = 0, max = 0;
+    // What the sink is told: the answer of everything upstream of it.
+    GstElement *sink = gst_bin_get_by_name(GST_BIN(p), "out");
+    GstPad *pad = gst_element_get_static_pad(sink, "sink");
+    EXPECT_TRUE(gst_pad_peer_query(pad, q));
+    gst_object_unref(pad);
+    gst_object_unref(sink);
+    gst_query_parse_latency(q, &live, &min, &max);
+    gst_query_unref(q);
+    gst_element_set_state(p, GST_STATE_NULL);
+    gst_object_unref(p);
+    return std::make_tuple(live, min, max);
+  };
+  const auto without = latency(""), with = latency("uwtrack ! ");
+  EXPECT_TRUE(std::get<0>(with));
+  EXPECT_EQ(std::get<1>(with), std::get<1>(without));
+  EXPECT_EQ(std::get<2>(with), std::get<2>(without));
+
+  // The hidden marker through a real pipeline.
+  std::vector<cv::Mat> frames;
+  for (int k = 0; k < 20; ++k) {
+    cv::Mat bgr;
+    cv::cvtColor(moving_marker(k, 5, 15, nullptr), bgr, cv::COLOR_GRAY2BGR);
+    frames.push_back(bgr);
+  }
+  auto res = uwtest::run_launch("appsrc name=src ! videoconvert ! video/x-raw,format=GRAY8 ! uwaruco ! "
+                                "uwtrack post-messages=true ! appsink name=sink",
+                                frames, "video/x-raw,format=BGR,width=480,height=360,framerate=30/1");
+  ASSERT_EQ(res.error, "");
+  ASSERT_EQ(res.buffers.size(), 20u);
+  int messages = 0;
+  for (GstStructure *s : res.messages)
+    if (gst_structure_has_name(s, "uw-markers") && gst_structure_has_field(s, "rejected")) ++messages;
+  EXPECT_EQ(messages, 20);
+  for (int k = 0; k < 20; ++k) {
+    UwMarkerMeta *m = uw_buffer_get_marker_meta(res.buffers[k], "uwtrack");
+    ASSERT_NE(m, nullptr);
+    ASSERT_EQ(uw_marker_meta_n_markers(m), 1u) << "frame " << k;
+    const UwMarker *mk = uw_marker_meta_get_marker(m, 0);
+    EXPECT_EQ(mk->id, 3);
+    EXPECT_EQ((mk->flags & UW_MARKER_FLAG_TRACKED) != 0, k >= 5 && k < 15) << "frame " << k;
+    UwMarkerMeta *d = uw_buffer_get_marker_meta(res.buffers[k], "uwaruco");
+    ASSERT_NE(d, nullptr);
+    EXPECT_EQ(uw_marker_meta_n_markers(d), k >= 5 && k < 15 ? 0u : 1u) << "the detector's meta is kept";
+  }
+}
+
+TEST(Uwtrack, AnUnknownBoardFailsAtStartNamingIt) {
+  auto res = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack board=villa ! fakesink");
+  EXPECT_NE(res.error.find("villa"), std::string::npos) << res.error;
+  auto res2 = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco board=villa ! fakesink");
+  EXPECT_NE(res2.error.find("villa"), std::string::npos) << res2.error;
+}

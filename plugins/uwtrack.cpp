@@ -1,0 +1,363 @@
+/* uwtrack: follows the markers of the newest detection meta across frames, placed after any
+ * detector. Maps the frame read-only, in place, holds no buffer and adds no latency (the
+ * latency query passes through untouched). Attaches its own UwMarkerMeta (detector
+ * "uwtrack") with the accepted detections, the markers decoded again or recovered at their
+ * predicted places (flag recovered) and those followed by optical flow (flag tracked);
+ * detections it rejects are left out and counted. Sends the upstream quads event with the
+ * tracked and predicted quads. Algorithm: uwar::MarkerTracker (lib/core/uwar/tracker.hpp);
+ * docs/uwtrack.md. */
+#include <algorithm>
+#include <map>
+#include <optional>
+#include <memory>
+#include <string>
+
+#include <gst/base/gstbasetransform.h>
+#include <gst/video/video.h>
+
+#include "plugin.h"
+#include "uwar/board_recovery.hpp"
+#include "uwar/tracker.hpp"
+#include "uwar/uwarmeta.h"
+#include "uwcommon.h"
+
+GST_DEBUG_CATEGORY_STATIC(uw_track_debug);
+#define GST_CAT_DEFAULT uw_track_debug
+
+#define UW_TYPE_TRACK (uw_track_get_type())
+G_DECLARE_FINAL_TYPE(UwTrack, uw_track, UW, TRACK, GstBaseTransform)
+
+namespace {
+
+enum {
+  PROP_0, PROP_BOARD, PROP_BOARD_FILE, PROP_MAX_AGE, PROP_REDETECT, PROP_OPTICAL_FLOW,
+  PROP_REJECT_OFF_BOARD, PROP_JUMP_TOLERANCE, PROP_POST_MESSAGES,
+};
+
+struct Settings {
+  std::string board = "none", board_file;
+  int max_age = 10;
+  bool redetect = true, optical_flow = true, reject_off_board = true;
+  double jump_tolerance = 0.5;
+  bool post_messages = false;
+};
+
+struct State {
+  Settings s;  /* copied at start */
+  std::optional<uwar::Board> board;
+  std::map<GQuark, std::unique_ptr<uwar::MarkerTracker>> trackers;  /* per family */
+  GstVideoInfo info;
+  cv::Mat gray_scratch;
+  uwar::Markers markers;
+  std::vector<uwar::Quad> predicted, family_predicted, no_rejected;
+  std::vector<GQuark> families;
+  std::vector<UwMarker> output;
+  guint64 frame = 0;
+};
+
+}  // namespace
+
+struct _UwTrack {
+  GstBaseTransform parent;
+  Settings *settings; /* under the object lock */
+  State *state;       /* streaming thread (and start/stop) */
+};
+
+G_DEFINE_TYPE(UwTrack, uw_track, GST_TYPE_BASE_TRANSFORM);
+
+static void uw_track_init(UwTrack *self) {
+  self->settings = new Settings();
+  self->state = new State();
+  gst_base_transform_set_in_place(GST_BASE_TRANSFORM(self), TRUE);
+  gst_base_transform_set_passthrough(GST_BASE_TRANSFORM(self), FALSE);
+}
+
+static void uw_track_finalize(GObject *object) {
+  UwTrack *self = UW_TRACK(object);
+  delete self->settings;
+  delete self->state;
+  G_OBJECT_CLASS(uw_track_parent_class)->finalize(object);
+}
+
+static void uw_track_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
+  UwTrack *self = UW_TRACK(object);
+  Settings &s = *self->settings;
+  GST_OBJECT_LOCK(self);
+  switch (prop_id) {
+    case PROP_BOARD: s.board = g_value_get_string(value) ? g_value_get_string(value) : ""; break;
+    case PROP_BOARD_FILE: s.board_file = g_value_get_string(value) ? g_value_get_string(value) : ""; break;
+    case PROP_MAX_AGE: s.max_age = g_value_get_int(value); break;
+    case PROP_REDETECT: s.redetect = g_value_get_boolean(value); break;
+    case PROP_OPTICAL_FLOW: s.optical_flow = g_value_get_boolean(value); break;
+    case PROP_REJECT_OFF_BOARD: s.reject_off_board = g_value_get_boolean(value); break;
+    case PROP_JUMP_TOLERANCE: s.jump_tolerance = g_value_get_double(value); break;
+    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
+    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
+  }
+  GST_OBJECT_UNLOCK(self);
+}
+
+static void uw_track_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
+  UwTrack *self = UW_TRACK(object);
+  const Settings &s = *self->settings;
+  GST_OBJECT_LOCK(self);
+  switch (prop_id) {
+    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
+    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
+    case PROP_MAX_AGE: g_value_set_int(value, s.max_age); break;
+    case PROP_REDETECT: g_value_set_boolean(value, s.redetect); break;
+    case PROP_OPTICAL_FLOW: g_value_set_boolean(value, s.optical_flow); break;
+    case PROP_REJECT_OFF_BOARD: g_value_set_boolean(value, s.reject_off_board); break;
+    case PROP_JUMP_TOLERANCE: g_value_set_double(value, s.jump_tolerance); break;
+    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
+    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
+  }
+  GST_OBJECT_UNLOCK(self);
+}
+
+static gboolean uw_track_start(GstBaseTransform *trans) {
+  UwTrack *self = UW_TRACK(trans);
+  State &st = *self->state;
+  GST_OBJECT_LOCK(self);
+  const Settings s = *self->settings;
+  GST_OBJECT_UNLOCK(self);
+  st.trackers.clear();
+  st.s = s;
+  st.frame = 0;
+  try {
+    st.board = uwar::named_board(s.board, s.board_file);
+    if (st.board && !st.board->planar) throw uwar::Error("board '" + s.board + "' is not planar");
+  } catch (const uwar::Error &e) {
+    GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+static gboolean uw_track_stop(GstBaseTransform *trans) {
+  UwTrack *self = UW_TRACK(trans);
+  self->state->trackers.clear();
+  return TRUE;
+}
+
+static gboolean uw_track_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstCaps *) {
+  UwTrack *self = UW_TRACK(trans);
+  if (!gst_video_info_from_caps(&self->state->info, incaps)) {
+    GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL), ("invalid caps %" GST_PTR_FORMAT, incaps));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+static gboolean uw_track_sink_event(GstBaseTransform *trans, GstEvent *event) {
+  UwTrack *self = UW_TRACK(trans);
+  if (GST_EVENT_TYPE(event) == GST_EVENT_FLUSH_STOP || GST_EVENT_TYPE(event) == GST_EVENT_STREAM_START)
+    for (auto &t : self->state->trackers) t.second->reset();
+  return GST_BASE_TRANSFORM_CLASS(uw_track_parent_class)->sink_event(trans, event);
+}
+
+/* The tracker of a family, made at its first frame: with the family's codebook when uwar
+ * knows the name (re-detection and recovery), and the board when it is of that family. */
+static uwar::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
+  State &st = *self->state;
+  auto it = st.trackers.find(family);
+  if (it != st.trackers.end()) return it->second.get();
+  const std::string name = g_quark_to_string(family) ? g_quark_to_string(family) : "";
+  std::shared_ptr<const uwar::Codebook> book;
+  try {
+    book = uwar::Codebook::resolve(name, "");
+  } catch (const uwar::Error &) {
+    GST_WARNING_OBJECT(self, "family '%s' is not a dictionary uwar knows: optical flow only", name.c_str());
+  }
+  uwar::TrackerParams p;
+  p.max_age = st.s.max_age;
+  p.redetect = st.s.redetect;
+  p.optical_flow = st.s.optical_flow;
+  p.reject_off_board = st.s.reject_off_board;
+  p.jump_tolerance = st.s.jump_tolerance;
+  std::optional<uwar::Board> board;
+  if (st.board && book && (st.board->family.empty() || st.board->family == name)) board = st.board;
+  auto t = std::make_unique<uwar::MarkerTracker>(p, book, board);
+  uwar::MarkerTracker *raw = t.get();
+  st.trackers.emplace(family, std::move(t));
+  return raw;
+}
+
+static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *buf) {
+  UwTrack *self = UW_TRACK(trans);
+  State &st = *self->state;
+  const guint64 t0 = uw_now_us();
+  GST_OBJECT_LOCK(self);
+  const bool post_messages = self->settings->post_messages;
+  GST_OBJECT_UNLOCK(self);
+
+  UwMarkerMeta *in = uw_buffer_get_marker_meta(buf, NULL);
+  if (!in) return GST_FLOW_OK;  /* nothing detected upstream: nothing to follow */
+  /* The families of this frame's detections, and those tracked so far. */
+  std::vector<GQuark> &families = st.families;
+  families.clear();
+  for (guint i = 0; i < uw_marker_meta_n_markers(in); ++i) {
+    const GQuark f = uw_marker_meta_get_marker(in, i)->family;
+    if (std::find(families.begin(), families.end(), f) == families.end()) families.push_back(f);
+  }
+  for (const auto &t : st.trackers)
+    if (std::find(families.begin(), families.end(), t.first) == families.end()) families.push_back(t.first);
+
+  GstVideoFrame frame;
+  if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_READ)) {
+    GST_ELEMENT_ERROR(self, STREAM, FAILED, ("could not map the video frame"), (NULL));
+    return GST_FLOW_ERROR;
+  }
+  const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
+  /* (The meta is added after unmapping: a mapped buffer is not writable.) */
+  const gint in_width = in->width, in_height = in->height;
+  const guint64 in_frame = in->frame;
+  st.output.clear();
+  int rejected = 0, tracked = 0, recovered = 0;
+  st.predicted.clear();
+  std::vector<uwar::Quad> &predicted = st.family_predicted;
+  try {
+    for (GQuark family : families) {
+      uwar::MarkerTracker *tr = tracker_for(self, family);
+      st.markers.clear();
+      for (guint i = 0; i < uw_marker_meta_n_markers(in); ++i) {
+        const UwMarker *m = uw_marker_meta_get_marker(in, i);
+        if (m->family != family) continue;
+        uwar::Marker mk;
+        mk.id = m->id;
+        for (int k = 0; k < 4; ++k) mk.corners[k] = cv::Point2f(m->corners[2 * k], m->corners[2 * k + 1]);
+        mk.hamming = m->hamming;
+        mk.confidence = m->confidence;
+        mk.flags = m->flags;
+        st.markers.push_back(mk);
+      }
+      /* Corners are in pixels of the meta's frame: a meta of another size (a scaled
+       * branch) cannot be followed in this frame. */
+      if (in_width != gray.cols || in_height != gray.rows) {
+        GST_WARNING_OBJECT(self, "meta of %dx%d on a %dx%d frame: passed on untracked", in_width, in_height,
+                           gray.cols, gray.rows);
+      } else {
+        tr->update(gray, st.no_rejected, st.markers, &predicted);
+        st.predicted.insert(st.predicted.end(), predicted.begin(), predicted.end());
+        rejected += tr->stats().rejected;
+        tracked += tr->stats().flowed;
+        recovered += tr->stats().recovered + tr->stats().redetected;
+      }
+      for (const uwar::Marker &m : st.markers) {
+        UwMarker um;
+        uw_marker_init(&um);
+        um.id = m.id;
+        um.family = family;
+        for (int k = 0; k < 4; k++) {
+          um.corners[2 * k] = m.corners[k].x;
+          um.corners[2 * k + 1] = m.corners[k].y;
+        }
+        um.hamming = m.hamming;
+        um.confidence = m.confidence;
+        um.flags = m.flags;
+        st.output.push_back(um);
+      }
+    }
+  } catch (const std::exception &e) {
+    gst_video_frame_unmap(&frame);
+    GST_ELEMENT_ERROR(self, STREAM, FAILED, ("tracking failed: %s", e.what()), (NULL));
+    return GST_FLOW_ERROR;
+  }
+  gst_video_frame_unmap(&frame);
+  UwMarkerMeta *out = uw_buffer_add_marker_meta(buf, "uwtrack", in_width, in_height);
+  out->frame = in_frame;
+  for (const UwMarker &um : st.output) uw_marker_meta_add_marker(out, &um);
+  /* (Measured before the upstream event: behind a queue its push waits for the upstream
+   * thread, which is no work of ours.) */
+  const guint64 elapsed = uw_now_us() - t0;
+  out->detect_time_us = elapsed;
+  uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), elapsed);
+
+  /* Upstream (uwmbwb): the markers, tracked ones included, and the predicted quads. */
+  GstEvent *ev = uw_marker_quads_event_new(out);
+  if (!st.predicted.empty()) {
+    GstStructure *s = gst_event_writable_structure(ev);
+    GValue quads = G_VALUE_INIT, v = G_VALUE_INIT;
+    g_value_init(&quads, GST_TYPE_ARRAY);
+    g_value_copy(gst_structure_get_value(s, "quads"), &quads);
+    g_value_init(&v, G_TYPE_DOUBLE);
+    for (const auto &q : st.predicted)
+      for (int k = 0; k < 4; ++k) {
+        g_value_set_double(&v, q[k].x);
+        gst_value_array_append_value(&quads, &v);
+        g_value_set_double(&v, q[k].y);
+        gst_value_array_append_value(&quads, &v);
+      }
+    g_value_unset(&v);
+    gst_structure_take_value(s, "quads", &quads);
+    gst_structure_set(s, "predicted", G_TYPE_INT, (int) st.predicted.size(), NULL);
+  }
+  gst_pad_push_event(GST_BASE_TRANSFORM_SINK_PAD(trans), ev);
+  if (post_messages) {
+    GstStructure *s = uw_marker_meta_to_structure(out, buf, &trans->segment);
+    gst_structure_set(s, "rejected", G_TYPE_INT, rejected, "tracked", G_TYPE_INT, tracked, "recovered", G_TYPE_INT,
+                      recovered, "predicted", G_TYPE_INT, (int) st.predicted.size(), NULL);
+    gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self), s));
+  }
+  st.frame++;
+  return GST_FLOW_OK;
+}
+
+static void uw_track_class_init(UwTrackClass *klass) {
+  GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
+  GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
+  GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
+  gobject_class->set_property = uw_track_set_property;
+  gobject_class->get_property = uw_track_get_property;
+  gobject_class->finalize = uw_track_finalize;
+  trans_class->start = GST_DEBUG_FUNCPTR(uw_track_start);
+  trans_class->stop = GST_DEBUG_FUNCPTR(uw_track_stop);
+  trans_class->set_caps = GST_DEBUG_FUNCPTR(uw_track_set_caps);
+  trans_class->sink_event = GST_DEBUG_FUNCPTR(uw_track_sink_event);
+  trans_class->transform_ip = GST_DEBUG_FUNCPTR(uw_track_transform_ip);
+  trans_class->passthrough_on_same_caps = FALSE;
+  trans_class->transform_ip_on_passthrough = FALSE;
+
+  /* Read at start, except post-messages. */
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
+  const Settings d;
+  g_object_class_install_property(gobject_class, PROP_BOARD,
+      g_param_spec_string("board", "Board",
+          "Board the markers belong to: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
+          "(board-file). With a board: its missing markers are predicted by its homography and decoded there, "
+          "detections off its layout are rejected",
+          d.board.c_str(), rw));
+  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
+      g_param_spec_string("board-file", "Board file", "uwpose board file (one board) for board=file", "", rw));
+  g_object_class_install_property(gobject_class, PROP_MAX_AGE,
+      g_param_spec_int("max-age", "Max age",
+          "Frames a marker missing from detection is carried (re-detected or followed); 0 = no carrying", 0, 1000,
+          d.max_age, rw));
+  g_object_class_install_property(gobject_class, PROP_REDETECT,
+      g_param_spec_boolean("redetect", "Re-detect",
+          "Decode a missing tracked marker at its predicted place with relaxed thresholds", d.redetect, rw));
+  g_object_class_install_property(gobject_class, PROP_OPTICAL_FLOW,
+      g_param_spec_boolean("optical-flow", "Optical flow",
+          "Follow a missing marker's corners by pyramidal Lucas-Kanade optical flow (flag tracked)",
+          d.optical_flow, rw));
+  g_object_class_install_property(gobject_class, PROP_REJECT_OFF_BOARD,
+      g_param_spec_boolean("reject-off-board", "Reject off board",
+          "With a board: reject detections of ids that are not on it", d.reject_off_board, rw));
+  g_object_class_install_property(gobject_class, PROP_JUMP_TOLERANCE,
+      g_param_spec_double("jump-tolerance", "Jump tolerance",
+          "Reject a detection whose motion differs from the median motion of the other followed markers by "
+          "more than this many marker sides (needs 3 followed)", 0, 100, d.jump_tolerance, rw));
+  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
+      g_param_spec_boolean("post-messages", "Post messages",
+          "Post a 'uw-markers' element message per frame with rejected, tracked, recovered and predicted counts",
+          d.post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)));
+
+  uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
+  gst_element_class_set_static_metadata(element_class, "uwar marker tracker", "Filter/Analyzer/Video",
+      "Follows detected markers across frames: re-detection at predicted places, board-aware recovery, "
+      "optical flow, rejection of inconsistent detections",
+      "uwar developers");
+  GST_DEBUG_CATEGORY_INIT(uw_track_debug, "uwtrack", 0, "uwar marker tracking");
+}
+
+GST_ELEMENT_REGISTER_DEFINE(uwtrack, "uwtrack", GST_RANK_NONE, UW_TYPE_TRACK);
