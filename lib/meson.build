@@ -25,6 +25,7 @@ uwar_core_sources = files(
   'core/uwar/quad_decoder.cpp',
   'core/uwar/board_recovery.cpp',
   'core/uwar/tracker.cpp',
+  'core/uwar/id_set.cpp',
   'core/uwar/aruco_detector.cpp',
   'core/uwar/scene/scene.cpp',
   'core/uwar/uwaruco_detector.cpp',
@@ -66,9 +67,10 @@ uwar_core_dep = declare_dependency(link_with : uwar_core,
 
 # uwar-meta: the public GStreamer metadata (C API), installed with a pkg-config file.
 uwar_meta_inc = include_directories('gst')
+libm_dep = meson.get_compiler('c').find_library('m', required : false)
 uwar_meta = library('uwarmeta-' + gst_api, 'gst/uwar/uwarmeta.c',
   include_directories : uwar_meta_inc,
-  dependencies : [gst_dep, gstvideo_dep],
+  dependencies : [gst_dep, gstvideo_dep, libm_dep],
   version : '0.1.0', install : true)
 install_headers('gst/uwar/uwarmeta.h', subdir : 'uwar-' + gst_api + '/uwar')
 uwar_meta_dep = declare_dependency(link_with : uwar_meta,
@@ -77,3 +79,16 @@ pkg = import('pkgconfig')
 pkg.generate(uwar_meta, name : 'uwar-meta-' + gst_api,
   description : 'uwar marker and timing metadata for GStreamer buffers',
   subdirs : 'uwar-' + gst_api, requires : ['gstreamer-1.0', 'gstreamer-video-1.0'])
+
+# GObject-Introspection typelib (Uwar-1.0): Python and other bindings read UwMarkerMeta with
+# gi alone (docs/metadata.md). Found from the build folder with GI_TYPELIB_PATH=build/lib.
+gnome = import('gnome')
+uwar_meta_gir = gnome.generate_gir(uwar_meta,
+  sources : files('gst/uwar/uwarmeta.h', 'gst/uwar/uwarmeta.c'),
+  namespace : 'Uwar', nsversion : '1.0',
+  identifier_prefix : 'Uw', symbol_prefix : 'uw',
+  includes : ['Gst-1.0'],
+  header : 'uwar/uwarmeta.h',
+  export_packages : 'uwar-meta-' + gst_api,
+  extra_args : ['--quiet', '--warn-all'],
+  install : true)
