@@ -5,6 +5,7 @@
 
 #include <gst/video/gstvideometa.h>
 
+#include "uwar/board_recovery.hpp"
 #include "uwar/id_set.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
@@ -14,7 +15,8 @@ GST_DEBUG_CATEGORY_STATIC(uw_detector_debug);
 
 #define DEFAULT_DICTIONARY "DICT_6X6_50"
 
-enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META, PROP_IDS };
+enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META, PROP_IDS, PROP_BOARD,
+       PROP_BOARD_FILE };
 
 namespace {
 
@@ -22,6 +24,7 @@ struct Settings {
   UwDetectorSettings common{DEFAULT_DICTIONARY, ""};
   bool post_messages = false;
   bool roi_meta = false;
+  std::string board = "none", board_file; /* board-aware recovery (uwar::BoardRecovery) */
   bool changed = true;  /* the algorithm must be (re)built before the next frame */
   std::string ids;      /* id filter text, "" = every id */
   bool ids_changed = true;
@@ -29,9 +32,11 @@ struct Settings {
 
 struct State {
   std::unique_ptr<uwar::MarkerDetector> detector;
+  std::unique_ptr<uwar::BoardRecovery> recovery; /* when a board is set */
   std::string family;
   GQuark family_quark = 0;
   UwDetectorSettings built;  /* the common settings the detector was built with */
+  std::string built_board, built_board_file;  /* and the board its recovery was built for */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -157,6 +162,18 @@ static void uw_detector_set_property(GObject *object, guint prop_id, const GValu
     }
     case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
     case PROP_ROI_META: s.roi_meta = g_value_get_boolean(value); break;
+    case PROP_BOARD: {
+      const gchar *v = g_value_get_string(value);
+      s.board = v ? v : "";
+      s.changed = true;
+      break;
+    }
+    case PROP_BOARD_FILE: {
+      const gchar *v = g_value_get_string(value);
+      s.board_file = v ? v : "";
+      s.changed = true;
+      break;
+    }
     case PROP_IDS: {
       const gchar *v = g_value_get_string(value);
       s.ids = v ? v : "";
@@ -178,6 +195,8 @@ static void uw_detector_get_property(GObject *object, guint prop_id, GValue *val
     case PROP_DICTIONARY_FILE: g_value_set_string(value, s.common.dictionary_file.c_str()); break;
     case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
     case PROP_ROI_META: g_value_set_boolean(value, s.roi_meta); break;
+    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
+    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
     case PROP_IDS: g_value_set_string(value, s.ids.c_str()); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
@@ -195,30 +214,47 @@ static void post_settings_error(UwDetector *self, const std::string &error) {
 static gboolean ensure_detector(UwDetector *self) {
   Private *p = priv_of(self);
   UwDetectorSettings common;
+  std::string board, board_file;
   GST_OBJECT_LOCK(self);
   const bool changed = p->settings.changed || !p->state.detector;
   common = p->settings.common;
+  board = p->settings.board;
+  board_file = p->settings.board_file;
   p->settings.changed = false;
   GST_OBJECT_UNLOCK(self);
   if (!changed) return TRUE;
 
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
   if (p->state.detector && klass->update_detector && common.dictionary == p->state.built.dictionary &&
-      common.dictionary_file == p->state.built.dictionary_file &&
+      common.dictionary_file == p->state.built.dictionary_file && board == p->state.built_board &&
+      board_file == p->state.built_board_file &&
       klass->update_detector(self, p->state.detector.get()))
     return TRUE;
   std::string family, error;
   uwar::MarkerDetector *d = nullptr;
+  std::unique_ptr<uwar::BoardRecovery> recovery;
   if (!common.dictionary_file.empty() &&
       !uw_check_input_file(GST_ELEMENT(self), "dictionary-file", common.dictionary_file))
     return FALSE;
   try {
     d = klass->create_detector(self, common, &family, &error);
+    /* Board-aware recovery: on whenever a board is named. */
+    if (d) {
+      if (auto b = uwar::named_board(board, board_file)) {
+        if (!b->family.empty() && b->family != family)
+          throw uwar::Error("board '" + board + "' is made of " + b->family + " markers, the detector reads " + family);
+        recovery = std::make_unique<uwar::BoardRecovery>(
+            *b, uwar::Codebook::resolve(common.dictionary, common.dictionary_file));
+      }
+    }
   } catch (const cv::Exception &e) {  /* OpenCV refused the settings */
+    delete d;
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()),
                       ("%s cannot build its detector", GST_OBJECT_NAME(self)));
     return FALSE;
   } catch (const std::exception &e) {
+    delete d;
+    d = nullptr;
     error = e.what();
   }
   if (d && klass->check_frame_size && GST_VIDEO_INFO_WIDTH(&p->state.info) > 0 &&
@@ -233,6 +269,9 @@ static gboolean ensure_detector(UwDetector *self) {
   }
   p->state.detector.reset(d);
   p->state.built = common;
+  p->state.built_board = board;
+  p->state.built_board_file = board_file;
+  p->state.recovery = std::move(recovery);
   p->state.family = family;
   p->state.family_quark = g_quark_from_string(family.c_str());
   GST_INFO_OBJECT(self, "detector ready, family %s", family.c_str());
@@ -280,6 +319,7 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
 
 static gboolean uw_detector_stop(GstBaseTransform *trans) {
   priv_of(UW_DETECTOR(trans))->state.detector.reset();
+  priv_of(UW_DETECTOR(trans))->state.recovery.reset();
   return TRUE;
 }
 
@@ -375,6 +415,7 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
   try {
     st.detector->detect(gray, st.markers);
+    if (st.recovery) st.recovery->recover(gray, st.markers, st.detector->rejected());
   } catch (const std::exception &e) {  /* cv::Exception, uwar::Error, bad_alloc: never past a GStreamer callback */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("detection failed: %s", e.what()), (NULL));
@@ -453,6 +494,16 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
           "others are dropped before the meta, the message and the upstream quads event. Empty = every id. "
           "Checked when the element starts",
           "", rw));
+
+  g_object_class_install_property(gobject_class, PROP_BOARD,
+      g_param_spec_string("board", "Board",
+          "Board-aware recovery: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
+          "(board-file). With a board, its markers not detected are decoded where the found ones put "
+          "them (flagged recovered). Checked when the element starts",
+          "none", rw));
+  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
+      g_param_spec_string("board-file", "Board file",
+          "uwpose board file (one board) for board=file", "", rw));
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 
