@@ -8,6 +8,7 @@ uwar_core_sources = files(
   'core/uwar/enhance/clahe.cpp',
   'core/uwar/enhance/gaussian_blur.cpp',
   'core/uwar/enhance/white_balance.cpp',
+  'core/uwar/enhance/auto.cpp',
   'core/uwar/enhance/yuv420.cpp',
   'core/uwar/gray.cpp',
   'core/uwar/pose/calibration.cpp',

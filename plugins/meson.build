@@ -15,6 +15,7 @@ uwar_plugin_sources = files(
   'uwmbwb.cpp',
   'uwfusion.cpp',
   'uwbcp.cpp',
+  'uwauto.cpp',
   # detectors
   'uwdetector.cpp',
   'arucodetect.cpp',

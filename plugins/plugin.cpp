@@ -17,6 +17,7 @@ static gboolean plugin_init(GstPlugin *plugin) {
   ok &= GST_ELEMENT_REGISTER(uwmbwb, plugin);
   ok &= GST_ELEMENT_REGISTER(uwfusion, plugin);
   ok &= GST_ELEMENT_REGISTER(uwbcp, plugin);
+  ok &= GST_ELEMENT_REGISTER(uwauto, plugin);
   /* detectors */
   ok &= GST_ELEMENT_REGISTER(arucodetect, plugin);
   ok &= GST_ELEMENT_REGISTER(aruco3detect, plugin);

@@ -265,7 +265,13 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), elapsed);
 
   /* Marker-based enhancers upstream (uwmbwb) steer by these. */
-  gst_pad_push_event(GST_BASE_TRANSFORM_SINK_PAD(trans), uw_marker_quads_event_new(meta));
+  /* ... and uwauto by the ids, confidences and rejected candidates. */
+  const std::vector<uwar::Quad> &rejected = st.detector->rejected();
+  static_assert(sizeof(uwar::Quad) == 8 * sizeof(float), "a Quad is 8 packed floats");
+  gst_pad_push_event(GST_BASE_TRANSFORM_SINK_PAD(trans),
+      uw_marker_quads_event_new_full(meta, rejected.empty() ? nullptr
+                                     : reinterpret_cast<const gfloat *>(rejected.data()),
+                                     (guint) rejected.size()));
   if (post_messages)
     gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self),
         uw_marker_meta_to_structure(meta, buf, &trans->segment)));

@@ -39,6 +39,7 @@ uwar_tests = [
   ['pose', files('test_pose.cpp')],
   ['fuzz_regressions', files('test_fuzz_regressions.cpp')],
   ['storage_file', files('test_storage_file.cpp')],
+  ['auto', files('test_auto.cpp')],
 ]
 
 foreach t : uwar_tests

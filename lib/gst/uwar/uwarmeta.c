@@ -298,6 +298,104 @@ uw_buffer_add_timing (GstBuffer *buffer, const gchar *element, guint64 time_us)
 
 /* ---------------------------------------------------------- quads event */
 
+static void
+take_int_array (GstStructure *s, const gchar *field, const UwMarkerMeta *meta, gboolean hamming)
+{
+  GValue arr = G_VALUE_INIT, v = G_VALUE_INIT;
+  guint i;
+  gst_value_array_init (&arr, meta->markers->len);
+  g_value_init (&v, G_TYPE_INT);
+  for (i = 0; i < meta->markers->len; i++) {
+    const UwMarker *mk = &g_array_index (meta->markers, UwMarker, i);
+    g_value_set_int (&v, hamming ? mk->hamming : mk->id);
+    gst_value_array_append_value (&arr, &v);
+  }
+  g_value_unset (&v);
+  gst_structure_take_value (s, field, &arr);
+}
+
+GstEvent *
+uw_marker_quads_event_new_full (const UwMarkerMeta *meta, const gfloat *rejected,
+    guint n_rejected)
+{
+  GstEvent *event = uw_marker_quads_event_new (meta);
+  GstStructure *s = gst_event_writable_structure (event);
+  GValue arr = G_VALUE_INIT, v = G_VALUE_INIT;
+  guint i;
+  take_int_array (s, "ids", meta, FALSE);
+  take_int_array (s, "hamming", meta, TRUE);
+  gst_value_array_init (&arr, meta->markers->len);
+  g_value_init (&v, G_TYPE_DOUBLE);
+  for (i = 0; i < meta->markers->len; i++) {
+    g_value_set_double (&v, g_array_index (meta->markers, UwMarker, i).confidence);
+    gst_value_array_append_value (&arr, &v);
+  }
+  gst_structure_take_value (s, "confidences", &arr);
+  gst_value_array_init (&arr, n_rejected * 8);
+  for (i = 0; i < n_rejected * 8; i++) {
+    g_value_set_double (&v, rejected[i]);
+    gst_value_array_append_value (&arr, &v);
+  }
+  gst_structure_take_value (s, "rejected", &arr);
+  g_value_unset (&v);
+  return event;
+}
+
+/* Appends the numbers of array field @name to @out (gint when @as_int, else gfloat);
+ * a missing field leaves @out empty. */
+static gboolean
+parse_number_array (const GstStructure *s, const gchar *name, GArray *out, gboolean as_int)
+{
+  const GValue *arr = gst_structure_get_value (s, name);
+  guint i, n;
+  if (!out)
+    return TRUE;
+  g_array_set_size (out, 0);
+  if (!arr)
+    return TRUE;
+  if (!GST_VALUE_HOLDS_ARRAY (arr))
+    return FALSE;
+  n = gst_value_array_get_size (arr);
+  for (i = 0; i < n; i++) {
+    const GValue *e = gst_value_array_get_value (arr, i);
+    if (as_int) {
+      gint x;
+      if (!G_VALUE_HOLDS_INT (e))
+        return FALSE;
+      x = g_value_get_int (e);
+      g_array_append_val (out, x);
+    } else {
+      gfloat f;
+      if (!G_VALUE_HOLDS_DOUBLE (e))
+        return FALSE;
+      f = (gfloat) g_value_get_double (e);
+      g_array_append_val (out, f);
+    }
+  }
+  return TRUE;
+}
+
+gboolean
+uw_marker_quads_event_parse_details (GstEvent *event, guint64 *frame, GArray *ids,
+    GArray *confidences, GArray *rejected)
+{
+  const GstStructure *s;
+  if (GST_EVENT_TYPE (event) != GST_EVENT_CUSTOM_UPSTREAM)
+    return FALSE;
+  s = gst_event_get_structure (event);
+  if (!s || !gst_structure_has_name (s, UW_MARKER_QUADS_EVENT_NAME))
+    return FALSE;
+  if (frame && !gst_structure_get_uint64 (s, "frame", frame))
+    return FALSE;
+  if (!parse_number_array (s, "ids", ids, TRUE)
+      || !parse_number_array (s, "confidences", confidences, FALSE)
+      || !parse_number_array (s, "rejected", rejected, FALSE))
+    return FALSE;
+  if (rejected && rejected->len % 8 != 0)
+    return FALSE;
+  return TRUE;
+}
+
 GstEvent *
 uw_marker_quads_event_new (const UwMarkerMeta *meta)
 {

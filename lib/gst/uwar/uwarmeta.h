@@ -121,6 +121,17 @@ void uw_buffer_add_timing (GstBuffer *buffer, const gchar *element, guint64 time
  * doubles, 8 per marker in corner order). */
 #define UW_MARKER_QUADS_EVENT_NAME "uw-marker-quads"
 GstEvent *uw_marker_quads_event_new (const UwMarkerMeta *meta);
+/* The same event with the detector's details, for uwauto: also ids (GstValueArray of int),
+ * confidences and hamming (of double / int, one per marker, in the order of quads) and
+ * rejected (GstValueArray of doubles, 8 per candidate quad the detector found but could not
+ * decode, in corner order; @rejected holds 8 floats per quad, @n_rejected quads). */
+GstEvent *uw_marker_quads_event_new_full (const UwMarkerMeta *meta, const gfloat *rejected,
+    guint n_rejected);
+/* Fills what the event holds of its details (any may be NULL): @frame, @ids (gint),
+ * @confidences (gfloat), @rejected (8 gfloat per quad). Fields an older sender did not set
+ * leave the arrays empty. FALSE when @event is not a quads event or a field is malformed. */
+gboolean uw_marker_quads_event_parse_details (GstEvent *event, guint64 *frame, GArray *ids,
+    GArray *confidences, GArray *rejected);
 /* TRUE when @event is a quads event; fills @quads (8 floats per marker, may be NULL). */
 gboolean uw_marker_quads_event_parse (GstEvent *event, gint *width, gint *height,
     GArray *quads);

@@ -1,0 +1,310 @@
+#include "uwar/enhance/auto.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/core.hpp>
+
+#include "uwar/enhance/filters.hpp"
+#include "uwar/enhance/white_balance.hpp"
+#include "uwar/marker.hpp"
+
+namespace uwar::enhance {
+
+namespace {
+
+const char *const kNames[kAutoArmCount] = {"none",    "clahe2",  "clahe4",   "deblur1",
+                                           "deblur4", "stretch", "mbstretch"};
+
+// Histogram of y inside roi (where mask, when given, is nonzero).
+uint32_t histogram(const cv::Mat &y, cv::Rect roi, const cv::Mat &mask, std::array<uint32_t, 256> &h) {
+  h.fill(0);
+  uint32_t n = 0;
+  for (int r = roi.y; r < roi.y + roi.height; r++) {
+    const uint8_t *p = y.ptr<uint8_t>(r) + roi.x;
+    if (mask.empty()) {
+      // Four sub-histograms would be faster; one pass is well under a millisecond per megapixel.
+      for (int c = 0; c < roi.width; c++) h[p[c]]++;
+      n += (uint32_t) roi.width;
+    } else {
+      const uint8_t *m = mask.ptr<uint8_t>(r) + roi.x;
+      for (int c = 0; c < roi.width; c++)
+        if (m[c]) {
+          h[p[c]]++;
+          n++;
+        }
+    }
+  }
+  return n;
+}
+
+// low: the smallest v with count(<= v) > black% of n; high: the smallest v with count(<= v) >=
+// white% of n (the definition of percentile_stretch in white_balance.hpp).
+void percentiles(const std::array<uint32_t, 256> &h, uint32_t n, double black, double white, int &low,
+                 int &high) {
+  const double lo_count = black / 100.0 * n, hi_count = white / 100.0 * n;
+  uint64_t cum = 0;
+  low = -1;
+  high = 255;
+  for (int v = 0; v < 256; v++) {
+    cum += h[v];
+    if (low < 0 && (black <= 0 ? cum > 0 : (double) cum > lo_count)) low = v;
+    if ((double) cum >= hi_count) {
+      high = v;
+      break;
+    }
+  }
+  if (low < 0) low = 0;
+}
+
+// Fills lut with the linear map low -> 0, high -> 255 (identity when high <= low).
+void stretch_table(int low, int high, std::array<uint8_t, 256> &lut) {
+  for (int v = 0; v < 256; v++) {
+    if (high <= low) {
+      lut[v] = (uint8_t) v;
+    } else {
+      const int o = (int) std::lround((v - low) * 255.0 / (high - low));
+      lut[v] = (uint8_t) std::clamp(o, 0, 255);
+    }
+  }
+}
+
+void apply_table(cv::Mat &y, cv::Rect roi, const std::array<uint8_t, 256> &lut) {
+  for (int r = roi.y; r < roi.y + roi.height; r++) {
+    uint8_t *p = y.ptr<uint8_t>(r) + roi.x;
+    for (int c = 0; c < roi.width; c++) p[c] = lut[p[c]];
+  }
+}
+
+}  // namespace
+
+const char *auto_arm_name(int arm) { return arm >= 0 && arm < kAutoArmCount ? kNames[arm] : "?"; }
+
+int auto_arm_from_name(const std::string &name) {
+  for (int a = 0; a < kAutoArmCount; a++)
+    if (name == kNames[a]) return a;
+  return -1;
+}
+
+void AutoEnhancer::apply(cv::Mat &y, int arm, const std::vector<float> &marker_quads, int from_w,
+                         int from_h) {
+  if (y.type() != CV_8UC1) throw Error("uwauto: the plane must be 8-bit single-channel");
+  const cv::Rect all(0, 0, y.cols, y.rows);
+  switch (arm) {
+    case kAutoNone: return;
+    case kAutoClahe2: clahe_.apply(y, 2.0, 8, 8); return;
+    case kAutoClahe4: clahe_.apply(y, 4.0, 8, 8); return;
+    case kAutoDeblur1: unsharp(y, 2.8, 1.0, blur_, blurred_); return;
+    case kAutoDeblur4: unsharp(y, 2.8, 4.0, blur_, blurred_); return;
+    case kAutoStretch:
+    case kAutoMarkerStretch: {
+      uint32_t n = 0;
+      if (arm == kAutoMarkerStretch && !marker_quads.empty() && from_w > 0 && from_h > 0) {
+        const cv::Rect box = marker_region_mask(marker_quads, from_w, from_h, 0.1, y.size(), mask_);
+        if (!box.empty()) n = histogram(y, box, mask_, hist_);
+      }
+      if (n == 0) n = histogram(y, all, cv::Mat(), hist_);
+      if (n == 0) return;
+      int low, high;
+      percentiles(hist_, n, arm == kAutoStretch ? 2.0 : 3.0, arm == kAutoStretch ? 98.0 : 97.0, low, high);
+      stretch_table(low, high, lut_);
+      apply_table(y, all, lut_);
+      return;
+    }
+    default: throw Error("uwauto: unknown enhancement " + std::to_string(arm));
+  }
+}
+
+int stretch_regions(cv::Mat &y, const std::vector<float> &quads, int from_w, int from_h, double margin,
+                    double black, double white, int max_regions, double max_area_fraction) {
+  if (y.type() != CV_8UC1 || from_w <= 0 || from_h <= 0 || quads.size() < 8) return 0;
+  const double sx = (double) y.cols / from_w, sy = (double) y.rows / from_h;
+  const double budget = max_area_fraction * y.cols * y.rows;
+  double used = 0;
+  int done = 0;
+  std::array<uint32_t, 256> h;
+  std::array<uint8_t, 256> lut;
+  for (size_t q = 0; q + 8 <= quads.size() && done < max_regions; q += 8) {
+    float x0 = quads[q], x1 = quads[q], y0 = quads[q + 1], y1 = quads[q + 1];
+    for (int k = 1; k < 4; k++) {
+      x0 = std::min(x0, quads[q + 2 * k]);
+      x1 = std::max(x1, quads[q + 2 * k]);
+      y0 = std::min(y0, quads[q + 2 * k + 1]);
+      y1 = std::max(y1, quads[q + 2 * k + 1]);
+    }
+    if (!std::isfinite(x0) || !std::isfinite(x1) || !std::isfinite(y0) || !std::isfinite(y1)) continue;
+    const double size = std::max((x1 - x0) * sx, (y1 - y0) * sy), grow = margin * size;
+    const int bx0 = std::max(0, (int) std::floor(x0 * sx - grow)),
+              by0 = std::max(0, (int) std::floor(y0 * sy - grow)),
+              bx1 = std::min(y.cols, (int) std::ceil(x1 * sx + grow) + 1),
+              by1 = std::min(y.rows, (int) std::ceil(y1 * sy + grow) + 1);
+    if (bx1 - bx0 < 4 || by1 - by0 < 4) continue;
+    const cv::Rect roi(bx0, by0, bx1 - bx0, by1 - by0);
+    if (used + roi.area() > budget) continue;
+    used += roi.area();
+    const uint32_t n = histogram(y, roi, cv::Mat(), h);
+    int low, high;
+    percentiles(h, n, black, white, low, high);
+    if (high - low < 2 || (low == 0 && high == 255)) continue;
+    stretch_table(low, high, lut);
+    apply_table(y, roi, lut);
+    done++;
+  }
+  return done;
+}
+
+double MarkerTrust::score(uint64_t frame, const int *ids, int n) {
+  double s = 0;
+  for (int i = 0; i < n; i++) {
+    uint64_t &last = last_[(unsigned) ids[i] % last_.size()];
+    const bool known = last != kNever && last < frame && frame - last <= (uint64_t) window_;
+    s += known ? 1.0 : fresh_;
+    if (last == kNever || frame > last) last = frame;
+  }
+  return s;
+}
+
+void AutoChooser::reset() {
+  for (Slot &s : ring_) s = Slot();
+  num_.fill(0);
+  den_.fill(0);
+  last_probe_.fill(0);
+  incumbent_ = (cfg_.arms >> cfg_.initial) & 1u ? cfg_.initial : kAutoNone;
+  if (!((cfg_.arms >> incumbent_) & 1u))
+    for (int a = 0; a < kAutoArmCount; a++)
+      if ((cfg_.arms >> a) & 1u) {
+        incumbent_ = a;
+        break;
+      }
+  credit_ = 0;
+  base_mean_ = 0;
+  last_probe_frame_ = 0;
+  switches_ = 0;
+  any_probe_ = false;
+}
+
+int AutoChooser::next_probe_arm(uint64_t frame) const {
+  int best = -1;
+  double best_p = -1e300;
+  const double scale = std::max(1.0, base_mean_);
+  for (int a = 0; a < kAutoArmCount; a++) {
+    if (a == incumbent_ || !((cfg_.arms >> a) & 1u)) continue;
+    double p;
+    if (den_[a] < 0.5) {
+      p = 1e9 - a;  // never probed (or long forgotten): first, in arm order
+    } else {
+      const double age = (double) (frame - last_probe_[a]);
+      p = num_[a] / den_[a] + scale * (0.15 / std::sqrt(den_[a]) + age / 400.0);
+    }
+    if (p > best_p) {
+      best_p = p;
+      best = a;
+    }
+  }
+  return best;
+}
+
+int AutoChooser::choose(uint64_t frame) {
+  Slot &s = slot(frame);
+  s = Slot();
+  s.frame = frame;
+  s.base = incumbent_;
+  s.arm = incumbent_;
+  credit_ += (int64_t) frame < cfg_.warmup ? cfg_.warmup_share : cfg_.probe_share;
+  // A probe needs incumbent frames on both sides: never two probes in a row.
+  if (credit_ >= 1.0 && (!any_probe_ || frame >= last_probe_frame_ + 2)) {
+    const int a = next_probe_arm(frame);
+    if (a >= 0) {
+      credit_ -= 1.0;
+      s.arm = a;
+      s.probe = true;
+      last_probe_[a] = frame;
+      last_probe_frame_ = frame;
+      any_probe_ = true;
+    } else {
+      credit_ = 0;
+    }
+  }
+  // Probes whose neighbours will never report (dropped frames) are settled with what there is.
+  evaluate(frame > 0 ? frame - 1 : 0);
+  return s.arm;
+}
+
+void AutoChooser::feedback(uint64_t frame, double reward) {
+  Slot &s = slot(frame);
+  if (s.frame != frame || s.has_reward) return;
+  s.reward = reward;
+  s.has_reward = true;
+  if (!s.probe && s.arm == incumbent_) base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;
+  evaluate(frame);
+}
+
+void AutoChooser::evaluate(uint64_t latest) {
+  for (Slot &p : ring_) {
+    if (p.frame == ~uint64_t(0) || !p.probe || p.evaluated) continue;
+    const bool final = latest >= p.frame + (uint64_t) cfg_.neighbour_span;
+    if (!p.has_reward) {
+      if (latest >= p.frame + kRing / 2) p.evaluated = true;  // never reported
+      continue;
+    }
+    evaluate_probe(p, final);
+  }
+}
+
+bool AutoChooser::evaluate_probe(Slot &p, bool final) {
+  auto neighbour = [&](int dir, double &r) {
+    for (int d = 1; d <= cfg_.neighbour_span; d++) {
+      if (dir < 0 && p.frame < (uint64_t) d) return false;
+      const uint64_t f = dir < 0 ? p.frame - d : p.frame + d;
+      const Slot &n = ring_[f % kRing];
+      if (n.frame != f) continue;
+      if (n.probe || n.arm != p.base) continue;
+      if (!n.has_reward) {
+        if (dir > 0) return false;  // not reported yet
+        continue;
+      }
+      r = n.reward;
+      return true;
+    }
+    return false;
+  };
+  double before = 0, after = 0;
+  const bool hb = neighbour(-1, before), ha = neighbour(+1, after);
+  if (!(hb && ha) && !final) return false;
+  p.evaluated = true;
+  if (!hb && !ha) return false;
+  if (p.base != incumbent_) return false;  // compared with an arm that is no longer the reference
+  const double ref = hb && ha ? 0.5 * (before + after) : (hb ? before : after);
+  const double adv = p.reward - ref;
+  num_[p.arm] = cfg_.decay * num_[p.arm] + adv;
+  den_[p.arm] = cfg_.decay * den_[p.arm] + 1.0;
+  maybe_switch();
+  return true;
+}
+
+void AutoChooser::maybe_switch() {
+  int best = -1;
+  double best_mean = std::max(cfg_.margin, cfg_.margin_rel * base_mean_);
+  for (int a = 0; a < kAutoArmCount; a++) {
+    if (a == incumbent_ || den_[a] < cfg_.min_weight) continue;
+    const double m = num_[a] / den_[a];
+    if (m > best_mean) {
+      best_mean = m;
+      best = a;
+    }
+  }
+  if (best < 0) return;
+  const double s = best_mean, w = den_[best];
+  for (int a = 0; a < kAutoArmCount; a++) {
+    if (a == best || a == incumbent_ || den_[a] <= 0) continue;
+    num_[a] = (num_[a] / den_[a] - s) * den_[a];
+  }
+  num_[incumbent_] = -s * w;
+  den_[incumbent_] = w;
+  num_[best] = den_[best] = 0;
+  incumbent_ = best;
+  base_mean_ += s;
+  switches_++;
+}
+
+}  // namespace uwar::enhance

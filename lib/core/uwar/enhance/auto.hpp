@@ -1,0 +1,151 @@
+// uwauto's algorithm (GStreamer-free): an online choice of the luma enhancement steered by what
+// the detector downstream found, and the local contrast stretch of the regions around the
+// candidates it rejected. See docs/uwauto.md.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "uwar/enhance/clahe.hpp"
+#include "uwar/enhance/gaussian_blur.hpp"
+
+namespace uwar::enhance {
+
+// The real-time enhancements uwauto chooses among (all on the luma, in place).
+enum AutoArm : int {
+  kAutoNone = 0,   // the frame as it is
+  kAutoClahe2,     // CLAHE clip limit 2, 8x8 tiles (uwclahe's default)
+  kAutoClahe4,     // CLAHE clip limit 4
+  kAutoDeblur1,    // unsharp mask sigma 2.8, weight 1
+  kAutoDeblur4,    // unsharp mask sigma 2.8, weight 4
+  kAutoStretch,    // percentile stretch 2/98 of the luma histogram (WB on the grey level)
+  kAutoMarkerStretch,  // the same over the markers found in the previous frame (MBUWWB on Y)
+  kAutoArmCount
+};
+
+// "none", "clahe2", "clahe4", "deblur1", "deblur4", "stretch", "mbstretch".
+const char *auto_arm_name(int arm);
+// The arm of that name, or -1.
+int auto_arm_from_name(const std::string &name);
+// Every arm's bit.
+constexpr unsigned kAutoAllArms = (1u << kAutoArmCount) - 1;
+
+// Applies one arm in place on an 8-bit plane. The scratch is kept across frames (no per-frame
+// allocation once the size is known). marker_quads: 8 floats per marker in a from_w x from_h
+// frame (for kAutoMarkerStretch; with none it falls back to the whole frame).
+class AutoEnhancer {
+ public:
+  void apply(cv::Mat &y, int arm, const std::vector<float> &marker_quads, int from_w, int from_h);
+
+ private:
+  Clahe clahe_;
+  GaussianBlur blur_;
+  cv::Mat blurred_, mask_;
+  std::array<uint32_t, 256> hist_{};
+  std::array<uint8_t, 256> lut_{};
+};
+
+// Stretches, in place, the luma of the region around each quad (8 floats each, in a
+// from_w x from_h frame, scaled to y's size): the quad's bounding box grown by margin x its size,
+// mapped by its own histogram's black-th and white-th percentiles to 0..255. At most
+// max_regions regions and max_area_fraction of the frame in all are touched (the largest
+// quads first are not preferred: the quads are taken in the order given), so the cost is
+// bounded. Returns the number of regions stretched.
+int stretch_regions(cv::Mat &y, const std::vector<float> &quads, int from_w, int from_h,
+                    double margin, double black, double white, int max_regions,
+                    double max_area_fraction);
+
+// The number of markers a detector report counts for: a marker whose id was also reported in
+// one of the previous `window` frames counts 1, a marker seen for the first time `fresh`
+// (false detections are mostly one-frame ids). Fixed memory: ids are hashed into 4096 slots.
+class MarkerTrust {
+ public:
+  explicit MarkerTrust(int window = 12, double fresh = 0.5) : window_(window), fresh_(fresh) {}
+  double score(uint64_t frame, const int *ids, int n);
+  void reset() { last_.fill(kNever); }
+
+ private:
+  static constexpr uint64_t kNever = ~uint64_t(0);
+  int window_;
+  double fresh_;
+  std::array<uint64_t, 4096> last_ = init();
+  static std::array<uint64_t, 4096> init() {
+    std::array<uint64_t, 4096> a;
+    a.fill(kNever);
+    return a;
+  }
+};
+
+// The online choice. One arm is the incumbent and enhances most frames; a small share of frames
+// probes another arm. A probe's reward is compared with the incumbent's on the nearest frames
+// before and after it (the scene barely moves between neighbouring frames, so this paired
+// difference cancels what the camera sees), and each arm keeps a discounted mean of those
+// differences: an arm whose mean exceeds the switch margin after enough probes becomes the
+// incumbent (scores re-based on it). Which arm probes next: the highest optimistic score (mean
+// + exploration bonus that grows with the frames since its last probe), so hopeless arms are
+// probed rarely and promising ones often. Feedback may arrive late and in any order; it is
+// matched by frame number (a ring of the last 128 frames). No allocation after construction.
+class AutoChooser {
+ public:
+  struct Config {
+    unsigned arms = kAutoAllArms;  // bits of the arms allowed
+    int initial = kAutoNone;       // incumbent at the start (must be allowed)
+    double probe_share = 0.06;     // share of frames that probe another arm
+    double warmup_share = 0.3;     // the share during the first warmup frames
+    int warmup = 90;
+    double decay = 0.75;           // weight of an arm's older differences per new probe
+    double margin = 0.3;           // switch when an arm's mean difference exceeds
+                                   // max(margin, margin_rel x the incumbent's mean reward)
+    double margin_rel = 0.03;
+    double min_weight = 1.7;       // discounted probe count an arm needs before it can win
+    int neighbour_span = 4;        // frames searched on each side for the incumbent's reward
+  };
+
+  AutoChooser() { reset(); }
+  explicit AutoChooser(const Config &c) : cfg_(c) { reset(); }
+  void configure(const Config &c) {
+    cfg_ = c;
+    reset();
+  }
+  void reset();
+
+  // The arm for frame `frame` (called once per frame, frames increasing).
+  int choose(uint64_t frame);
+  // The detector's reward for frame `frame` (any order; unknown or too old frames are ignored).
+  void feedback(uint64_t frame, double reward);
+
+  int incumbent() const { return incumbent_; }
+  // Discounted mean difference of arm against the incumbent (0 for the incumbent).
+  double score(int arm) const { return arm == incumbent_ ? 0.0 : num_[arm] / std::max(den_[arm], 1e-9); }
+  double weight(int arm) const { return den_[arm]; }
+  uint64_t switches() const { return switches_; }
+
+ private:
+  struct Slot {
+    uint64_t frame = ~uint64_t(0);
+    int arm = -1, base = -1;  // arm used; incumbent at that time
+    bool probe = false, has_reward = false, evaluated = false;
+    double reward = 0;
+  };
+  static constexpr int kRing = 128;
+  Slot &slot(uint64_t f) { return ring_[f % kRing]; }
+  void evaluate(uint64_t latest);
+  bool evaluate_probe(Slot &p, bool final);
+  int next_probe_arm(uint64_t frame) const;
+  void maybe_switch();
+
+  Config cfg_;
+  std::array<Slot, kRing> ring_;
+  std::array<double, kAutoArmCount> num_{}, den_{};
+  std::array<uint64_t, kAutoArmCount> last_probe_{};
+  int incumbent_ = kAutoNone;
+  double credit_ = 0, base_mean_ = 0;
+  uint64_t last_probe_frame_ = 0, switches_ = 0;
+  bool any_probe_ = false;
+};
+
+}  // namespace uwar::enhance

@@ -1,0 +1,384 @@
+/* uwauto: the enhancement chosen per frame from what the detector downstream finds.
+ * An online choice among the real-time luma enhancers (uwar::enhance::AutoChooser: one
+ * incumbent, a small share of probe frames compared with their neighbours, switch on a
+ * sustained gain) and, on the frames after a detector reported candidates it could not
+ * decode, a local contrast stretch of the regions around them so that the detector retries
+ * there (uwar::enhance::stretch_regions). Steered by the upstream "uw-marker-quads" event,
+ * matched by frame number. In place on the luma, passthrough on frames where it does
+ * nothing. See docs/uwauto.md. */
+#include <sstream>
+
+#include "plugin.h"
+#include "uwyenhancer.h"
+#include "uwar/enhance/auto.hpp"
+#include "uwar/uwarmeta.h"
+
+GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
+#define GST_CAT_DEFAULT uw_auto_debug
+
+#define DEFAULT_ARMS "none,clahe2,clahe4,deblur1,deblur4,stretch,mbstretch"
+#define DEFAULT_INITIAL "none"
+#define DEFAULT_PROBE_SHARE 0.06
+#define DEFAULT_RETRY_REGIONS TRUE
+#define DEFAULT_REGION_MARGIN 0.3
+#define DEFAULT_MAX_REGIONS 16
+#define DEFAULT_POST_MESSAGES FALSE
+
+enum {
+  PROP_0,
+  PROP_ARMS,
+  PROP_INITIAL,
+  PROP_PROBE_SHARE,
+  PROP_RETRY_REGIONS,
+  PROP_REGION_MARGIN,
+  PROP_MAX_REGIONS,
+  PROP_POST_MESSAGES,
+  PROP_CHOICE,
+};
+
+namespace {
+struct Settings {
+  std::string arms = DEFAULT_ARMS, initial = DEFAULT_INITIAL;
+  double probe_share = DEFAULT_PROBE_SHARE;
+  bool retry_regions = DEFAULT_RETRY_REGIONS;
+  double region_margin = DEFAULT_REGION_MARGIN;
+  int max_regions = DEFAULT_MAX_REGIONS;
+  bool post_messages = DEFAULT_POST_MESSAGES;
+  bool changed = true;
+};
+/* What the detector last reported (under the object lock). */
+struct Report {
+  guint64 frame = 0;
+  bool valid = false;
+  std::vector<float> quads, rejected;
+  int width = 0, height = 0;
+};
+/* This frame's decision (streaming thread). */
+struct Frame {
+  guint64 frame = 0;
+  int arm = uwar::enhance::kAutoNone, incumbent = uwar::enhance::kAutoNone;
+  bool probe = false, retry = false, post = false;
+  double margin = DEFAULT_REGION_MARGIN;
+  int max_regions = DEFAULT_MAX_REGIONS;
+  std::vector<float> quads, rejected;
+  int width = 0, height = 0;
+  int regions = 0;
+};
+struct Private {
+  Settings settings;                   /* under the object lock */
+  uwar::enhance::AutoChooser chooser;  /* under the object lock */
+  uwar::enhance::MarkerTrust trust;    /* under the object lock */
+  Report report;                       /* under the object lock */
+  guint64 next_frame = 0;              /* under the object lock */
+  int choice = uwar::enhance::kAutoNone; /* under the object lock: the last frame's arm */
+  GArray *ids, *confidences, *quads, *rejected; /* src_event scratch (one event at a time) */
+  Frame frame;                         /* streaming thread */
+  uwar::enhance::AutoEnhancer enhancer;
+};
+
+/* "none,clahe2" -> bits; -1 on an unknown name. */
+long arms_from_list(const std::string &list) {
+  unsigned bits = 0;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const size_t a = item.find_first_not_of(" \t"), b = item.find_last_not_of(" \t");
+    if (a == std::string::npos) continue;
+    const int arm = uwar::enhance::auto_arm_from_name(item.substr(a, b - a + 1));
+    if (arm < 0) return -1;
+    bits |= 1u << arm;
+  }
+  return bits;
+}
+}  // namespace
+
+#define UW_TYPE_AUTO (uw_auto_get_type())
+G_DECLARE_FINAL_TYPE(UwAuto, uw_auto, UW, AUTO, UwYEnhancer)
+struct _UwAuto {
+  UwYEnhancer parent;
+  Private *p;
+};
+G_DEFINE_TYPE_WITH_CODE(UwAuto, uw_auto, UW_TYPE_Y_ENHANCER,
+    GST_DEBUG_CATEGORY_INIT(uw_auto_debug, "uwauto", 0, "uwar automatic enhancement choice"));
+
+static void uw_auto_init(UwAuto *self) {
+  self->p = new Private();
+  Private *p = self->p;
+  p->ids = g_array_new(FALSE, FALSE, sizeof(gint));
+  p->confidences = g_array_new(FALSE, FALSE, sizeof(gfloat));
+  p->quads = g_array_new(FALSE, FALSE, sizeof(gfloat));
+  p->rejected = g_array_new(FALSE, FALSE, sizeof(gfloat));
+  /* Frames are matched with the detector's reports by number: none may be dropped here. */
+  gst_base_transform_set_qos_enabled(GST_BASE_TRANSFORM(self), FALSE);
+}
+
+static void uw_auto_finalize(GObject *object) {
+  Private *p = UW_AUTO(object)->p;
+  g_array_unref(p->ids);
+  g_array_unref(p->confidences);
+  g_array_unref(p->quads);
+  g_array_unref(p->rejected);
+  delete p;
+  G_OBJECT_CLASS(uw_auto_parent_class)->finalize(object);
+}
+
+static void uw_auto_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
+  UwAuto *self = UW_AUTO(object);
+  Settings &s = self->p->settings;
+  GST_OBJECT_LOCK(self);
+  switch (prop_id) {
+    case PROP_ARMS: {
+      const gchar *v = g_value_get_string(value);
+      s.arms = v ? v : "";
+      s.changed = true;
+      break;
+    }
+    case PROP_INITIAL: {
+      const gchar *v = g_value_get_string(value);
+      s.initial = v ? v : "";
+      s.changed = true;
+      break;
+    }
+    case PROP_PROBE_SHARE: s.probe_share = g_value_get_double(value); s.changed = true; break;
+    case PROP_RETRY_REGIONS: s.retry_regions = g_value_get_boolean(value); break;
+    case PROP_REGION_MARGIN: s.region_margin = g_value_get_double(value); break;
+    case PROP_MAX_REGIONS: s.max_regions = g_value_get_int(value); break;
+    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
+    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
+  }
+  GST_OBJECT_UNLOCK(self);
+}
+
+static void uw_auto_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
+  UwAuto *self = UW_AUTO(object);
+  const Settings &s = self->p->settings;
+  GST_OBJECT_LOCK(self);
+  switch (prop_id) {
+    case PROP_ARMS: g_value_set_string(value, s.arms.c_str()); break;
+    case PROP_INITIAL: g_value_set_string(value, s.initial.c_str()); break;
+    case PROP_PROBE_SHARE: g_value_set_double(value, s.probe_share); break;
+    case PROP_RETRY_REGIONS: g_value_set_boolean(value, s.retry_regions); break;
+    case PROP_REGION_MARGIN: g_value_set_double(value, s.region_margin); break;
+    case PROP_MAX_REGIONS: g_value_set_int(value, s.max_regions); break;
+    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
+    case PROP_CHOICE: g_value_set_string(value, uwar::enhance::auto_arm_name(self->p->choice)); break;
+    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
+  }
+  GST_OBJECT_UNLOCK(self);
+}
+
+/* Object lock held. Rebuilds the chooser from the settings; FALSE with *error on a bad value. */
+static gboolean configure_locked(Private *p, std::string *error) {
+  Settings &s = p->settings;
+  const long bits = arms_from_list(s.arms);
+  const int initial = uwar::enhance::auto_arm_from_name(s.initial);
+  if (bits <= 0) {
+    *error = "arms '" + s.arms + "' is not a comma-separated list of none, clahe2, clahe4, "
+             "deblur1, deblur4, stretch, mbstretch";
+    return FALSE;
+  }
+  if (initial < 0 || !((bits >> initial) & 1)) {
+    *error = "initial '" + s.initial + "' is not one of the arms '" + s.arms + "'";
+    return FALSE;
+  }
+  uwar::enhance::AutoChooser::Config c;
+  c.arms = (unsigned) bits;
+  c.initial = initial;
+  c.probe_share = s.probe_share;
+  c.warmup_share = std::max(s.probe_share, c.warmup_share);
+  if (s.probe_share <= 0) c.warmup_share = 0;
+  p->chooser.configure(c);
+  p->trust.reset();
+  p->report.valid = false;
+  s.changed = false;
+  return TRUE;
+}
+
+static gboolean uw_auto_start(GstBaseTransform *trans) {
+  UwAuto *self = UW_AUTO(trans);
+  Private *p = self->p;
+  std::string error;
+  GST_OBJECT_LOCK(self);
+  p->next_frame = 0;
+  const gboolean ok = configure_locked(p, &error);
+  GST_OBJECT_UNLOCK(self);
+  if (!ok) {
+    GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", error.c_str()), ("%s cannot start", GST_OBJECT_NAME(self)));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+/* Object lock held (UwYEnhancer's before_transform): this frame's decision. */
+static gboolean uw_auto_snapshot(UwYEnhancer *base) {
+  UwAuto *self = UW_AUTO(base);
+  Private *p = self->p;
+  Frame &f = p->frame;
+  if (p->settings.changed) {
+    std::string error;
+    if (!configure_locked(p, &error)) GST_WARNING_OBJECT(self, "%s: keeping the old choice", error.c_str());
+    p->settings.changed = false;
+  }
+  f.frame = p->next_frame++;
+  f.arm = p->chooser.choose(f.frame);
+  f.incumbent = p->chooser.incumbent();
+  f.probe = f.arm != f.incumbent;
+  f.post = p->settings.post_messages;
+  f.margin = p->settings.region_margin;
+  f.max_regions = p->settings.max_regions;
+  /* The last report steers this frame when it is recent (the detector is a frame or a few
+   * behind; an old one describes another scene). */
+  const bool recent = p->report.valid && p->report.frame + 3 >= f.frame;
+  f.quads.assign(p->report.quads.begin(), recent ? p->report.quads.end() : p->report.quads.begin());
+  f.retry = recent && p->settings.retry_regions && f.max_regions > 0 && !p->report.rejected.empty();
+  f.rejected.assign(p->report.rejected.begin(), f.retry ? p->report.rejected.end() : p->report.rejected.begin());
+  f.width = p->report.width;
+  f.height = p->report.height;
+  f.regions = 0;
+  p->choice = f.arm;
+  return f.arm == uwar::enhance::kAutoNone && !f.retry;
+}
+
+static gboolean uw_auto_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
+  Private *p = UW_AUTO(base)->p;
+  Frame &f = p->frame;
+  p->enhancer.apply(y, f.arm, f.quads, f.width, f.height);
+  if (f.retry)
+    f.regions = uwar::enhance::stretch_regions(y, f.rejected, f.width, f.height, f.margin, 1.0, 99.0,
+                                               f.max_regions, 0.25);
+  return TRUE;
+}
+
+static GstBaseTransformClass *y_enhancer_class() {
+  return GST_BASE_TRANSFORM_CLASS(uw_auto_parent_class);
+}
+
+/* After the base's before_transform (snapshot, passthrough switch): report the choice. Runs
+ * before the frame is processed, so regions are those planned (rejected quads), not done. */
+static void uw_auto_before_transform(GstBaseTransform *trans, GstBuffer *buf) {
+  UwAuto *self = UW_AUTO(trans);
+  y_enhancer_class()->before_transform(trans, buf);
+  const Frame &f = self->p->frame;
+  GST_DEBUG_OBJECT(self, "frame %" G_GUINT64_FORMAT ": %s%s (incumbent %s), %u rejected quads to retry",
+                   f.frame, uwar::enhance::auto_arm_name(f.arm), f.probe ? " probe" : "",
+                   uwar::enhance::auto_arm_name(f.incumbent), (guint) (f.rejected.size() / 8));
+  if (f.post) {
+    GstStructure *s = gst_structure_new("uw-auto", "frame", G_TYPE_UINT64, f.frame,
+        "timestamp", G_TYPE_UINT64, (guint64) GST_BUFFER_PTS(buf),
+        "choice", G_TYPE_STRING, uwar::enhance::auto_arm_name(f.arm),
+        "incumbent", G_TYPE_STRING, uwar::enhance::auto_arm_name(f.incumbent),
+        "probe", G_TYPE_BOOLEAN, (gboolean) f.probe,
+        "retry-quads", G_TYPE_INT, (gint) (f.rejected.size() / 8), NULL);
+    gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self), s));
+  }
+}
+
+/* The detector's report for one frame: the reward of the arm used on it, and the quads that
+ * steer the next frame. */
+static gboolean uw_auto_src_event(GstBaseTransform *trans, GstEvent *event) {
+  UwAuto *self = UW_AUTO(trans);
+  Private *p = self->p;
+  gint w = 0, h = 0;
+  guint64 frame = 0;
+  if (GST_EVENT_TYPE(event) == GST_EVENT_CUSTOM_UPSTREAM &&
+      uw_marker_quads_event_parse(event, &w, &h, p->quads) &&
+      uw_marker_quads_event_parse_details(event, &frame, p->ids, p->confidences, p->rejected)) {
+    if (w > 0 && h > 0) {
+      /* A detector that predates the ids field: count its quads. */
+      const int n = (int) (p->quads->len / 8);
+      const gfloat *q = reinterpret_cast<const gfloat *>(p->quads->data);
+      const gfloat *r = reinterpret_cast<const gfloat *>(p->rejected->data);
+      GST_OBJECT_LOCK(self);
+      const double reward = p->ids->len == (guint) n
+          ? p->trust.score(frame, reinterpret_cast<const int *>(p->ids->data), n) : (double) n;
+      p->chooser.feedback(frame, reward);
+      Report &rep = p->report;
+      rep.frame = frame;
+      rep.valid = true;
+      rep.width = w;
+      rep.height = h;
+      rep.quads.assign(q, q + p->quads->len);
+      rep.rejected.assign(r, r + p->rejected->len);
+      GST_OBJECT_UNLOCK(self);
+      GST_LOG_OBJECT(self, "frame %" G_GUINT64_FORMAT ": %d markers (reward %.2f), %u rejected", frame, n,
+                     reward, p->rejected->len / 8);
+    }
+  }
+  return y_enhancer_class()->src_event(trans, event);
+}
+
+static gboolean uw_auto_sink_event(GstBaseTransform *trans, GstEvent *event) {
+  switch (GST_EVENT_TYPE(event)) {
+    case GST_EVENT_FLUSH_STOP:
+    case GST_EVENT_STREAM_START: {
+      /* Frame numbers restart with the detector's: forget the reports and the pending probes
+       * (what was learnt about the water goes with them). */
+      UwAuto *self = UW_AUTO(trans);
+      std::string error;
+      GST_OBJECT_LOCK(self);
+      self->p->next_frame = 0;
+      if (!configure_locked(self->p, &error)) GST_WARNING_OBJECT(self, "%s", error.c_str());
+      GST_OBJECT_UNLOCK(self);
+      break;
+    }
+    default: break;
+  }
+  return y_enhancer_class()->sink_event(trans, event);
+}
+
+static void uw_auto_class_init(UwAutoClass *klass) {
+  GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
+  GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
+  gobject_class->set_property = uw_auto_set_property;
+  gobject_class->get_property = uw_auto_get_property;
+  gobject_class->finalize = uw_auto_finalize;
+  UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_auto_snapshot;
+  UW_Y_ENHANCER_CLASS(klass)->process = uw_auto_process;
+  trans_class->start = GST_DEBUG_FUNCPTR(uw_auto_start);
+  trans_class->before_transform = GST_DEBUG_FUNCPTR(uw_auto_before_transform);
+  trans_class->src_event = GST_DEBUG_FUNCPTR(uw_auto_src_event);
+  trans_class->sink_event = GST_DEBUG_FUNCPTR(uw_auto_sink_event);
+
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
+  g_object_class_install_property(gobject_class, PROP_ARMS,
+      g_param_spec_string("arms", "Arms",
+          "Comma-separated enhancements to choose among: none, clahe2, clahe4 (CLAHE clip limit 2, "
+          "4), deblur1, deblur4 (unsharp mask weight 1, 4), stretch (luma percentile stretch "
+          "2/98), mbstretch (the same over the last markers, 3/97). Checked at start; a change "
+          "while playing restarts the learning",
+          DEFAULT_ARMS, rw));
+  g_object_class_install_property(gobject_class, PROP_INITIAL,
+      g_param_spec_string("initial", "Initial",
+          "The enhancement used until a probe shows a better one; one of arms", DEFAULT_INITIAL, rw));
+  g_object_class_install_property(gobject_class, PROP_PROBE_SHARE,
+      g_param_spec_double("probe-share", "Probe share",
+          "Share of frames that try another enhancement than the current choice (0: never "
+          "change; the first 90 frames probe at least 0.3 of the time unless 0)",
+          0.0, 0.5, DEFAULT_PROBE_SHARE, rw));
+  g_object_class_install_property(gobject_class, PROP_RETRY_REGIONS,
+      g_param_spec_boolean("retry-regions", "Retry regions",
+          "Stretch the contrast of the regions around the candidates the detector rejected in "
+          "the previous frame, from each region's own histogram (1/99 percentiles)",
+          DEFAULT_RETRY_REGIONS, rw));
+  g_object_class_install_property(gobject_class, PROP_REGION_MARGIN,
+      g_param_spec_double("region-margin", "Region margin",
+          "Growth of each rejected quad's bounding box on every side, as a fraction of its size",
+          0.0, 2.0, DEFAULT_REGION_MARGIN, rw));
+  g_object_class_install_property(gobject_class, PROP_MAX_REGIONS,
+      g_param_spec_int("max-regions", "Max regions",
+          "Most regions stretched per frame (they also cover at most a quarter of the frame)",
+          0, 256, DEFAULT_MAX_REGIONS, rw));
+  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
+      g_param_spec_boolean("post-messages", "Post messages",
+          "Post a 'uw-auto' element message per frame: frame, timestamp, choice, incumbent, "
+          "probe, retry-quads", DEFAULT_POST_MESSAGES, rw));
+  g_object_class_install_property(gobject_class, PROP_CHOICE,
+      g_param_spec_string("choice", "Choice", "The enhancement used on the last frame (read-only)",
+          DEFAULT_INITIAL, (GParamFlags) (G_PARAM_READABLE | G_PARAM_STATIC_STRINGS)));
+  gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Automatic enhancement choice",
+      "Filter/Effect/Video",
+      "Chooses the luma enhancement per frame and per region from what the detector downstream finds",
+      "uwar developers");
+}
+
+GST_ELEMENT_REGISTER_DEFINE(uwauto, "uwauto", GST_RANK_NONE, UW_TYPE_AUTO);

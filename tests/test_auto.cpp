@@ -1,0 +1,293 @@
+// uwauto: the online choice of the enhancement (uwar::enhance::AutoChooser) on simulated
+// detector rewards, the region stretch, and the element in front of real detectors.
+#include <cstdio>
+#include <map>
+#include <random>
+
+#include <gst/app/gstappsrc.h>
+#include <gst/gst.h>
+#include <gtest/gtest.h>
+#include <opencv2/aruco.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "testutil.h"
+#include "uwar/enhance/auto.hpp"
+
+using uwar::enhance::AutoChooser;
+namespace ue = uwar::enhance;
+
+namespace {
+
+// A simulated detector: each arm finds a mean number of markers that depends on the water
+// (phase), with the camera's effect shared by all arms (the number visible changes slowly)
+// and one marker of per-frame luck.
+struct Water {
+  std::array<double, ue::kAutoArmCount> mean;
+};
+
+double simulate(const Water &w, int arm, uint64_t frame, std::mt19937 &rng) {
+  const double visible = 0.8 + 0.2 * std::sin(frame / 40.0);  // the camera moves
+  std::bernoulli_distribution luck(0.5);
+  return std::max(0.0, std::round(w.mean[arm] * visible + (luck(rng) ? 0.5 : -0.5)));
+}
+
+// Runs the chooser over frames [from, to) with the feedback one frame late (as in a pipeline:
+// the detector's report of frame N arrives after frame N + 1 was chosen... or before; both).
+double run_phase(AutoChooser &c, const Water &w, uint64_t from, uint64_t to, std::mt19937 &rng,
+                 std::vector<int> &incumbents, int delay = 1) {
+  double total = 0;
+  std::vector<std::pair<uint64_t, double>> pending;
+  for (uint64_t f = from; f < to; f++) {
+    const int arm = c.choose(f);
+    const double r = simulate(w, arm, f, rng);
+    total += r;
+    pending.push_back({f, r});
+    while (!pending.empty() && pending.front().first + delay <= f) {
+      c.feedback(pending.front().first, pending.front().second);
+      pending.erase(pending.begin());
+    }
+    incumbents.push_back(c.incumbent());
+  }
+  for (auto &p : pending) c.feedback(p.first, p.second);
+  return total;
+}
+
+}  // namespace
+
+TEST(AutoChooser, KeepsTheIncumbentWhenNothingIsBetter) {
+  AutoChooser c;
+  std::mt19937 rng(1);
+  Water same;
+  same.mean.fill(6.0);
+  std::vector<int> inc;
+  run_phase(c, same, 0, 2000, rng, inc);
+  // Every arm equal: any switch is noise; there must be few, and none in the last half.
+  EXPECT_LE(c.switches(), 3u);
+  for (size_t i = 1000; i < inc.size(); i++) ASSERT_EQ(inc[i], inc[1000]) << "switched at frame " << i;
+}
+
+TEST(AutoChooser, FindsTheBestArmAndAdaptsWithin200FramesWhenTheWaterChanges) {
+  AutoChooser c;
+  std::mt19937 rng(7);
+  Water clear, murky;
+  clear.mean = {8, 7, 6, 7, 5, 7.5, 7};   // none is best
+  murky.mean = {4, 7, 6, 4, 3, 5, 5};     // CLAHE 2 is best
+  std::vector<int> inc;
+  const double got_clear = run_phase(c, clear, 0, 600, rng, inc);
+  EXPECT_EQ(c.incumbent(), ue::kAutoNone);
+  const double got_murky = run_phase(c, murky, 600, 1400, rng, inc);
+  int adapted = -1;
+  for (size_t i = 600; i < inc.size(); i++)
+    if (inc[i] == ue::kAutoClahe2) {
+      adapted = (int) (i - 600);
+      break;
+    }
+  ASSERT_GE(adapted, 0) << "never switched to clahe2 after the water changed";
+  EXPECT_LE(adapted, 200) << "took " << adapted << " frames";
+  for (size_t i = 600 + adapted; i < inc.size(); i++) ASSERT_EQ(inc[i], ue::kAutoClahe2) << "left clahe2 at " << i;
+  // Never much worse than the best fixed arm: the share of the best fixed arm's markers.
+  std::mt19937 rng2(7);
+  double best_clear = 0, best_murky = 0;
+  for (uint64_t f = 0; f < 600; f++) best_clear += simulate(clear, ue::kAutoNone, f, rng2);
+  for (uint64_t f = 600; f < 1400; f++) best_murky += simulate(murky, ue::kAutoClahe2, f, rng2);
+  std::printf("  clear: %.0f of the best fixed %.0f; murky: %.0f of %.0f (adapted in %d frames)\n", got_clear,
+              best_clear, got_murky, best_murky, adapted);
+  EXPECT_GE(got_clear, 0.95 * best_clear);
+  EXPECT_GE(got_murky, 0.90 * best_murky);  // includes the frames before it adapted
+}
+
+TEST(AutoChooser, LateOrMissingReportsAreMatchedByFrameNumber) {
+  AutoChooser c;
+  std::mt19937 rng(3);
+  Water w;
+  w.mean = {3, 8, 6, 3, 3, 3, 3};
+  std::vector<int> inc;
+  run_phase(c, w, 0, 400, rng, inc, /*delay=*/3);
+  EXPECT_EQ(c.incumbent(), ue::kAutoClahe2);
+  // Reports for frames never chosen, or far in the past, change nothing.
+  const double s = c.score(ue::kAutoNone);
+  c.feedback(100000, 50);
+  c.feedback(5, 50);
+  EXPECT_EQ(c.score(ue::kAutoNone), s);
+}
+
+TEST(AutoChooser, ProbeShareZeroNeverChanges) {
+  AutoChooser::Config cfg;
+  cfg.probe_share = 0;
+  cfg.warmup_share = 0;
+  cfg.initial = ue::kAutoDeblur1;
+  AutoChooser c(cfg);
+  for (uint64_t f = 0; f < 300; f++) {
+    ASSERT_EQ(c.choose(f), ue::kAutoDeblur1);
+    c.feedback(f, 1);
+  }
+}
+
+TEST(StretchRegions, StretchesOnlyAroundTheQuadsByTheirOwnHistogram) {
+  cv::Mat y(200, 300, CV_8UC1, cv::Scalar(128));
+  cv::rectangle(y, cv::Rect(50, 50, 40, 40), cv::Scalar(120), cv::FILLED);
+  cv::rectangle(y, cv::Rect(60, 60, 20, 20), cv::Scalar(125), cv::FILLED);
+  cv::Mat before = y.clone();
+  // A quad around the first square, in a frame of half the size.
+  const std::vector<float> quads = {25, 25, 45, 25, 45, 45, 25, 45};
+  const int n = ue::stretch_regions(y, quads, 150, 100, 0.0, 1.0, 99.0, 16, 0.25);
+  EXPECT_EQ(n, 1);
+  EXPECT_EQ(y.at<uint8_t>(55, 55), 0);      // the darkest of the region -> 0
+  EXPECT_EQ(y.at<uint8_t>(150, 250), 128);  // outside: untouched
+  EXPECT_GT(y.at<uint8_t>(70, 70), 100);    // 125 in 120..128 -> ~159
+  EXPECT_LT(y.at<uint8_t>(70, 70), 200);
+  // The budget bounds the area: with 1 % of the frame the region is skipped.
+  cv::Mat y2 = before.clone();
+  EXPECT_EQ(ue::stretch_regions(y2, quads, 150, 100, 0.0, 1.0, 99.0, 16, 0.01), 0);
+  EXPECT_EQ(cv::norm(y2, before, cv::NORM_INF), 0);
+  // Garbage quads (non-finite, outside) are skipped, not a crash.
+  const std::vector<float> bad = {NAN, 0, 1, 1, 2, 2, 3, 3, -500, -500, -400, -500, -400, -400, -500, -400};
+  EXPECT_EQ(ue::stretch_regions(y2, bad, 150, 100, 0.3, 1.0, 99.0, 16, 0.25), 0);
+}
+
+TEST(MarkerTrust, AnIdSeenInRecentFramesCountsMoreThanANewOne) {
+  ue::MarkerTrust t(12, 0.5);
+  const int a[] = {3, 7};
+  EXPECT_DOUBLE_EQ(t.score(0, a, 2), 1.0);   // both new
+  EXPECT_DOUBLE_EQ(t.score(1, a, 2), 2.0);   // both seen in frame 0
+  const int b[] = {3, 40};
+  EXPECT_DOUBLE_EQ(t.score(20, b, 2), 1.0);  // 3 last seen 19 frames ago, 40 new
+}
+
+namespace {
+
+// A 640x480 grey frame with a black and a white block (so a global stretch changes nothing)
+// and one DICT_6X6_50 marker (id 7) at the given ink/paper grey levels.
+cv::Mat marker_frame(int ink, int paper) {
+  cv::Mat f(480, 640, CV_8UC1, cv::Scalar(110));
+  cv::rectangle(f, cv::Rect(0, 0, 120, 480), cv::Scalar(0), cv::FILLED);
+  cv::rectangle(f, cv::Rect(520, 0, 120, 480), cv::Scalar(255), cv::FILLED);
+  cv::Mat bits;
+  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), 7, 160, bits, 1);
+  cv::Mat card(200, 200, CV_8UC1, cv::Scalar(paper));
+  cv::Mat m;
+  bits.convertTo(m, CV_8UC1, (paper - ink) / 255.0, ink);
+  m.copyTo(card(cv::Rect(20, 20, 160, 160)));
+  card.copyTo(f(cv::Rect(220, 140, 200, 200)));
+  cv::Mat bgr;
+  cv::cvtColor(f, bgr, cv::COLOR_GRAY2BGR);
+  return bgr;
+}
+
+int markers_with_id(GstBuffer *b, int id) {
+  int n = 0;
+  for (const auto &m : uwtest::markers_of(b))
+    if (m.id == id) n++;
+  return n;
+}
+
+const char *kDetector = "arucodetect dictionary=DICT_6X6_50";
+
+}  // namespace
+
+// The premise, checked: with each other enhancement alone the detector misses the marker.
+TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
+  const cv::Mat frame = marker_frame(104, 110);
+  for (const char *arm : {"none", "deblur1", "deblur4", "stretch", "mbstretch", "clahe2"}) {
+    uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8",
+        std::string("uwauto arms=") + arm + " initial=" + arm + " retry-regions=false ! " + kDetector, 2);
+    ASSERT_EQ(r.error, "") << arm;
+    const int found = markers_with_id(r.buffers.back(), 7);
+    std::printf("  %-10s alone: %d\n", arm, found);
+    if (std::string(arm) == "clahe2") EXPECT_EQ(found, 1) << "CLAHE must reveal the marker";
+    else EXPECT_EQ(found, 0) << arm << " reveals the marker too: the frame does not test the choice";
+  }
+  uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8",
+      std::string("uwauto name=a post-messages=true ! ") + kDetector, 60);
+  ASSERT_EQ(r.error, "");
+  ASSERT_EQ(r.buffers.size(), 60u);
+  int first = -1, found_last20 = 0;
+  for (size_t i = 0; i < r.buffers.size(); i++) {
+    const int n = markers_with_id(r.buffers[i], 7);
+    if (n && first < 0) first = (int) i;
+    if (i >= 40) found_last20 += n;
+  }
+  EXPECT_GE(first, 0);
+  EXPECT_EQ(found_last20, 20) << "uwauto must settle on CLAHE";
+  // The choice is reported per frame.
+  int msgs = 0;
+  std::string last_choice;
+  for (GstStructure *s : r.messages)
+    if (gst_structure_has_name(s, "uw-auto")) {
+      msgs++;
+      last_choice = gst_structure_get_string(s, "incumbent");
+    }
+  EXPECT_EQ(msgs, 60);
+  EXPECT_TRUE(last_choice == "clahe2" || last_choice == "clahe4") << last_choice;
+}
+
+// A synthetic clip: clear water (every enhancement finds the marker) for 60 frames, then
+// murky (only CLAHE does) for 150: the choice moves to CLAHE within 60 frames.
+TEST(UwAuto, TheChoiceAdaptsWithin60FramesWhenTheWaterChanges) {
+  std::vector<cv::Mat> frames;
+  const cv::Mat clear = marker_frame(20, 230), murky = marker_frame(104, 110);
+  for (int i = 0; i < 60; i++) frames.push_back(clear);
+  for (int i = 0; i < 150; i++) frames.push_back(murky);
+  uwtest::RunResult r = uwtest::run_launch(
+      std::string("appsrc name=src ! videoconvert ! video/x-raw,format=GRAY8 ! uwauto post-messages=true ! ") +
+          kDetector + " ! appsink name=sink",
+      frames, "video/x-raw,format=BGR,width=640,height=480,framerate=30/1");
+  ASSERT_EQ(r.error, "");
+  ASSERT_EQ(r.buffers.size(), frames.size());
+  int clear_found = 0;
+  for (int i = 0; i < 60; i++) clear_found += markers_with_id(r.buffers[i], 7);
+  EXPECT_GE(clear_found, 58);  // a probe may miss, at most a few
+  std::vector<std::string> incumbent(frames.size());
+  for (GstStructure *s : r.messages)
+    if (gst_structure_has_name(s, "uw-auto")) {
+      guint64 f = 0;
+      gst_structure_get_uint64(s, "frame", &f);
+      if (f < incumbent.size()) incumbent[f] = gst_structure_get_string(s, "incumbent");
+    }
+  int adapted = -1;
+  for (size_t i = 60; i < frames.size(); i++)
+    if (incumbent[i].rfind("clahe", 0) == 0) {
+      adapted = (int) i - 60;
+      break;
+    }
+  std::printf("  adapted %d frames after the change\n", adapted);
+  ASSERT_GE(adapted, 0);
+  EXPECT_LE(adapted, 60);
+  int murky_found = 0;
+  for (size_t i = 60 + adapted + 1; i < frames.size(); i++) murky_found += markers_with_id(r.buffers[i], 7);
+  EXPECT_GE(murky_found, (int) (frames.size() - 60 - adapted - 1) * 9 / 10);
+}
+
+// uwauto holds no frame: a live pipeline reports the same latency with and without it.
+TEST(UwAuto, LatencyQueryUnchanged) {
+  auto latency_of = [](const std::string &middle) {
+    GError *err = nullptr;
+    GstElement *p = gst_parse_launch(("videotestsrc is-live=true ! video/x-raw,format=GRAY8,width=320,height=240,"
+                                      "framerate=30/1 ! " + middle + "fakesink sync=true").c_str(), &err);
+    EXPECT_TRUE(p && !err);
+    gst_element_set_state(p, GST_STATE_PLAYING);
+    gst_element_get_state(p, nullptr, nullptr, 5 * GST_SECOND);
+    GstQuery *q = gst_query_new_latency();
+    gboolean live = FALSE;
+    GstClockTime lo = 0, hi = 0;
+    EXPECT_TRUE(gst_element_query(p, q));
+    gst_query_parse_latency(q, &live, &lo, &hi);
+    gst_query_unref(q);
+    gst_element_set_state(p, GST_STATE_NULL);
+    gst_object_unref(p);
+    return std::make_tuple(live, lo, hi);
+  };
+  const auto without = latency_of(std::string(kDetector) + " ! ");
+  const auto with = latency_of(std::string("uwauto ! ") + kDetector + " ! ");
+  EXPECT_TRUE(std::get<0>(with));
+  EXPECT_EQ(std::get<1>(with), std::get<1>(without));
+  EXPECT_EQ(std::get<2>(with), std::get<2>(without));
+}
+
+TEST(UwAuto, BadArmsFailAtStartWithAClearError) {
+  const cv::Mat frame = marker_frame(20, 230);
+  uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,sharpen ! fakesink", 1);
+  EXPECT_NE(r.error.find("sharpen"), std::string::npos) << r.error;
+  uwtest::RunResult r2 = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,clahe2 initial=deblur1 ! fakesink", 1);
+  EXPECT_NE(r2.error.find("initial"), std::string::npos) << r2.error;
+}
