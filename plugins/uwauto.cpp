@@ -18,7 +18,7 @@ GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 
 #define DEFAULT_ARMS "none,clahe2,clahe4,deblur1,deblur4,stretch,mbstretch"
 #define DEFAULT_INITIAL "none"
-#define DEFAULT_PROBE_SHARE 0.06
+#define DEFAULT_PROBE_SHARE 0.05
 #define DEFAULT_RETRY_REGIONS TRUE
 #define DEFAULT_REGION_MARGIN 0.3
 #define DEFAULT_MAX_REGIONS 16

@@ -156,19 +156,24 @@ TEST(MarkerTrust, AnIdSeenInRecentFramesCountsMoreThanANewOne) {
 
 namespace {
 
-// A 640x480 grey frame with a black and a white block (so a global stretch changes nothing)
-// and one DICT_6X6_50 marker (id 7) at the given ink/paper grey levels.
-cv::Mat marker_frame(int ink, int paper) {
+// A 640x480 grey frame with a black and a white band (so a global stretch changes nothing)
+// and one DICT_6X6_50 marker (id 7, 160 px) on a 300 px card: ink and paper grey levels, then
+// a Gaussian blur and sensor noise on the card (fixed seed).
+cv::Mat marker_frame(int ink, int paper, double noise, double blur) {
   cv::Mat f(480, 640, CV_8UC1, cv::Scalar(110));
-  cv::rectangle(f, cv::Rect(0, 0, 120, 480), cv::Scalar(0), cv::FILLED);
-  cv::rectangle(f, cv::Rect(520, 0, 120, 480), cv::Scalar(255), cv::FILLED);
+  f(cv::Rect(0, 0, 100, 480)).setTo(0);
+  f(cv::Rect(540, 0, 100, 480)).setTo(255);
   cv::Mat bits;
   cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), 7, 160, bits, 1);
-  cv::Mat card(200, 200, CV_8UC1, cv::Scalar(paper));
-  cv::Mat m;
-  bits.convertTo(m, CV_8UC1, (paper - ink) / 255.0, ink);
-  m.copyTo(card(cv::Rect(20, 20, 160, 160)));
-  card.copyTo(f(cv::Rect(220, 140, 200, 200)));
+  cv::Mat card(300, 300, CV_32FC1, cv::Scalar(paper)), m;
+  bits.convertTo(m, CV_32FC1, (paper - ink) / 255.0, ink);
+  m.copyTo(card(cv::Rect(70, 70, 160, 160)));
+  if (blur > 0) cv::GaussianBlur(card, card, cv::Size(), blur);
+  cv::Mat n(card.size(), CV_32FC1);
+  cv::RNG rng(1);
+  rng.fill(n, cv::RNG::NORMAL, 0.0, noise);
+  card += n;
+  card.convertTo(f(cv::Rect(170, 90, 300, 300)), CV_8UC1);
   cv::Mat bgr;
   cv::cvtColor(f, bgr, cv::COLOR_GRAY2BGR);
   return bgr;
@@ -187,14 +192,14 @@ const char *kDetector = "arucodetect dictionary=DICT_6X6_50";
 
 // The premise, checked: with each other enhancement alone the detector misses the marker.
 TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
-  const cv::Mat frame = marker_frame(104, 110);
-  for (const char *arm : {"none", "deblur1", "deblur4", "stretch", "mbstretch", "clahe2"}) {
+  const cv::Mat frame = marker_frame(96, 112, 2, 2);
+  for (const char *arm : {"none", "deblur1", "deblur4", "stretch", "mbstretch", "clahe2", "clahe4"}) {
     uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8",
         std::string("uwauto arms=") + arm + " initial=" + arm + " retry-regions=false ! " + kDetector, 2);
     ASSERT_EQ(r.error, "") << arm;
     const int found = markers_with_id(r.buffers.back(), 7);
     std::printf("  %-10s alone: %d\n", arm, found);
-    if (std::string(arm) == "clahe2") EXPECT_EQ(found, 1) << "CLAHE must reveal the marker";
+    if (std::string(arm).rfind("clahe", 0) == 0) EXPECT_EQ(found, 1) << "CLAHE must reveal the marker";
     else EXPECT_EQ(found, 0) << arm << " reveals the marker too: the frame does not test the choice";
   }
   uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8",
@@ -225,7 +230,7 @@ TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
 // murky (only CLAHE does) for 150: the choice moves to CLAHE within 60 frames.
 TEST(UwAuto, TheChoiceAdaptsWithin60FramesWhenTheWaterChanges) {
   std::vector<cv::Mat> frames;
-  const cv::Mat clear = marker_frame(20, 230), murky = marker_frame(104, 110);
+  const cv::Mat clear = marker_frame(20, 230, 2, 0), murky = marker_frame(96, 112, 2, 2);
   for (int i = 0; i < 60; i++) frames.push_back(clear);
   for (int i = 0; i < 150; i++) frames.push_back(murky);
   uwtest::RunResult r = uwtest::run_launch(
@@ -285,9 +290,9 @@ TEST(UwAuto, LatencyQueryUnchanged) {
 }
 
 TEST(UwAuto, BadArmsFailAtStartWithAClearError) {
-  const cv::Mat frame = marker_frame(20, 230);
-  uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,sharpen ! fakesink", 1);
+  const cv::Mat frame = marker_frame(20, 230, 2, 0);
+  uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,sharpen", 1);
   EXPECT_NE(r.error.find("sharpen"), std::string::npos) << r.error;
-  uwtest::RunResult r2 = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,clahe2 initial=deblur1 ! fakesink", 1);
+  uwtest::RunResult r2 = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,clahe2 initial=deblur1", 1);
   EXPECT_NE(r2.error.find("initial"), std::string::npos) << r2.error;
 }

@@ -168,6 +168,7 @@ void AutoChooser::reset() {
   for (Slot &s : ring_) s = Slot();
   num_.fill(0);
   den_.fill(0);
+  sq_.fill(0);
   last_probe_.fill(0);
   incumbent_ = (cfg_.arms >> cfg_.initial) & 1u ? cfg_.initial : kAutoNone;
   if (!((cfg_.arms >> incumbent_) & 1u))
@@ -277,31 +278,45 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
   const double ref = hb && ha ? 0.5 * (before + after) : (hb ? before : after);
   const double adv = p.reward - ref;
   num_[p.arm] = cfg_.decay * num_[p.arm] + adv;
+  sq_[p.arm] = cfg_.decay * sq_[p.arm] + adv * adv;
   den_[p.arm] = cfg_.decay * den_[p.arm] + 1.0;
   maybe_switch();
   return true;
 }
 
+double AutoChooser::stderr_of(int a) const {
+  if (den_[a] <= 0) return 1e9;
+  const double m = num_[a] / den_[a];
+  // Rewards are marker counts: at least a quarter marker squared of spread per probe.
+  const double var = std::max(sq_[a] / den_[a] - m * m, 0.25);
+  return std::sqrt(var / den_[a]);
+}
+
 void AutoChooser::maybe_switch() {
   int best = -1;
-  double best_mean = std::max(cfg_.margin, cfg_.margin_rel * base_mean_);
+  double best_mean = 0;
+  const double margin = std::max(cfg_.margin, cfg_.margin_rel * base_mean_);
   for (int a = 0; a < kAutoArmCount; a++) {
     if (a == incumbent_ || den_[a] < cfg_.min_weight) continue;
     const double m = num_[a] / den_[a];
-    if (m > best_mean) {
+    // A sustained gain: above the margin, and by more than the noise of the paired differences.
+    if (m > margin && m - cfg_.confidence * stderr_of(a) > 0 && m > best_mean) {
       best_mean = m;
       best = a;
     }
   }
   if (best < 0) return;
-  const double s = best_mean, w = den_[best];
+  const double s = best_mean, w = den_[best], sq = sq_[best];
   for (int a = 0; a < kAutoArmCount; a++) {
     if (a == best || a == incumbent_ || den_[a] <= 0) continue;
-    num_[a] = (num_[a] / den_[a] - s) * den_[a];
+    // Re-based on the new incumbent: x -> x - s.
+    sq_[a] = sq_[a] - 2 * s * num_[a] + s * s * den_[a];
+    num_[a] = num_[a] - s * den_[a];
   }
   num_[incumbent_] = -s * w;
+  sq_[incumbent_] = sq;
   den_[incumbent_] = w;
-  num_[best] = den_[best] = 0;
+  num_[best] = den_[best] = sq_[best] = 0;
   incumbent_ = best;
   base_mean_ += s;
   switches_++;

@@ -94,14 +94,15 @@ class AutoChooser {
   struct Config {
     unsigned arms = kAutoAllArms;  // bits of the arms allowed
     int initial = kAutoNone;       // incumbent at the start (must be allowed)
-    double probe_share = 0.06;     // share of frames that probe another arm
+    double probe_share = 0.05;     // share of frames that probe another arm
     double warmup_share = 0.3;     // the share during the first warmup frames
     int warmup = 90;
     double decay = 0.75;           // weight of an arm's older differences per new probe
     double margin = 0.3;           // switch when an arm's mean difference exceeds
                                    // max(margin, margin_rel x the incumbent's mean reward)
     double margin_rel = 0.03;
-    double min_weight = 1.7;       // discounted probe count an arm needs before it can win
+    double min_weight = 2.2;       // discounted probe count an arm needs before it can win
+    double confidence = 2.0;       // and its mean must exceed this many standard errors
     int neighbour_span = 4;        // frames searched on each side for the incumbent's reward
   };
 
@@ -137,10 +138,11 @@ class AutoChooser {
   bool evaluate_probe(Slot &p, bool final);
   int next_probe_arm(uint64_t frame) const;
   void maybe_switch();
+  double stderr_of(int arm) const;
 
   Config cfg_;
   std::array<Slot, kRing> ring_;
-  std::array<double, kAutoArmCount> num_{}, den_{};
+  std::array<double, kAutoArmCount> num_{}, den_{}, sq_{};
   std::array<uint64_t, kAutoArmCount> last_probe_{};
   int incumbent_ = kAutoNone;
   double credit_ = 0, base_mean_ = 0;
