@@ -28,6 +28,7 @@
 
 #include "pin_cpu.hpp"
 #include "thread_time.hpp"
+#include "uwar/enhance/auto.hpp"
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/fusion.hpp"
@@ -200,6 +201,7 @@ int main(int argc, char **argv) {
 
   cv::Mat scratch, y_scratch, rgb_scratch, lut, mask, out;
   uwar::enhance::Clahe clahe;
+  uwar::enhance::AutoEnhancer autoenh;
   uwar::enhance::BilateralFilter bilateral;
   uwar::enhance::GaussianBlur blur;
   uwar::enhance::RgbHistograms hist;
@@ -273,6 +275,11 @@ int main(int argc, char **argv) {
          bcp.apply(img, out);
          out.copyTo(img);
        }},
+      // uwauto held on each of its costliest arms (no detector downstream: no probe is ever
+      // scored, so a free choice would mostly pass through; these are its per-frame worst cases).
+      {"uwauto arms=clahe4 initial=clahe4", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoClahe4, {}, 0, 0); }, nullptr},
+      {"uwauto arms=deblur4 initial=deblur4", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoDeblur4, {}, 0, 0); }, nullptr},
+      {"uwauto arms=mbstretch initial=mbstretch", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoMarkerStretch, {}, 0, 0); }, nullptr},
   };
 
   std::printf("1920x1080, one thread (cv::setNumThreads(1)), thread CPU time, median of %d runs per round, "
@@ -280,7 +287,9 @@ int main(int argc, char **argv) {
   std::printf("| element | format | lib | element (chain) | overhead (median of rounds) | min–max | "
               "element (UwTimingMeta, wall) |\n|---|---|---|---|---|---|---|\n");
   for (const Row &r : rows) {
-    if (!only.empty() && !only.count(r.element)) continue;
+    if (!only.empty() && !only.count(r.element) &&
+        !only.count(std::string(r.element).substr(0, std::string(r.element).find(' '))))
+      continue;
     for (const std::string &format : r.formats) {
       const cv::Mat frame = frame_bytes(rgb, format);
       const int n = std::string(r.element) == "uwfusion" || std::string(r.element) == "uwbilateral"
