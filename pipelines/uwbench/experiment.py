@@ -9,7 +9,7 @@ from urllib.parse import parse_qsl
 
 from synth import ENVS as SYNTH_ENVS  # pipelines/synth.py
 
-TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth")
+TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth", "auto")
 
 
 class ExperimentError(Exception):

@@ -168,7 +168,36 @@ def build(exp, results):
                                     "size: side of the square with the marker's image area."))
                 figures.append((f"recall_size_{g.name}", f"Recall against marker size in pixels ({g.name})",
                                 plot_xy(lines, "marker size (px, bin start)", "recall")))
+        if "auto" in g.tables:
+            tables.extend(auto_tables(exp, g, run))
     return tables, figures
+
+
+def auto_tables(exp, g, run):
+    """uwauto against every fixed enhancer of the grid and the best of them, per input and
+    detector: true markers found, and uwauto's precision (docs/uwauto.md)."""
+    autos = [e for e in g.enhancers if exp.enhancers[e].split()[0] == "auto"]
+    fixed = [e for e in g.enhancers if e not in autos]
+    if not autos or not fixed:
+        return []
+    rows = []
+    for i in g.inputs:
+        for d in g.detectors:
+            t = {e: truth_totals(run(i, e, d)) if run(i, e, d) else None for e in g.enhancers}
+            if any(t[e] is None for e in g.enhancers):
+                continue
+            best = max(fixed, key=lambda e: t[e]["tp"])
+            for a in autos:
+                rows.append([i, d] + [t[e]["tp"] for e in fixed] + [best, t[best]["tp"], t[a]["tp"],
+                             t[a]["tp"] / t[best]["tp"] if t[best]["tp"] else 0.0, t[a]["recall"],
+                             t[a]["precision"], t[best]["precision"]])
+    if not rows:
+        return []
+    return [Table(f"auto_{g.name}", f"uwauto against the fixed enhancers ({g.name}): true markers found",
+                  ["input", "detector"] + fixed + ["best fixed", "best tp", "auto tp", "auto / best",
+                                                   "auto recall", "auto precision", "best precision"], rows,
+                  "best fixed: the fixed enhancer of the grid that found the most true markers for that input "
+                  "and detector.")]
 
 
 def _figure():
