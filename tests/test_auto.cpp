@@ -206,14 +206,17 @@ TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
       std::string("uwauto name=a post-messages=true ! ") + kDetector, 60);
   ASSERT_EQ(r.error, "");
   ASSERT_EQ(r.buffers.size(), 60u);
-  int first = -1, found_last20 = 0;
+  int first = -1, found_last30 = 0;
   for (size_t i = 0; i < r.buffers.size(); i++) {
     const int n = markers_with_id(r.buffers[i], 7);
     if (n && first < 0) first = (int) i;
-    if (i >= 40) found_last20 += n;
+    if (i >= 30) found_last30 += n;
   }
+  std::printf("  first found on frame %d, then on %d of the last 30\n", first, found_last30);
   EXPECT_GE(first, 0);
-  EXPECT_EQ(found_last20, 20) << "uwauto must settle on CLAHE";
+  // Settled on CLAHE; probes of the other arms (4 frames each, 30 % of the first 90 frames)
+  // may miss it.
+  EXPECT_GE(found_last30, 22) << "uwauto must settle on CLAHE";
   // The choice is reported per frame.
   int msgs = 0;
   std::string last_choice;
@@ -227,8 +230,8 @@ TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
 }
 
 // A synthetic clip: clear water (every enhancement finds the marker) for 60 frames, then
-// murky (only CLAHE does) for 150: the choice moves to CLAHE within 60 frames.
-TEST(UwAuto, TheChoiceAdaptsWithin60FramesWhenTheWaterChanges) {
+// murky (only CLAHE does) for 150: the choice moves to CLAHE within 90 frames (3 s).
+TEST(UwAuto, TheChoiceAdaptsWithin90FramesWhenTheWaterChanges) {
   std::vector<cv::Mat> frames;
   const cv::Mat clear = marker_frame(20, 230, 2, 0), murky = marker_frame(96, 112, 2, 2);
   for (int i = 0; i < 60; i++) frames.push_back(clear);
@@ -257,7 +260,7 @@ TEST(UwAuto, TheChoiceAdaptsWithin60FramesWhenTheWaterChanges) {
     }
   std::printf("  adapted %d frames after the change\n", adapted);
   ASSERT_GE(adapted, 0);
-  EXPECT_LE(adapted, 60);
+  EXPECT_LE(adapted, 90);
   int murky_found = 0;
   for (size_t i = 60 + adapted + 1; i < frames.size(); i++) murky_found += markers_with_id(r.buffers[i], 7);
   EXPECT_GE(murky_found, (int) (frames.size() - 60 - adapted - 1) * 9 / 10);

@@ -178,30 +178,35 @@ void AutoChooser::reset() {
         break;
       }
   credit_ = 0;
-  base_mean_ = 0;
+  block_arm_ = -1;
+  block_left_ = settle_left_ = 0;
+  base_mean_ = fast_mean_ = long_mean_ = 0;
   last_probe_frame_ = 0;
   switches_ = 0;
   any_probe_ = false;
 }
 
-int AutoChooser::next_probe_arm(uint64_t frame) const {
+int AutoChooser::next_probe_arm(uint64_t frame, double *priority) const {
   int best = -1;
   double best_p = -1e300;
   const double scale = std::max(1.0, base_mean_);
   for (int a = 0; a < kAutoArmCount; a++) {
     if (a == incumbent_ || !((cfg_.arms >> a) & 1u)) continue;
     double p;
-    if (den_[a] < 0.5) {
-      p = 1e9 - a;  // never probed (or long forgotten): first, in arm order
+    if (den_[a] < 0.3) {
+      // Never probed: optimistic, half the incumbent's reward to gain (an arm that has shown a
+      // larger gain is confirmed first); in arm order.
+      p = 0.5 * scale - 1e-3 * a;
     } else {
       const double age = (double) (frame - last_probe_[a]);
-      p = num_[a] / den_[a] + scale * (0.15 / std::sqrt(den_[a]) + age / 400.0);
+      p = num_[a] / den_[a] + scale * (0.15 / std::sqrt(den_[a]) + age / cfg_.forget_frames);
     }
     if (p > best_p) {
       best_p = p;
       best = a;
     }
   }
+  if (priority) *priority = best_p;
   return best;
 }
 
@@ -211,19 +216,43 @@ int AutoChooser::choose(uint64_t frame) {
   s.frame = frame;
   s.base = incumbent_;
   s.arm = incumbent_;
-  credit_ += (int64_t) frame < cfg_.warmup ? cfg_.warmup_share : cfg_.probe_share;
-  // A probe needs incumbent frames on both sides: never two probes in a row.
-  if (credit_ >= 1.0 && (!any_probe_ || frame >= last_probe_frame_ + 2)) {
-    const int a = next_probe_arm(frame);
-    if (a >= 0) {
-      credit_ -= 1.0;
-      s.arm = a;
-      s.probe = true;
-      last_probe_[a] = frame;
-      last_probe_frame_ = frame;
-      any_probe_ = true;
-    } else {
-      credit_ = 0;
+  if (block_left_ > 0) {  // inside a probe block
+    s.arm = block_arm_;
+    s.probe = true;
+    last_probe_[block_arm_] = frame;
+    last_probe_frame_ = frame;
+    if (--block_left_ == 0) settle_left_ = cfg_.settle;
+  } else if (settle_left_ > 0) {  // the detector settles back on the incumbent
+    s.skip = true;
+    settle_left_--;
+  } else {
+    // The incumbent's reward fell well below its usual (the water or the scene changed): probe
+    // as in the warm-up until it recovers or another arm wins.
+    const bool alarm = long_mean_ > 0.5 && fast_mean_ < 0.7 * long_mean_ - 0.25;
+    credit_ += (int64_t) frame < cfg_.warmup || alarm ? cfg_.warmup_share : cfg_.probe_share;
+    const int len = std::max(1, cfg_.probe_frames);
+    if (credit_ >= len && (!any_probe_ || frame >= last_probe_frame_ + 2)) {
+      double priority = 0;
+      const int a = next_probe_arm(frame, &priority);
+      // Every arm is known to lose, even optimistically: no probe until the bonus for the
+      // frames since its last one lifts an arm above the incumbent (a probe of a hopeless arm
+      // costs markers; the water may have changed after forget_frames x its loss / reward).
+      if (a >= 0 && priority < 0 && !alarm) {
+        credit_ = len;
+      } else if (a >= 0) {
+        credit_ -= len;
+        s.arm = a;
+        s.probe = true;
+        s.skip = cfg_.settle > 0;  // the detector's frame-to-frame state still fits the incumbent
+        last_probe_[a] = frame;
+        last_probe_frame_ = frame;
+        any_probe_ = true;
+        block_arm_ = a;
+        block_left_ = len - 1;
+        if (block_left_ == 0) settle_left_ = cfg_.settle;
+      } else {
+        credit_ = 0;
+      }
     }
   }
   // Probes whose neighbours will never report (dropped frames) are settled with what there is.
@@ -236,13 +265,21 @@ void AutoChooser::feedback(uint64_t frame, double reward) {
   if (s.frame != frame || s.has_reward) return;
   s.reward = reward;
   s.has_reward = true;
-  if (!s.probe && s.arm == incumbent_) base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;
+  if (!s.probe && !s.skip && s.arm == incumbent_) {
+    base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;
+    fast_mean_ = 0.6 * fast_mean_ + 0.4 * reward;
+    long_mean_ = long_mean_ == 0 ? reward : 0.99 * long_mean_ + 0.01 * reward;
+  }
   evaluate(frame);
 }
 
 void AutoChooser::evaluate(uint64_t latest) {
   for (Slot &p : ring_) {
     if (p.frame == ~uint64_t(0) || !p.probe || p.evaluated) continue;
+    if (p.skip) {
+      p.evaluated = true;
+      continue;
+    }
     const bool final = latest >= p.frame + (uint64_t) cfg_.neighbour_span;
     if (!p.has_reward) {
       if (latest >= p.frame + kRing / 2) p.evaluated = true;  // never reported
@@ -259,7 +296,7 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
       const uint64_t f = dir < 0 ? p.frame - d : p.frame + d;
       const Slot &n = ring_[f % kRing];
       if (n.frame != f) continue;
-      if (n.probe || n.arm != p.base) continue;
+      if (n.probe || n.skip || n.arm != p.base) continue;
       if (!n.has_reward) {
         if (dir > 0) return false;  // not reported yet
         continue;
@@ -277,9 +314,18 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
   if (p.base != incumbent_) return false;  // compared with an arm that is no longer the reference
   const double ref = hb && ha ? 0.5 * (before + after) : (hb ? before : after);
   const double adv = p.reward - ref;
-  num_[p.arm] = cfg_.decay * num_[p.arm] + adv;
-  sq_[p.arm] = cfg_.decay * sq_[p.arm] + adv * adv;
-  den_[p.arm] = cfg_.decay * den_[p.arm] + 1.0;
+  // The compared frames of one block count as one probe together (they share the scene).
+  const int compared = std::max(1, cfg_.probe_frames - (cfg_.settle > 0 ? 1 : 0));
+  const double w = 1.0 / compared, d = std::pow(cfg_.decay, w);
+  if (den_[p.arm] >= 1.0) {
+    // The water changed (this difference is far outside the arm's spread so far): forget.
+    const double m = num_[p.arm] / den_[p.arm];
+    const double sd = std::sqrt(std::max(sq_[p.arm] / den_[p.arm] - m * m, 0.25));
+    if (std::abs(adv - m) > 3.0 * sd + 0.5) num_[p.arm] = den_[p.arm] = sq_[p.arm] = 0;
+  }
+  num_[p.arm] = d * num_[p.arm] + w * adv;
+  sq_[p.arm] = d * sq_[p.arm] + w * adv * adv;
+  den_[p.arm] = d * den_[p.arm] + w;
   maybe_switch();
   return true;
 }
@@ -319,6 +365,7 @@ void AutoChooser::maybe_switch() {
   num_[best] = den_[best] = sq_[best] = 0;
   incumbent_ = best;
   base_mean_ += s;
+  fast_mean_ = long_mean_ = base_mean_;
   switches_++;
 }
 

@@ -95,15 +95,21 @@ class AutoChooser {
     unsigned arms = kAutoAllArms;  // bits of the arms allowed
     int initial = kAutoNone;       // incumbent at the start (must be allowed)
     double probe_share = 0.05;     // share of frames that probe another arm
-    double warmup_share = 0.3;     // the share during the first warmup frames
+    double warmup_share = 0.4;     // the share during the first warmup frames
     int warmup = 90;
     double decay = 0.75;           // weight of an arm's older differences per new probe
     double margin = 0.3;           // switch when an arm's mean difference exceeds
                                    // max(margin, margin_rel x the incumbent's mean reward)
     double margin_rel = 0.03;
-    double min_weight = 2.2;       // discounted probe count an arm needs before it can win
+    double min_weight = 1.5;       // discounted probe count an arm needs before it can win
     double confidence = 2.0;       // and its mean must exceed this many standard errors
-    int neighbour_span = 4;        // frames searched on each side for the incumbent's reward
+    int probe_frames = 3;          // a probe is this many consecutive frames of one arm
+    int settle = 1;                // frames not compared at each switch (the probe's first one,
+                                   // the first one back): detectors that carry state from frame
+                                   // to frame (uwaruco's thresholds) need one to follow
+    int neighbour_span = 8;        // frames searched on each side for the incumbent's reward
+    double forget_frames = 1000;   // an arm that lost by the incumbent's mean reward is tried
+                                   // again after about this many frames (less when it lost less)
   };
 
   AutoChooser() { reset(); }
@@ -129,14 +135,14 @@ class AutoChooser {
   struct Slot {
     uint64_t frame = ~uint64_t(0);
     int arm = -1, base = -1;  // arm used; incumbent at that time
-    bool probe = false, has_reward = false, evaluated = false;
+    bool probe = false, skip = false, has_reward = false, evaluated = false;
     double reward = 0;
   };
   static constexpr int kRing = 128;
   Slot &slot(uint64_t f) { return ring_[f % kRing]; }
   void evaluate(uint64_t latest);
   bool evaluate_probe(Slot &p, bool final);
-  int next_probe_arm(uint64_t frame) const;
+  int next_probe_arm(uint64_t frame, double *priority) const;
   void maybe_switch();
   double stderr_of(int arm) const;
 
@@ -145,7 +151,8 @@ class AutoChooser {
   std::array<double, kAutoArmCount> num_{}, den_{}, sq_{};
   std::array<uint64_t, kAutoArmCount> last_probe_{};
   int incumbent_ = kAutoNone;
-  double credit_ = 0, base_mean_ = 0;
+  double credit_ = 0, base_mean_ = 0, fast_mean_ = 0, long_mean_ = 0;
+  int block_arm_ = -1, block_left_ = 0, settle_left_ = 0;
   uint64_t last_probe_frame_ = 0, switches_ = 0;
   bool any_probe_ = false;
 };
