@@ -43,6 +43,7 @@ uwar_tests = [
   ['track', files('test_track.cpp')],
   ['id_set', files('test_id_set.cpp')],
   ['chain', files('test_chain.cpp')],
+  ['auto', files('test_auto.cpp')],
 ]
 
 foreach t : uwar_tests

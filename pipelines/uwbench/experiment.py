@@ -12,7 +12,7 @@ from urllib.parse import parse_qsl
 from uwbench.scenes import ENVS as SYNTH_ENVS
 from uwbench.spec import Experiment, Grid, Input, RunSpec, SynthSource  # noqa: F401 (re-exported)
 
-TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth")
+TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth", "auto")
 NAME = re.compile(r"[A-Za-z0-9_-]+")
 # Query keys of a synthetic input that are the scorer's, not uwscenesrc properties.
 SCORER_KEYS = ("seconds", "fps")
