@@ -4,8 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
+#include <mutex>
 #include <sstream>
 
 #include <apriltag/apriltag.h>
@@ -252,6 +255,8 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.width = 1920; p.height = 1080; p.fps = 30000.0 / 1001.0; p.path_seconds = 31.0;
     p.hfov_deg = 94.0; p.k1 = -0.12; p.k2 = 0.02;
     p.target = "sheet"; p.path = Path::Approach; p.particles = 1.0; p.caustics = 0.3;
+    p.floor_depth = 1.5; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.35;
+    p.motion_blur = 0.5; p.grain = 0.6;
   } else if (env == "env2") {  // high turbidity, 5-6 m, iPad Pro 9.7, 1080p 30 fps, 85 s (Baiae)
     // Turbidity 0.8 of type 5C (beam attenuation ~0.8/m in green): like the chapter's site,
     // plain ARUco finds the board only in the last metres and enhancers matter.
@@ -259,16 +264,22 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "baiae"; p.path = Path::Approach; p.particles = 2.0; p.caustics = 0.2;
+    p.floor_depth = 0.0; p.hand = false; p.fish = 1.5; p.torch = 0.0; p.vignetting = 0.2;
+    p.motion_blur = 0.5; p.grain = 0.7;
   } else if (env == "env3") {  // moderate turbidity, 20-22 m, GARMIN VIRB XE, 1920x1440 24 fps, 160 s
     p.water_type = "1C"; p.turbidity = 1.0; p.depth = 21.0;
     p.width = 1920; p.height = 1440; p.fps = 24.0; p.path_seconds = 160.0;
     p.hfov_deg = 100.0; p.k1 = -0.15; p.k2 = 0.03;
     p.target = "single"; p.path = Path::Orbit; p.particles = 1.0; p.caustics = 0.0;
+    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.vignetting = 0.8;
+    p.motion_blur = 0.5; p.grain = 0.5;
   } else if (env == "env4") {  // low turbidity, 7-9 m, NVIDIA SHIELD tablet, 1080p/720p 30 fps, 81 s
     p.water_type = "II"; p.turbidity = 0.7; p.depth = 8.0;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 81.0;
     p.hfov_deg = 60.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "sheet"; p.path = Path::Handheld; p.particles = 0.6; p.caustics = 0.5;
+    p.floor_depth = 1.2; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.2;
+    p.motion_blur = 0.5; p.grain = 0.6;
   } else {
     throw Error("unknown environment '" + env + "' (choose env1, env2, env3, env4 or custom)");
   }
@@ -291,13 +302,166 @@ std::string truth_json(const FrameTruth &t, int64_t pts_ns) {
     o << (i ? "," : "") << "{\"id\":" << m.id << ",\"family\":\"" << m.family << "\",\"corners\":[";
     for (int k = 0; k < 4; ++k)
       o << (k ? "," : "") << "[" << m.corners[k].x << "," << m.corners[k].y << "]";
-    o << "],\"visible\":" << m.visible_fraction << ",\"distance\":" << m.distance << "}";
+    o << "],\"visible\":" << m.visible_fraction << ",\"occluded\":" << (m.occluded ? "true" : "false")
+      << ",\"distance\":" << m.distance << "}";
   }
   o << "]}";
   return o.str();
 }
 
 // ---------------------------------------------------------------------------------------
+
+namespace {
+
+// A tiling colour texture (power-of-two square levels, 8-bit BGR reflectance x 255) and
+// bilinear sampling with wrap-around; level chosen by the caller.
+struct TileTexture {
+  std::vector<cv::Mat> mips;  // CV_8UC3, level 0 finest
+  double texel = 0.004;       // metres per level-0 texel
+  void build(const cv::Mat &level0, double metres_per_texel) {
+    texel = metres_per_texel;
+    mips.clear();
+    mips.push_back(level0);
+    while (mips.back().cols > 8) {
+      cv::Mat next;
+      cv::resize(mips.back(), next, cv::Size(mips.back().cols / 2, mips.back().rows / 2), 0, 0,
+                 cv::INTER_AREA);
+      mips.push_back(next);
+    }
+  }
+  // Reflectance (0..1) at (X, Y) metres, with texels of at least `footprint` metres.
+  inline void sample(float X, float Y, float footprint, float out[3]) const {
+    int level = 0;
+    float tx = (float) texel;
+    while (level + 1 < (int) mips.size() && tx * 1.5f < footprint) { tx *= 2; ++level; }
+    const cv::Mat &t = mips[level];
+    const float u = X / tx - 0.5f, v = Y / tx - 0.5f;
+    const float fu = std::floor(u), fv = std::floor(v);
+    const float au = u - fu, av = v - fv;
+    const int mask = t.cols - 1;  // square, power of two
+    const int x0 = (int) ((int64_t) fu & mask), y0 = (int) ((int64_t) fv & mask);
+    const int x1 = (x0 + 1) & mask, y1 = (y0 + 1) & mask;
+    const uint8_t *r0 = t.ptr<uint8_t>(y0), *r1 = t.ptr<uint8_t>(y1);
+    for (int c = 0; c < 3; ++c) {
+      const float top = r0[3 * x0 + c] + au * (r0[3 * x1 + c] - r0[3 * x0 + c]);
+      const float bot = r1[3 * x0 + c] + au * (r1[3 * x1 + c] - r1[3 * x0 + c]);
+      out[c] = (top + av * (bot - top)) * (1.f / 255.f);
+    }
+  }
+};
+
+// Periodic smooth noise, n x n, zero mean, unit standard deviation, `cells` features per side.
+cv::Mat periodic_noise(int n, int cells, cv::RNG &rng) {
+  cv::Mat g(cells, cells, CV_32F), big, out;
+  rng.fill(g, cv::RNG::NORMAL, 0, 1);
+  // Wrapped by two cells (cubic interpolation reaches two), scaled, the middle cut out.
+  cv::copyMakeBorder(g, big, 2, 2, 2, 2, cv::BORDER_WRAP);
+  const int per = n / cells;
+  cv::resize(big, big, cv::Size((cells + 4) * per, (cells + 4) * per), 0, 0, cv::INTER_CUBIC);
+  big(cv::Rect(2 * per, 2 * per, n, n)).copyTo(out);
+  cv::Scalar mean, sd;
+  cv::meanStdDev(out, mean, sd);
+  out = (out - mean[0]) / std::max(sd[0], 1e-6);
+  return out;
+}
+
+float smoothstep(float a, float b, float x) {
+  const float t = std::clamp((x - a) / (b - a), 0.f, 1.f);
+  return t * t * (3 - 2 * t);
+}
+
+// Procedural seabed: rippled sand with rocks (4 mm texels, 4 m tile).
+cv::Mat make_sand(cv::RNG &rng) {
+  const int N = 1024;
+  const cv::Mat n4 = periodic_noise(N, 4, rng), n16 = periodic_noise(N, 16, rng),
+                n64 = periodic_noise(N, 64, rng), n256 = periodic_noise(N, 256, rng),
+                rock = periodic_noise(N, 6, rng), rock2 = periodic_noise(N, 24, rng);
+  cv::Mat out(N, N, CV_8UC3);
+  for (int y = 0; y < N; ++y)
+    for (int x = 0; x < N; ++x) {
+      const float a = n4.at<float>(y, x), b = n16.at<float>(y, x), c = n64.at<float>(y, x),
+                  d = n256.at<float>(y, x);
+      // Ripples across the tile (period 8 cm, 51 per tile so they wrap), bent by the noise.
+      const float ripple = std::sin(2 * (float) CV_PI * (51.f * (x + 0.3f * y) / N) + 1.5f * a);
+      float sand = 0.36f + 0.05f * a + 0.03f * b + 0.025f * c + 0.03f * d + 0.035f * ripple;
+      const float rk = smoothstep(1.0f, 1.25f, rock.at<float>(y, x) + 0.35f * rock2.at<float>(y, x));
+      const float stone = 0.13f + 0.035f * c + 0.04f * d;
+      const float v = std::clamp(sand + rk * (stone - sand), 0.02f, 0.9f);
+      cv::Vec3b &o = out.at<cv::Vec3b>(y, x);
+      const float tint[3] = {0.82f + 0.08f * rk, 0.94f + 0.04f * rk, 1.0f - 0.12f * rk};  // B, G, R
+      for (int k = 0; k < 3; ++k) o[k] = cv::saturate_cast<uint8_t>(255.f * v * tint[k]);
+    }
+  return out;
+}
+
+// The Baiae mosaic floor: black-and-white tesserae of 2 cm in 64-cm panels (bands, a diamond
+// and a centre square), weathered and half covered in sand (2.5 mm texels, 2.56 m tile).
+cv::Mat make_mosaic(cv::RNG &rng, const cv::Mat &sand) {
+  const int N = 1024, T = 8;  // texels per tessera
+  const cv::Mat cover = periodic_noise(N, 5, rng), cover2 = periodic_noise(N, 20, rng);
+  cv::Mat jitter(N / T, N / T, CV_32F);
+  rng.fill(jitter, cv::RNG::UNIFORM, -1, 1);
+  cv::Mat out(N, N, CV_8UC3);
+  for (int y = 0; y < N; ++y)
+    for (int x = 0; x < N; ++x) {
+      const int i = x / T, j = y / T, a = i % 32, b = j % 32;
+      const int man = std::abs(a - 17) + std::abs(b - 17);
+      const bool black = a < 2 || b < 2 || (man >= 7 && man <= 8) ||
+                         (std::abs(a - 17) < 3 && std::abs(b - 17) < 3) ||
+                         ((a + b) % 8 == 0 && man > 11);
+      const float jt = jitter.at<float>(j, i);
+      float v = black ? 0.07f + 0.02f * jt : 0.58f + 0.06f * jt;
+      if (x % T == 0 || y % T == 0) v *= 0.55f;  // grout
+      const float sandy = smoothstep(0.2f, 0.9f, cover.at<float>(y, x) + 0.4f * cover2.at<float>(y, x));
+      const cv::Vec3b s = sand.at<cv::Vec3b>(y % sand.rows, x % sand.cols);
+      cv::Vec3b &o = out.at<cv::Vec3b>(y, x);
+      const float tint[3] = {0.92f, 0.97f, 1.0f};
+      for (int k = 0; k < 3; ++k)
+        o[k] = cv::saturate_cast<uint8_t>((1 - sandy) * 255.f * v * tint[k] + sandy * s[k]);
+    }
+  return out;
+}
+
+// Caustic network: bright ridges where smooth noise crosses zero (256 texels, 0.5 m tile).
+cv::Mat make_caustics(cv::RNG &rng, double &mean) {
+  const int N = 256;
+  const cv::Mat n = periodic_noise(N, 6, rng), n2 = periodic_noise(N, 12, rng);
+  cv::Mat out(N, N, CV_8U);
+  double sum = 0;
+  for (int y = 0; y < N; ++y)
+    for (int x = 0; x < N; ++x) {
+      const float r = std::max(0.f, 1.f - std::abs(n.at<float>(y, x) + 0.3f * n2.at<float>(y, x)) / 0.45f);
+      const float c = r * r * r;
+      out.at<uint8_t>(y, x) = cv::saturate_cast<uint8_t>(255.f * c);
+      sum += c;
+    }
+  mean = sum / (N * N);
+  return out;
+}
+
+// exp(x) for x <= 0 (relative error < 2e-5): 2^(x log2 e) as an exponent-field shift times a
+// degree-5 polynomial of the fraction. The water's transmission is smooth; this is 5x libm's.
+inline float fast_exp_neg(float x) {
+  float y = std::max(x, -80.f) * 1.44269504f;
+  const float fi = std::floor(y), f = y - fi;
+  const float p = 1.f + f * (0.69314718f + f * (0.24022651f + f * (0.05550411f + f * (0.00961813f + f * 0.00133336f))));
+  int32_t bits;
+  std::memcpy(&bits, &p, 4);
+  bits += (int32_t) fi << 23;
+  float r;
+  std::memcpy(&r, &bits, 4);
+  return r;
+}
+
+// Squared distance from p to segment ab (2D).
+inline float seg_dist2(float px, float py, float ax, float ay, float bx, float by) {
+  const float vx = bx - ax, vy = by - ay, wx = px - ax, wy = py - ay;
+  const float t = std::clamp((wx * vx + wy * vy) / (vx * vx + vy * vy + 1e-12f), 0.f, 1.f);
+  const float dx = wx - t * vx, dy = wy - t * vy;
+  return dx * dx + dy * dy;
+}
+
+}  // namespace
 
 struct SceneRenderer::Impl {
   MarkerArt art;
@@ -307,16 +471,44 @@ struct SceneRenderer::Impl {
   double sheet_w = 0.0, sheet_h = 0.0;
   cv::Vec<double, 5> dist;
   cv::Mat ray_x, ray_y, ray_len;   // undistorted normalised ray of every pixel, and |ray|
+  cv::Mat ray2_x, ray2_y, ray2_len;  // the same at half resolution (background)
+  cv::Mat lens;                    // per pixel: vignetting (CV_32F), 1 = none
+  cv::Mat lens2;                   // half resolution: torch cone (CV_32F), 0..1
+  cv::Mat lens_cone;               // full resolution torch cone
   std::vector<PoseSample> trajectory;
   // Water.
   double beta[3], bscat, light[3], veil[3], gain;
-  cv::Mat backdrop;                // CV_32FC3, 0..1, already exposed
+  cv::Mat backdrop;                // CV_32FC3, 0..1, already exposed (photo only)
+  bool floor_on_target_plane = false;  // baiae: the board lies on the mosaic floor (z = 0)
+  TileTexture floor_tex;
+  cv::Mat caustic_tex;             // CV_8U, 256 x 256
+  double caustic_mean = 0.3, caustic_texel = 0.5 / 256;
+  double torch_light = 0.0;        // torch irradiance at 1 m, in units of the brightest sunlight
+  // Hand: where it holds the sheet (target frame, m) and how far the thumb reaches.
+  float hand_x = 0, hand_y = 0, thumb_min = 0, thumb_max = 0;
   // Marine snow: a fixed population drifting in the camera's view volume.
   struct Flake { double u, v, z, vu, vv, vz, size, phase; };
   std::vector<Flake> flakes;
+  struct Fish { double u, v, z, speed, length, phase, shade; };
+  std::vector<Fish> fish;
+  cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
+  std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
-  cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, blurred, noise, occluded,
-      poly_mask, hidden;
+  cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, blurred, small, small_blur,
+      bg, bg_full, occluded, poly_mask, hidden, mb_src, scatter_w;
+  // Thumb tip x at time t.
+  float thumb_x(double t) const {
+    const double s = std::pow(std::max(0.0, std::sin(2 * CV_PI * t / 6.5 + 0.7)), 2.0);
+    return (float) (hand_x + thumb_min + (thumb_max - thumb_min) * s);
+  }
+  // Whether target-frame point (X, Y) on the sheet's plane is under the glove at time t.
+  bool in_hand(float X, float Y, float tip) const {
+    if (X > tip + 0.012f || Y < hand_y - 0.04f || X < hand_x - 0.7f || Y > hand_y + 0.37f) return false;
+    if (seg_dist2(X, Y, hand_x - 0.004f, hand_y - 0.012f, tip, hand_y - 0.004f) < 0.011f * 0.011f) return true;  // thumb
+    if (X > hand_x + 0.0f) return false;
+    if (seg_dist2(X, Y, hand_x - 0.055f, hand_y + 0.01f, hand_x - 0.012f, hand_y) < 0.034f * 0.034f) return true;  // palm
+    return seg_dist2(X, Y, hand_x - 0.07f, hand_y + 0.02f, hand_x - 0.65f, hand_y + 0.32f) < 0.045f * 0.045f;  // arm
+  }
 };
 
 SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new Impl) {
@@ -445,35 +637,89 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     m.gain = std::min(kMaxGain, 0.8 / (kPaperWhite * lmax));
     for (int c = 0; c < 3; ++c) m.veil[c] = 0.5 * m.light[c] * w.b / (w.kd[c] + w.b);
 
-    // Backdrop, already in exposed units.
+    // Torch: a cone from the camera, white, its irradiance at 1 m `torch` times the brightest
+    // sunlight; exposure set for paper at the path's middle distance under sun plus torch.
+    m.torch_light = p.torch * lmax;
+    if (p.torch > 0) {
+      const double dmid = 0.5 * (p.near_distance + p.far_distance);
+      double best = 0;
+      for (int c = 0; c < 3; ++c)
+        best = std::max(best, m.light[c] + m.torch_light * std::exp(-m.beta[c] * dmid) / (dmid * dmid));
+      m.gain = std::min(kMaxGain, 0.8 / (kPaperWhite * best));
+    }
+    // Lens: vignetting (cos^4-like fall-off scaled by `vignetting`) and the torch's cone
+    // (axis a little up and left of the optical axis, 22 deg half-width, soft edge).
+    {
+      const int W = p.width, H = p.height;
+      m.lens.create(H, W, CV_32F);
+      m.lens_cone.create(H, W, CV_32F);
+      const float vg = (float) p.vignetting;
+      const float ax = -0.06f, ay = -0.08f;
+      const float an = 1.f / std::sqrt(ax * ax + ay * ay + 1.f);
+      const float c_in = std::cos(0.30f), c_out = std::cos(0.50f);
+      for (int y = 0; y < H; ++y) {
+        const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
+        float *l = m.lens.ptr<float>(y), *cn = m.lens_cone.ptr<float>(y);
+        for (int x = 0; x < W; ++x) {
+          const float cosa = 1.f / rl[x];
+          const float c4 = cosa * cosa * cosa * cosa;
+          l[x] = 1.f - vg * 0.6f * std::min(1.f, (1.f - c4) / 0.55f);
+          const float ct = (rx[x] * ax + ry[x] * ay + 1.f) * an / rl[x];
+          cn[x] = p.torch > 0 ? smoothstep(c_out, c_in, ct) * (0.75f + 0.25f * ct) : 0.f;
+        }
+      }
+      const cv::Size half((W + 1) / 2, (H + 1) / 2);
+      cv::resize(m.ray_x, m.ray2_x, half, 0, 0, cv::INTER_AREA);
+      cv::resize(m.ray_y, m.ray2_y, half, 0, 0, cv::INTER_AREA);
+      cv::resize(m.ray_len, m.ray2_len, half, 0, 0, cv::INTER_AREA);
+      cv::resize(m.lens_cone, m.lens2, half, 0, 0, cv::INTER_AREA);
+    }
+
+    // Seabed (procedural sand and rock; for the Baiae board its mosaic floor) and caustics:
+    // made once per seed and shared by every renderer of the process.
     cv::RNG rng(mix64(p.seed ^ 0xB4C4D809ull));
+    m.floor_on_target_plane = p.target == "baiae";
+    {
+      struct Textures { TileTexture sand, mosaic; cv::Mat caustics; double caustic_mean; };
+      static std::mutex lock;
+      static std::map<uint64_t, std::shared_ptr<const Textures>> cache;
+      std::shared_ptr<const Textures> tx;
+      {
+        std::lock_guard<std::mutex> g(lock);
+        auto it = cache.find(p.seed);
+        if (it != cache.end()) tx = it->second;
+      }
+      if (!tx) {
+        auto made = std::make_shared<Textures>();
+        cv::RNG trng(mix64(p.seed ^ 0x5EABEDull));
+        const cv::Mat sand = make_sand(trng);
+        made->sand.build(sand, 0.004);
+        made->mosaic.build(make_mosaic(trng, sand), 0.0025);
+        made->caustics = make_caustics(trng, made->caustic_mean);
+        std::lock_guard<std::mutex> g(lock);
+        if (cache.size() > 8) cache.clear();
+        tx = cache.emplace(p.seed, made).first->second;
+      }
+      m.floor_tex = m.floor_on_target_plane ? tx->mosaic : tx->sand;
+      m.caustic_tex = tx->caustics;
+      m.caustic_mean = tx->caustic_mean;
+    }
     if (!p.backdrop_location.empty()) {
       cv::Mat photo = cv::imread(p.backdrop_location, cv::IMREAD_COLOR);
       if (photo.empty())
         throw Error("cannot read backdrop image '" + p.backdrop_location + "'");
-      cv::resize(photo, photo, cv::Size(p.width, p.height), 0, 0, cv::INTER_AREA);
+      cv::resize(photo, photo, cv::Size((p.width + 1) / 2, (p.height + 1) / 2), 0, 0, cv::INTER_AREA);
       photo.convertTo(m.backdrop, CV_32FC3, 1.0 / 255);
-    } else {
-      // Procedural sea floor: water colour brighter towards the surface, mottled sand below.
-      cv::Mat sand(std::max(4, p.height / 24), std::max(4, p.width / 24), CV_32F);
-      rng.fill(sand, cv::RNG::NORMAL, 0, 1);
-      cv::GaussianBlur(sand, sand, cv::Size(), 1.5);
-      cv::resize(sand, sand, cv::Size(p.width, p.height), 0, 0, cv::INTER_CUBIC);
-      m.backdrop.create(p.height, p.width, CV_32FC3);
-      for (int y = 0; y < p.height; ++y) {
-        const double v = (double) y / p.height;
-        const double level = 1.3 - 0.7 * v;
-        const float *s = sand.ptr<float>(y);
-        cv::Vec3f *o = m.backdrop.ptr<cv::Vec3f>(y);
-        for (int x = 0; x < p.width; ++x) {
-          const double floor_mix = std::clamp((v - 0.55) * 3.0, 0.0, 1.0);
-          for (int c = 0; c < 3; ++c) {
-            const double water = m.veil[c] * level;
-            const double ground = m.light[c] * 0.35 * (1.0 + 0.25 * s[x]);
-            o[x][c] = (float) std::clamp(m.gain * ((1 - floor_mix) * water + floor_mix * ground), 0.0, 1.0);
-          }
-        }
-      }
+    }
+
+    // The hand holds the sheet's left edge level with the first marker row; its thumb
+    // reaches from half the quiet zone to a third of a marker past the marker's edge.
+    if (p.hand && !obj_corners_.empty()) {
+      m.hand_x = (float) m.x0;
+      m.hand_y = 0.5f * (obj_corners_[0][0].y + obj_corners_[0][3].y);
+      const float quiet = obj_corners_[0][0].x - m.hand_x;
+      m.thumb_min = 0.45f * quiet;
+      m.thumb_max = quiet + 0.3f * (float) p.marker_size;
     }
 
     // Marine snow population: (u, v) in normalised image coordinates, depth z in metres.
@@ -489,6 +735,44 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       fl.size = rng.uniform(0.0008, 0.004);
       fl.phase = rng.uniform(0.0, 2 * CV_PI);
       m.flakes.push_back(fl);
+    }
+    // Fish: cross the view at 0.4..3.5 m, now and then (their lane is 4 frame widths long).
+    const int n_fish = (int) std::lround(p.fish * 4.0);
+    for (int i = 0; i < n_fish; ++i) {
+      Impl::Fish fi;
+      fi.u = rng.uniform(0.0, 4.0);
+      fi.v = rng.uniform(0.05, 0.95);
+      fi.z = rng.uniform(0.4, 3.5);
+      fi.speed = rng.uniform(0.25, 0.7) * (rng.uniform(0.0, 1.0) < 0.5 ? -1 : 1);  // m/s
+      fi.length = rng.uniform(0.06, 0.22);
+      fi.phase = rng.uniform(0.0, 2 * CV_PI);
+      fi.shade = rng.uniform(0.12, 0.45);
+      m.fish.push_back(fi);
+    }
+
+    // Sensor noise bank: N(0, 1) per pixel and channel, correlated over ~3 px by `grain` (the
+    // camera's denoising and compression), stored x 20 in 8 bit; frames read it at a random
+    // offset per stripe. A sigma table by radiance replaces the per-pixel square root.
+    if (p.noise > 0) {
+      const int bw = p.width + 64, bh = p.height + 64;
+      cv::Mat white(bh, bw, CV_32FC3);
+      cv::RNG nrng(mix64(p.seed ^ 0x4E015Eull));
+      nrng.fill(white, cv::RNG::NORMAL, 0, 1);
+      cv::Mat mixed = white;
+      if (p.grain > 0) {
+        cv::Mat blur;
+        cv::GaussianBlur(white, blur, cv::Size(), 1.3);
+        mixed = (1.0 - p.grain) * white + p.grain * 4.6 * blur;  // 4.6: blur's sd back to ~1
+        cv::Scalar mean, sd;
+        cv::meanStdDev(mixed.reshape(1), mean, sd);
+        mixed = mixed / std::max(sd[0], 1e-6);
+      }
+      mixed.convertTo(m.noise_bank, CV_8SC3, 20.0);
+      const float shot = (float) (m.gain / kFullWell);
+      const float read2 = (float) std::pow(kReadNoise * m.gain / kFullWell, 2);
+      m.sigma_lut.resize(2049);
+      for (int i = 0; i <= 2048; ++i)
+        m.sigma_lut[i] = (float) (p.noise * std::sqrt(i / 1024.0 * shot + read2) / 20.0);
     }
   } catch (const cv::Exception &e) {
     delete impl_;
@@ -598,17 +882,117 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const double tx = m.texel * (1 << level);
   const cv::Mat &tex = m.mips[level];
 
-  // 1. Cast every pixel's ray onto the target plane z = 0.
-  m.map_x.create(H, W, CV_32F);
-  m.map_y.create(H, W, CV_32F);
-  m.dist_m.create(H, W, CV_32F);
-  m.on_target.create(H, W, CV_8U);
   const float c0x = (float) Rwc(0, 0), c0y = (float) Rwc(1, 0), c0z = (float) Rwc(2, 0);
   const float c1x = (float) Rwc(0, 1), c1y = (float) Rwc(1, 1), c1z = (float) Rwc(2, 1);
   const float c2x = (float) Rwc(0, 2), c2y = (float) Rwc(1, 2), c2z = (float) Rwc(2, 2);
   const float Cx = (float) C[0], Cy = (float) C[1], Cz = (float) C[2];
+  const float g = (float) m.gain;
+  const float E[3] = {(float) m.light[0], (float) m.light[1], (float) m.light[2]};
+  const float B[3] = {(float) m.veil[0], (float) m.veil[1], (float) m.veil[2]};
+  const float beta[3] = {(float) m.beta[0], (float) m.beta[1], (float) m.beta[2]};
+  const float torch = (float) m.torch_light;
+  // Torch light scattered back by the water in its cone, against the veiling light.
+  const float Bt = (float) (0.5 * torch * m.bscat / std::max(1e-6, m.bscat + 0.05));
+  const double caus_amp = p.caustics * std::exp(-p.depth / 10.0);
+  const bool caustics = caus_amp > 1e-4;
+  const float camp = (float) caus_amp, cmean = (float) m.caustic_mean;
+  const float ct_scale = (float) (1.0 / m.caustic_texel);
+  const float tt = (float) t;
+  // Caustics at a surface point (metres): two drifting ridge networks.
+  auto caustic = [&](float X, float Y) {
+    const cv::Mat &ct = m.caustic_tex;
+    auto at = [&ct](float u, float v) {
+      const int x = (int) ((int64_t) std::floor(u) & 255), y = (int) ((int64_t) std::floor(v) & 255);
+      return (float) ct.at<uint8_t>(y, x);
+    };
+    const float a = at((X + 0.031f * tt) * ct_scale, (Y + 0.017f * tt) * ct_scale);
+    const float b = at((X * 1.37f - 0.023f * tt + 0.3f) * ct_scale, (Y * 1.37f + 0.029f * tt) * ct_scale);
+    return std::max(0.f, 1.f + camp * 2.5f * ((a + b) * (0.5f / 255.f) - cmean));
+  };
+  const float tip = p.hand ? m.thumb_x(t) : 0.f;
+
+  // 1. Background at half resolution: the seabed (sand and rock, or the mosaic floor the
+  // board lies on) through the water, or open water brighter towards the surface.
+  const int W2 = m.ray2_x.cols, H2 = m.ray2_x.rows;
+  m.bg.create(H2, W2, CV_32FC3);
+  const bool photo = !m.backdrop.empty();
+  const float f2 = (float) (K_(0, 0) / 2);
+  // Up (towards the surface) in the target frame: -y for a sheet held upright, -z for the
+  // board lying on the floor (the camera looks down at it).
+  const bool flat = m.floor_on_target_plane;
+  const float floor_y = (float) p.floor_depth;
+  for_stripes(H2, [&](int, int ya, int yb) {
+  for (int y = ya; y < yb; ++y) {
+    const float *rx = m.ray2_x.ptr<float>(y), *ry = m.ray2_y.ptr<float>(y), *rl = m.ray2_len.ptr<float>(y);
+    const float *cone = m.lens2.ptr<float>(y);
+    cv::Vec3f *o = m.bg.ptr<cv::Vec3f>(y);
+    const cv::Vec3f *ph = photo ? m.backdrop.ptr<cv::Vec3f>(y) : nullptr;
+    for (int x = 0; x < W2; ++x) {
+      const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
+      const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
+      const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
+      const float inv = 1.f / rl[x];
+      const float up = -(flat ? dz : dy) * inv;  // ray's upward component
+      float s = -1.f, X = 0, Y = 0;
+      if (flat) {
+        if (dz * Cz < 0) { s = -Cz / dz; X = Cx + s * dx; Y = Cy + s * dy; }
+      } else if (dy > 0 && Cy < floor_y) {
+        s = (floor_y - Cy) / dy; X = Cx + s * dx; Y = Cz + s * dz;
+      }
+      const float d = s > 0 ? s * rl[x] : 1e9f;
+      // Veiling light: brighter looking up, darker looking down.
+      const float vl = std::clamp(1.f + 0.45f * up, 0.5f, 1.5f);
+      const float tl = Bt * cone[x];
+      if (photo) {
+        for (int c = 0; c < 3; ++c) {
+          const float T = std::exp(-beta[c] * 2.f);
+          o[x][c] = ph[x][c] * T + g * (B[c] + tl) * (1 - T);
+        }
+        continue;
+      }
+      if (d > 200.f) {
+        for (int c = 0; c < 3; ++c) o[x][c] = g * (B[c] * vl + tl);
+        continue;
+      }
+      const float cosi = std::max(0.08f, std::abs(flat ? dz : dy) * inv);
+      float rho[3];
+      m.floor_tex.sample(X, Y, d / (f2 * cosi), rho);
+      const float L = caustics ? caustic(X, Y) : 1.f;
+      const float tor = torch > 0 ? torch * cone[x] / std::max(d * d, 0.04f) : 0.f;
+      for (int c = 0; c < 3; ++c) {
+        const float T = fast_exp_neg(-beta[c] * d);
+        o[x][c] = g * (rho[c] * (E[c] * L + tor * T) * T + (B[c] * vl + tl) * (1 - T));
+      }
+    }
+  }
+  });
+  m.bg_full.create(H, W, CV_32FC3);
+  cv::resize(m.bg, m.bg_full, cv::Size(W, H), 0, 0, cv::INTER_LINEAR);
+
+  // 2. The target plane at full resolution: which pixels see the sheet (or the glove),
+  // their texture coordinates and distance.
+  m.map_x.create(H, W, CV_32F);
+  m.map_y.create(H, W, CV_32F);
+  m.dist_m.create(H, W, CV_32F);
+  m.on_target.create(H, W, CV_8U);
   const float inv_tx = (float) (1.0 / tx), ox = (float) m.x0, oy = (float) m.y0;
   const float sw = (float) m.sheet_w, sh = (float) m.sheet_h;
+  // The glove's pixels: within the image box of its target-plane box (all of the frame
+  // when that box is partly behind the camera).
+  bool hand = p.hand;
+  cv::Rect hand_box(0, 0, W, H);
+  if (hand) {
+    std::vector<cv::Point3f> hb = {{m.hand_x - 0.72f, m.hand_y - 0.05f, 0}, {tip + 0.02f, m.hand_y - 0.05f, 0},
+                                   {tip + 0.02f, m.hand_y + 0.38f, 0}, {m.hand_x - 0.72f, m.hand_y + 0.38f, 0}};
+    bool front = true;
+    for (const auto &q : hb) front &= (Rcw * cv::Vec3d(q.x, q.y, q.z) + tvec)[2] > 0.05;
+    if (front && p.k1 == 0 && p.k2 == 0) {
+      std::vector<cv::Point2f> hp;
+      cv::projectPoints(hb, rvec, tvec, K_, m.dist, hp);
+      hand_box = (cv::boundingRect(hp) + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, W, H);
+      hand = !hand_box.empty();
+    }
+  }
   for_stripes(H, [&](int, int ya, int yb) {
   for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
@@ -627,67 +1011,129 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       my[x] = hit ? Y * inv_tx - 0.5f : -1.f;
       dd[x] = hit ? s * rl[x] : 0.f;
     }
+    if (hand && y >= hand_box.y && y < hand_box.br().y)
+      for (int x = hand_box.x; x < hand_box.br().x; ++x) {
+        const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
+        const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
+        const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
+        const float s = (dz != 0.f) ? -Cz / dz : -1.f;
+        if (s <= 0.f) continue;
+        const float X = Cx + s * dx, Y = Cy + s * dy;
+        if (m.in_hand(X, Y, tip)) {
+          on[x] = 128;
+          dd[x] = s * rl[x];
+          mx[x] = X;  // target-frame position for the glove's shading
+          my[x] = Y;
+        }
+      }
   }
   });
   cv::remap(tex, m.refl, m.map_x, m.map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
 
-  // 2. Water: direct signal attenuated exp(-beta d), plus backscatter B (1 - exp(-beta d)).
-  for (int c = 0; c < 3; ++c) m.trans[c].create(H, W, CV_32F);
-  const bool caustics = p.caustics > 0;
-  const double caus_amp = p.caustics * std::exp(-p.depth / 10.0);
-  const float g = (float) m.gain;
-  const float E[3] = {(float) m.light[0], (float) m.light[1], (float) m.light[2]};
-  const float B[3] = {(float) m.veil[0], (float) m.veil[1], (float) m.veil[2]};
-  const float bdist = 2.0f;  // the backdrop photo is seen through 2 m of water
-  float bT[3];
-  for (int c = 0; c < 3; ++c) bT[c] = std::exp(-(float) m.beta[c] * bdist);
-  const bool photo = !p.backdrop_location.empty();
+  // 3. Water on the target: direct signal attenuated exp(-beta d) (twice for the torch's
+  // light, which travels there and back), plus backscatter B (1 - exp(-beta d)); lens vignetting.
   m.radiance.create(H, W, CV_32FC3);
   for_stripes(H, [&](int, int ya, int yb) {
-  for (int c = 0; c < 3; ++c) {
-    cv::Mat tr = m.trans[c].rowRange(ya, yb);
-    cv::multiply(m.dist_m.rowRange(ya, yb), cv::Scalar(-m.beta[c]), tr);
-    cv::exp(tr, tr);
-  }
   for (int y = ya; y < yb; ++y) {
     const uint8_t *on = m.on_target.ptr<uint8_t>(y), *J = m.refl.ptr<uint8_t>(y);
-    const float *T0 = m.trans[0].ptr<float>(y), *T1 = m.trans[1].ptr<float>(y),
-                *T2 = m.trans[2].ptr<float>(y);
-    const float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y);
-    const cv::Vec3f *bd = m.backdrop.ptr<cv::Vec3f>(y);
+    const float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
+    const float *lens = m.lens.ptr<float>(y), *cone = m.lens_cone.ptr<float>(y);
+    const cv::Vec3f *bg = m.bg_full.ptr<cv::Vec3f>(y);
     cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(y);
     for (int x = 0; x < W; ++x) {
       if (!on[x]) {
-        if (photo)
-          for (int c = 0; c < 3; ++c) o[x][c] = bd[x][c] * bT[c] + g * B[c] * (1 - bT[c]);
-        else
-          o[x] = bd[x];
+        o[x] = bg[x] * lens[x];
         continue;
       }
-      float rho = (float) (kInkBlack + (kPaperWhite - kInkBlack) * J[x] / 255.0);
-      if (caustics) {
-        // Sunlight focused by surface waves: a moving interference of three wave trains.
-        const float X = (mx[x] + 0.5f) * (float) tx, Y = (my[x] + 0.5f) * (float) tx;
-        const float k = 40.f, ww = (float) t;
-        const float a = std::sin(k * (X + 0.3f * Y) + 1.1f * ww) +
-                        std::sin(k * (-0.5f * X + Y) + 1.7f * ww) +
-                        std::sin(k * (0.8f * X - 0.6f * Y) - 0.9f * ww);
-        rho *= (float) (1.0 + caus_amp * (a * a / 4.5 - 0.33));
+      float rho, X, Y;
+      if (on[x] == 255) {
+        rho = (float) (kInkBlack + (kPaperWhite - kInkBlack) * J[x] * (1.0 / 255.0));
+        X = (mx[x] + 0.5f) * (float) tx + ox;
+        Y = (my[x] + 0.5f) * (float) tx + oy;
+      } else {  // black neoprene glove, a little sheen across the knuckles
+        X = mx[x];
+        Y = my[x];
+        rho = 0.035f + 0.03f * std::max(0.f, std::sin(90.f * X + 40.f * Y));
       }
-      const float T[3] = {T0[x], T1[x], T2[x]};
-      for (int c = 0; c < 3; ++c) o[x][c] = g * (rho * E[c] * T[c] + B[c] * (1 - T[c]));
+      const float L = caustics ? caustic(X, Y) : 1.f;
+      const float tor = torch > 0 ? torch * cone[x] / std::max(dd[x] * dd[x], 0.04f) : 0.f;
+      const float tl = Bt * cone[x];
+      const float T[3] = {fast_exp_neg(-beta[0] * dd[x]), fast_exp_neg(-beta[1] * dd[x]),
+                          fast_exp_neg(-beta[2] * dd[x])};
+      for (int c = 0; c < 3; ++c)
+        o[x][c] = lens[x] * g * (rho * (E[c] * L + tor * T[c]) * T[c] + (B[c] + tl) * (1 - T[c]));
     }
   }
   });
 
-  // 3. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
-  // with a spread that grows with the distance travelled (small-angle scattering).
+  // 4. Motion blur: the image moves by `motion` px during the exposure (the target centre's
+  // motion between t -/+ half the exposure); the target's box is averaged along that line,
+  // centred on the frame's time, so the truth (at t) stays on the blurred edges' middle.
+  if (p.motion_blur > 0) {
+    const double half = 0.5 * p.motion_blur / p.fps;
+    cv::Vec3d ra, ta, rb, tb;
+    pose_at(t - half, ra, ta);
+    pose_at(t + half, rb, tb);
+    std::vector<cv::Point3f> centre = {cv::Point3f(0, 0, 0)};
+    std::vector<cv::Point2f> pa, pb;
+    cv::projectPoints(centre, ra, ta, K_, m.dist, pa);
+    cv::projectPoints(centre, rb, tb, K_, m.dist, pb);
+    const cv::Point2f mv = pb[0] - pa[0];
+    const double len = cv::norm(mv);
+    if (len >= 1.0 && len < 200) {
+      const int taps = std::min(9, (int) std::ceil(len) + 1);
+      std::vector<cv::Point> shifts;
+      int reach = 0;
+      for (int k = 0; k < taps; ++k) {
+        const float u = (float) k / (taps - 1) - 0.5f;
+        shifts.emplace_back(cvRound(u * mv.x), cvRound(u * mv.y));
+        reach = std::max({reach, std::abs(shifts.back().x), std::abs(shifts.back().y)});
+      }
+      // The target's box (it is the part with edges), within reach of the frame's border.
+      std::vector<cv::Point2f> img;
+      std::vector<cv::Point3f> sheet = {{(float) m.x0, (float) m.y0, 0}, {(float) -m.x0, (float) m.y0, 0},
+                                        {(float) -m.x0, (float) -m.y0, 0}, {(float) m.x0, (float) -m.y0, 0}};
+      bool front = true;
+      for (const auto &q : sheet) front &= (Rcw * cv::Vec3d(q.x, q.y, q.z) + tvec)[2] > 0.05;
+      if (front) {
+        cv::projectPoints(sheet, rvec, tvec, K_, m.dist, img);
+        cv::Rect box = cv::boundingRect(img);
+        box.x -= 2 * reach; box.y -= 2 * reach; box.width += 4 * reach; box.height += 4 * reach;
+        box &= cv::Rect(reach, reach, W - 2 * reach, H - 2 * reach);
+        if (box.width > 0 && box.height > 0) {
+          const cv::Rect src_box(box.x - reach, box.y - reach, box.width + 2 * reach, box.height + 2 * reach);
+          m.radiance(src_box).copyTo(m.mb_src);
+          const float wgt = 1.f / taps;
+          for_stripes(box.height, [&](int, int ya, int yb) {
+            for (int y = ya; y < yb; ++y) {
+              cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(box.y + y) + box.x;
+              for (int x = 0; x < box.width; ++x) o[x] = cv::Vec3f(0, 0, 0);
+              for (const cv::Point &sft : shifts) {
+                const cv::Vec3f *s = m.mb_src.ptr<cv::Vec3f>(y + reach + sft.y) + reach + sft.x;
+                for (int x = 0; x < box.width; ++x) o[x] += s[x];
+              }
+              for (int x = 0; x < box.width; ++x) o[x] *= wgt;
+            }
+          });
+        }
+      }
+    }
+  }
+
+  // 5. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
+  // with a spread that grows with the distance travelled (small-angle scattering). The
+  // blur is smooth: it is made at a quarter of the resolution.
   if (m.bscat > 0) {
     cv::Scalar mean_d = cv::mean(m.dist_m, m.on_target);
     const double sigma = std::clamp(0.6 * m.bscat * mean_d[0] * K_(0, 0) / 1000.0, 0.0, 6.0);
     if (sigma > 0.3) {
-      cv::GaussianBlur(m.radiance, m.blurred, cv::Size(), sigma);
       const float half_b = (float) (0.5 * m.bscat);
+      const cv::Size q(std::max(1, W / 4), std::max(1, H / 4));
+      cv::resize(m.radiance, m.small, q, 0, 0, cv::INTER_AREA);
+      const double s4 = std::sqrt(std::max(0.0, sigma * sigma / 16.0 - 0.25));
+      if (s4 > 0.1) cv::GaussianBlur(m.small, m.small_blur, cv::Size(), s4);
+      else m.small.copyTo(m.small_blur);
+      cv::resize(m.small_blur, m.blurred, cv::Size(W, H), 0, 0, cv::INTER_LINEAR);
       for_stripes(H, [&](int, int ya, int yb) {
       for (int y = ya; y < yb; ++y) {
         const uint8_t *on = m.on_target.ptr<uint8_t>(y);
@@ -695,7 +1141,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
         const cv::Vec3f *bl = m.blurred.ptr<cv::Vec3f>(y);
         cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(y);
         for (int x = 0; x < W; ++x) {
-          const float w = on[x] ? 1.f - std::exp(-half_b * dd[x]) : 0.6f;
+          const float w = on[x] ? 1.f - fast_exp_neg(-half_b * dd[x]) : 0.6f;
           o[x] += w * (bl[x] - o[x]);
         }
       }
@@ -703,16 +1149,16 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     }
   }
 
-  // 4. Marine snow: lit flakes, attenuated by the water in front of them; a flake hides
-  // the target where it is opaque and nearer than the target.
+  // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
+  // hide the target where opaque and nearer than it.
   m.occluded.create(H, W, CV_8U);
   m.occluded.setTo(0);
   const double fx = K_(0, 0);
+  auto wrap = [](double v, double lo, double hi) {
+    const double span = hi - lo;
+    return lo + std::fmod(std::fmod(v - lo, span) + span, span);
+  };
   for (const Impl::Flake &fl : m.flakes) {
-    auto wrap = [](double v, double lo, double hi) {
-      const double span = hi - lo;
-      return lo + std::fmod(std::fmod(v - lo, span) + span, span);
-    };
     const double u = wrap(fl.u + fl.vu * t + 0.003 * std::sin(0.7 * t + fl.phase), -0.1, 1.1);
     const double v = wrap(fl.v + fl.vv * t, -0.1, 1.1);
     const double z = wrap(fl.z + fl.vz * t, 0.15, 6.15);
@@ -729,47 +1175,90 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       const double Tz = std::exp(-m.beta[c] * z);
       L[c] = (float) (m.gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
     }
-    const double inv2s2 = 1.0 / (2.0 * r * r * 0.36);
+    const float inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
+    const float fz = (float) z;
     for (int yy = box.y; yy < box.y + box.height; ++yy) {
       cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
       const float *dd = m.dist_m.ptr<float>(yy);
       const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
       uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+      const float ddy = (float) (yy - py);
       for (int xx = box.x; xx < box.x + box.width; ++xx) {
-        const double r2 = (xx - px) * (xx - px) + (yy - py) * (yy - py);
-        const float a = (float) (alpha0 * std::exp(-r2 * inv2s2));
-        if (a < 0.01f) continue;
-        const bool in_front = !on[xx] || z < dd[xx];
+        const float ddx = (float) (xx - px);
+        const float e = (ddx * ddx + ddy * ddy) * inv2s2;
+        if (e > 4.6f) continue;  // alpha < 0.01
+        const float a = (float) alpha0 * std::exp(-e);
+        const bool in_front = !on[xx] || fz < dd[xx];
         if (!in_front) continue;
         for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] - o[xx][c]);
         if (a > 0.5f && on[xx]) occ[xx] = 255;
       }
     }
   }
+  for (const Impl::Fish &fi : m.fish) {
+    // Along its lane at constant speed; the lane wraps every 4 frame widths.
+    const double lane_w = 4.0;
+    const double half_w = fi.z * W / (2.0 * fx);  // metres of half frame width at z
+    const double u = wrap(fi.u + fi.speed * t / (2 * half_w), -1.5, lane_w - 1.5);
+    if (u < -0.3 || u > 1.3) continue;
+    const double px = u * W, py = fi.v * H + 0.02 * H * std::sin(0.5 * t + fi.phase);
+    const double len = fi.length * fx / fi.z, ht = 0.32 * len;
+    const double dir = fi.speed > 0 ? 1.0 : -1.0;
+    const double wag = 0.25 * std::sin(9.0 * t + fi.phase);
+    const int R = (int) std::ceil(0.9 * len) + 2;
+    const cv::Rect box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
+    if (box.empty() || len < 2) continue;
+    float L[3];
+    for (int c = 0; c < 3; ++c) {
+      const double Tz = std::exp(-m.beta[c] * fi.z);
+      L[c] = (float) (m.gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+    }
+    const float fz = (float) fi.z;
+    for (int yy = box.y; yy < box.y + box.height; ++yy) {
+      cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
+      const float *dd = m.dist_m.ptr<float>(yy);
+      const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
+      uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+      for (int xx = box.x; xx < box.x + box.width; ++xx) {
+        // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
+        const double ax = dir * (xx - px) / (0.5 * len), ay = (yy - py) / (0.5 * ht);
+        double inside = 1.0 - (ax * ax + ay * ay);  // > 0 inside the body
+        const double tx_ = -ax - 1.0;              // behind the body, 0..0.6
+        if (tx_ > -0.05 && tx_ < 0.6) {
+          const double ty = ay - wag * tx_ * 4;
+          inside = std::max(inside, std::min(0.6 - tx_, (0.2 + 1.3 * tx_) - std::abs(ty)) * 0.8);
+        }
+        const float a = (float) std::clamp(inside * 0.5 * len / 1.0 + 0.5, 0.0, 1.0);  // ~1 px edge
+        if (a <= 0.f) continue;
+        if (on[xx] && fz >= dd[xx]) continue;
+        const float belly = ay > 0 ? 1.25f : 0.85f;  // lighter underside
+        for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] * belly - o[xx][c]);
+        if (a > 0.5f && on[xx]) occ[xx] = 255;
+      }
+    }
+  }
 
-  // 5. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain), quantised.
+  // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
+  // bank at a per-stripe offset, quantised.
   const bool noisy = p.noise > 0;
-  if (noisy) m.noise.create(H, W, CV_32FC3);
   out.create(H, W, CV_8UC3);
-  const float shot = (float) (m.gain / kFullWell);
-  const float read2 = (float) std::pow(kReadNoise * m.gain / kFullWell, 2);
-  const float ns = (float) p.noise;
   const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
   const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
+  const float *lut = noisy ? m.sigma_lut.data() : nullptr;
   for_stripes(H, [&](int stripe, int ya, int yb) {
-  if (noisy) {
-    cv::RNG rng(mix64(frame_seed + (uint64_t) stripe));  // one stream per stripe
-    cv::Mat n = m.noise.rowRange(ya, yb);
-    rng.fill(n, cv::RNG::NORMAL, 0, 1);
-  }
+  const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
+  const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31);
   for (int y = ya; y < yb; ++y) {
     const cv::Vec3f *s = m.radiance.ptr<cv::Vec3f>(y);
-    const cv::Vec3f *n = noisy ? m.noise.ptr<cv::Vec3f>(y) : nullptr;
+    const int8_t *n = noisy ? m.noise_bank.ptr<int8_t>(y + offy + 32 * ((r >> 16) & 1)) + 3 * offx : nullptr;
     uint8_t *o = out.ptr<uint8_t>(y);
     for (int x = 0; x < W; ++x) {
       for (int c = 0; c < 3; ++c) {
         float v = s[x][c];
-        if (noisy) v += ns * std::sqrt(std::max(v, 0.f) * shot + read2) * n[x][c];
+        if (noisy) {
+          const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
+          v += lut[i] * (float) n[3 * x + c];
+        }
         o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
       }
     }
@@ -804,8 +1293,22 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     if (full > 1e-6 && cv::isContourConvex(quad))
       inside = cv::intersectConvexConvex(quad, frame_poly, clipped, true);
     double frac = full > 1e-6 ? std::clamp(inside / full, 0.0, 1.0) : 0.0;
-    // Not hidden by particles: share of the quad's in-frame pixels left uncovered.
-    if (frac > 0 && !m.flakes.empty()) {
+    // Not under the glove: the share of the marker's area it covers (24 x 24 samples on
+    // the target plane, where the hand is).
+    bool occluded = false;
+    if (frac > 0 && p.hand) {
+      int covered = 0;
+      const cv::Point3f &a = obj_corners_[i][0], &c = obj_corners_[i][2];
+      for (int v = 0; v < 24; ++v)
+        for (int u = 0; u < 24; ++u)
+          covered += m.in_hand(a.x + (u + 0.5f) / 24 * (c.x - a.x), a.y + (v + 0.5f) / 24 * (c.y - a.y), tip);
+      if (covered) {
+        occluded = true;
+        frac *= 1.0 - covered / 576.0;
+      }
+    }
+    // Not hidden by particles or fish: share of the quad's in-frame pixels left uncovered.
+    if (frac > 0 && (!m.flakes.empty() || !m.fish.empty())) {
       cv::Rect box = cv::boundingRect(quad) & cv::Rect(0, 0, W, H);
       if (!box.empty()) {
         m.poly_mask.create(box.size(), CV_8U);
@@ -817,11 +1320,14 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
         const int total = cv::countNonZero(m.poly_mask);
         if (total > 0) {
           cv::bitwise_and(m.poly_mask, m.occluded(box), m.hidden);
-          frac *= 1.0 - (double) cv::countNonZero(m.hidden) / total;
+          const int hidden = cv::countNonZero(m.hidden);
+          occluded |= hidden > 0;
+          frac *= 1.0 - (double) hidden / total;
         }
       }
     }
     tm.visible_fraction = (float) frac;
+    tm.occluded = occluded;
     truth.markers.push_back(tm);
   }
 }

@@ -70,7 +70,18 @@ struct SceneParams {
   double particles = 1.0;      // marine snow density scale (0 = none)
   double caustics = 0.0;       // caustic light strength (0 = none .. 1)
   uint64_t seed = 0;
-  std::string backdrop_location;  // photo behind the target; empty: procedural sea floor
+  std::string backdrop_location;  // photo behind the target; empty: the 3D seabed below
+  // Scene content (0 / false = none, the defaults of a custom scene; the environments set them).
+  double floor_depth = 1.2;    // seabed this far below the target's centre, m (sheet targets;
+                               // the baiae board lies on its mosaic floor)
+  bool hand = false;           // a diver's gloved hand holds the sheet's left edge, the
+                               // thumb now and then over the first marker column
+  double fish = 0.0;           // fish passing in front of the target (0 = none .. 20; 4 per unit)
+  double torch = 0.0;          // torch cone from the camera (0 = none .. 10; 1 ~ sunlight at 1 m)
+  double vignetting = 0.0;     // lens vignetting (0 = none .. 1: corners at 1 - 0.6 x it)
+  double motion_blur = 0.0;    // exposure time in frame periods over which motion smears (0 .. 1)
+  double grain = 0.0;          // spatial correlation of the camera's noise after its processing
+                               // and compression (0 = independent pixels .. 1 = blotches ~3 px)
 };
 
 // Fills marker_size, columns, rows, gap, margin and dictionary from p.target;
@@ -87,7 +98,8 @@ struct TruthMarker {
   int id = 0;
   std::string family;
   std::array<cv::Point2f, 4> corners{};  // TL, TR, BR, BL; integer = pixel centre
-  float visible_fraction = 0.f;          // inside the frame and not hidden by particles
+  float visible_fraction = 0.f;          // inside the frame and not hidden (particles, fish, hand)
+  bool occluded = false;                 // something in front hides part of it
   float distance = 0.f;                  // camera centre to marker centre, m
 };
 
@@ -101,7 +113,8 @@ struct FrameTruth {
 };
 
 // One JSON object (no newline) for a truth file: frame, pts (ns, -1 unknown), time,
-// camera {matrix, distortion, rvec, tvec} and markers [{id, family, corners, visible, distance}].
+// camera {matrix, distortion, rvec, tvec} and markers [{id, family, corners, visible, occluded,
+// distance}].
 std::string truth_json(const FrameTruth &truth, int64_t pts_ns);
 
 class SceneRenderer {
