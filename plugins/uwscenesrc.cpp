@@ -49,15 +49,23 @@ enum {
   PROP_BACKDROP_LOCATION,
   PROP_TRUTH_LOCATION,
   PROP_IS_LIVE,
+  PROP_FLOOR_DEPTH,
+  PROP_HAND,
+  PROP_FISH,
+  PROP_TORCH,
+  PROP_VIGNETTING,
+  PROP_MOTION_BLUR,
+  PROP_GRAIN,
   N_PROPS
 };
+G_STATIC_ASSERT(N_PROPS <= 64);  /* one bit each in SceneSettings::set */
 
 /* Settings as the user set them; under the object lock. */
 struct SceneSettings {
   std::string environment = DEFAULT_ENVIRONMENT;
   SceneParams values;          /* explicit values, used where `set` has the bit */
   std::string path = "approach";
-  guint32 set = 0;             /* bit per PROP_* given explicitly */
+  guint64 set = 0;             /* bit per PROP_* given explicitly */
   std::string truth_location;
   gboolean is_live = FALSE;
 };
@@ -124,6 +132,13 @@ static SceneParams resolve_params(const SceneSettings &s) {
   if (is(PROP_CAUSTICS)) p.caustics = v.caustics;
   if (is(PROP_SEED)) p.seed = v.seed;
   if (is(PROP_BACKDROP_LOCATION)) p.backdrop_location = v.backdrop_location;
+  if (is(PROP_FLOOR_DEPTH)) p.floor_depth = v.floor_depth;
+  if (is(PROP_HAND)) p.hand = v.hand;
+  if (is(PROP_FISH)) p.fish = v.fish;
+  if (is(PROP_TORCH)) p.torch = v.torch;
+  if (is(PROP_VIGNETTING)) p.vignetting = v.vignetting;
+  if (is(PROP_MOTION_BLUR)) p.motion_blur = v.motion_blur;
+  if (is(PROP_GRAIN)) p.grain = v.grain;
   return p;
 }
 
@@ -180,12 +195,19 @@ static void uw_scene_src_set_property(GObject *object, guint prop_id, const GVal
     case PROP_BACKDROP_LOCATION: v.backdrop_location = str_or_empty(value); break;
     case PROP_TRUTH_LOCATION: s.truth_location = str_or_empty(value); break;
     case PROP_IS_LIVE: s.is_live = g_value_get_boolean(value); break;
+    case PROP_FLOOR_DEPTH: v.floor_depth = g_value_get_double(value); break;
+    case PROP_HAND: v.hand = g_value_get_boolean(value); break;
+    case PROP_FISH: v.fish = g_value_get_double(value); break;
+    case PROP_TORCH: v.torch = g_value_get_double(value); break;
+    case PROP_VIGNETTING: v.vignetting = g_value_get_double(value); break;
+    case PROP_MOTION_BLUR: v.motion_blur = g_value_get_double(value); break;
+    case PROP_GRAIN: v.grain = g_value_get_double(value); break;
     default:
       GST_OBJECT_UNLOCK(self);
       G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
       return;
   }
-  s.set |= 1u << prop_id;
+  s.set |= G_GUINT64_CONSTANT(1) << prop_id;
   const gboolean live = s.is_live;
   GST_OBJECT_UNLOCK(self);
   if (prop_id == PROP_IS_LIVE) gst_base_src_set_live(GST_BASE_SRC(self), live);
@@ -232,6 +254,13 @@ static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *va
     case PROP_BACKDROP_LOCATION: g_value_set_string(value, v.backdrop_location.c_str()); break;
     case PROP_TRUTH_LOCATION: g_value_set_string(value, s.truth_location.c_str()); break;
     case PROP_IS_LIVE: g_value_set_boolean(value, s.is_live); break;
+    case PROP_FLOOR_DEPTH: g_value_set_double(value, v.floor_depth); break;
+    case PROP_HAND: g_value_set_boolean(value, v.hand); break;
+    case PROP_FISH: g_value_set_double(value, v.fish); break;
+    case PROP_TORCH: g_value_set_double(value, v.torch); break;
+    case PROP_VIGNETTING: g_value_set_double(value, v.vignetting); break;
+    case PROP_MOTION_BLUR: g_value_set_double(value, v.motion_blur); break;
+    case PROP_GRAIN: g_value_set_double(value, v.grain); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -622,6 +651,20 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   g_object_class_install_property(gobject_class, PROP_IS_LIVE,
       g_param_spec_boolean("is-live", "is-live", "Behave as a live source (frames at the clock's pace)",
           FALSE, rw));
+
+  dbl(PROP_FLOOR_DEPTH, "floor-depth", "Seabed this far below the sheet's centre (m); the baiae board "
+      "lies on its mosaic floor", 0, 100, d.floor_depth);
+  g_object_class_install_property(gobject_class, PROP_HAND,
+      g_param_spec_boolean("hand", "hand", "A diver's gloved hand holds the sheet's left edge, the thumb "
+          "now and then over the first marker column", d.hand, rw));
+  dbl(PROP_FISH, "fish", "Fish passing in front of the target (0 = none; 4 per unit)", 0, 20, d.fish);
+  dbl(PROP_TORCH, "torch", "Torch cone from the camera (0 = none; 1: its light at 1 m equals the "
+      "brightest sunlight)", 0, 10, d.torch);
+  dbl(PROP_VIGNETTING, "vignetting", "Lens vignetting (0 = none, 1: corners at 40 %)", 0, 1, d.vignetting);
+  dbl(PROP_MOTION_BLUR, "motion-blur", "Exposure time in frame periods over which the camera's motion "
+      "smears the image (0 = none)", 0, 1, d.motion_blur);
+  dbl(PROP_GRAIN, "grain", "Spatial correlation of the camera's noise after its processing and "
+      "compression (0 = independent pixels, 1 = blotches of ~3 px)", 0, 1, d.grain);
 
   gst_element_class_add_static_pad_template(element_class, &src_template);
   gst_element_class_set_static_metadata(element_class, "Synthetic underwater marker scene",

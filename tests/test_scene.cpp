@@ -539,3 +539,199 @@ TEST(SceneSrc, BadInputFailsBeforePlaying) {
   EXPECT_NE(e.find("line 2"), std::string::npos) << e;
   std::remove(bad.c_str());
 }
+
+namespace {
+
+// A frontal view of the target from (x, y, z), holding still (or moving to x1 in 1 s).
+std::string frontal_csv(double x, double y, double z, double x1) {
+  char csv[256];
+  std::snprintf(csv, sizeof csv, "0, %f, %f, %f, 0, 0, 0\n1, %f, %f, %f, 0, 0, 0\n", x, y, z, x1, y, z);
+  return csv;
+}
+
+double grey_mean(const cv::Mat &bgr, const cv::Rect &r) {
+  cv::Mat gray;
+  cv::cvtColor(bgr(r), gray, cv::COLOR_BGR2GRAY);
+  return cv::mean(gray)[0];
+}
+
+}  // namespace
+
+// The diver's glove: at t = 0.9 s its thumb lies over the first marker's left edge, and the
+// truth says that marker is occluded and partly visible; at t = 4 s the thumb is back on the
+// quiet zone and every marker is whole. The others are never touched.
+TEST(SceneContent, GloveCoversTheFirstMarkerNowAndThenAndTheTruthSaysSo) {
+  SceneParams p = clear_params("sheet");
+  p.hand = true;
+  p.fps = 30;
+  p.path = uwar::scene::Path::File;
+  p.trajectory_location = temp_file("glove.csv", frontal_csv(0, 0, -0.45, 0));
+  SceneRenderer r(p);
+  cv::Mat img;
+  FrameTruth truth;
+  r.render(27, img, truth);  // thumb out
+  ASSERT_EQ(truth.markers.size(), 6u);
+  const auto &m0 = truth.markers[0];
+  EXPECT_TRUE(m0.occluded);
+  EXPECT_LT(m0.visible_fraction, 0.95f);
+  EXPECT_GT(m0.visible_fraction, 0.5f);
+  for (size_t i = 1; i < 6; ++i) {
+    EXPECT_FALSE(truth.markers[i].occluded) << i;
+    EXPECT_FLOAT_EQ(truth.markers[i].visible_fraction, 1.f) << i;
+  }
+  // The glove is dark where it covers the marker's white quiet zone, left of its middle.
+  const cv::Point2f l = 0.5f * (m0.corners[0] + m0.corners[3]);
+  const double side = cv::norm(m0.corners[1] - m0.corners[0]);
+  const cv::Rect quiet((int) (l.x - 0.06 * side), (int) (l.y - 0.03 * side), (int) (0.04 * side), (int) (0.06 * side));
+  const double covered = grey_mean(img, quiet);
+  r.render(120, img, truth);  // thumb back
+  EXPECT_FALSE(truth.markers[0].occluded);
+  EXPECT_FLOAT_EQ(truth.markers[0].visible_fraction, 1.f);
+  const double open = grey_mean(img, quiet);
+  EXPECT_LT(covered, 0.3 * open) << "glove " << covered << ", paper " << open;
+  std::remove(p.trajectory_location.c_str());
+}
+
+// Motion blur smears the image along its motion, centred on the frame's time: the truth
+// corners stay on the blurred edges' middle (area method, as in TruthCornersAreOnTheRenderedEdges).
+TEST(SceneContent, TruthCornersStayOnTheEdgesUnderMotionBlur) {
+  SceneParams p = clear_params("single");
+  p.fps = 30;
+  p.motion_blur = 0.5;
+  p.path = uwar::scene::Path::File;
+  p.trajectory_location = temp_file("blur.csv", frontal_csv(-0.15, 0.004, -0.5, 0.15));  // 0.3 m/s
+  SceneRenderer r(p);
+  SceneParams still = p;
+  still.motion_blur = 0;
+  SceneRenderer rs(still);
+  cv::Mat img, sharp, gray;
+  FrameTruth truth, ts;
+  r.render(15, img, truth);
+  rs.render(15, sharp, ts);
+  ASSERT_EQ(truth.markers.size(), 1u);
+  const auto &c = truth.markers[0].corners;
+  for (int k = 0; k < 4; ++k) EXPECT_EQ(c[k], ts.markers[0].corners[k]);
+  cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
+  const double side = c[1].x - c[0].x;
+  const int y = (int) std::lround(c[0].y + 0.5 * side);
+  const double paper = gray.at<uint8_t>((int) std::lround(c[0].y - 0.1 * side), (int) std::lround(c[0].x + 0.5 * side));
+  const double ink = gray.at<uint8_t>((int) std::lround(c[0].y + 0.06 * side), (int) std::lround(c[0].x + 0.5 * side));
+  ASSERT_GT(paper - ink, 150);
+  auto level = [&](int x) { return (gray.at<uint8_t>(y, x) - ink) / (paper - ink); };
+  const int reach = 16;  // the blur is ~9 px long
+  double left = 0, right = 0;
+  const int l0 = (int) std::lround(c[0].x) - reach, r0 = (int) std::lround(c[1].x) - reach;
+  for (int k = 0; k <= 2 * reach; ++k) {
+    left += level(l0 + k);
+    right += 1 - level(r0 + k);
+  }
+  EXPECT_LT(std::abs(l0 - 0.5 + left - c[0].x), 0.1);
+  EXPECT_LT(std::abs(r0 - 0.5 + right - c[1].x), 0.1);
+  // And it is blurred: the edge's 10..90 % rise is several pixels wide, not one.
+  int ramp = 0;
+  for (int k = 0; k <= 2 * reach; ++k) ramp += level(l0 + k) > 0.1 && level(l0 + k) < 0.9;
+  EXPECT_GE(ramp, 5);
+  std::remove(p.trajectory_location.c_str());
+}
+
+// The Baiae board lies on a black-and-white mosaic floor; a sheet's floor is sand and rock.
+TEST(SceneContent, BaiaeBoardLiesOnTheMosaicFloor) {
+  auto floor_spread = [](const std::string &target) {
+    SceneParams p = clear_params(target);
+    p.path = uwar::scene::Path::File;
+    p.floor_depth = 0.3;
+    p.trajectory_location = temp_file("floor.csv", "0, 0, 0.1, -1.6, 0, 0, 0\n");
+    SceneRenderer r(p);
+    cv::Mat img, gray;
+    FrameTruth truth;
+    r.render(0, img, truth);
+    std::remove(p.trajectory_location.c_str());
+    cv::cvtColor(img(cv::Rect(0, p.height * 3 / 4, p.width / 6, p.height / 4)), gray, cv::COLOR_BGR2GRAY);
+    cv::Scalar mean, sd;
+    cv::meanStdDev(gray, mean, sd);
+    return sd[0];
+  };
+  const double mosaic = floor_spread("baiae"), sand = floor_spread("sheet");
+  EXPECT_GT(mosaic, 20) << "black and white tesserae";
+  EXPECT_LT(sand, 0.5 * mosaic) << "sand " << sand << ", mosaic " << mosaic;
+}
+
+// At 21 m the torch lights the centre of the view and vignetting darkens the corners.
+TEST(SceneContent, TorchLightsTheCentreAndVignettingDarkensTheCorners) {
+  SceneParams p = clear_params("single");
+  p.water_type = "1C";
+  p.turbidity = 1;
+  p.depth = 21;
+  p.path = uwar::scene::Path::File;
+  p.trajectory_location = temp_file("torch.csv", "0, 0, 0, -0.8, 0, 0, 0\n");
+  auto render = [&](double torch, double vignetting) {
+    SceneParams q = p;
+    q.torch = torch;
+    q.vignetting = vignetting;
+    SceneRenderer r(q);
+    cv::Mat img;
+    FrameTruth truth;
+    r.render(0, img, truth);
+    return img;
+  };
+  const cv::Rect centre(p.width / 2 - 20, p.height / 2 - 150, 40, 20);  // paper above the marker
+  const cv::Rect corner(0, 0, 60, 60);
+  const cv::Mat plain = render(0, 0), torch = render(1, 0), vign = render(0, 1);
+  EXPECT_GT(grey_mean(torch, centre), 1.2 * grey_mean(plain, centre))
+      << "torch " << grey_mean(torch, centre) << ", sun only " << grey_mean(plain, centre);
+  EXPECT_LT(grey_mean(vign, corner), 0.75 * grey_mean(plain, corner));
+  EXPECT_GT(grey_mean(vign, centre), 0.9 * grey_mean(plain, centre));
+  std::remove(p.trajectory_location.c_str());
+}
+
+// The content settings as documented (type, range, the environment's default), and each
+// one changes the frames.
+TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
+  GstElement *src = gst_element_factory_make("uwscenesrc", nullptr);
+  ASSERT_NE(src, nullptr);
+  struct Row { const char *name; double lo, hi, env1; };
+  for (const Row &r : {Row{"floor-depth", 0, 100, 1.5}, Row{"fish", 0, 20, 1}, Row{"torch", 0, 10, 0},
+                       Row{"vignetting", 0, 1, 0.35}, Row{"motion-blur", 0, 1, 0.5}, Row{"grain", 0, 1, 0.6}}) {
+    GParamSpec *ps = g_object_class_find_property(G_OBJECT_GET_CLASS(src), r.name);
+    ASSERT_NE(ps, nullptr) << r.name;
+    ASSERT_EQ(G_PARAM_SPEC_VALUE_TYPE(ps), G_TYPE_DOUBLE) << r.name;
+    EXPECT_EQ(G_PARAM_SPEC_DOUBLE(ps)->minimum, r.lo) << r.name;
+    EXPECT_EQ(G_PARAM_SPEC_DOUBLE(ps)->maximum, r.hi) << r.name;
+    double v = -1;
+    g_object_get(src, r.name, &v, nullptr);
+    EXPECT_DOUBLE_EQ(v, r.env1) << r.name;
+  }
+  GParamSpec *hp = g_object_class_find_property(G_OBJECT_GET_CLASS(src), "hand");
+  ASSERT_NE(hp, nullptr);
+  EXPECT_EQ(G_PARAM_SPEC_VALUE_TYPE(hp), G_TYPE_BOOLEAN);
+  gboolean hand = FALSE;
+  g_object_get(src, "hand", &hand, nullptr);
+  EXPECT_TRUE(hand);  // env1: a diver holds the sheet
+  g_object_set(src, "environment", "env2", nullptr);
+  g_object_get(src, "hand", &hand, nullptr);
+  EXPECT_FALSE(hand);  // the Baiae board lies on the floor
+  g_object_set(src, "environment", "env3", nullptr);
+  double torch = 0;
+  g_object_get(src, "torch", &torch, nullptr);
+  EXPECT_GT(torch, 0);
+  gst_object_unref(src);
+
+  auto frame = [](const std::string &props) {
+    uwtest::RunResult r = uwtest::run_launch("uwscenesrc environment=env4 num-buffers=1 seed=3 " + props +
+                                             " ! video/x-raw,format=BGR,width=320,height=180 ! appsink name=sink");
+    EXPECT_EQ(r.error, "") << props;
+    std::vector<uint8_t> bytes;
+    if (r.buffers.empty()) return bytes;
+    GstMapInfo mi;
+    gst_buffer_map(r.buffers[0], &mi, GST_MAP_READ);
+    bytes.assign(mi.data, mi.data + mi.size);
+    gst_buffer_unmap(r.buffers[0], &mi);
+    return bytes;
+  };
+  const auto base = frame("");
+  ASSERT_FALSE(base.empty());
+  EXPECT_EQ(frame(""), base) << "same settings, same frame";
+  for (const char *change : {"floor-depth=0.4", "hand=false", "fish=20", "torch=2", "vignetting=1",
+                             "grain=0"})
+    EXPECT_NE(frame(change), base) << change;
+}

@@ -532,6 +532,12 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     range("noise", p.noise, 0, 10);
     range("particles", p.particles, 0, 20);
     range("caustics", p.caustics, 0, 1);
+    range("floor-depth", p.floor_depth, 0, 100);
+    range("fish", p.fish, 0, 20);
+    range("torch", p.torch, 0, 10);
+    range("vignetting", p.vignetting, 0, 1);
+    range("motion-blur", p.motion_blur, 0, 1);
+    range("grain", p.grain, 0, 1);
     range("fov", p.hfov_deg, 5, 170);
     range("k1", p.k1, -1, 1);
     range("k2", p.k2, -1, 1);
