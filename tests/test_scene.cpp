@@ -557,7 +557,7 @@ double grey_mean(const cv::Mat &bgr, const cv::Rect &r) {
 
 }  // namespace
 
-// The diver's glove: at t = 0.9 s its thumb lies over the first marker's left edge, and the
+// The diver's glove: at t = 3.6 s its thumb lies over the first marker's left edge, and the
 // truth says that marker is occluded and partly visible; at t = 4 s the thumb is back on the
 // quiet zone and every marker is whole. The others are never touched.
 TEST(SceneContent, GloveCoversTheFirstMarkerNowAndThenAndTheTruthSaysSo) {
@@ -569,7 +569,7 @@ TEST(SceneContent, GloveCoversTheFirstMarkerNowAndThenAndTheTruthSaysSo) {
   SceneRenderer r(p);
   cv::Mat img;
   FrameTruth truth;
-  r.render(27, img, truth);  // thumb out
+  r.render(108, img, truth);  // thumb out
   ASSERT_EQ(truth.markers.size(), 6u);
   const auto &m0 = truth.markers[0];
   EXPECT_TRUE(m0.occluded);
@@ -584,7 +584,7 @@ TEST(SceneContent, GloveCoversTheFirstMarkerNowAndThenAndTheTruthSaysSo) {
   const double side = cv::norm(m0.corners[1] - m0.corners[0]);
   const cv::Rect quiet((int) (l.x - 0.06 * side), (int) (l.y - 0.03 * side), (int) (0.04 * side), (int) (0.06 * side));
   const double covered = grey_mean(img, quiet);
-  r.render(120, img, truth);  // thumb back
+  r.render(30, img, truth);  // thumb back
   EXPECT_FALSE(truth.markers[0].occluded);
   EXPECT_FLOAT_EQ(truth.markers[0].visible_fraction, 1.f);
   const double open = grey_mean(img, quiet);

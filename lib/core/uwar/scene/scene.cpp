@@ -260,7 +260,7 @@ void apply_environment(const std::string &env, SceneParams &p) {
   } else if (env == "env2") {  // high turbidity, 5-6 m, iPad Pro 9.7, 1080p 30 fps, 85 s (Baiae)
     // Turbidity 0.8 of type 5C (beam attenuation ~0.8/m in green): like the chapter's site,
     // plain ARUco finds the board only in the last metres and enhancers matter.
-    p.water_type = "5C"; p.turbidity = 0.8; p.depth = 5.5;
+    p.water_type = "5C"; p.turbidity = 0.6; p.depth = 5.5;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "baiae"; p.path = Path::Approach; p.particles = 2.0; p.caustics = 0.2;
@@ -498,7 +498,8 @@ struct SceneRenderer::Impl {
       bg, bg_full, occluded, poly_mask, hidden, mb_src, scatter_w;
   // Thumb tip x at time t.
   float thumb_x(double t) const {
-    const double s = std::pow(std::max(0.0, std::sin(2 * CV_PI * t / 6.5 + 0.7)), 2.0);
+    // Out from t = 2 s for ~3 s of every 6.5 s, over the marker for about one of them.
+    const double s = std::pow(std::max(0.0, std::sin(2 * CV_PI * (t - 2.0) / 6.5)), 4.0);
     return (float) (hand_x + thumb_min + (thumb_max - thumb_min) * s);
   }
   // Whether target-frame point (X, Y) on the sheet's plane is under the glove at time t.
