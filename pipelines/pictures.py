@@ -20,9 +20,11 @@ def main():
         with tempfile.TemporaryDirectory() as tmp:
             truth = os.path.join(tmp, "truth.jsonl")
             subprocess.run(["gst-launch-1.0", "-q", "uwscenesrc", f"environment={env}", f"num-buffers={seconds}",
-                            f"truth-location={truth}", "!", "video/x-raw,framerate=1/1", "!", "videoconvert", "!",
+                            f"truth-location={truth}",
+                            # a 30 fps camera's exposure, though one frame per second is rendered
+                            "motion-blur=0.0167", "!", "video/x-raw,framerate=1/1", "!", "videoconvert", "!",
                             "videoscale", "!", "video/x-raw,width=480,pixel-aspect-ratio=1/1", "!",
-                            "jpegenc", "quality=85", "!", "multifilesink",
+                            "jpegenc", "quality=70", "!", "multifilesink",
                             f"location={tmp}/%03d.jpg"], check=True)
             dist = []
             for line in open(truth):

@@ -893,13 +893,22 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const float c1x = (float) Rwc(0, 1), c1y = (float) Rwc(1, 1), c1z = (float) Rwc(2, 1);
   const float c2x = (float) Rwc(0, 2), c2y = (float) Rwc(1, 2), c2z = (float) Rwc(2, 2);
   const float Cx = (float) C[0], Cy = (float) C[1], Cz = (float) C[2];
-  const float g = (float) m.gain;
+  // Auto exposure: with a torch it follows the light on the target at this frame's distance.
+  double gain = m.gain;
+  if (m.torch_light > 0) {
+    const double dt = std::max(dc, 0.2);
+    double best = 0;
+    for (int c = 0; c < 3; ++c)
+      best = std::max(best, m.light[c] + m.torch_light * std::exp(-m.beta[c] * dt) / (dt * dt));
+    gain = std::min(kMaxGain, 0.8 / (kPaperWhite * best));
+  }
+  const float g = (float) gain;
   const float E[3] = {(float) m.light[0], (float) m.light[1], (float) m.light[2]};
   const float B[3] = {(float) m.veil[0], (float) m.veil[1], (float) m.veil[2]};
   const float beta[3] = {(float) m.beta[0], (float) m.beta[1], (float) m.beta[2]};
   const float torch = (float) m.torch_light;
   // Torch light scattered back by the water in its cone, against the veiling light.
-  const float Bt = (float) (0.5 * torch * m.bscat / std::max(1e-6, m.bscat + 0.05));
+  const float Bt = (float) (0.06 * torch * m.bscat / std::max(1e-6, m.bscat + 0.05));
   const double caus_amp = p.caustics * std::exp(-p.depth / 10.0);
   const bool caustics = caus_amp > 1e-4;
   const float camp = (float) caus_amp, cmean = (float) m.caustic_mean;
@@ -1180,7 +1189,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     float L[3];
     for (int c = 0; c < 3; ++c) {
       const double Tz = std::exp(-m.beta[c] * z);
-      L[c] = (float) (m.gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+      L[c] = (float) (gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
     }
     const float inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
     const float fz = (float) z;
@@ -1218,7 +1227,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     float L[3];
     for (int c = 0; c < 3; ++c) {
       const double Tz = std::exp(-m.beta[c] * fi.z);
-      L[c] = (float) (m.gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+      L[c] = (float) (gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
     }
     const float fz = (float) fi.z;
     for (int yy = box.y; yy < box.y + box.height; ++yy) {
