@@ -677,8 +677,11 @@ TEST(SceneContent, TorchLightsTheCentreAndVignettingDarkensTheCorners) {
   const cv::Rect centre(p.width / 2 - 20, p.height / 2 - 150, 40, 20);  // paper above the marker
   const cv::Rect corner(0, 0, 60, 60);
   const cv::Mat plain = render(0, 0), torch = render(1, 0), vign = render(0, 1);
-  EXPECT_GT(grey_mean(torch, centre), 1.2 * grey_mean(plain, centre))
-      << "torch " << grey_mean(torch, centre) << ", sun only " << grey_mean(plain, centre);
+  // The exposure follows the light on the target, so the torch shows as contrast between
+  // the lit centre and the unlit water in the corner.
+  const double lit = grey_mean(torch, centre) / std::max(1.0, grey_mean(torch, corner));
+  const double sun = grey_mean(plain, centre) / std::max(1.0, grey_mean(plain, corner));
+  EXPECT_GT(lit, 1.1 * sun) << "torch " << lit << ", sun only " << sun;
   EXPECT_LT(grey_mean(vign, corner), 0.75 * grey_mean(plain, corner));
   EXPECT_GT(grey_mean(vign, centre), 0.9 * grey_mean(plain, centre));
   std::remove(p.trajectory_location.c_str());
