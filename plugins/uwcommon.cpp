@@ -1,5 +1,14 @@
 #include "uwcommon.h"
 
+#include <cerrno>
+#include <cmath>
+#include <map>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <string>
+
 #include "uwar/uwarmeta.h"
 
 gboolean uw_format_has_luma_plane(GstVideoFormat format) {
@@ -65,4 +74,110 @@ void uw_add_video_pad_templates(GstElementClass *klass, const char *formats) {
 gboolean uw_is_uwar_meta(const GstMeta *meta) {
   const GType api = meta->info->api;
   return api == UW_MARKER_META_API_TYPE || api == UW_TIMING_META_API_TYPE;
+}
+
+namespace {
+
+GObject *uw_factory_named_constructor(GType type, guint n, GObjectConstructParam *params);
+
+/* The constructor our class chain had before uw_element_class_name_by_factory. */
+GObjectClass *class_before_ours(GType type) {
+  GObjectClass *k = G_OBJECT_CLASS(g_type_class_peek(type));
+  while (k && k->constructor == uw_factory_named_constructor)
+    k = G_OBJECT_CLASS(g_type_class_peek_parent(k));
+  return k;
+}
+
+GObject *uw_factory_named_constructor(GType type, guint n, GObjectConstructParam *params) {
+  bool named = false;
+  for (guint i = 0; i < n; i++)
+    if (g_strcmp0(params[i].pspec->name, "name") == 0 && g_value_get_string(params[i].value)) named = true;
+  GObject *object = class_before_ours(type)->constructor(type, n, params);
+  GstElementFactory *factory = gst_element_get_factory(GST_ELEMENT(object));
+  if (!named && factory) {
+    /* Numbered per factory, never reused, like gst_object_set_name_default. */
+    static GMutex lock;
+    static auto &counts = *new std::map<std::string, guint>();
+    const std::string base = GST_OBJECT_NAME(factory);
+    g_mutex_lock(&lock);
+    const guint count = counts[base]++;
+    g_mutex_unlock(&lock);
+    gchar *name = g_strdup_printf("%s%u", base.c_str(), count);
+    gst_object_set_name(GST_OBJECT(object), name);
+    g_free(name);
+  }
+  return object;
+}
+
+}  // namespace
+
+void uw_element_class_name_by_factory(GObjectClass *klass) {
+  klass->constructor = uw_factory_named_constructor;
+}
+
+gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) {
+    const int err = errno;
+    if (err == ENOENT || err == ENOTDIR) {
+      GST_ELEMENT_ERROR(element, RESOURCE, NOT_FOUND, ("%s '%s': no such file", property, path.c_str()),
+                        ("%s", g_strerror(err)));
+    } else {
+      GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': cannot be read", property, path.c_str()),
+                        ("%s", g_strerror(err)));
+    }
+    return FALSE;
+  }
+  if (S_ISDIR(st.st_mode)) {
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': is a directory", property, path.c_str()), (NULL));
+    return FALSE;
+  }
+  /* Non-blocking: a FIFO without a writer must not hang the state change. */
+  const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) {
+    const int err = errno;
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': cannot be opened", property, path.c_str()),
+                      ("%s", g_strerror(err)));
+    return FALSE;
+  }
+  ::close(fd);
+  return TRUE;
+}
+
+const char *uw_enum_nick(GType type, int value) {
+  GEnumClass *klass = G_ENUM_CLASS(g_type_class_ref(type));
+  const GEnumValue *v = g_enum_get_value(klass, value);
+  const char *nick = v ? v->value_nick : "";  /* static strings of a static enum */
+  g_type_class_unref(klass);
+  return nick;
+}
+
+int uw_enum_value(GType type, const std::string &nick, int fallback) {
+  GEnumClass *klass = G_ENUM_CLASS(g_type_class_ref(type));
+  const GEnumValue *v = g_enum_get_value_by_nick(klass, nick.c_str());
+  const int r = v ? v->value : fallback;
+  g_type_class_unref(klass);
+  return r;
+}
+
+std::vector<double> uw_value_array_doubles(const GValue *value) {
+  std::vector<double> out;
+  const guint n = gst_value_array_get_size(value);
+  for (guint i = 0; i < n; i++) {
+    const GValue *v = gst_value_array_get_value(value, i);
+    if (G_VALUE_HOLDS_DOUBLE(v)) out.push_back(g_value_get_double(v));
+    else if (G_VALUE_HOLDS_FLOAT(v)) out.push_back(g_value_get_float(v));
+    else if (G_VALUE_HOLDS_INT(v)) out.push_back(g_value_get_int(v));
+    else out.push_back(NAN);  /* refused by the element's check at start */
+  }
+  return out;
+}
+
+void uw_value_array_set_doubles(GValue *value, const std::vector<double> &v) {
+  for (double x : v) {
+    GValue item = G_VALUE_INIT;
+    g_value_init(&item, G_TYPE_DOUBLE);
+    g_value_set_double(&item, x);
+    gst_value_array_append_and_take_value(value, &item);
+  }
 }

@@ -3,6 +3,8 @@
 
 #include <chrono>
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include <gst/gst.h>
 #include <gst/video/video.h>
@@ -33,3 +35,23 @@ gboolean uw_is_uwar_meta(const GstMeta *meta);
 /* Gives the grey image of a mapped frame: a view of the luma plane when there is one,
  * otherwise the BT.601 luma converted into @scratch (reused across frames). */
 cv::Mat uw_gray_of(GstVideoFrame *frame, cv::Mat &scratch);
+/* Makes the default instance name of @klass's elements (and its subclasses') the factory
+ * name + N ("uwaruco0", "arucodetect0"), as every GStreamer element has, instead of
+ * GstObject's lower-cased type name ("uwuwaruco0"). A name given at construction wins. */
+void uw_element_class_name_by_factory(GObjectClass *klass);
+
+/* Checks, before a loader reads it, that the file @path named by @property exists and can be
+ * opened for reading. Posts RESOURCE/NOT_FOUND (no such file) or RESOURCE/OPEN_READ
+ * (permission, a directory, ...) naming the property and the file, and returns FALSE;
+ * TRUE when it can be read. Content errors are the loader's (RESOURCE/SETTINGS), see
+ * docs/errors.md. */
+gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);
+
+/* The nick of @value in the enum @type ("" when it has none), and the value of @nick (or
+ * @fallback): for elements that keep a closed choice as its name. */
+const char *uw_enum_nick(GType type, int value);
+int uw_enum_value(GType type, const std::string &nick, int fallback);
+/* A GstValueArray property of doubles (`<0.0, 0.1, 0.0>` in gst-launch) read into a
+ * std::vector and written from one. */
+std::vector<double> uw_value_array_doubles(const GValue *value);
+void uw_value_array_set_doubles(GValue *value, const std::vector<double> &v);

@@ -33,11 +33,21 @@ struct _UwDetectorClass {
 
   /* Builds the algorithm from the current settings (take the object lock to read the
    * subclass's own). Sets *family to the name markers are reported under. Returns NULL
-   * and sets *error to a message naming the bad value or file on failure. */
+   * and sets *error to a message naming the bad value or file on failure (RESOURCE/SETTINGS),
+   * or leaves *error empty when it posted the error itself (e.g. uw_check_input_file). */
   uwar::MarkerDetector *(*create_detector)(UwDetector *self, const UwDetectorSettings &settings,
                                            std::string *family, std::string *error);
   /* Optional: forget frame-to-frame state (flush, new stream, restart). */
   void (*reset)(UwDetector *self);
+  /* Optional: FALSE, with *error saying why, when @algorithm (just built) cannot run on
+   * width x height frames. Called at caps and after every rebuild; the base posts
+   * RESOURCE/SETTINGS and refuses the caps (or fails the stream). */
+  /* Optional: apply changed subclass settings to @algorithm in place (no rebuild) and
+   * return TRUE, or FALSE when it must be rebuilt. Called instead of create_detector when
+   * only the subclass's own settings changed (streaming thread). */
+  gboolean (*update_detector)(UwDetector *self, uwar::MarkerDetector *algorithm);
+  gboolean (*check_frame_size)(UwDetector *self, uwar::MarkerDetector *algorithm, int width,
+                               int height, std::string *error);
 };
 
 /* Call from a subclass's set_property (any thread): the detector is rebuilt before
