@@ -710,10 +710,10 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   gboolean hand = FALSE;
   g_object_get(src, "hand", &hand, nullptr);
   EXPECT_TRUE(hand);  // env1: a diver holds the sheet
-  g_object_set(src, "environment", "env2", nullptr);
+  gst_util_set_object_arg(G_OBJECT(src), "environment", "env2");
   g_object_get(src, "hand", &hand, nullptr);
   EXPECT_FALSE(hand);  // the Baiae board lies on the floor
-  g_object_set(src, "environment", "env3", nullptr);
+  gst_util_set_object_arg(G_OBJECT(src), "environment", "env3");
   double torch = 0;
   g_object_get(src, "torch", &torch, nullptr);
   EXPECT_GT(torch, 0);
