@@ -498,7 +498,7 @@ def test_chapter_experiments_parse():
     for name in ("chapter", "quick"):
         exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", name + ".toml"))
         runs = experiment.run_specs(exp, "build")
-        assert len({r.key for r in runs}) == len(runs) == (116 if name == "quick" else 116)
+        assert len({r.key for r in runs}) == len(runs) == (116 if name == "quick" else 180)
         assert {"env1", "env2", "env3", "env4"} <= set(exp.inputs) and exp.chapter
         # First test: the original and the ten enhancers, with ARUco, on every environment.
         first = next(g for g in exp.grids if g.name == "first")
