@@ -115,6 +115,13 @@ void uw_element_class_name_by_factory(GObjectClass *klass) {
   klass->constructor = uw_factory_named_constructor;
 }
 
+gboolean uw_settings_checked(GstElement *element, gboolean ok, const std::string &problem, int width) {
+  if (!ok)
+    GST_ELEMENT_ERROR(element, RESOURCE, SETTINGS, ("%s", problem.c_str()),
+                      ("%s: impossible settings%s", GST_OBJECT_NAME(element), width ? " for these caps" : ""));
+  return ok;
+}
+
 gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path) {
   struct stat st;
   if (::stat(path.c_str(), &st) != 0) {

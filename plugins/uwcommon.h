@@ -59,6 +59,10 @@ void uw_element_class_name_by_factory(GObjectClass *klass);
  * docs/errors.md. */
 gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);
 
+/* The end of an element's check of its settings (@width 0: at start, else for caps of that
+ * width): when !@ok, posts RESOURCE/SETTINGS with @problem (docs/errors.md). Returns @ok. */
+gboolean uw_settings_checked(GstElement *element, gboolean ok, const std::string &problem, int width);
+
 /* The nick of @value in the enum @type ("" when it has none), and the value of @nick (or
  * @fallback): for elements that keep a closed choice as its name. */
 const char *uw_enum_nick(GType type, int value);

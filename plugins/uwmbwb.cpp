@@ -99,17 +99,9 @@ static void uw_mbwb_get_property(GObject *object, guint prop_id, GValue *value, 
   GST_OBJECT_UNLOCK(self);
 }
 
-/* Why these settings cannot work, or "". */
-static std::string problem(const Settings &s) {
-  if (s.black < s.white) return "";
-  gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)", s.black, s.white);
-  std::string r = msg;
-  g_free(msg);
-  return r;
-}
-
 static gboolean uw_mbwb_check(UwColorEnhancer *base, int, int, std::string *error) {
-  *error = problem(UW_MBWB(base)->p->settings);
+  const Settings &s = UW_MBWB(base)->p->settings;
+  *error = uwar::enhance::percentile_problem(s.black, s.white);
   return error->empty();
 }
 
@@ -136,7 +128,7 @@ static gboolean uw_mbwb_process(UwColorEnhancer *base, cv::Mat &image, const uwa
   UwMbwb *self = UW_MBWB(base);
   Private *p = self->p;
   const Settings &s = p->frame;
-  *error = problem(s);  /* changed while playing */
+  *error = uwar::enhance::percentile_problem(s.black, s.white);  /* changed while playing */
   if (!error->empty()) return FALSE;
   bool from_markers = false;
   if (!p->frame_quads.xy.empty()) {

@@ -59,17 +59,9 @@ static void uw_wb_get_property(GObject *object, guint prop_id, GValue *value, GP
   GST_OBJECT_UNLOCK(self);
 }
 
-/* Why these settings cannot work, or "". */
-static std::string problem(const Settings &s) {
-  if (s.black < s.white) return "";
-  gchar *msg = g_strdup_printf("black-percentile (%g) must be below white-percentile (%g)", s.black, s.white);
-  std::string r = msg;
-  g_free(msg);
-  return r;
-}
-
 static gboolean uw_wb_check(UwColorEnhancer *base, int, int, std::string *error) {
-  *error = problem(UW_WB(base)->p->settings);
+  const Settings &s = UW_WB(base)->p->settings;
+  *error = uwar::enhance::percentile_problem(s.black, s.white);
   return error->empty();
 }
 
@@ -83,7 +75,7 @@ static gboolean uw_wb_process(UwColorEnhancer *base, cv::Mat &image, const uwar:
                               std::string *error) {
   Private *p = UW_WB(base)->p;
   const Settings &s = p->frame;
-  *error = problem(s);  /* changed while playing */
+  *error = uwar::enhance::percentile_problem(s.black, s.white);  /* changed while playing */
   if (!error->empty()) return FALSE;
   uwar::enhance::white_balance(image, layout, s.black, s.white, p->hist, p->lut);
   return TRUE;

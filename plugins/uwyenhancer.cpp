@@ -64,10 +64,7 @@ static gboolean check_settings(UwYEnhancer *self, int width, int height) {
   GST_OBJECT_LOCK(self);
   const gboolean ok = klass->check(self, width, height, &error);
   GST_OBJECT_UNLOCK(self);
-  if (!ok)
-    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
-                      ("%s: impossible settings%s", GST_OBJECT_NAME(self), width ? " for these caps" : ""));
-  return ok;
+  return uw_settings_checked(GST_ELEMENT(self), ok, error, width);
 }
 
 static gboolean uw_y_enhancer_start(GstBaseTransform *trans) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include <opencv2/imgproc.hpp>
 
@@ -39,6 +40,13 @@ void rgb_histograms(const cv::Mat &packed, const PackedLayout &layout, RgbHistog
     }
   }
   out.count = n;
+}
+
+std::string percentile_problem(double black, double white) {
+  if (black < white) return "";
+  char msg[128];
+  std::snprintf(msg, sizeof msg, "black-percentile (%g) must be below white-percentile (%g)", black, white);
+  return msg;
 }
 
 RgbStretch percentile_stretch(const RgbHistograms &h, double black, double white) {

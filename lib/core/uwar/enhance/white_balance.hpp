@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -38,6 +39,10 @@ void rgb_histograms(const cv::Mat &packed, const PackedLayout &layout, RgbHistog
 // So at most black% of the pixels lie below low and at most (100 - white)% above high.
 // Needs 0 <= black < white <= 100 and a non-empty histogram.
 RgbStretch percentile_stretch(const RgbHistograms &h, double black, double white);
+
+// Why percentile_stretch cannot take these percentiles ("black-percentile (B) must be below
+// white-percentile (W)"), or "" when black < white. The elements check their settings with it.
+std::string percentile_problem(double black, double white);
 
 // The LUT of a stretch for cv::LUT on this layout (1x256, pixel_stride channels; the
 // padding/alpha byte maps to itself). A channel with high <= low is left unchanged.
