@@ -2,6 +2,7 @@
 uwar_plugin_sources = files(
   'plugin.cpp',
   'uwcommon.cpp',
+  'uwsettings.cpp',
   # enhancers (base classes, then elements)
   'uwcolorenhancer.cpp',
   'uwyenhancer.cpp',

@@ -6,17 +6,37 @@
 #include <cmath>
 
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwcolorenhancer.h"
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/packed_bgr.hpp"
 
-enum { PROP_0, PROP_WINDOW, PROP_GUIDE_RADIUS, PROP_GUIDE_EPS, PROP_T_MIN, PROP_DARK_FRACTION };
-
 #define REFERENCE_HEIGHT 1080.0
 
 namespace {
+using Settings = uwar::enhance::BcpParams; /* the defaults are the library's */
+const uw::Table<Settings> &table() {
+  const GParamFlags rw = UW_ENHANCER_PARAM_FLAGS;
+  static const auto &t = *new uw::Table<Settings>{
+      uw::number("window", "Window",
+          "Side of the bright-channel window at 1080 lines; scaled with the frame height "
+          "(rounded, made odd, at least 1)", &Settings::window, 1, 255, rw),
+      uw::number("guide-radius", "Guided-filter radius",
+          "Radius of the guided filter refining the transmittance, at 1080 lines; scaled with "
+          "the frame height (at least 1)", &Settings::guide_radius, 1, 500, rw),
+      uw::number("guide-eps", "Guided-filter eps",
+          "Regularisation of the guided filter, on intensities in [0,1] (larger: smoother)", &Settings::guide_eps,
+          1e-6, 1.0, rw),
+      uw::number("t-min", "Minimum transmittance",
+          "Lower bound of the transmittance: caps the amplification at 1/t-min", &Settings::t_min, 0.01, 1.0, rw),
+      uw::number("dark-fraction", "Dark fraction",
+          "Share of the pixels with the darkest bright channel among which the background "
+          "light is chosen", &Settings::dark_fraction, 1e-5, 1.0, rw),
+  };
+  return t;
+}
 struct Private {
-  uwar::enhance::BcpParams settings; /* under the object lock; sizes at 1080 lines */
+  uw::Settings<uwar::enhance::BcpParams> settings; /* the properties, under the object lock; sizes at 1080 lines */
   uwar::enhance::BcpParams frame;    /* this frame's copy, streaming thread */
   uwar::enhance::BcpEnhancer bcp;
   cv::Mat bgr_in, bgr_out;
@@ -45,39 +65,9 @@ static void uw_bcp_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_bcp_parent_class)->finalize(object);
 }
 
-static void uw_bcp_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwBcp *self = UW_BCP(object);
-  uwar::enhance::BcpParams &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_WINDOW: s.window = g_value_get_int(value); break;
-    case PROP_GUIDE_RADIUS: s.guide_radius = g_value_get_int(value); break;
-    case PROP_GUIDE_EPS: s.guide_eps = g_value_get_double(value); break;
-    case PROP_T_MIN: s.t_min = g_value_get_double(value); break;
-    case PROP_DARK_FRACTION: s.dark_fraction = g_value_get_double(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_bcp_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwBcp *self = UW_BCP(object);
-  const uwar::enhance::BcpParams &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_WINDOW: g_value_set_int(value, s.window); break;
-    case PROP_GUIDE_RADIUS: g_value_set_int(value, s.guide_radius); break;
-    case PROP_GUIDE_EPS: g_value_set_double(value, s.guide_eps); break;
-    case PROP_T_MIN: g_value_set_double(value, s.t_min); break;
-    case PROP_DARK_FRACTION: g_value_set_double(value, s.dark_fraction); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 static gboolean uw_bcp_snapshot(UwColorEnhancer *base) {
   Private *p = UW_BCP(base)->p;
-  p->frame = p->settings;
+  p->settings.copy_locked(p->frame);
   return FALSE;  /* t_min = 1 would be an identity only if A were: never one */
 }
 
@@ -98,36 +88,12 @@ static gboolean uw_bcp_process(UwColorEnhancer *base, cv::Mat &image, const uwar
 
 static void uw_bcp_class_init(UwBcpClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_bcp_set_property;
-  gobject_class->get_property = uw_bcp_get_property;
   gobject_class->finalize = uw_bcp_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_BCP(o)->p->settings; });
   UwColorEnhancerClass *ce = UW_COLOR_ENHANCER_CLASS(klass);
   ce->snapshot = uw_bcp_snapshot;
   ce->process = uw_bcp_process;
 
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
-                                        GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
-  const uwar::enhance::BcpParams d;
-  g_object_class_install_property(gobject_class, PROP_WINDOW,
-      g_param_spec_int("window", "Window",
-          "Side of the bright-channel window at 1080 lines; scaled with the frame height "
-          "(rounded, made odd, at least 1)", 1, 255, d.window, rw));
-  g_object_class_install_property(gobject_class, PROP_GUIDE_RADIUS,
-      g_param_spec_int("guide-radius", "Guided-filter radius",
-          "Radius of the guided filter refining the transmittance, at 1080 lines; scaled with "
-          "the frame height (at least 1)", 1, 500, d.guide_radius, rw));
-  g_object_class_install_property(gobject_class, PROP_GUIDE_EPS,
-      g_param_spec_double("guide-eps", "Guided-filter eps",
-          "Regularisation of the guided filter, on intensities in [0,1] (larger: smoother)",
-          1e-6, 1.0, d.guide_eps, rw));
-  g_object_class_install_property(gobject_class, PROP_T_MIN,
-      g_param_spec_double("t-min", "Minimum transmittance",
-          "Lower bound of the transmittance: caps the amplification at 1/t-min", 0.01, 1.0,
-          d.t_min, rw));
-  g_object_class_install_property(gobject_class, PROP_DARK_FRACTION,
-      g_param_spec_double("dark-fraction", "Dark fraction",
-          "Share of the pixels with the darkest bright channel among which the background "
-          "light is chosen", 1e-5, 1.0, d.dark_fraction, rw));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Bright channel prior enhancer",
       "Filter/Effect/Video",
       "Underwater restoration by the bright channel prior (Gao et al. 2016) with a guided-filter "

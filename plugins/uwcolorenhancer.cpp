@@ -3,8 +3,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/enhance/yuv420.hpp"
-#include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwenhancer.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_color_enhancer_debug);
 #define GST_CAT_DEFAULT uw_color_enhancer_debug
@@ -21,7 +21,6 @@ using RunFn = gboolean (*)(UwColorEnhancer *self, State &st, GstVideoFrame *fram
 
 struct State {
   RunFn run = nullptr;
-  GstVideoFormat format = GST_VIDEO_FORMAT_UNKNOWN;
   uwar::PackedLayout layout;
   /* I420/NV12 at even sizes: OpenCV's SIMD conversions to and from rgb_scratch. */
   uwar::enhance::Yuv420Rgb yuv;
@@ -55,8 +54,6 @@ G_DEFINE_ABSTRACT_TYPE_WITH_CODE(UwColorEnhancer, uw_color_enhancer, GST_TYPE_VI
 static State &state_of(UwColorEnhancer *self) {
   return *static_cast<UwColorEnhancerPrivate *>(uw_color_enhancer_get_instance_private(self))->state;
 }
-
-GstVideoFormat uw_color_enhancer_get_format(UwColorEnhancer *self) { return state_of(self).format; }
 
 static void uw_color_enhancer_init(UwColorEnhancer *self) {
   static_cast<UwColorEnhancerPrivate *>(uw_color_enhancer_get_instance_private(self))->state =
@@ -137,15 +134,8 @@ static GstStructure *converter_options() {
       NULL);
 }
 
-/* The subclass's check of its settings; posts RESOURCE/SETTINGS when they cannot work. */
 static gboolean check_settings(UwColorEnhancer *self, int width, int height) {
-  UwColorEnhancerClass *klass = UW_COLOR_ENHANCER_GET_CLASS(self);
-  if (!klass->check) return TRUE;
-  std::string error;
-  GST_OBJECT_LOCK(self);
-  const gboolean ok = klass->check(self, width, height, &error);
-  GST_OBJECT_UNLOCK(self);
-  return uw_settings_checked(GST_ELEMENT(self), ok, error, width);
+  return uw_enhancer_check_settings(self, UW_COLOR_ENHANCER_GET_CLASS(self)->check, width, height);
 }
 
 static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *incaps,
@@ -154,21 +144,21 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
   if (!check_settings(self, GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) return FALSE;
   State &st = state_of(self);
   st.clear_conversion();
-  st.format = GST_VIDEO_INFO_FORMAT(in_info);
+  const GstVideoFormat format = GST_VIDEO_INFO_FORMAT(in_info);
   if (uw_packed_layout(in_info, &st.layout)) {
     st.run = run_packed;
     return TRUE;
   }
-  const bool yuv420 = st.format == GST_VIDEO_FORMAT_I420 || st.format == GST_VIDEO_FORMAT_YV12 ||
-                      st.format == GST_VIDEO_FORMAT_NV12 || st.format == GST_VIDEO_FORMAT_NV21;
-  if (st.format == GST_VIDEO_FORMAT_GRAY8) {
+  const bool yuv420 = format == GST_VIDEO_FORMAT_I420 || format == GST_VIDEO_FORMAT_YV12 ||
+                      format == GST_VIDEO_FORMAT_NV12 || format == GST_VIDEO_FORMAT_NV21;
+  if (format == GST_VIDEO_FORMAT_GRAY8) {
     st.layout = uwar::PackedLayout{3, 0, 1, 2};
     st.run = run_gray;
     return TRUE;
   }
-  if (!yuv420 && st.format != GST_VIDEO_FORMAT_Y42B && st.format != GST_VIDEO_FORMAT_Y444) {
+  if (!yuv420 && format != GST_VIDEO_FORMAT_Y42B && format != GST_VIDEO_FORMAT_Y444) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL),
-                      ("unsupported format %s", gst_video_format_to_string(st.format)));
+                      ("unsupported format %s", gst_video_format_to_string(format)));
     return FALSE;
   }
   gst_video_info_set_format(&st.rgb_info, GST_VIDEO_FORMAT_RGB, GST_VIDEO_INFO_WIDTH(in_info),
@@ -198,7 +188,7 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
   if (!st.to_rgb || !st.from_rgb || !st.rgb_buffer) {
     st.clear_conversion();
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL),
-                      ("cannot convert %s to RGB", gst_video_format_to_string(st.format)));
+                      ("cannot convert %s to RGB", gst_video_format_to_string(format)));
     return FALSE;
   }
   st.run = run_converted;
@@ -227,54 +217,20 @@ static gboolean uw_color_enhancer_sink_event(GstBaseTransform *trans, GstEvent *
   return GST_BASE_TRANSFORM_CLASS(uw_color_enhancer_parent_class)->sink_event(trans, event);
 }
 
-/* Runs for every buffer, also in passthrough: sync the controlled properties, copy the
- * settings once, and switch passthrough on an identity setting. */
 static void uw_color_enhancer_before_transform(GstBaseTransform *trans, GstBuffer *buf) {
-  UwColorEnhancer *self = UW_COLOR_ENHANCER(trans);
-  const guint64 t0 = uw_now_us();
-  GstClockTime ts = gst_segment_to_stream_time(&trans->segment, GST_FORMAT_TIME, GST_BUFFER_PTS(buf));
-  if (GST_CLOCK_TIME_IS_VALID(ts)) gst_object_sync_values(GST_OBJECT(self), ts);
-  UwColorEnhancerClass *klass = UW_COLOR_ENHANCER_GET_CLASS(self);
-  gboolean identity = FALSE;
-  GST_OBJECT_LOCK(self);
-  if (klass->snapshot) identity = klass->snapshot(self);
-  GST_OBJECT_UNLOCK(self);
-  if (identity != gst_base_transform_is_passthrough(trans)) {
-    GST_DEBUG_OBJECT(self, "passthrough %d", identity);
-    gst_base_transform_set_passthrough(trans, identity);
-  }
-  /* Passthrough does no work; still record the element when the buffer is ours. */
-  if (identity && gst_buffer_is_writable(buf))
-    uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
+  uw_enhancer_before_transform(UW_COLOR_ENHANCER(trans), buf, UW_COLOR_ENHANCER_GET_CLASS(trans)->snapshot);
 }
 
-static GstFlowReturn uw_color_enhancer_transform_frame_ip(GstVideoFilter *filter,
-                                                          GstVideoFrame *frame) {
+static GstFlowReturn uw_color_enhancer_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwColorEnhancer *self = UW_COLOR_ENHANCER(filter);
   State &st = state_of(self);
-  const guint64 t0 = uw_now_us();
-  std::string error;
-  gboolean ok = FALSE;
-  try {
-    ok = st.run(self, st, frame, &error);
-  } catch (const std::exception &e) {
-    error = e.what();
-  }
-  if (!ok) {
-    GST_ELEMENT_ERROR(self, STREAM, FAILED, ("%s", error.c_str()),
-                      ("%s failed on a %dx%d frame", GST_OBJECT_NAME(self),
-                       GST_VIDEO_FRAME_WIDTH(frame), GST_VIDEO_FRAME_HEIGHT(frame)));
-    return GST_FLOW_ERROR;
-  }
-  uw_buffer_add_timing(frame->buffer, GST_OBJECT_NAME(self), uw_now_us() - t0);
-  return GST_FLOW_OK;
+  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) { return st.run(self, st, frame, error); });
 }
 
-static gboolean uw_color_enhancer_transform_meta(GstBaseTransform *trans, GstBuffer *outbuf,
-                                                 GstMeta *meta, GstBuffer *inbuf) {
-  if (uw_is_uwar_meta(meta)) return TRUE;
-  return GST_BASE_TRANSFORM_CLASS(uw_color_enhancer_parent_class)->transform_meta(trans, outbuf,
-                                                                                   meta, inbuf);
+static gboolean uw_color_enhancer_transform_meta(GstBaseTransform *trans, GstBuffer *outbuf, GstMeta *meta,
+                                                 GstBuffer *inbuf) {
+  return uw_enhancer_transform_meta(GST_BASE_TRANSFORM_CLASS(uw_color_enhancer_parent_class), trans, outbuf, meta,
+                                    inbuf);
 }
 
 static void uw_color_enhancer_class_init(UwColorEnhancerClass *klass) {

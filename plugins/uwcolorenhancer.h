@@ -22,7 +22,7 @@
  *     stream-start.
  * The base appends the per-buffer timing (uw_buffer_add_timing) and keeps the caps.
  * Subclasses may override src_event/sink_event (chain up to the parent class).
- * Properties should be GST_PARAM_CONTROLLABLE; the base calls gst_object_sync_values.
+ * Properties: UW_ENHANCER_PARAM_FLAGS (controllable; the base calls gst_object_sync_values).
  */
 #pragma once
 
@@ -33,6 +33,7 @@
 #include <opencv2/core.hpp>
 
 #include "uwar/gray.hpp"
+#include "uwenhancer.h"
 
 G_BEGIN_DECLS
 
@@ -51,8 +52,5 @@ struct _UwColorEnhancerClass {
    * Called at start and at caps: bad settings fail the state change (RESOURCE/SETTINGS). */
   gboolean (*check)(UwColorEnhancer *self, int width, int height, std::string *error);
 };
-
-/* The negotiated input format (e.g. to tell I420 input apart in a subclass). */
-GstVideoFormat uw_color_enhancer_get_format(UwColorEnhancer *self);
 
 G_END_DECLS

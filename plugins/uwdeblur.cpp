@@ -1,20 +1,27 @@
 /* uwdeblur: unsharp mask on the luma, out = (1 + weight) in - weight Gaussian(in, sigma)
  * (the chapter's best: sigma 2.8, weight 1.9). Algorithm: uwar::enhance::unsharp. */
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwyenhancer.h"
 #include "uwar/enhance/filters.hpp"
 
-#define DEFAULT_SIGMA 2.8
-#define DEFAULT_WEIGHT 1.9
-
-enum { PROP_0, PROP_SIGMA, PROP_WEIGHT };
-
 namespace {
 struct Settings {
-  double sigma = DEFAULT_SIGMA, weight = DEFAULT_WEIGHT;
+  double sigma = 2.8, weight = 1.9;
 };
+const uw::Table<Settings> &table() {
+  static const auto &t = *new uw::Table<Settings>{
+      uw::number("sigma", "Sigma",
+          "Standard deviation in pixels of the Gaussian that is subtracted; 0 is the identity "
+          "(passthrough)", &Settings::sigma, 0.0, 50.0, UW_ENHANCER_PARAM_FLAGS),
+      uw::number("weight", "Weight",
+          "Weight w of out = (1 + w) in - w blur (the chapter uses 1, 1.9, 4); 0 is the "
+          "identity (passthrough)", &Settings::weight, 0.0, 20.0, UW_ENHANCER_PARAM_FLAGS),
+  };
+  return t;
+}
 struct Private {
-  Settings settings; /* under the object lock */
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
   uwar::enhance::GaussianBlur blur; /* streaming thread */
   cv::Mat blurred;
@@ -36,32 +43,9 @@ static void uw_deblur_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_deblur_parent_class)->finalize(object);
 }
 
-static void uw_deblur_set_property(GObject *object, guint prop_id, const GValue *value,
-                                   GParamSpec *pspec) {
-  UwDeblur *self = UW_DEBLUR(object);
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_SIGMA: self->p->settings.sigma = g_value_get_double(value); break;
-    case PROP_WEIGHT: self->p->settings.weight = g_value_get_double(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_deblur_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwDeblur *self = UW_DEBLUR(object);
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_SIGMA: g_value_set_double(value, self->p->settings.sigma); break;
-    case PROP_WEIGHT: g_value_set_double(value, self->p->settings.weight); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 static gboolean uw_deblur_snapshot(UwYEnhancer *base) {
   Private *p = UW_DEBLUR(base)->p;
-  p->frame = p->settings;
+  p->settings.copy_locked(p->frame);
   return p->frame.weight == 0.0 || p->frame.sigma <= 0.0;
 }
 
@@ -73,20 +57,11 @@ static gboolean uw_deblur_process(UwYEnhancer *base, cv::Mat &y, std::string *) 
 
 static void uw_deblur_class_init(UwDeblurClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_deblur_set_property;
-  gobject_class->get_property = uw_deblur_get_property;
   gobject_class->finalize = uw_deblur_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_DEBLUR(o)->p->settings; });
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_deblur_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_deblur_process;
 
-  g_object_class_install_property(gobject_class, PROP_SIGMA,
-      g_param_spec_double("sigma", "Sigma",
-          "Standard deviation in pixels of the Gaussian that is subtracted; 0 is the identity "
-          "(passthrough)", 0.0, 50.0, DEFAULT_SIGMA, UW_ENHANCER_PARAM_FLAGS));
-  g_object_class_install_property(gobject_class, PROP_WEIGHT,
-      g_param_spec_double("weight", "Weight",
-          "Weight w of out = (1 + w) in - w blur (the chapter uses 1, 1.9, 4); 0 is the "
-          "identity (passthrough)", 0.0, 20.0, DEFAULT_WEIGHT, UW_ENHANCER_PARAM_FLAGS));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Unsharp-mask deblur",
       "Filter/Effect/Video", "Sharpens the luma with an unsharp mask, in place", "uwar developers");
 }

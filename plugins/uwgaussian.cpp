@@ -2,19 +2,25 @@
  * Algorithm: uwar::enhance::gaussian (lib/core). */
 #include "plugin.h"
 #include "uwyenhancer.h"
+#include "uwsettings.h"
 #include "uwar/enhance/filters.hpp"
-
-#define DEFAULT_SIGMA 0.4
-
-enum { PROP_0, PROP_SIGMA };
 
 namespace {
 struct Settings {
-  double sigma = DEFAULT_SIGMA;
+  double sigma = 0.4;
 };
+const uw::Table<Settings> &table() {
+  static const auto &t = *new uw::Table<Settings>{
+      uw::number("sigma", "Sigma",
+          "Standard deviation of the Gaussian in pixels (kernel about 6 sigma + 1 wide); "
+          "0 is the identity and makes the element passthrough",
+          &Settings::sigma, 0.0, 50.0, UW_ENHANCER_PARAM_FLAGS),
+  };
+  return t;
+}
 struct Private {
-  Settings settings; /* under the object lock */
-  Settings frame;    /* this frame's copy, streaming thread */
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  Settings frame;                  /* this frame's copy, streaming thread */
   uwar::enhance::GaussianBlur blur; /* streaming thread */
 };
 }  // namespace
@@ -34,26 +40,9 @@ static void uw_gaussian_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_gaussian_parent_class)->finalize(object);
 }
 
-static void uw_gaussian_set_property(GObject *object, guint prop_id, const GValue *value,
-                                     GParamSpec *pspec) {
-  UwGaussian *self = UW_GAUSSIAN(object);
-  GST_OBJECT_LOCK(self);
-  if (prop_id == PROP_SIGMA) self->p->settings.sigma = g_value_get_double(value);
-  else G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_gaussian_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwGaussian *self = UW_GAUSSIAN(object);
-  GST_OBJECT_LOCK(self);
-  if (prop_id == PROP_SIGMA) g_value_set_double(value, self->p->settings.sigma);
-  else G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
-  GST_OBJECT_UNLOCK(self);
-}
-
 static gboolean uw_gaussian_snapshot(UwYEnhancer *base) {
   Private *p = UW_GAUSSIAN(base)->p;
-  p->frame = p->settings;
+  p->settings.copy_locked(p->frame);
   return p->frame.sigma <= 0.0;
 }
 
@@ -65,17 +54,10 @@ static gboolean uw_gaussian_process(UwYEnhancer *base, cv::Mat &y, std::string *
 
 static void uw_gaussian_class_init(UwGaussianClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_gaussian_set_property;
-  gobject_class->get_property = uw_gaussian_get_property;
   gobject_class->finalize = uw_gaussian_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_GAUSSIAN(o)->p->settings; });
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_gaussian_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_gaussian_process;
-
-  g_object_class_install_property(gobject_class, PROP_SIGMA,
-      g_param_spec_double("sigma", "Sigma",
-          "Standard deviation of the Gaussian in pixels (kernel about 6 sigma + 1 wide); "
-          "0 is the identity and makes the element passthrough",
-          0.0, 50.0, DEFAULT_SIGMA, UW_ENHANCER_PARAM_FLAGS));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Gaussian filter",
       "Filter/Effect/Video", "Gaussian smoothing of the luma, in place", "uwar developers");
 }

@@ -5,6 +5,7 @@
  * known it falls back to the whole frame, or holds its last gains. See docs/uwmbwb.md.
  * Algorithm: uwar::enhance (white_balance.hpp). */
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwcolorenhancer.h"
 #include "uwar/enhance/white_balance.hpp"
 #include "uwar/uwarmeta.h"
@@ -12,19 +13,12 @@
 GST_DEBUG_CATEGORY_STATIC(uw_mbwb_debug);
 #define GST_CAT_DEFAULT uw_mbwb_debug
 
-#define DEFAULT_BLACK 3.0
-#define DEFAULT_WHITE 97.0
-#define DEFAULT_MARGIN 0.1
-
 typedef enum { UW_MBWB_FALLBACK_WHOLE_IMAGE, UW_MBWB_FALLBACK_HOLD } UwMbwbFallback;
-#define DEFAULT_FALLBACK UW_MBWB_FALLBACK_WHOLE_IMAGE
-
-enum { PROP_0, PROP_BLACK, PROP_WHITE, PROP_MARGIN, PROP_FALLBACK };
 
 namespace {
 struct Settings {
-  double black = DEFAULT_BLACK, white = DEFAULT_WHITE, margin = DEFAULT_MARGIN;
-  UwMbwbFallback fallback = DEFAULT_FALLBACK;
+  double black = 3.0, white = 97.0, margin = 0.1;
+  UwMbwbFallback fallback = UW_MBWB_FALLBACK_WHOLE_IMAGE;
 };
 /* The latest quads from downstream (any thread writes them, under the object lock). */
 struct Quads {
@@ -32,7 +26,7 @@ struct Quads {
   int width = 0, height = 0;
 };
 struct Private {
-  Settings settings; /* under the object lock */
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
   Quads quads;       /* under the object lock */
   /* streaming thread */
   Settings frame;
@@ -64,6 +58,24 @@ static GType uw_mbwb_fallback_get_type() {
   return type;
 }
 
+static const uw::Table<Settings> &table() {
+  static const auto &t = *new uw::Table<Settings>{
+      uw::number("black-percentile", "Black percentile",
+          "Percentile of each channel's histogram (over the marker region) mapped to 0 (the "
+          "chapter uses 0, 2, 3); must be below white-percentile", &Settings::black, 0.0, 100.0,
+          UW_ENHANCER_PARAM_FLAGS),
+      uw::number("white-percentile", "White percentile",
+          "Percentile of each channel's histogram (over the marker region) mapped to 255 (the "
+          "chapter uses 100, 98, 97)", &Settings::white, 0.0, 100.0, UW_ENHANCER_PARAM_FLAGS),
+      uw::number("margin", "Margin",
+          "Growth of each marker quad, as a fraction of the marker's size: every side moves "
+          "outwards by margin x size (0: the quad itself)", &Settings::margin, 0.0, 2.0, UW_ENHANCER_PARAM_FLAGS),
+      uw::enumeration("fallback", "Fallback", "What to do on frames with no marker known from the previous frame",
+          &Settings::fallback, uw_mbwb_fallback_get_type, UW_ENHANCER_PARAM_FLAGS),
+  };
+  return t;
+}
+
 static void uw_mbwb_init(UwMbwb *self) { self->p = new Private(); }
 
 static void uw_mbwb_finalize(GObject *object) {
@@ -71,43 +83,15 @@ static void uw_mbwb_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_mbwb_parent_class)->finalize(object);
 }
 
-static void uw_mbwb_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwMbwb *self = UW_MBWB(object);
-  Settings &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BLACK: s.black = g_value_get_double(value); break;
-    case PROP_WHITE: s.white = g_value_get_double(value); break;
-    case PROP_MARGIN: s.margin = g_value_get_double(value); break;
-    case PROP_FALLBACK: s.fallback = (UwMbwbFallback) g_value_get_enum(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_mbwb_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwMbwb *self = UW_MBWB(object);
-  const Settings &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BLACK: g_value_set_double(value, s.black); break;
-    case PROP_WHITE: g_value_set_double(value, s.white); break;
-    case PROP_MARGIN: g_value_set_double(value, s.margin); break;
-    case PROP_FALLBACK: g_value_set_enum(value, s.fallback); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 static gboolean uw_mbwb_check(UwColorEnhancer *base, int, int, std::string *error) {
-  const Settings &s = UW_MBWB(base)->p->settings;
+  const Settings &s = UW_MBWB(base)->p->settings.value;
   *error = uwar::enhance::percentile_problem(s.black, s.white);
   return error->empty();
 }
 
 static gboolean uw_mbwb_snapshot(UwColorEnhancer *base) {
   Private *p = UW_MBWB(base)->p;
-  p->frame = p->settings;
+  p->settings.copy_locked(p->frame);
   p->frame_quads.xy.assign(p->quads.xy.begin(), p->quads.xy.end());  /* no allocation once grown */
   p->frame_quads.width = p->quads.width;
   p->frame_quads.height = p->quads.height;
@@ -181,9 +165,8 @@ static gboolean uw_mbwb_src_event(GstBaseTransform *trans, GstEvent *event) {
 
 static void uw_mbwb_class_init(UwMbwbClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_mbwb_set_property;
-  gobject_class->get_property = uw_mbwb_get_property;
   gobject_class->finalize = uw_mbwb_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_MBWB(o)->p->settings; });
   UwColorEnhancerClass *ce = UW_COLOR_ENHANCER_CLASS(klass);
   ce->snapshot = uw_mbwb_snapshot;
   ce->process = uw_mbwb_process;
@@ -191,24 +174,6 @@ static void uw_mbwb_class_init(UwMbwbClass *klass) {
   ce->reset = uw_mbwb_reset;
   GST_BASE_TRANSFORM_CLASS(klass)->src_event = GST_DEBUG_FUNCPTR(uw_mbwb_src_event);
 
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
-                                        GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
-  g_object_class_install_property(gobject_class, PROP_BLACK,
-      g_param_spec_double("black-percentile", "Black percentile",
-          "Percentile of each channel's histogram (over the marker region) mapped to 0 (the "
-          "chapter uses 0, 2, 3); must be below white-percentile", 0.0, 100.0, DEFAULT_BLACK, rw));
-  g_object_class_install_property(gobject_class, PROP_WHITE,
-      g_param_spec_double("white-percentile", "White percentile",
-          "Percentile of each channel's histogram (over the marker region) mapped to 255 (the "
-          "chapter uses 100, 98, 97)", 0.0, 100.0, DEFAULT_WHITE, rw));
-  g_object_class_install_property(gobject_class, PROP_MARGIN,
-      g_param_spec_double("margin", "Margin",
-          "Growth of each marker quad, as a fraction of the marker's size: every side moves "
-          "outwards by margin x size (0: the quad itself)", 0.0, 2.0, DEFAULT_MARGIN, rw));
-  g_object_class_install_property(gobject_class, PROP_FALLBACK,
-      g_param_spec_enum("fallback", "Fallback",
-          "What to do on frames with no marker known from the previous frame",
-          uw_mbwb_fallback_get_type(), DEFAULT_FALLBACK, rw));
   gst_type_mark_as_plugin_api(uw_mbwb_fallback_get_type(), (GstPluginAPIFlags) 0);
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Marker-based white balance",
       "Filter/Effect/Video",

@@ -2,20 +2,27 @@
  * black-th and white-th percentiles of the channel's histogram over the whole frame are
  * stretched to 0 and 255. Algorithm: uwar::enhance::white_balance (lib/core). */
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwcolorenhancer.h"
 #include "uwar/enhance/white_balance.hpp"
 
-#define DEFAULT_BLACK 2.0
-#define DEFAULT_WHITE 98.0
-
-enum { PROP_0, PROP_BLACK, PROP_WHITE };
-
 namespace {
 struct Settings {
-  double black = DEFAULT_BLACK, white = DEFAULT_WHITE;
+  double black = 2.0, white = 98.0;
 };
+const uw::Table<Settings> &table() {
+  static const auto &t = *new uw::Table<Settings>{
+      uw::number("black-percentile", "Black percentile",
+          "Percentile of each channel's histogram mapped to 0 (the chapter uses 0, 2, 3); must be "
+          "below white-percentile", &Settings::black, 0.0, 100.0, UW_ENHANCER_PARAM_FLAGS),
+      uw::number("white-percentile", "White percentile",
+          "Percentile of each channel's histogram mapped to 255 (the chapter uses 100, 98, 97)",
+          &Settings::white, 0.0, 100.0, UW_ENHANCER_PARAM_FLAGS),
+  };
+  return t;
+}
 struct Private {
-  Settings settings; /* under the object lock */
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
   uwar::enhance::RgbHistograms hist;
   cv::Mat lut;
@@ -37,37 +44,15 @@ static void uw_wb_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_wb_parent_class)->finalize(object);
 }
 
-static void uw_wb_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwWb *self = UW_WB(object);
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BLACK: self->p->settings.black = g_value_get_double(value); break;
-    case PROP_WHITE: self->p->settings.white = g_value_get_double(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_wb_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwWb *self = UW_WB(object);
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BLACK: g_value_set_double(value, self->p->settings.black); break;
-    case PROP_WHITE: g_value_set_double(value, self->p->settings.white); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 static gboolean uw_wb_check(UwColorEnhancer *base, int, int, std::string *error) {
-  const Settings &s = UW_WB(base)->p->settings;
+  const Settings &s = UW_WB(base)->p->settings.value;
   *error = uwar::enhance::percentile_problem(s.black, s.white);
   return error->empty();
 }
 
 static gboolean uw_wb_snapshot(UwColorEnhancer *base) {
   UwWb *self = UW_WB(base);
-  self->p->frame = self->p->settings;
+  self->p->settings.copy_locked(self->p->frame);
   return FALSE;  /* even 0/100 stretches min..max: never an identity */
 }
 
@@ -83,24 +68,13 @@ static gboolean uw_wb_process(UwColorEnhancer *base, cv::Mat &image, const uwar:
 
 static void uw_wb_class_init(UwWbClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_wb_set_property;
-  gobject_class->get_property = uw_wb_get_property;
   gobject_class->finalize = uw_wb_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_WB(o)->p->settings; });
   UwColorEnhancerClass *ce = UW_COLOR_ENHANCER_CLASS(klass);
   ce->snapshot = uw_wb_snapshot;
   ce->process = uw_wb_process;
   ce->check = uw_wb_check;
 
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
-                                        GST_PARAM_MUTABLE_PLAYING | GST_PARAM_CONTROLLABLE);
-  g_object_class_install_property(gobject_class, PROP_BLACK,
-      g_param_spec_double("black-percentile", "Black percentile",
-          "Percentile of each channel's histogram mapped to 0 (the chapter uses 0, 2, 3); must be "
-          "below white-percentile", 0.0, 100.0, DEFAULT_BLACK, rw));
-  g_object_class_install_property(gobject_class, PROP_WHITE,
-      g_param_spec_double("white-percentile", "White percentile",
-          "Percentile of each channel's histogram mapped to 255 (the chapter uses 100, 98, 97)",
-          0.0, 100.0, DEFAULT_WHITE, rw));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Percentile white balance",
       "Filter/Effect/Video", "Stretches each colour channel between two percentiles of its histogram",
       "uwar developers");

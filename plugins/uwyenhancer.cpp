@@ -1,8 +1,8 @@
 #include "uwyenhancer.h"
 
 #include "uwar/enhance/filters.hpp"
-#include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwenhancer.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_y_enhancer_debug);
 #define GST_CAT_DEFAULT uw_y_enhancer_debug
@@ -56,15 +56,8 @@ static gboolean run_packed(UwYEnhancer *self, State &st, GstVideoFrame *frame, s
   return TRUE;
 }
 
-/* The subclass's check of its settings; posts RESOURCE/SETTINGS when they cannot work. */
 static gboolean check_settings(UwYEnhancer *self, int width, int height) {
-  UwYEnhancerClass *klass = UW_Y_ENHANCER_GET_CLASS(self);
-  if (!klass->check) return TRUE;
-  std::string error;
-  GST_OBJECT_LOCK(self);
-  const gboolean ok = klass->check(self, width, height, &error);
-  GST_OBJECT_UNLOCK(self);
-  return uw_settings_checked(GST_ELEMENT(self), ok, error, width);
+  return uw_enhancer_check_settings(self, UW_Y_ENHANCER_GET_CLASS(self)->check, width, height);
 }
 
 static gboolean uw_y_enhancer_start(GstBaseTransform *trans) {
@@ -90,51 +83,19 @@ static gboolean uw_y_enhancer_set_info(GstVideoFilter *filter, GstCaps *incaps, 
   return TRUE;
 }
 
-/* Runs for every buffer, also in passthrough: sync the controlled properties, copy the
- * settings once, and switch passthrough on an identity setting. */
 static void uw_y_enhancer_before_transform(GstBaseTransform *trans, GstBuffer *buf) {
-  UwYEnhancer *self = UW_Y_ENHANCER(trans);
-  const guint64 t0 = uw_now_us();
-  GstClockTime ts = gst_segment_to_stream_time(&trans->segment, GST_FORMAT_TIME, GST_BUFFER_PTS(buf));
-  if (GST_CLOCK_TIME_IS_VALID(ts)) gst_object_sync_values(GST_OBJECT(self), ts);
-  gboolean identity;
-  GST_OBJECT_LOCK(self);
-  identity = UW_Y_ENHANCER_GET_CLASS(self)->snapshot(self);
-  GST_OBJECT_UNLOCK(self);
-  if (identity != gst_base_transform_is_passthrough(trans)) {
-    GST_DEBUG_OBJECT(self, "passthrough %d", identity);
-    gst_base_transform_set_passthrough(trans, identity);
-  }
-  /* Passthrough does no work; still record the element when the buffer is ours. */
-  if (identity && gst_buffer_is_writable(buf))
-    uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
+  uw_enhancer_before_transform(UW_Y_ENHANCER(trans), buf, UW_Y_ENHANCER_GET_CLASS(trans)->snapshot);
 }
 
 static GstFlowReturn uw_y_enhancer_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwYEnhancer *self = UW_Y_ENHANCER(filter);
   State &st = state_of(self);
-  const guint64 t0 = uw_now_us();
-  std::string error;
-  gboolean ok = FALSE;
-  try {
-    ok = st.run(self, st, frame, &error);
-  } catch (const std::exception &e) {
-    error = e.what();
-  }
-  if (!ok) {
-    GST_ELEMENT_ERROR(self, STREAM, FAILED, ("%s", error.c_str()),
-                      ("%s failed on a %dx%d frame", GST_OBJECT_NAME(self),
-                       GST_VIDEO_FRAME_WIDTH(frame), GST_VIDEO_FRAME_HEIGHT(frame)));
-    return GST_FLOW_ERROR;
-  }
-  uw_buffer_add_timing(frame->buffer, GST_OBJECT_NAME(self), uw_now_us() - t0);
-  return GST_FLOW_OK;
+  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) { return st.run(self, st, frame, error); });
 }
 
 static gboolean uw_y_enhancer_transform_meta(GstBaseTransform *trans, GstBuffer *outbuf, GstMeta *meta,
                                              GstBuffer *inbuf) {
-  if (uw_is_uwar_meta(meta)) return TRUE;
-  return GST_BASE_TRANSFORM_CLASS(uw_y_enhancer_parent_class)->transform_meta(trans, outbuf, meta, inbuf);
+  return uw_enhancer_transform_meta(GST_BASE_TRANSFORM_CLASS(uw_y_enhancer_parent_class), trans, outbuf, meta, inbuf);
 }
 
 static void uw_y_enhancer_class_init(UwYEnhancerClass *klass) {

@@ -26,6 +26,8 @@
 #include <gst/video/video.h>
 #include <opencv2/core.hpp>
 
+#include "uwenhancer.h"
+
 G_BEGIN_DECLS
 
 #define UW_TYPE_Y_ENHANCER (uw_y_enhancer_get_type())
@@ -42,11 +44,5 @@ struct _UwYEnhancerClass {
    * instead of the first frame. */
   gboolean (*check)(UwYEnhancer *self, int width, int height, std::string *error);
 };
-
-/* GParamFlags for an enhancer's properties: read-write, changeable while PLAYING,
- * controllable. */
-#define UW_ENHANCER_PARAM_FLAGS                                                     \
-  ((GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING | \
-                  GST_PARAM_CONTROLLABLE))
 
 G_END_DECLS
