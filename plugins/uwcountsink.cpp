@@ -17,6 +17,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwar/files.hpp"
 #include "uwar/score/match.hpp"
 #include "uwar/uwarmeta.h"
@@ -29,14 +30,28 @@ G_DECLARE_FINAL_TYPE(UwCountSink, uw_count_sink, UW, COUNT_SINK, GstBaseSink)
 
 namespace {
 
-constexpr double kDefaultMatchDistance = 5.0;
-
-enum { PROP_0, PROP_LOCATION, PROP_SUMMARY_LOCATION, PROP_MATCH_DISTANCE, PROP_DETECTOR };
-
 struct Settings {
   std::string location, summary_location, detector;
-  double match_distance = kDefaultMatchDistance;
+  double match_distance = 5.0;
 };
+
+const uw::Table<Settings> &table() {
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::string("location", "Location", "File receiving one JSON line per frame (flushed per line); empty: no log",
+                 &Settings::location, rw),
+      uw::string("summary-location", "Summary location",
+                 "File receiving the summary JSON at EOS or when stopped early; empty: message only",
+                 &Settings::summary_location, rw),
+      uw::number("match-distance", "Match distance",
+                 "Largest mean corner distance (pixels) at which a detection matches a truth marker of "
+                 "the same family and id", &Settings::match_distance, 0, 10000, rw),
+      uw::string("detector", "Detector",
+                 "Score only the marker meta of this detector (element factory name, e.g. arucodetect); "
+                 "empty: the newest detection meta of any detector", &Settings::detector, rw),
+  };
+  return t;
+}
 
 /* Minimal JSON writer appending to a reused string. */
 void json_string(std::string &out, const char *s) {
@@ -104,7 +119,7 @@ struct ElementTime {
   guint64 total_us = 0, frames = 0;
 };
 
-/* Streaming-thread state, reset at start. */
+/* Streaming-thread state, new at init and after stop. */
 struct State {
   Settings s;          /* copied at start: the files and filter are fixed while running */
   uwar::OutputFile log;
@@ -122,17 +137,6 @@ struct State {
   struct ErrorWatch *watch = nullptr;
   GstBus *bus = nullptr;
   gulong watch_id = 0;
-
-  void reset() {
-    line.clear();
-    totals = {};
-    any_truth = false;
-    ar = {};
-    frames = markers = 0;
-    per_id.clear();
-    times.clear();
-    got_eos = summary_written = failed = false;
-  }
 };
 
 /* Shared by the sink and its bus handler (whose closure may outlive a disconnect that races
@@ -188,66 +192,36 @@ bool pipeline_failed(const State &st) { return st.watch && g_atomic_int_get(&st.
 
 }  // namespace
 
+namespace {
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  State state;                     /* streaming thread and state changes */
+};
+}  // namespace
+
 struct _UwCountSink {
   GstBaseSink parent;
-  Settings *settings; /* under the object lock */
-  State *state;       /* streaming thread and state changes */
+  Private *p;
 };
 
 G_DEFINE_TYPE(UwCountSink, uw_count_sink, GST_TYPE_BASE_SINK);
 
 static void uw_count_sink_init(UwCountSink *self) {
-  self->settings = new Settings();
-  self->state = new State();
+  self->p = new Private();
   gst_base_sink_set_sync(GST_BASE_SINK(self), FALSE);
 }
 
 static void uw_count_sink_finalize(GObject *object) {
   UwCountSink *self = UW_COUNT_SINK(object);
-  unwatch_errors(*self->state);
-  delete self->state;
-  delete self->settings;
+  unwatch_errors(self->p->state);
+  delete self->p;
   G_OBJECT_CLASS(uw_count_sink_parent_class)->finalize(object);
-}
-
-static void uw_count_sink_set_property(GObject *object, guint prop_id, const GValue *value,
-                                       GParamSpec *pspec) {
-  UwCountSink *self = UW_COUNT_SINK(object);
-  GST_OBJECT_LOCK(self);
-  Settings &s = *self->settings;
-  const gchar *str = G_VALUE_HOLDS_STRING(value) ? g_value_get_string(value) : nullptr;
-  switch (prop_id) {
-    case PROP_LOCATION: s.location = str ? str : ""; break;
-    case PROP_SUMMARY_LOCATION: s.summary_location = str ? str : ""; break;
-    case PROP_DETECTOR: s.detector = str ? str : ""; break;
-    case PROP_MATCH_DISTANCE: s.match_distance = g_value_get_double(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_count_sink_get_property(GObject *object, guint prop_id, GValue *value,
-                                       GParamSpec *pspec) {
-  UwCountSink *self = UW_COUNT_SINK(object);
-  GST_OBJECT_LOCK(self);
-  const Settings &s = *self->settings;
-  switch (prop_id) {
-    case PROP_LOCATION: g_value_set_string(value, s.location.c_str()); break;
-    case PROP_SUMMARY_LOCATION: g_value_set_string(value, s.summary_location.c_str()); break;
-    case PROP_DETECTOR: g_value_set_string(value, s.detector.c_str()); break;
-    case PROP_MATCH_DISTANCE: g_value_set_double(value, s.match_distance); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
 }
 
 static gboolean uw_count_sink_start(GstBaseSink *sink) {
   UwCountSink *self = UW_COUNT_SINK(sink);
-  State &st = *self->state;
-  GST_OBJECT_LOCK(self);
-  st.s = *self->settings;
-  GST_OBJECT_UNLOCK(self);
-  st.reset();
+  State &st = self->p->state;
+  self->p->settings.copy(self, st.s);
   /* Files follow uwar/files.hpp: a symlink's target is written, a device or FIFO written
    * through, a folder, block device or socket refused. */
   if (!st.s.location.empty() && !st.s.summary_location.empty() &&
@@ -387,7 +361,7 @@ static void score_ar(State &st, UwMarkerMeta *det, UwMarkerMeta *truth, std::str
 
 static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
   UwCountSink *self = UW_COUNT_SINK(sink);
-  State &st = *self->state;
+  State &st = self->p->state;
   UwMarkerMeta *det = uw_buffer_get_marker_meta(buf, st.s.detector.empty() ? nullptr : st.s.detector.c_str());
   UwMarkerMeta *truth = uw_buffer_get_truth_meta(buf);
   fill_quads(det, st.detections);
@@ -621,7 +595,7 @@ static GstStructure *summary_structure(const State &st, bool complete, const std
 /* Writes summary-location: a regular file atomically (a reader never sees half a file), a
  * symlink's target, a device or FIFO through (uwar/files.hpp). */
 static bool write_summary(UwCountSink *self, const std::string &json) {
-  State &st = *self->state;
+  State &st = self->p->state;
   st.summary_written = true;
   if (st.s.summary_location.empty()) return true;
   try {
@@ -635,7 +609,7 @@ static bool write_summary(UwCountSink *self, const std::string &json) {
 
 static gboolean uw_count_sink_event(GstBaseSink *sink, GstEvent *event) {
   UwCountSink *self = UW_COUNT_SINK(sink);
-  State &st = *self->state;
+  State &st = self->p->state;
   if (GST_EVENT_TYPE(event) == GST_EVENT_EOS && !st.summary_written) {
     st.got_eos = true;
     /* Complete only when the stream ended with EOS and nothing failed: an upstream error
@@ -652,7 +626,7 @@ static gboolean uw_count_sink_event(GstBaseSink *sink, GstEvent *event) {
 
 static gboolean uw_count_sink_stop(GstBaseSink *sink) {
   UwCountSink *self = UW_COUNT_SINK(sink);
-  State &st = *self->state;
+  State &st = self->p->state;
   /* Stopped without EOS (an error, or set to READY/NULL early): keep what was scored. */
   if (!st.summary_written) {
     const std::string json = summary_json(st, false);
@@ -666,6 +640,7 @@ static gboolean uw_count_sink_stop(GstBaseSink *sink) {
       GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (NULL));
     }
   }
+  uw::reset(st);
   return TRUE;
 }
 
@@ -673,29 +648,12 @@ static void uw_count_sink_class_init(UwCountSinkClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
   GstBaseSinkClass *sink_class = GST_BASE_SINK_CLASS(klass);
-  gobject_class->set_property = uw_count_sink_set_property;
-  gobject_class->get_property = uw_count_sink_get_property;
   gobject_class->finalize = uw_count_sink_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_COUNT_SINK(o)->p->settings; });
   sink_class->start = uw_count_sink_start;
   sink_class->stop = uw_count_sink_stop;
   sink_class->render = uw_count_sink_render;
   sink_class->event = uw_count_sink_event;
-
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
-  g_object_class_install_property(gobject_class, PROP_LOCATION,
-      g_param_spec_string("location", "Location",
-          "File receiving one JSON line per frame (flushed per line); empty: no log", "", rw));
-  g_object_class_install_property(gobject_class, PROP_SUMMARY_LOCATION,
-      g_param_spec_string("summary-location", "Summary location",
-          "File receiving the summary JSON at EOS or when stopped early; empty: message only", "", rw));
-  g_object_class_install_property(gobject_class, PROP_MATCH_DISTANCE,
-      g_param_spec_double("match-distance", "Match distance",
-          "Largest mean corner distance (pixels) at which a detection matches a truth marker of "
-          "the same family and id", 0, 10000, kDefaultMatchDistance, rw));
-  g_object_class_install_property(gobject_class, PROP_DETECTOR,
-      g_param_spec_string("detector", "Detector",
-          "Score only the marker meta of this detector (element factory name, e.g. arucodetect); "
-          "empty: the newest detection meta of any detector", "", rw));
 
   gst_element_class_add_pad_template(element_class,
       gst_pad_template_new("sink", GST_PAD_SINK, GST_PAD_ALWAYS, gst_caps_new_any()));

@@ -14,6 +14,7 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwar/pose/canvas.hpp"
 #include "uwar/pose/model.hpp"
 #include "uwar/uwarmeta.h"
@@ -29,12 +30,6 @@ G_DECLARE_FINAL_TYPE(UwOverlay, uw_overlay, UW, OVERLAY, GstVideoFilter)
 #define OVERLAY_FORMATS "{ " UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS ", ARGB, ABGR }"
 
 namespace {
-
-enum {
-  PROP_0, PROP_MODEL_LOCATION, PROP_MODEL_SCALE, PROP_MODEL_OFFSET, PROP_MODEL_ROTATION, PROP_MODEL_TARGET,
-  PROP_SHOW_OUTLINES, PROP_SHOW_AXES, PROP_SHOW_MODEL, PROP_SHOW_TRUTH, PROP_SHOW_STATUS, PROP_AXIS_LENGTH,
-  PROP_LINE_WIDTH, PROP_MODEL_TARGET_ID,
-};
 
 struct Settings {
   std::string model_location;
@@ -54,8 +49,8 @@ struct Target {
 };
 
 struct State {
-  Settings settings;  /* copy taken at start, show-* refreshed per frame */
-  Target target;
+  Settings frame;  /* this frame's settings */
+  Target target;   /* from the settings at start */
   uwar::SceneDrawer drawer;
   uwar::Canvas canvas;
   std::vector<cv::Point2f> quad;
@@ -87,85 +82,78 @@ GType uw_overlay_target_get_type() {
   return type;
 }
 
+const uw::Table<Settings> &table() {
+  const GParamFlags ready = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
+  const GParamFlags playing = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::string("model-location", "Model location",
+          "Wavefront OBJ file of the virtual object (metres, +Z up out of the board); empty = the built-in "
+          "villa (0.6 x 0.6 m, fits the baiae board)", &Settings::model_location, ready),
+      uw::number("model-scale", "Model scale", "Factor applied to the model's coordinates", &Settings::model_scale,
+          1e-6, 1e6, ready),
+      uw::doubles("model-offset", "Model offset",
+          "<x, y, z> metres: where the model's origin sits in the board/marker frame", &Settings::model_offset,
+          "value", "Value", "A coordinate", ready),
+      uw::doubles("model-rotation", "Model rotation",
+          "<rx, ry, rz> degrees about X, then Y, then Z, applied before the offset (e.g. <90.0, 0.0, 0.0> "
+          "for a Y-up OBJ)", &Settings::model_rotation, "value", "Value", "An angle in degrees", ready),
+      uw::enumeration("model-target", "Model target",
+          "Where the model stands: auto (every board with a pose, else every marker with one), boards, "
+          "markers, board (index model-target-id), marker (id model-target-id), none",
+          &Settings::model_target, uw_overlay_target_get_type, ready),
+      uw::boolean("show-outlines", "Show outlines", "Draw marker outlines with id and family",
+          &Settings::show_outlines, playing),
+      uw::boolean("show-axes", "Show axes", "Draw the pose axes of markers and boards (X red, Y green, Z blue)",
+          &Settings::show_axes, playing),
+      uw::boolean("show-model", "Show model", "Draw the 3D model", &Settings::show_model, playing),
+      uw::boolean("show-truth", "Show truth", "Draw the truth corners (magenta) when truth metadata is present",
+          &Settings::show_truth, playing),
+      uw::boolean("show-status", "Show status",
+          "Draw a status line on every frame: detector, markers found, ms per frame from the timing meta",
+          &Settings::show_status, playing),
+      uw::number("axis-length", "Axis length",
+          "Marker axis length in metres (board axes twice as long); 0 = half the marker's side",
+          &Settings::axis_length, 0, 100, playing),
+      uw::number("line-width", "Line width", "Line width in pixels", &Settings::line_width, 1, 20, playing),
+      uw::number("model-target-id", "Model target id",
+          "model-target=board: the board's index in the meta; model-target=marker: the marker's id",
+          &Settings::model_target_id, 0, G_MAXINT, ready),
+  };
+  return t;
+}
+
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  State state;                     /* streaming thread; new after stop */
+};
+
 }  // namespace
 
 struct _UwOverlay {
   GstVideoFilter parent;
-  Settings *settings;
-  State *state;
+  Private *p;
 };
 
 G_DEFINE_TYPE(UwOverlay, uw_overlay, GST_TYPE_VIDEO_FILTER);
 
 static void uw_overlay_init(UwOverlay *self) {
-  self->settings = new Settings();
-  self->state = new State();
+  self->p = new Private();
 }
 
 static void uw_overlay_finalize(GObject *object) {
   UwOverlay *self = UW_OVERLAY(object);
-  delete self->settings;
-  delete self->state;
+  delete self->p;
   G_OBJECT_CLASS(uw_overlay_parent_class)->finalize(object);
-}
-
-static void uw_overlay_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwOverlay *self = UW_OVERLAY(object);
-  Settings &s = *self->settings;
-  auto str = [&]() { const gchar *v = g_value_get_string(value); return std::string(v ? v : ""); };
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_MODEL_LOCATION: s.model_location = str(); break;
-    case PROP_MODEL_SCALE: s.model_scale = g_value_get_double(value); break;
-    case PROP_MODEL_OFFSET: s.model_offset = uw_value_array_doubles(value); break;
-    case PROP_MODEL_ROTATION: s.model_rotation = uw_value_array_doubles(value); break;
-    case PROP_MODEL_TARGET: s.model_target = g_value_get_enum(value); break;
-    case PROP_MODEL_TARGET_ID: s.model_target_id = g_value_get_int(value); break;
-    case PROP_SHOW_OUTLINES: s.show_outlines = g_value_get_boolean(value); break;
-    case PROP_SHOW_AXES: s.show_axes = g_value_get_boolean(value); break;
-    case PROP_SHOW_MODEL: s.show_model = g_value_get_boolean(value); break;
-    case PROP_SHOW_TRUTH: s.show_truth = g_value_get_boolean(value); break;
-    case PROP_SHOW_STATUS: s.show_status = g_value_get_boolean(value); break;
-    case PROP_AXIS_LENGTH: s.axis_length = g_value_get_double(value); break;
-    case PROP_LINE_WIDTH: s.line_width = g_value_get_int(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_overlay_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwOverlay *self = UW_OVERLAY(object);
-  const Settings &s = *self->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_MODEL_LOCATION: g_value_set_string(value, s.model_location.c_str()); break;
-    case PROP_MODEL_SCALE: g_value_set_double(value, s.model_scale); break;
-    case PROP_MODEL_OFFSET: uw_value_array_set_doubles(value, s.model_offset); break;
-    case PROP_MODEL_ROTATION: uw_value_array_set_doubles(value, s.model_rotation); break;
-    case PROP_MODEL_TARGET: g_value_set_enum(value, s.model_target); break;
-    case PROP_MODEL_TARGET_ID: g_value_set_int(value, s.model_target_id); break;
-    case PROP_SHOW_OUTLINES: g_value_set_boolean(value, s.show_outlines); break;
-    case PROP_SHOW_AXES: g_value_set_boolean(value, s.show_axes); break;
-    case PROP_SHOW_MODEL: g_value_set_boolean(value, s.show_model); break;
-    case PROP_SHOW_TRUTH: g_value_set_boolean(value, s.show_truth); break;
-    case PROP_SHOW_STATUS: g_value_set_boolean(value, s.show_status); break;
-    case PROP_AXIS_LENGTH: g_value_set_double(value, s.axis_length); break;
-    case PROP_LINE_WIDTH: g_value_set_int(value, s.line_width); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
 }
 
 static gboolean uw_overlay_start(GstBaseTransform *trans) {
   UwOverlay *self = UW_OVERLAY(trans);
-  GST_OBJECT_LOCK(self);
-  const Settings s = *self->settings;
-  GST_OBJECT_UNLOCK(self);
-  State &st = *self->state;
+  State &st = self->p->state;
+  self->p->settings.copy(self, st.frame);
+  const Settings &s = st.frame;
   if (!s.model_location.empty() && !uw_check_input_file(GST_ELEMENT(self), "model-location", s.model_location))
     return FALSE;
   try {
-    st.settings = s;
     st.target.kind = (Target::Kind) s.model_target;
     st.target.id = s.model_target_id;
     const cv::Vec3d offset = triple("model-offset", s.model_offset);
@@ -176,6 +164,11 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }
+  return TRUE;
+}
+
+static gboolean uw_overlay_stop(GstBaseTransform *trans) {
+  uw::reset(UW_OVERLAY(trans)->p->state);
   return TRUE;
 }
 
@@ -236,15 +229,14 @@ static double text_factor(int height) { return std::max(1.0, height / 720.0); }
 
 static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwOverlay *self = UW_OVERLAY(filter);
-  State &st = *self->state;
+  State &st = self->p->state;
   const guint64 t0 = uw_now_us();
-  GST_OBJECT_LOCK(self);
-  const Settings &cur = *self->settings;
+  self->p->settings.copy(self, st.frame);  /* no allocation: the same sizes every frame */
+  const Settings &cur = st.frame;
   const bool show_outlines = cur.show_outlines, show_axes = cur.show_axes, show_model = cur.show_model,
              show_truth = cur.show_truth, show_status = cur.show_status;
   const double axis_length = cur.axis_length;
   const int lw = cur.line_width;
-  GST_OBJECT_UNLOCK(self);
 
   GstBuffer *buf = frame->buffer;
   UwMarkerMeta *meta = uw_buffer_get_marker_meta(buf, NULL);
@@ -351,62 +343,11 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
 static void uw_overlay_class_init(UwOverlayClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
-  gobject_class->set_property = uw_overlay_set_property;
-  gobject_class->get_property = uw_overlay_get_property;
   gobject_class->finalize = uw_overlay_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_OVERLAY(o)->p->settings; });
   GST_BASE_TRANSFORM_CLASS(klass)->start = uw_overlay_start;
+  GST_BASE_TRANSFORM_CLASS(klass)->stop = uw_overlay_stop;
   GST_VIDEO_FILTER_CLASS(klass)->transform_frame_ip = uw_overlay_transform_frame_ip;
-
-  const GParamFlags ready = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
-  const GParamFlags playing = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
-  const Settings d;
-  g_object_class_install_property(gobject_class, PROP_MODEL_LOCATION,
-      g_param_spec_string("model-location", "Model location",
-          "Wavefront OBJ file of the virtual object (metres, +Z up out of the board); empty = the built-in "
-          "villa (0.6 x 0.6 m, fits the baiae board)", "", ready));
-  g_object_class_install_property(gobject_class, PROP_MODEL_SCALE,
-      g_param_spec_double("model-scale", "Model scale", "Factor applied to the model's coordinates",
-          1e-6, 1e6, d.model_scale, ready));
-  GParamSpec *number = g_param_spec_double("value", "Value", "A coordinate", -G_MAXDOUBLE, G_MAXDOUBLE, 0,
-                                           G_PARAM_READWRITE);
-  g_object_class_install_property(gobject_class, PROP_MODEL_OFFSET,
-      gst_param_spec_array("model-offset", "Model offset",
-          "<x, y, z> metres: where the model's origin sits in the board/marker frame", number, ready));
-  g_object_class_install_property(gobject_class, PROP_MODEL_ROTATION,
-      gst_param_spec_array("model-rotation", "Model rotation",
-          "<rx, ry, rz> degrees about X, then Y, then Z, applied before the offset (e.g. <90.0, 0.0, 0.0> "
-          "for a Y-up OBJ)", g_param_spec_double("value", "Value", "An angle in degrees", -G_MAXDOUBLE,
-              G_MAXDOUBLE, 0, G_PARAM_READWRITE), ready));
-  g_object_class_install_property(gobject_class, PROP_MODEL_TARGET,
-      g_param_spec_enum("model-target", "Model target",
-          "Where the model stands: auto (every board with a pose, else every marker with one), boards, "
-          "markers, board (index model-target-id), marker (id model-target-id), none",
-          uw_overlay_target_get_type(), d.model_target, ready));
-  g_object_class_install_property(gobject_class, PROP_MODEL_TARGET_ID,
-      g_param_spec_int("model-target-id", "Model target id",
-          "model-target=board: the board's index in the meta; model-target=marker: the marker's id",
-          0, G_MAXINT, d.model_target_id, ready));
-  g_object_class_install_property(gobject_class, PROP_SHOW_OUTLINES,
-      g_param_spec_boolean("show-outlines", "Show outlines", "Draw marker outlines with id and family",
-          d.show_outlines, playing));
-  g_object_class_install_property(gobject_class, PROP_SHOW_AXES,
-      g_param_spec_boolean("show-axes", "Show axes", "Draw the pose axes of markers and boards (X red, Y green, Z blue)",
-          d.show_axes, playing));
-  g_object_class_install_property(gobject_class, PROP_SHOW_MODEL,
-      g_param_spec_boolean("show-model", "Show model", "Draw the 3D model", d.show_model, playing));
-  g_object_class_install_property(gobject_class, PROP_SHOW_TRUTH,
-      g_param_spec_boolean("show-truth", "Show truth", "Draw the truth corners (magenta) when truth metadata is present",
-          d.show_truth, playing));
-  g_object_class_install_property(gobject_class, PROP_SHOW_STATUS,
-      g_param_spec_boolean("show-status", "Show status",
-          "Draw a status line on every frame: detector, markers found, ms per frame from the timing meta",
-          d.show_status, playing));
-  g_object_class_install_property(gobject_class, PROP_AXIS_LENGTH,
-      g_param_spec_double("axis-length", "Axis length",
-          "Marker axis length in metres (board axes twice as long); 0 = half the marker's side", 0, 100,
-          d.axis_length, playing));
-  g_object_class_install_property(gobject_class, PROP_LINE_WIDTH,
-      g_param_spec_int("line-width", "Line width", "Line width in pixels", 1, 20, d.line_width, playing));
 
   GstCaps *caps = gst_caps_from_string("video/x-raw, format=(string)" OVERLAY_FORMATS);
   gst_element_class_add_pad_template(element_class, gst_pad_template_new("sink", GST_PAD_SINK, GST_PAD_ALWAYS, caps));

@@ -154,6 +154,55 @@ def test_every_writable_property_round_trips_its_default_min_and_max(name):
             assert close(got, v), f"{name} {p.name}: set {v!r}, got {got!r}"
 
 
+def ready_only(p):
+    """Writable, and changeable only in NULL or READY (gst-inspect's words)."""
+    return bool(p.flags & GObject.ParamFlags.WRITABLE and p.flags & Gst.PARAM_MUTABLE_READY and
+                not p.flags & (Gst.PARAM_MUTABLE_PAUSED | Gst.PARAM_MUTABLE_PLAYING))
+
+
+def another_value(p, value):
+    """A valid value of @p other than @value, or None."""
+    t = p.value_type
+    if t in NUMERIC:
+        return p.maximum if not close(value, p.maximum) else p.minimum
+    if t == GObject.TYPE_BOOLEAN:
+        return not value
+    if t == GObject.TYPE_STRING:
+        return (value or "") + "x"
+    if GObject.type_is_a(t, GObject.TYPE_ENUM) or GObject.type_is_a(t, GObject.TYPE_FLAGS):
+        others = [v for k, v in sorted(pt.enum_values(p).items()) if k != int(value)]
+        return others[-1] if others else None
+    return None  # arrays: by gst-launch text elsewhere
+
+
+READY_ONLY = [n for n in ELEMENTS if any(ready_only(p) for p in pt.own_properties(Gst.ElementFactory.make(n)))]
+ALONE = {"uwpose": {"approximate-fov": 60.0}}  # what an element needs to start on its own
+
+
+@pytest.mark.parametrize("name", READY_ONLY)
+def test_a_property_changeable_only_in_ready_keeps_its_value_while_running_and_changes_after_stop(name):
+    # gst-inspect promises "changeable only in NULL or READY state": a value set while the
+    # element runs is refused (with a warning), so the value read back is the one in use.
+    e = Gst.ElementFactory.make(name)
+    for k, v in ALONE.get(name, {}).items():
+        e.set_property(k, v)
+    props = [p for p in pt.own_properties(e) if ready_only(p) and another_value(p, e.get_property(p.name)) is not None]
+    assert e.set_state(Gst.State.PAUSED) != Gst.StateChangeReturn.FAILURE, f"{name} does not start alone"
+    try:
+        for p in props:
+            before = e.get_property(p.name)
+            e.set_property(p.name, another_value(p, before))
+            after = e.get_property(p.name)
+            assert pt.value_text(p, after) == pt.value_text(p, before), \
+                f"{name} {p.name}: set while running, reads {pt.value_text(p, after)} (was {pt.value_text(p, before)})"
+    finally:
+        e.set_state(Gst.State.NULL)
+    for p in props:
+        want = another_value(p, e.get_property(p.name))
+        e.set_property(p.name, want)
+        assert pt.value_text(p, e.get_property(p.name)) == pt.value_text(p, want), f"{name} {p.name} after stop"
+
+
 @pytest.mark.parametrize("name", ELEMENTS)
 def test_every_enum_and_flag_nick_is_taken_by_the_launch_syntax_and_read_back(name):
     e = Gst.ElementFactory.make(name)
@@ -435,7 +484,7 @@ def test_apriltagdetect_survives_quad_sigma_changed_every_millisecond_at_four_th
         i = 0
         while not stop.is_set():
             d.set_property("quad-sigma", 0.8 if i % 2 else 0.0)
-            if i % 10 == 0:  # read at start: must change nothing while playing
+            if i % 10 == 0:  # changeable only in READY: refused while playing, changes nothing
                 d.set_property("threads", 1 if i % 20 else 4)
             i += 1
             time.sleep(0.001)
