@@ -2,46 +2,39 @@
  * main DetectorParameters as properties. Algorithm: uwar::ArucoDetector (lib/core). */
 #include "arucodetect.h"
 
+#include <type_traits>
+#include <utility>
 #include <variant>
 
 #include "uwar/aruco_detector.hpp"
 #include "uwar/aruco_parameters.hpp"
 #include "uwar/dictionary.hpp"
 #include "uwcommon.h"
+#include "uwsettings.h"
 
 using Params = cv::aruco::DetectorParameters;
 
 namespace {
-
-/* The DetectorParameters fields that have a property here, from uwar's one table (which
- * also checks params-file values); the defaults are OpenCV's own. */
-const std::vector<const uwar::ArucoParameter *> &properties() {
-  static const auto &p = *new std::vector<const uwar::ArucoParameter *>([] {
-    std::vector<const uwar::ArucoParameter *> v;
-    for (const uwar::ArucoParameter &a : uwar::aruco_parameters())
-      if (a.property) v.push_back(&a);
-    return v;
-  }());
-  return p;
-}
-
-enum { PROP_0, PROP_CORNER_REFINEMENT, PROP_PARAMS_FILE, PROP_FIRST_PARAM };
 
 struct Settings {
   Params params;  /* OpenCV's defaults */
   std::string params_file;
 };
 
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+};
+
 }  // namespace
 
 typedef struct {
-  Settings *settings;  /* under the object lock */
+  Private *p;
 } UwArucoDetectPrivate;
 
 G_DEFINE_TYPE_WITH_PRIVATE(UwArucoDetect, uw_aruco_detect, UW_TYPE_DETECTOR);
 
-static Settings &settings_of(UwArucoDetect *self) {
-  return *static_cast<UwArucoDetectPrivate *>(uw_aruco_detect_get_instance_private(self))->settings;
+static Private *priv_of(UwArucoDetect *self) {
+  return static_cast<UwArucoDetectPrivate *>(uw_aruco_detect_get_instance_private(self))->p;
 }
 
 static GType corner_refinement_get_type() {
@@ -56,71 +49,50 @@ static GType corner_refinement_get_type() {
   return type;
 }
 
+/* corner-refinement, params-file, then the DetectorParameters fields that have a property,
+ * from uwar's one table (which also checks params-file values); the defaults are OpenCV's. */
+static const uw::Table<Settings> &table() {
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
+  static const auto &t = *new uw::Table<Settings>([&] {
+    std::vector<uw::Row> rows{
+        uw::enumeration("corner-refinement", "Corner refinement", "Corner refinement method", &Settings::params,
+                        &Params::cornerRefinementMethod, corner_refinement_get_type, rw),
+        uw::string("params-file", "Parameters file",
+                   "OpenCV detector parameters file (YAML/XML/JSON like OpenCV's detector_params.yml), read "
+                   "over the property values when the element starts; values are checked against the "
+                   "properties' ranges", &Settings::params_file, rw)};
+    for (const uwar::ArucoParameter &a : uwar::aruco_parameters()) {
+      if (!a.property) continue;
+      rows.push_back(std::visit([&](auto field) {
+        /* (of a const Params, .*field would be `const T`: strip it before comparing) */
+        using T = std::remove_cv_t<std::remove_reference_t<decltype(std::declval<const Params &>().*field)>>;
+        if constexpr (std::is_same_v<T, bool>)
+          return uw::boolean(a.property, a.property, a.blurb, &Settings::params, field, rw);
+        else
+          return uw::number(a.property, a.property, a.blurb, &Settings::params, field, a.min, a.max, rw);
+      }, a.field));
+    }
+    return uw::Table<Settings>(std::move(rows));
+  }());
+  return t;
+}
+
 static void uw_aruco_detect_init(UwArucoDetect *self) {
-  static_cast<UwArucoDetectPrivate *>(uw_aruco_detect_get_instance_private(self))->settings = new Settings();
+  static_cast<UwArucoDetectPrivate *>(uw_aruco_detect_get_instance_private(self))->p = new Private();
 }
 
 static void uw_aruco_detect_finalize(GObject *object) {
-  delete &settings_of(UW_ARUCO_DETECT(object));
+  delete priv_of(UW_ARUCO_DETECT(object));
   G_OBJECT_CLASS(uw_aruco_detect_parent_class)->finalize(object);
-}
-
-static void uw_aruco_detect_set_property(GObject *object, guint prop_id, const GValue *value,
-                                         GParamSpec *pspec) {
-  UwArucoDetect *self = UW_ARUCO_DETECT(object);
-  Settings &s = settings_of(self);
-  GST_OBJECT_LOCK(self);
-  if (prop_id == PROP_CORNER_REFINEMENT) {
-    s.params.cornerRefinementMethod = g_value_get_enum(value);
-  } else if (prop_id == PROP_PARAMS_FILE) {
-    const gchar *v = g_value_get_string(value);
-    s.params_file = v ? v : "";
-  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
-    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
-    std::visit([&](auto field) {
-      using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
-      if constexpr (std::is_same_v<T, int>) s.params.*field = g_value_get_int(value);
-      else if constexpr (std::is_same_v<T, double>) s.params.*field = g_value_get_double(value);
-      else if constexpr (std::is_same_v<T, float>) s.params.*field = (float) g_value_get_double(value);
-      else s.params.*field = g_value_get_boolean(value);
-    }, ps.field);
-  } else {
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
-  }
-  GST_OBJECT_UNLOCK(self);
-  uw_detector_settings_changed(UW_DETECTOR(self));
-}
-
-static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue *value,
-                                         GParamSpec *pspec) {
-  UwArucoDetect *self = UW_ARUCO_DETECT(object);
-  Settings &s = settings_of(self);
-  GST_OBJECT_LOCK(self);
-  if (prop_id == PROP_CORNER_REFINEMENT) {
-    g_value_set_enum(value, s.params.cornerRefinementMethod);
-  } else if (prop_id == PROP_PARAMS_FILE) {
-    g_value_set_string(value, s.params_file.c_str());
-  } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
-    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
-    std::visit([&](auto field) {
-      using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
-      if constexpr (std::is_same_v<T, int>) g_value_set_int(value, s.params.*field);
-      else if constexpr (std::is_same_v<T, double>) g_value_set_double(value, s.params.*field);
-      else if constexpr (std::is_same_v<T, float>) g_value_set_double(value, s.params.*field);
-      else g_value_set_boolean(value, s.params.*field);
-    }, ps.field);
-  } else {
-    G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
-  }
-  GST_OBJECT_UNLOCK(self);
 }
 
 static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwArucoDetect *self = UW_ARUCO_DETECT(base);
   UwArucoDetectClass *klass = UW_ARUCO_DETECT_GET_CLASS(self);
+  Settings s;
   GST_OBJECT_LOCK(self);
-  Settings s = settings_of(self);
+  priv_of(self)->settings.copy_locked(s);
   if (klass->adjust_parameters) klass->adjust_parameters(self, &s.params);
   GST_OBJECT_UNLOCK(self);
   try {
@@ -159,37 +131,11 @@ static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::MarkerDetec
 
 static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
-  gobject_class->set_property = uw_aruco_detect_set_property;
-  gobject_class->get_property = uw_aruco_detect_get_property;
   gobject_class->finalize = uw_aruco_detect_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &priv_of(UW_ARUCO_DETECT(o))->settings; },
+              uw_detector_subclass_settings_changed);
   UW_DETECTOR_CLASS(klass)->create_detector = uw_aruco_detect_create_detector;
   UW_DETECTOR_CLASS(klass)->check_frame_size = uw_aruco_detect_check_frame_size;
-
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
-                                        GST_PARAM_MUTABLE_PLAYING);
-  const Params defaults;
-  g_object_class_install_property(gobject_class, PROP_CORNER_REFINEMENT,
-      g_param_spec_enum("corner-refinement", "Corner refinement", "Corner refinement method",
-          corner_refinement_get_type(), defaults.cornerRefinementMethod, rw));
-  g_object_class_install_property(gobject_class, PROP_PARAMS_FILE,
-      g_param_spec_string("params-file", "Parameters file",
-          "OpenCV detector parameters file (YAML/XML/JSON like OpenCV's detector_params.yml), read "
-          "over the property values when the element starts; values are checked against the "
-          "properties' ranges", "", rw));
-  for (guint i = 0; i < properties().size(); i++) {
-    const uwar::ArucoParameter &ps = *properties()[i];
-    GParamSpec *spec = std::visit([&](auto field) -> GParamSpec * {
-      /* defaults is const: the member's type is `const T`, strip it before comparing. */
-      using T = std::remove_cv_t<std::remove_reference_t<decltype(defaults.*field)>>;
-      if constexpr (std::is_same_v<T, int>)
-        return g_param_spec_int(ps.property, ps.property, ps.blurb, (int) ps.min, (int) ps.max, defaults.*field, rw);
-      else if constexpr (std::is_same_v<T, bool>)
-        return g_param_spec_boolean(ps.property, ps.property, ps.blurb, defaults.*field, rw);
-      else
-        return g_param_spec_double(ps.property, ps.property, ps.blurb, ps.min, ps.max, defaults.*field, rw);
-    }, ps.field);
-    g_object_class_install_property(gobject_class, PROP_FIRST_PARAM + i, spec);
-  }
 
   if (G_TYPE_FROM_CLASS(klass) == UW_TYPE_ARUCO_DETECT)
     gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "ArUco marker detector",

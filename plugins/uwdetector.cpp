@@ -9,26 +9,17 @@
 #include "uwar/id_set.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwsettings.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_detector_debug);
 #define GST_CAT_DEFAULT uw_detector_debug
 
 #define DEFAULT_DICTIONARY "DICT_6X6_50"
 
-enum { PROP_0, PROP_DICTIONARY, PROP_DICTIONARY_FILE, PROP_POST_MESSAGES, PROP_ROI_META, PROP_IDS, PROP_BOARD,
-       PROP_BOARD_FILE };
-
 namespace {
 
-struct Settings {
-  UwDetectorSettings common{DEFAULT_DICTIONARY, ""};
-  bool post_messages = false;
-  bool roi_meta = false;
-  std::string board = "none", board_file; /* board-aware recovery (uwar::BoardRecovery) */
-  bool changed = true;  /* the algorithm must be (re)built before the next frame */
-  std::string ids;      /* id filter text, "" = every id */
-  bool ids_changed = true;
-};
+/* Settings groups: what a change rebuilds before the next frame. */
+enum : unsigned { kBuild = 1, kIds = 2 };
 
 struct State {
   std::unique_ptr<uwar::MarkerDetector> detector;
@@ -47,11 +38,6 @@ struct State {
   guint64 next_frame = 0, frame = 0;
 };
 
-struct Private {
-  Settings settings;  /* under the object lock */
-  State state;        /* streaming thread only */
-  std::string factory_name;
-};
 
 /* The dictionary property's choices: nick = the name OpenCV/libapriltag use. */
 const GEnumValue kDictionaries[] = {
@@ -104,6 +90,54 @@ const char *dictionary_nick(int value) {
   return DEFAULT_DICTIONARY;
 }
 
+struct Settings {
+  int dictionary = dictionary_value(DEFAULT_DICTIONARY);
+  std::string dictionary_file;  /* OpenCV custom dictionary YAML; overrides dictionary */
+  bool post_messages = false;
+  bool roi_meta = false;
+  std::string ids;              /* id filter text, "" = every id */
+  std::string board = "none", board_file; /* board-aware recovery (uwar::BoardRecovery) */
+};
+
+const uw::Table<Settings> &table() {
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::in_group(kBuild, uw::enumeration("dictionary", "Dictionary",
+          "Marker dictionary or tag family (the AprilTag families are apriltagdetect's only; the "
+          "other detectors refuse them at start)", &Settings::dictionary, uw_dictionary_get_type, rw)),
+      uw::in_group(kBuild, uw::string("dictionary-file", "Dictionary file",
+          "OpenCV custom dictionary YAML (nmarkers, markersize, marker_0 ...); when set it "
+          "replaces 'dictionary' and markers are reported under the file's base name",
+          &Settings::dictionary_file, rw)),
+      uw::boolean("post-messages", "Post messages",
+          "Post a 'uw-markers' element message for every frame (also one with no marker)", &Settings::post_messages, rw),
+      uw::boolean("roi-meta", "ROI meta",
+          "Also attach a GstVideoRegionOfInterestMeta per marker (for encoders that act on ROIs); each "
+          "carries a 'uw-marker' param (family, id, confidence, hamming, corners); ROI ids are unique per frame",
+          &Settings::roi_meta, rw),
+      uw::in_group(kIds, uw::string("ids", "Ids",
+          "Keep only these marker ids, e.g. '0-8,21' (ids and inclusive ranges, comma-separated); "
+          "others are dropped before the meta, the message and the upstream quads event. Empty = every id. "
+          "Checked when the element starts",
+          &Settings::ids, rw)),
+      uw::in_group(kBuild, uw::string("board", "Board",
+          "Board-aware recovery: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
+          "(board-file). With a board, its markers not detected are decoded where the found ones put "
+          "them (flagged recovered). Checked when the element starts",
+          &Settings::board, rw)),
+      uw::in_group(kBuild, uw::string("board-file", "Board file", "uwpose board file (one board) for board=file",
+          &Settings::board_file, rw)),
+  };
+  return t;
+}
+
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  Settings frame;                  /* this frame's copy, streaming thread */
+  State state;                     /* streaming thread only; new after stop */
+  std::string factory_name;
+};
+
 }  // namespace
 
 /* GObject zero-fills instances and runs no C++ constructor: the C++ state lives behind
@@ -134,73 +168,14 @@ static void uw_detector_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_detector_parent_class)->finalize(object);
 }
 
-void uw_detector_settings_changed(UwDetector *self) {
-  GST_OBJECT_LOCK(self);
-  priv_of(self)->settings.changed = true;
-  GST_OBJECT_UNLOCK(self);
+void uw_detector_settings_changed(UwDetector *self) { priv_of(self)->settings.touch(self, kBuild); }
+
+void uw_detector_subclass_settings_changed(GObject *object, unsigned) {
+  uw_detector_settings_changed(UW_DETECTOR(object));
 }
 
 uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self) {
   return priv_of(self)->state.detector.get();
-}
-
-static void uw_detector_set_property(GObject *object, guint prop_id, const GValue *value,
-                                     GParamSpec *pspec) {
-  UwDetector *self = UW_DETECTOR(object);
-  Settings &s = priv_of(self)->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_DICTIONARY:
-      s.common.dictionary = dictionary_nick(g_value_get_enum(value));
-      s.changed = true;
-      break;
-    case PROP_DICTIONARY_FILE: {
-      const gchar *v = g_value_get_string(value);
-      s.common.dictionary_file = v ? v : "";
-      s.changed = true;
-      break;
-    }
-    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
-    case PROP_ROI_META: s.roi_meta = g_value_get_boolean(value); break;
-    case PROP_BOARD: {
-      const gchar *v = g_value_get_string(value);
-      s.board = v ? v : "";
-      s.changed = true;
-      break;
-    }
-    case PROP_BOARD_FILE: {
-      const gchar *v = g_value_get_string(value);
-      s.board_file = v ? v : "";
-      s.changed = true;
-      break;
-    }
-    case PROP_IDS: {
-      const gchar *v = g_value_get_string(value);
-      s.ids = v ? v : "";
-      s.ids_changed = true;
-      break;
-    }
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_detector_get_property(GObject *object, guint prop_id, GValue *value,
-                                     GParamSpec *pspec) {
-  UwDetector *self = UW_DETECTOR(object);
-  Settings &s = priv_of(self)->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_DICTIONARY: g_value_set_enum(value, dictionary_value(s.common.dictionary)); break;
-    case PROP_DICTIONARY_FILE: g_value_set_string(value, s.common.dictionary_file.c_str()); break;
-    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
-    case PROP_ROI_META: g_value_set_boolean(value, s.roi_meta); break;
-    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
-    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
-    case PROP_IDS: g_value_set_string(value, s.ids.c_str()); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
 }
 
 /* The error domain a detector's settings failure belongs to (docs/errors.md). */
@@ -209,20 +184,12 @@ static void post_settings_error(UwDetector *self, const std::string &error) {
                     ("%s cannot build its detector", GST_OBJECT_NAME(self)));
 }
 
-/* Rebuilds the algorithm when a property changed. Posts the error and returns FALSE
- * when the settings are unusable. */
+/* Rebuilds the algorithm from this frame's settings (p->frame). Posts the error and returns
+ * FALSE when they are unusable. */
 static gboolean ensure_detector(UwDetector *self) {
   Private *p = priv_of(self);
-  UwDetectorSettings common;
-  std::string board, board_file;
-  GST_OBJECT_LOCK(self);
-  const bool changed = p->settings.changed || !p->state.detector;
-  common = p->settings.common;
-  board = p->settings.board;
-  board_file = p->settings.board_file;
-  p->settings.changed = false;
-  GST_OBJECT_UNLOCK(self);
-  if (!changed) return TRUE;
+  const UwDetectorSettings common{dictionary_nick(p->frame.dictionary), p->frame.dictionary_file};
+  const std::string &board = p->frame.board, &board_file = p->frame.board_file;
 
   UwDetectorClass *klass = UW_DETECTOR_GET_CLASS(self);
   if (p->state.detector && klass->update_detector && common.dictionary == p->state.built.dictionary &&
@@ -278,18 +245,12 @@ static gboolean ensure_detector(UwDetector *self) {
   return TRUE;
 }
 
-/* Parses the id filter when it changed. Posts the error and returns FALSE when the text
- * is malformed (at start, or on the next frame when set while playing). */
+/* Parses this frame's id filter. Posts the error and returns FALSE when the text is
+ * malformed (at start, or on the next frame when set while playing). */
 static gboolean ensure_ids(UwDetector *self) {
   Private *p = priv_of(self);
-  GST_OBJECT_LOCK(self);
-  const bool changed = p->settings.ids_changed;
-  const std::string text = p->settings.ids;
-  p->settings.ids_changed = false;
-  GST_OBJECT_UNLOCK(self);
-  if (!changed) return TRUE;
   try {
-    p->state.ids = uwar::IdSet::parse(text);
+    p->state.ids = uwar::IdSet::parse(p->frame.ids);
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()),
                       ("%s: property 'ids'", GST_OBJECT_NAME(self)));
@@ -304,22 +265,28 @@ static void reset_stream_state(UwDetector *self) {
   if (klass->reset) klass->reset(self);
 }
 
+/* Takes this frame's copy of the settings (the only read of them while running) and
+ * rebuilds what changed since the last copy. */
+static gboolean take_settings(UwDetector *self) {
+  Private *p = priv_of(self);
+  const unsigned changed = p->settings.copy(self, p->frame);
+  if ((changed & kIds) && !ensure_ids(self)) return FALSE;
+  if ((changed & kBuild) || !p->state.detector) return ensure_detector(self);
+  return TRUE;
+}
+
 static gboolean uw_detector_start(GstBaseTransform *trans) {
   UwDetector *self = UW_DETECTOR(trans);
   GstElementFactory *factory = gst_element_get_factory(GST_ELEMENT(self));
   priv_of(self)->factory_name = factory ? GST_OBJECT_NAME(factory) : G_OBJECT_TYPE_NAME(self);
-  uw_detector_settings_changed(self);
+  priv_of(self)->settings.touch(self);  /* everything is built anew */
   gst_video_info_init(&priv_of(self)->state.info);  /* no caps yet */
-  GST_OBJECT_LOCK(self);
-  priv_of(self)->settings.ids_changed = true;
-  GST_OBJECT_UNLOCK(self);
   reset_stream_state(self);
-  return ensure_ids(self) && ensure_detector(self);
+  return take_settings(self);
 }
 
 static gboolean uw_detector_stop(GstBaseTransform *trans) {
-  priv_of(UW_DETECTOR(trans))->state.detector.reset();
-  priv_of(UW_DETECTOR(trans))->state.recovery.reset();
+  uw::reset(priv_of(UW_DETECTOR(trans))->state);
   return TRUE;
 }
 
@@ -402,10 +369,8 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
   State &st = p->state;
   const guint64 t0 = uw_now_us();
 
-  if (!ensure_detector(self) || !ensure_ids(self)) return GST_FLOW_ERROR;
-  GST_OBJECT_LOCK(self);
-  const bool post_messages = p->settings.post_messages, roi_meta = p->settings.roi_meta;
-  GST_OBJECT_UNLOCK(self);
+  if (!take_settings(self)) return GST_FLOW_ERROR;
+  const bool post_messages = p->frame.post_messages, roi_meta = p->frame.roi_meta;
 
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_READ)) {
@@ -468,48 +433,9 @@ static void uw_detector_class_init(UwDetectorClass *klass) {
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
   GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
 
-  gobject_class->set_property = uw_detector_set_property;
-  gobject_class->get_property = uw_detector_get_property;
   gobject_class->finalize = uw_detector_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &priv_of(UW_DETECTOR(o))->settings; });
   uw_element_class_name_by_factory(gobject_class);
-
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
-                                        GST_PARAM_MUTABLE_PLAYING);
-  g_object_class_install_property(gobject_class, PROP_DICTIONARY,
-      g_param_spec_enum("dictionary", "Dictionary",
-          "Marker dictionary or tag family (the AprilTag families are apriltagdetect's only; the "
-          "other detectors refuse them at start)",
-          uw_dictionary_get_type(), dictionary_value(DEFAULT_DICTIONARY), rw));
-  g_object_class_install_property(gobject_class, PROP_DICTIONARY_FILE,
-      g_param_spec_string("dictionary-file", "Dictionary file",
-          "OpenCV custom dictionary YAML (nmarkers, markersize, marker_0 ...); when set it "
-          "replaces 'dictionary' and markers are reported under the file's base name",
-          "", rw));
-  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
-      g_param_spec_boolean("post-messages", "Post messages",
-          "Post a 'uw-markers' element message for every frame (also one with no marker)",
-          FALSE, rw));
-  g_object_class_install_property(gobject_class, PROP_ROI_META,
-      g_param_spec_boolean("roi-meta", "ROI meta",
-          "Also attach a GstVideoRegionOfInterestMeta per marker (for encoders that act on ROIs); each "
-          "carries a 'uw-marker' param (family, id, confidence, hamming, corners); ROI ids are unique per frame",
-          FALSE, rw));
-  g_object_class_install_property(gobject_class, PROP_IDS,
-      g_param_spec_string("ids", "Ids",
-          "Keep only these marker ids, e.g. '0-8,21' (ids and inclusive ranges, comma-separated); "
-          "others are dropped before the meta, the message and the upstream quads event. Empty = every id. "
-          "Checked when the element starts",
-          "", rw));
-
-  g_object_class_install_property(gobject_class, PROP_BOARD,
-      g_param_spec_string("board", "Board",
-          "Board-aware recovery: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
-          "(board-file). With a board, its markers not detected are decoded where the found ones put "
-          "them (flagged recovered). Checked when the element starts",
-          "none", rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
-      g_param_spec_string("board-file", "Board file",
-          "uwpose board file (one board) for board=file", "", rw));
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 

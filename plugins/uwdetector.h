@@ -50,9 +50,11 @@ struct _UwDetectorClass {
                                int height, std::string *error);
 };
 
-/* Call from a subclass's set_property (any thread): the detector is rebuilt before
- * the next frame. */
+/* Call when a subclass's setting changed (any thread): the detector is rebuilt (or
+ * updated, update_detector) before the next frame. */
 void uw_detector_settings_changed(UwDetector *self);
+/* The same, as the on_set hook of a subclass's uw::install. */
+void uw_detector_subclass_settings_changed(GObject *object, unsigned group);
 
 /* For subclasses that keep their C++ detector: the one built last (streaming thread). */
 uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self);
