@@ -29,12 +29,12 @@
 
 #include "pin_cpu.hpp"
 #include "thread_time.hpp"
-#include "uwar/files.hpp"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/io/files.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
 #include "uwar/score/match.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 #include "uwar/uwarmeta.h"
 
 namespace {
@@ -336,10 +336,10 @@ int main(int argc, char **argv) {
     return 2;
   }
   // Peers, with the settings a user calling the libraries would pick.
-  auto dict = uwar::aruco_dictionary(kFamily);
+  auto dict = uwar::detect::aruco_dictionary(kFamily);
   auto classic = cv::aruco::DetectorParameters::create();
   auto aruco3 = cv::aruco::DetectorParameters::create();
-  *aruco3 = uwar::aruco3_parameters();
+  *aruco3 = uwar::detect::aruco3_parameters();
   std::vector<std::vector<cv::Point2f>> corners, rejected;
   std::vector<int> ids;
   auto call_opencv = [&](const cv::Ptr<cv::aruco::DetectorParameters> &settings) {
@@ -368,17 +368,17 @@ int main(int argc, char **argv) {
             GST_VIDEO_INFO_WIDTH(&clip.info), GST_VIDEO_INFO_HEIGHT(&clip.info));
     // Every contestant once per round, rounds repeated: slow drifts of the machine (other
     // load, clock speed) spread over all of them instead of favouring whoever ran first.
-    uwar::AprilTagParams ap1, ap2;
+    uwar::detect::AprilTagParams ap1, ap2;
     ap1.quad_decimate = 1;
     ap2.quad_decimate = 2;
-    uwar::AprilTagDetector at1(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap1);
-    uwar::AprilTagDetector at2(uwar::AprilTagFamily::from_aruco(*dict, kFamily), ap2);
-    uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+    uwar::detect::AprilTagDetector at1(uwar::detect::AprilTagFamily::from_aruco(*dict, kFamily), ap1);
+    uwar::detect::AprilTagDetector at2(uwar::detect::AprilTagFamily::from_aruco(*dict, kFamily), ap2);
+    uwar::detect::UwArucoDetector uw(dict, uwar::detect::UwArucoParams{});
     // uwaruco's fast setting (docs/uwaruco.md): contours searched at a third of 1080p, the
     // shrink ARUco3 uses there, instead of half.
-    uwar::UwArucoParams fast;
+    uwar::detect::UwArucoParams fast;
     fast.max_search_side = 640;
-    uwar::UwArucoDetector uw_fast(dict, fast);
+    uwar::detect::UwArucoDetector uw_fast(dict, fast);
     std::vector<std::function<Result()>> contestants = {
         [&] { return run_direct(clip, "cv::aruco::detectMarkers (classic)", call_opencv(classic), 1); },
         [&] { return run_element(clip, "arucodetect", 1); },
@@ -428,7 +428,7 @@ int main(int argc, char **argv) {
            median(ratio), *lo, *hi);
   }
   if (!json_path.empty()) {
-    // Written whole through uwar/files.hpp: atomically, a symlink's target, a device through;
+    // Written whole through uwar/io/files.hpp: atomically, a symlink's target, a device through;
     // a full disk is an error (exit 1), never a truncated file.
     std::string j = "[\n";
     char buf[512];
@@ -448,7 +448,7 @@ int main(int argc, char **argv) {
     }
     j += "]\n";
     try {
-      uwar::write_file_replacing(json_path, "bench JSON", j);
+      uwar::io::write_file_replacing(json_path, "bench JSON", j);
     } catch (const std::exception &e) {
       fprintf(stderr, "bench: %s\n", e.what());
       return 1;

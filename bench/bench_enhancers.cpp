@@ -33,7 +33,7 @@
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/fusion.hpp"
 #include "uwar/enhance/white_balance.hpp"
-#include "uwar/enhance/yuv420.hpp"
+#include "uwar/imgproc/yuv420.hpp"
 #include "uwar/uwarmeta.h"
 
 namespace {
@@ -67,8 +67,8 @@ cv::Mat frame_bytes(const cv::Mat &rgb, const std::string &format) {
   return out;
 }
 
-uwar::enhance::Yuv420Views i420_views(cv::Mat &f) {
-  uwar::enhance::Yuv420Views v;
+uwar::imgproc::Yuv420Views i420_views(cv::Mat &f) {
+  uwar::imgproc::Yuv420Views v;
   v.y = cv::Mat(H, W, CV_8UC1, f.data, W);  // not rowRange: see y_lib
   v.u = cv::Mat(H / 2, W / 2, CV_8UC1, f.ptr(H));
   v.v = cv::Mat(H / 2, W / 2, CV_8UC1, f.ptr(H) + (W / 2) * (H / 2));
@@ -200,18 +200,18 @@ int main(int argc, char **argv) {
   const cv::Mat rgb = scene_rgb();
 
   cv::Mat scratch, y_scratch, rgb_scratch, lut, mask, out;
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   uwar::enhance::AutoEnhancer autoenh;
-  uwar::enhance::BilateralFilter bilateral;
-  uwar::enhance::GaussianBlur blur;
+  uwar::imgproc::BilateralFilter bilateral;
+  uwar::imgproc::GaussianBlur blur;
   uwar::enhance::RgbHistograms hist;
-  uwar::enhance::Yuv420Rgb yuv;
+  uwar::imgproc::Yuv420Rgb yuv;
   uwar::enhance::FusionEnhancer fusion;
   uwar::enhance::BcpEnhancer bcp;
-  const uwar::PackedLayout rgb_layout{3, 0, 1, 2};
+  const uwar::imgproc::PackedLayout rgb_layout{3, 0, 1, 2};
 
   using YFn = std::function<void(cv::Mat &)>;
-  using CFn = std::function<void(cv::Mat &, const uwar::PackedLayout &)>;
+  using CFn = std::function<void(cv::Mat &, const uwar::imgproc::PackedLayout &)>;
   // Y enhancers: on the luma plane itself, or packed RGB through its luma (as the element).
   auto y_lib = [&](YFn fn, const std::string &format) -> std::function<void(cv::Mat &)> {
     if (format == "RGB")
@@ -232,12 +232,12 @@ int main(int argc, char **argv) {
   auto c_lib = [&](CFn fn, const std::string &format) -> std::function<void(cv::Mat &)> {
     if (format == "I420")
       return [&, fn](cv::Mat &f) {
-        uwar::enhance::Yuv420Views v = i420_views(f);
+        uwar::imgproc::Yuv420Views v = i420_views(f);
         yuv.to_rgb(v, rgb_scratch);
         fn(rgb_scratch, rgb_layout);
         yuv.from_rgb(rgb_scratch, v);
       };
-    const uwar::PackedLayout layout = format == "BGR" ? uwar::PackedLayout{3, 2, 1, 0} : rgb_layout;
+    const uwar::imgproc::PackedLayout layout = format == "BGR" ? uwar::imgproc::PackedLayout{3, 2, 1, 0} : rgb_layout;
     return [fn, layout](cv::Mat &f) {
       cv::Mat packed(H, W, CV_8UC3, f.data);
       fn(packed, layout);
@@ -258,20 +258,20 @@ int main(int argc, char **argv) {
       {"uwhisteq", y_formats, [](cv::Mat &y) { uwar::enhance::equalize(y); }, nullptr},
       {"uwclahe", y_formats, [&](cv::Mat &y) { clahe.apply(y, 2.0, 8, 8); }, nullptr},
       {"uwdeblur", y_formats, [&](cv::Mat &y) { uwar::enhance::unsharp(y, 2.8, 1.9, blur, scratch); }, nullptr},
-      {"uwwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::PackedLayout &l) {
+      {"uwwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &l) {
          uwar::enhance::white_balance(img, l, 2, 98, hist, lut);
        }},
       // With no detector downstream the element has no marker: its whole-frame fallback.
-      {"uwmbwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::PackedLayout &l) {
+      {"uwmbwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &l) {
          uwar::enhance::rgb_histograms(img, l, hist);
          uwar::enhance::stretch_lut(uwar::enhance::percentile_stretch(hist, 3, 97), l, lut);
          uwar::enhance::apply_lut(img, lut);
        }},
-      {"uwfusion", {"BGR"}, nullptr, [&](cv::Mat &img, const uwar::PackedLayout &) {
+      {"uwfusion", {"BGR"}, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &) {
          fusion.apply(img, out);
          out.copyTo(img);
        }},
-      {"uwbcp", {"BGR"}, nullptr, [&](cv::Mat &img, const uwar::PackedLayout &) {
+      {"uwbcp", {"BGR"}, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &) {
          bcp.apply(img, out);
          out.copyTo(img);
        }},

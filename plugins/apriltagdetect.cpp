@@ -1,7 +1,9 @@
 /* apriltagdetect: libapriltag 3's detector, on AprilTag's own families and on OpenCV's
  * ArUco dictionaries (built as AprilTag families at run time, so it runs on the same
- * DICT_6X6_50 markers as every other detector). Algorithm: uwar::AprilTagDetector. */
-#include "uwar/apriltag_detector.hpp"
+ * DICT_6X6_50 markers as every other detector). Algorithm: uwar::detect::AprilTagDetector. */
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/error.hpp"
 #include "uwdetector.h"
 
 enum {
@@ -16,7 +18,7 @@ enum {
 
 struct _UwAprilTagDetect {
   UwDetector parent;
-  uwar::AprilTagParams *params; /* under the object lock; libapriltag's defaults */
+  uwar::detect::AprilTagParams *params; /* under the object lock; libapriltag's defaults */
   int built_max_hamming;        /* streaming thread: the decode table's */
   int built_threads;            /* streaming thread: the worker pool's */
 };
@@ -29,7 +31,7 @@ GST_DEBUG_CATEGORY_STATIC(uw_apriltag_detect_debug);
 #define GST_CAT_DEFAULT uw_apriltag_detect_debug
 
 static void uw_apriltag_detect_init(UwAprilTagDetect *self) {
-  self->params = new uwar::AprilTagParams();
+  self->params = new uwar::detect::AprilTagParams();
 }
 
 static void uw_apriltag_detect_finalize(GObject *object) {
@@ -40,7 +42,7 @@ static void uw_apriltag_detect_finalize(GObject *object) {
 static void uw_apriltag_detect_set_property(GObject *object, guint prop_id, const GValue *value,
                                             GParamSpec *pspec) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(object);
-  uwar::AprilTagParams &p = *self->params;
+  uwar::detect::AprilTagParams &p = *self->params;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_QUAD_DECIMATE: p.quad_decimate = (float) g_value_get_double(value); break;
@@ -61,7 +63,7 @@ static void uw_apriltag_detect_set_property(GObject *object, guint prop_id, cons
 static void uw_apriltag_detect_get_property(GObject *object, guint prop_id, GValue *value,
                                             GParamSpec *pspec) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(object);
-  const uwar::AprilTagParams &p = *self->params;
+  const uwar::detect::AprilTagParams &p = *self->params;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_QUAD_DECIMATE: g_value_set_double(value, p.quad_decimate); break;
@@ -75,15 +77,15 @@ static void uw_apriltag_detect_get_property(GObject *object, guint prop_id, GVal
   GST_OBJECT_UNLOCK(self);
 }
 
-static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(base);
   GST_OBJECT_LOCK(self);
-  const uwar::AprilTagParams params = *self->params;
+  const uwar::detect::AprilTagParams params = *self->params;
   GST_OBJECT_UNLOCK(self);
   try {
-    auto fam = uwar::AprilTagFamily::resolve(common.dictionary, common.dictionary_file, family);
-    auto *det = new uwar::AprilTagDetector(std::move(fam), params);
+    auto fam = uwar::detect::AprilTagFamily::resolve(common.dictionary, common.dictionary_file, family);
+    auto *det = new uwar::detect::AprilTagDetector(std::move(fam), params);
     self->built_max_hamming = params.max_hamming;
     self->built_threads = params.threads;
     if (det->hamming() < params.max_hamming)
@@ -98,11 +100,11 @@ static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base
 
 /* Everything but max-hamming (the decode table) changes in place: a rebuild per change
  * made a new libapriltag worker pool each time, which crashed (issue 20). */
-static gboolean uw_apriltag_detect_update(UwDetector *base, uwar::MarkerDetector *algorithm) {
+static gboolean uw_apriltag_detect_update(UwDetector *base, uwar::detect::MarkerDetector *algorithm) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(base);
-  auto *det = dynamic_cast<uwar::AprilTagDetector *>(algorithm);
+  auto *det = dynamic_cast<uwar::detect::AprilTagDetector *>(algorithm);
   GST_OBJECT_LOCK(self);
-  const uwar::AprilTagParams params = *self->params;
+  const uwar::detect::AprilTagParams params = *self->params;
   GST_OBJECT_UNLOCK(self);
   if (!det || params.max_hamming != self->built_max_hamming) return FALSE;
   if (params.threads != self->built_threads)
@@ -123,7 +125,7 @@ static void uw_apriltag_detect_class_init(UwAprilTagDetectClass *klass) {
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
                                         GST_PARAM_MUTABLE_PLAYING);
-  const uwar::AprilTagParams d;
+  const uwar::detect::AprilTagParams d;
   g_object_class_install_property(gobject_class, PROP_QUAD_DECIMATE,
       g_param_spec_double("quad-decimate", "Quad decimate",
           "Quads are searched on the image shrunk by this factor (1: full resolution); faster "

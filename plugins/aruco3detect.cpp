@@ -1,10 +1,10 @@
 /* aruco3detect: OpenCV's ARUco3 fast mode (Romero-Ramirez et al. 2018): the image is
  * downscaled so that the smallest marker looked for becomes min-side-length-canonical
  * pixels wide, contours are found there and refined back in the full image.
- * Algorithm: uwar::ArucoDetector with uwar::aruco3_parameters (lib/core). */
+ * Algorithm: uwar::detect::ArucoDetector with uwar::detect::aruco3_parameters (lib/core). */
 #include "arucodetect.h"
 
-#include "uwar/aruco_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
 
 /* Markers shorter than this fraction of the longer image side are not looked for:
  * 0.05 at 1080p is 96 pixels, shrunk to 32 (a third of the image's side). */

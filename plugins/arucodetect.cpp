@@ -1,12 +1,14 @@
 /* arucodetect: OpenCV's classic ArUco detector (cv::aruco::detectMarkers), with its
- * main DetectorParameters as properties. Algorithm: uwar::ArucoDetector (lib/core). */
+ * main DetectorParameters as properties. Algorithm: uwar::detect::ArucoDetector (lib/core). */
 #include "arucodetect.h"
 
 #include <variant>
 
-#include "uwar/aruco_detector.hpp"
-#include "uwar/aruco_parameters.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/aruco_parameters.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 #include "uwcommon.h"
 
 using Params = cv::aruco::DetectorParameters;
@@ -15,10 +17,10 @@ namespace {
 
 /* The DetectorParameters fields that have a property here, from uwar's one table (which
  * also checks params-file values); the defaults are OpenCV's own. */
-const std::vector<const uwar::ArucoParameter *> &properties() {
-  static const auto &p = *new std::vector<const uwar::ArucoParameter *>([] {
-    std::vector<const uwar::ArucoParameter *> v;
-    for (const uwar::ArucoParameter &a : uwar::aruco_parameters())
+const std::vector<const uwar::detect::ArucoParameter *> &properties() {
+  static const auto &p = *new std::vector<const uwar::detect::ArucoParameter *>([] {
+    std::vector<const uwar::detect::ArucoParameter *> v;
+    for (const uwar::detect::ArucoParameter &a : uwar::detect::aruco_parameters())
       if (a.property) v.push_back(&a);
     return v;
   }());
@@ -76,7 +78,7 @@ static void uw_aruco_detect_set_property(GObject *object, guint prop_id, const G
     const gchar *v = g_value_get_string(value);
     s.params_file = v ? v : "";
   } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
-    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
+    const uwar::detect::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
       using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
       if constexpr (std::is_same_v<T, int>) s.params.*field = g_value_get_int(value);
@@ -101,7 +103,7 @@ static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue 
   } else if (prop_id == PROP_PARAMS_FILE) {
     g_value_set_string(value, s.params_file.c_str());
   } else if (prop_id >= PROP_FIRST_PARAM && prop_id < PROP_FIRST_PARAM + properties().size()) {
-    const uwar::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
+    const uwar::detect::ArucoParameter &ps = *properties()[prop_id - PROP_FIRST_PARAM];
     std::visit([&](auto field) {
       using T = std::remove_cv_t<std::remove_reference_t<decltype(s.params.*field)>>;
       if constexpr (std::is_same_v<T, int>) g_value_set_int(value, s.params.*field);
@@ -115,7 +117,7 @@ static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue 
   GST_OBJECT_UNLOCK(self);
 }
 
-static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwArucoDetect *self = UW_ARUCO_DETECT(base);
   UwArucoDetectClass *klass = UW_ARUCO_DETECT_GET_CLASS(self);
@@ -124,11 +126,11 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
   if (klass->adjust_parameters) klass->adjust_parameters(self, &s.params);
   GST_OBJECT_UNLOCK(self);
   try {
-    auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
+    auto dict = uwar::detect::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
     if (!s.params_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "params-file", s.params_file))
       return nullptr;  /* posted */
     if (!s.params_file.empty()) {
-      const auto ignored = uwar::load_detector_parameters(s.params_file, s.params);
+      const auto ignored = uwar::detect::load_detector_parameters(s.params_file, s.params);
       std::string keys;
       for (const auto &k : ignored) keys += (keys.empty() ? "" : ", ") + k;
       if (!keys.empty())
@@ -141,7 +143,7 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
                std::to_string(s.params.adaptiveThreshWinSizeMax) + ")";
       return nullptr;
     }
-    return new uwar::ArucoDetector(dict, s.params);
+    return new uwar::detect::ArucoDetector(dict, s.params);
   } catch (const uwar::Error &e) {
     *error = e.what();
     return nullptr;
@@ -149,11 +151,11 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
 }
 
 /* ARUco3 (also when a params-file switches it on) runs only where its pyramid fits. */
-static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::MarkerDetector *algorithm,
+static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::detect::MarkerDetector *algorithm,
                                                  int width, int height, std::string *error) {
-  const auto *d = dynamic_cast<uwar::ArucoDetector *>(algorithm);
+  const auto *d = dynamic_cast<uwar::detect::ArucoDetector *>(algorithm);
   if (!d) return TRUE;
-  *error = uwar::aruco3_frame_problem(d->parameters(), width, height);
+  *error = uwar::detect::aruco3_frame_problem(d->parameters(), width, height);
   return error->empty();
 }
 
@@ -177,7 +179,7 @@ static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
           "over the property values when the element starts; values are checked against the "
           "properties' ranges", "", rw));
   for (guint i = 0; i < properties().size(); i++) {
-    const uwar::ArucoParameter &ps = *properties()[i];
+    const uwar::detect::ArucoParameter &ps = *properties()[i];
     GParamSpec *spec = std::visit([&](auto field) -> GParamSpec * {
       /* defaults is const: the member's type is `const T`, strip it before comparing. */
       using T = std::remove_cv_t<std::remove_reference_t<decltype(defaults.*field)>>;

@@ -1,10 +1,12 @@
 /* uwaruco: UWARUco, ArUco adapted to underwater images (Čejka et al., Remote Sensing
  * 11(4):459, 2019): masked multi-window thresholding whose mask follows the markers of the
- * previous frame. Algorithm: uwar::UwArucoDetector (lib/core); docs/uwaruco.md. */
+ * previous frame. Algorithm: uwar::detect::UwArucoDetector (lib/core); docs/uwaruco.md. */
 #include "uwdetector.h"
 
-#include "uwar/dictionary.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
+#include "uwar/error.hpp"
 
 enum {
   PROP_0,
@@ -27,14 +29,14 @@ enum {
 
 struct _UwUwAruco {
   UwDetector parent;
-  uwar::UwArucoParams *params; /* under the object lock; windows: 3 entries, 0 = unused */
+  uwar::detect::UwArucoParams *params; /* under the object lock; windows: 3 entries, 0 = unused */
 };
 
 #define UW_TYPE_UWARUCO (uw_uwaruco_get_type())
 G_DECLARE_FINAL_TYPE(UwUwAruco, uw_uwaruco, UW, UWARUCO, UwDetector)
 G_DEFINE_TYPE(UwUwAruco, uw_uwaruco, UW_TYPE_DETECTOR);
 
-static void uw_uwaruco_init(UwUwAruco *self) { self->params = new uwar::UwArucoParams(); }
+static void uw_uwaruco_init(UwUwAruco *self) { self->params = new uwar::detect::UwArucoParams(); }
 
 static void uw_uwaruco_finalize(GObject *object) {
   delete UW_UWARUCO(object)->params;
@@ -44,7 +46,7 @@ static void uw_uwaruco_finalize(GObject *object) {
 static void uw_uwaruco_set_property(GObject *object, guint prop_id, const GValue *value,
                                     GParamSpec *pspec) {
   UwUwAruco *self = UW_UWARUCO(object);
-  uwar::UwArucoParams &p = *self->params;
+  uwar::detect::UwArucoParams &p = *self->params;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_WINDOW_SMALL:
@@ -76,7 +78,7 @@ static void uw_uwaruco_set_property(GObject *object, guint prop_id, const GValue
 static void uw_uwaruco_get_property(GObject *object, guint prop_id, GValue *value,
                                     GParamSpec *pspec) {
   UwUwAruco *self = UW_UWARUCO(object);
-  const uwar::UwArucoParams &p = *self->params;
+  const uwar::detect::UwArucoParams &p = *self->params;
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_WINDOW_SMALL:
@@ -101,11 +103,11 @@ static void uw_uwaruco_get_property(GObject *object, guint prop_id, GValue *valu
   GST_OBJECT_UNLOCK(self);
 }
 
-static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwUwAruco *self = UW_UWARUCO(base);
   GST_OBJECT_LOCK(self);
-  uwar::UwArucoParams p = *self->params;
+  uwar::detect::UwArucoParams p = *self->params;
   GST_OBJECT_UNLOCK(self);
   /* A window of 0 switches its pass off. */
   std::vector<int> windows;
@@ -117,8 +119,8 @@ static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
   }
   p.threshold_windows = windows;
   try {
-    auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
-    return new uwar::UwArucoDetector(dict, p);
+    auto dict = uwar::detect::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
+    return new uwar::detect::UwArucoDetector(dict, p);
   } catch (const uwar::Error &e) {
     *error = e.what();
     return nullptr;
@@ -127,7 +129,7 @@ static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
 
 /* Flush, new stream, restart: the next frame is searched without last frame's mask. */
 static void uw_uwaruco_reset(UwDetector *base) {
-  if (uwar::MarkerDetector *d = uw_detector_get_algorithm(base)) d->reset();
+  if (uwar::detect::MarkerDetector *d = uw_detector_get_algorithm(base)) d->reset();
 }
 
 static void uw_uwaruco_class_init(UwUwArucoClass *klass) {
@@ -140,7 +142,7 @@ static void uw_uwaruco_class_init(UwUwArucoClass *klass) {
 
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS |
                                         GST_PARAM_MUTABLE_PLAYING);
-  const uwar::UwArucoParams d;
+  const uwar::detect::UwArucoParams d;
   const char *window_names[] = {"window-small", "window-medium", "window-large"};
   const char *window_blurbs[] = {
       "Window of the first adaptive-threshold pass at 1080p (scaled with the longer image side, "

@@ -8,7 +8,7 @@
 #include "plugin.h"
 #include "uwcolorenhancer.h"
 #include "uwar/enhance/bcp.hpp"
-#include "uwar/enhance/packed_bgr.hpp"
+#include "uwar/imgproc/packed_bgr.hpp"
 
 enum { PROP_0, PROP_WINDOW, PROP_GUIDE_RADIUS, PROP_GUIDE_EPS, PROP_T_MIN, PROP_DARK_FRACTION };
 
@@ -81,17 +81,17 @@ static gboolean uw_bcp_snapshot(UwColorEnhancer *base) {
   return FALSE;  /* t_min = 1 would be an identity only if A were: never one */
 }
 
-static gboolean uw_bcp_process(UwColorEnhancer *base, cv::Mat &image, const uwar::PackedLayout &layout,
+static gboolean uw_bcp_process(UwColorEnhancer *base, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
                                std::string *error) {
   Private *p = UW_BCP(base)->p;
   uwar::enhance::BcpParams s = p->frame;
   s.window = scaled(s.window, image.rows, true);
   s.guide_radius = scaled(s.guide_radius, image.rows, false);
   if (s != p->bcp.params()) p->bcp.set_params(s);
-  const bool bgr = uwar::enhance::is_bgr(layout);
-  if (!bgr) uwar::enhance::packed_to_bgr(image, layout, p->bgr_in);
+  const bool bgr = uwar::imgproc::is_bgr(layout);
+  if (!bgr) uwar::imgproc::packed_to_bgr(image, layout, p->bgr_in);
   p->bcp.apply(bgr ? image : p->bgr_in, p->bgr_out);
-  uwar::enhance::bgr_to_packed(p->bgr_out, layout, image);
+  uwar::imgproc::bgr_to_packed(p->bgr_out, layout, image);
   (void) error;
   return TRUE;
 }

@@ -16,7 +16,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  uwar::enhance::BilateralFilter filter;
+  uwar::imgproc::BilateralFilter filter;
 };
 }  // namespace
 

@@ -1,5 +1,5 @@
 /* uwclahe: contrast-limited adaptive histogram equalization of the luma (the chapter's
- * best: clip limit 2 on an 8x8 tile grid). Algorithm: uwar::enhance::Clahe (lib/core). */
+ * best: clip limit 2 on an 8x8 tile grid). Algorithm: uwar::imgproc::Clahe (lib/core). */
 #include "plugin.h"
 #include "uwyenhancer.h"
 #include "uwar/enhance/filters.hpp"
@@ -17,7 +17,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
 };
 }  // namespace
 

@@ -2,7 +2,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/enhance/yuv420.hpp"
+#include "uwar/imgproc/yuv420.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -22,9 +22,9 @@ using RunFn = gboolean (*)(UwColorEnhancer *self, State &st, GstVideoFrame *fram
 struct State {
   RunFn run = nullptr;
   GstVideoFormat format = GST_VIDEO_FORMAT_UNKNOWN;
-  uwar::PackedLayout layout;
+  uwar::imgproc::PackedLayout layout;
   /* I420/NV12 at even sizes: OpenCV's SIMD conversions to and from rgb_scratch. */
-  uwar::enhance::Yuv420Rgb yuv;
+  uwar::imgproc::Yuv420Rgb yuv;
   cv::Mat rgb_scratch;
   /* I420/NV12 at odd sizes (OpenCV cannot): GstVideoConverter to and from rgb_buffer. */
   GstVideoConverter *to_rgb = nullptr, *from_rgb = nullptr;
@@ -75,8 +75,8 @@ static gboolean run_packed(UwColorEnhancer *self, State &st, GstVideoFrame *fram
   return UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, image, st.layout, error);
 }
 
-static uwar::enhance::Yuv420Views yuv_views(GstVideoFrame *frame) {
-  uwar::enhance::Yuv420Views v;
+static uwar::imgproc::Yuv420Views yuv_views(GstVideoFrame *frame) {
+  uwar::imgproc::Yuv420Views v;
   v.y = uw_plane_view(frame, 0);
   switch (GST_VIDEO_FRAME_FORMAT(frame)) {
     case GST_VIDEO_FORMAT_NV12: case GST_VIDEO_FORMAT_NV21:
@@ -106,7 +106,7 @@ static gboolean run_gray(UwColorEnhancer *self, State &st, GstVideoFrame *frame,
 }
 
 static gboolean run_yuv420(UwColorEnhancer *self, State &st, GstVideoFrame *frame, std::string *error) {
-  uwar::enhance::Yuv420Views planes = yuv_views(frame);
+  uwar::imgproc::Yuv420Views planes = yuv_views(frame);
   st.yuv.to_rgb(planes, st.rgb_scratch);
   if (!UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, st.rgb_scratch, st.layout, error)) return FALSE;
   st.yuv.from_rgb(st.rgb_scratch, planes);
@@ -162,7 +162,7 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
   const bool yuv420 = st.format == GST_VIDEO_FORMAT_I420 || st.format == GST_VIDEO_FORMAT_YV12 ||
                       st.format == GST_VIDEO_FORMAT_NV12 || st.format == GST_VIDEO_FORMAT_NV21;
   if (st.format == GST_VIDEO_FORMAT_GRAY8) {
-    st.layout = uwar::PackedLayout{3, 0, 1, 2};
+    st.layout = uwar::imgproc::PackedLayout{3, 0, 1, 2};
     st.run = run_gray;
     return TRUE;
   }
@@ -179,8 +179,8 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
   st.rgb_info.par_n = in_info->par_n;
   st.rgb_info.par_d = in_info->par_d;
   st.rgb_info.interlace_mode = in_info->interlace_mode;
-  st.layout = uwar::PackedLayout{3, 0, 1, 2};
-  if (yuv420 && uwar::enhance::Yuv420Rgb::supported(GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) {
+  st.layout = uwar::imgproc::PackedLayout{3, 0, 1, 2};
+  if (yuv420 && uwar::imgproc::Yuv420Rgb::supported(GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) {
     st.run = run_yuv420;
     return TRUE;
   }

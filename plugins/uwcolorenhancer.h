@@ -4,7 +4,7 @@
  * are worked on in place; the YUV formats (I420, YV12, NV12, NV21, Y42B, Y444) are
  * converted into a packed RGB scratch frame and back, so "decodebin ! uwwb ! arucodetect"
  * needs no videoconvert: 4:2:0 at even sizes with OpenCV's SIMD cvtColor
- * (uwar::enhance::Yuv420Rgb, in place on the frame when its planes are laid out as
+ * (uwar::imgproc::Yuv420Rgb, in place on the frame when its planes are laid out as
  * OpenCV's I420), 4:2:2, 4:4:4 and odd-sized 4:2:0 with GstVideoConverter (one thread);
  * both read the Y'CbCr as BT.601 limited range, whatever the caps' colorimetry. GRAY8 is
  * processed as RGB with R = G = B and its luma written back. Same caps in and
@@ -12,7 +12,7 @@
  *
  * A subclass supplies:
  *   - process(): enhance the packed 8-bit image (3 or 4 channels) in place; `layout`
- *     says where R, G and B sit (uwar::PackedLayout from uwar/gray.hpp). Streaming
+ *     says where R, G and B sit (uwar::imgproc::PackedLayout from uwar/gray.hpp). Streaming
  *     thread, no lock held. Return FALSE and set *error to fail the stream with it.
  *   - snapshot() (optional): called once per frame with the object lock held, after the
  *     controller synced the properties: copy the settings process() will use. Return
@@ -32,7 +32,7 @@
 #include <gst/video/video.h>
 #include <opencv2/core.hpp>
 
-#include "uwar/gray.hpp"
+#include "uwar/imgproc/gray.hpp"
 
 G_BEGIN_DECLS
 
@@ -43,7 +43,7 @@ struct _UwColorEnhancerClass {
   GstVideoFilterClass parent_class;
 
   gboolean (*snapshot)(UwColorEnhancer *self);
-  gboolean (*process)(UwColorEnhancer *self, cv::Mat &image, const uwar::PackedLayout &layout,
+  gboolean (*process)(UwColorEnhancer *self, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
                       std::string *error);
   void (*reset)(UwColorEnhancer *self);
   /* Optional: FALSE, with *error naming the setting, when the current settings cannot

@@ -22,7 +22,7 @@ gboolean uw_format_has_luma_plane(GstVideoFormat format) {
   }
 }
 
-gboolean uw_packed_layout(const GstVideoInfo *info, uwar::PackedLayout *layout) {
+gboolean uw_packed_layout(const GstVideoInfo *info, uwar::imgproc::PackedLayout *layout) {
   const GstVideoFormatInfo *f = info->finfo;
   if (!GST_VIDEO_FORMAT_INFO_IS_RGB(f) || GST_VIDEO_FORMAT_INFO_N_PLANES(f) != 1 ||
       GST_VIDEO_FORMAT_INFO_BITS(f) != 8)
@@ -46,18 +46,18 @@ cv::Mat uw_plane_view(GstVideoFrame *frame, guint plane) {
     w = GST_VIDEO_FRAME_WIDTH(frame);
     h = GST_VIDEO_FRAME_HEIGHT(frame);
   }
-  return uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, plane)), w, h,
+  return uwar::imgproc::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, plane)), w, h,
                           GST_VIDEO_FRAME_PLANE_STRIDE(frame, plane), channels);
 }
 
 cv::Mat uw_gray_of(GstVideoFrame *frame, cv::Mat &scratch) {
   if (uw_format_has_luma_plane(GST_VIDEO_FRAME_FORMAT(frame)))
-    return uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 0)),
+    return uwar::imgproc::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 0)),
                             GST_VIDEO_FRAME_WIDTH(frame), GST_VIDEO_FRAME_HEIGHT(frame),
                             GST_VIDEO_FRAME_PLANE_STRIDE(frame, 0));
-  uwar::PackedLayout layout;
+  uwar::imgproc::PackedLayout layout;
   if (!uw_packed_layout(&frame->info, &layout)) return cv::Mat();
-  uwar::packed_to_gray(uw_plane_view(frame, 0), layout, scratch);
+  uwar::imgproc::packed_to_gray(uw_plane_view(frame, 0), layout, scratch);
   return scratch;
 }
 

@@ -11,7 +11,7 @@
 #include <gst/video/video.h>
 #include <opencv2/core.hpp>
 
-#include "uwar/gray.hpp"
+#include "uwar/imgproc/gray.hpp"
 
 /* Formats whose first plane is the luma (or grey) image, and the packed RGB formats. */
 #define UW_LUMA_FORMATS "GRAY8, I420, YV12, NV12, NV21, Y42B, Y444"
@@ -37,7 +37,7 @@ static inline guint64 uw_now_us() {
 /* TRUE for formats whose plane 0 is 8-bit luma/grey. */
 gboolean uw_format_has_luma_plane(GstVideoFormat format);
 /* The R, G, B byte offsets of a packed 3- or 4-byte RGB format; FALSE for others. */
-gboolean uw_packed_layout(const GstVideoInfo *info, uwar::PackedLayout *layout);
+gboolean uw_packed_layout(const GstVideoInfo *info, uwar::imgproc::PackedLayout *layout);
 /* A cv::Mat view of plane @plane of a mapped frame, stride honoured, no copy. */
 cv::Mat uw_plane_view(GstVideoFrame *frame, guint plane);
 /* Adds ALWAYS "sink" and "src" pad templates of raw video in @formats (any size and rate). */

@@ -17,7 +17,7 @@
 #include <opencv2/calib3d.hpp>
 
 #include "plugin.h"
-#include "uwar/files.hpp"
+#include "uwar/io/files.hpp"
 #include "uwar/score/match.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -107,7 +107,7 @@ struct ElementTime {
 /* Streaming-thread state, reset at start. */
 struct State {
   Settings s;          /* copied at start: the files and filter are fixed while running */
-  uwar::OutputFile log;
+  uwar::io::OutputFile log;
   std::string line;    /* reused per frame */
   std::vector<uwar::score::Quad> truth, detections;
   uwar::score::FrameMatch match;
@@ -248,10 +248,10 @@ static gboolean uw_count_sink_start(GstBaseSink *sink) {
   st.s = *self->settings;
   GST_OBJECT_UNLOCK(self);
   st.reset();
-  /* Files follow uwar/files.hpp: a symlink's target is written, a device or FIFO written
+  /* Files follow uwar/io/files.hpp: a symlink's target is written, a device or FIFO written
    * through, a folder, block device or socket refused. */
   if (!st.s.location.empty() && !st.s.summary_location.empty() &&
-      uwar::same_output_file(st.s.location, st.s.summary_location)) {
+      uwar::io::same_output_file(st.s.location, st.s.summary_location)) {
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS,
         ("location and summary-location are the same file (\"%s\", \"%s\"): the summary would replace the log",
          st.s.location.c_str(), st.s.summary_location.c_str()), (NULL));
@@ -259,7 +259,7 @@ static gboolean uw_count_sink_start(GstBaseSink *sink) {
   }
   try {
     /* The summary is written at the end (atomically): now only check that it can be. */
-    if (!st.s.summary_location.empty()) uwar::resolve_output(st.s.summary_location, "summary-location", true);
+    if (!st.s.summary_location.empty()) uwar::io::resolve_output(st.s.summary_location, "summary-location", true);
     if (!st.s.location.empty()) st.log.open(st.s.location, "location");
   } catch (const std::exception &e) {
     GST_ELEMENT_ERROR(self, RESOURCE, OPEN_WRITE, ("%s", e.what()), (NULL));
@@ -619,13 +619,13 @@ static GstStructure *summary_structure(const State &st, bool complete, const std
 }
 
 /* Writes summary-location: a regular file atomically (a reader never sees half a file), a
- * symlink's target, a device or FIFO through (uwar/files.hpp). */
+ * symlink's target, a device or FIFO through (uwar/io/files.hpp). */
 static bool write_summary(UwCountSink *self, const std::string &json) {
   State &st = *self->state;
   st.summary_written = true;
   if (st.s.summary_location.empty()) return true;
   try {
-    uwar::write_file_replacing(st.s.summary_location, "summary-location", json);
+    uwar::io::write_file_replacing(st.s.summary_location, "summary-location", json);
   } catch (const std::exception &e) {
     GST_ELEMENT_ERROR(self, RESOURCE, WRITE, ("%s", e.what()), (NULL));
     return false;

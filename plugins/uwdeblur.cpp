@@ -16,7 +16,7 @@ struct Settings {
 struct Private {
   Settings settings; /* under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  uwar::enhance::GaussianBlur blur; /* streaming thread */
+  uwar::imgproc::GaussianBlur blur; /* streaming thread */
   cv::Mat blurred;
 };
 }  // namespace

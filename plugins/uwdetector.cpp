@@ -5,8 +5,10 @@
 
 #include <gst/video/gstvideometa.h>
 
-#include "uwar/board_recovery.hpp"
-#include "uwar/id_set.hpp"
+#include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/id_set.hpp"
+#include "uwar/error.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -24,15 +26,15 @@ struct Settings {
   UwDetectorSettings common{DEFAULT_DICTIONARY, ""};
   bool post_messages = false;
   bool roi_meta = false;
-  std::string board = "none", board_file; /* board-aware recovery (uwar::BoardRecovery) */
+  std::string board = "none", board_file; /* board-aware recovery (uwar::detect::BoardRecovery) */
   bool changed = true;  /* the algorithm must be (re)built before the next frame */
   std::string ids;      /* id filter text, "" = every id */
   bool ids_changed = true;
 };
 
 struct State {
-  std::unique_ptr<uwar::MarkerDetector> detector;
-  std::unique_ptr<uwar::BoardRecovery> recovery; /* when a board is set */
+  std::unique_ptr<uwar::detect::MarkerDetector> detector;
+  std::unique_ptr<uwar::detect::BoardRecovery> recovery; /* when a board is set */
   std::string family;
   GQuark family_quark = 0;
   UwDetectorSettings built;  /* the common settings the detector was built with */
@@ -40,7 +42,7 @@ struct State {
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
-  uwar::IdSet ids;  /* parsed from settings.ids */
+  uwar::detect::IdSet ids;  /* parsed from settings.ids */
   /* Index of the next buffer to arrive and of the one being detected: counted before the
    * base class's QoS check, so a dropped late frame keeps its number (truth files and
    * scoring match frames by it). */
@@ -140,7 +142,7 @@ void uw_detector_settings_changed(UwDetector *self) {
   GST_OBJECT_UNLOCK(self);
 }
 
-uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self) {
+uwar::detect::MarkerDetector *uw_detector_get_algorithm(UwDetector *self) {
   return priv_of(self)->state.detector.get();
 }
 
@@ -231,8 +233,8 @@ static gboolean ensure_detector(UwDetector *self) {
       klass->update_detector(self, p->state.detector.get()))
     return TRUE;
   std::string family, error;
-  uwar::MarkerDetector *d = nullptr;
-  std::unique_ptr<uwar::BoardRecovery> recovery;
+  uwar::detect::MarkerDetector *d = nullptr;
+  std::unique_ptr<uwar::detect::BoardRecovery> recovery;
   if (!common.dictionary_file.empty() &&
       !uw_check_input_file(GST_ELEMENT(self), "dictionary-file", common.dictionary_file))
     return FALSE;
@@ -240,11 +242,11 @@ static gboolean ensure_detector(UwDetector *self) {
     d = klass->create_detector(self, common, &family, &error);
     /* Board-aware recovery: on whenever a board is named. */
     if (d) {
-      if (auto b = uwar::named_board(board, board_file)) {
+      if (auto b = uwar::detect::named_board(board, board_file)) {
         if (!b->family.empty() && b->family != family)
           throw uwar::Error("board '" + board + "' is made of " + b->family + " markers, the detector reads " + family);
-        recovery = std::make_unique<uwar::BoardRecovery>(
-            *b, uwar::Codebook::resolve(common.dictionary, common.dictionary_file));
+        recovery = std::make_unique<uwar::detect::BoardRecovery>(
+            *b, uwar::detect::Codebook::resolve(common.dictionary, common.dictionary_file));
       }
     }
   } catch (const cv::Exception &e) {  /* OpenCV refused the settings */
@@ -289,7 +291,7 @@ static gboolean ensure_ids(UwDetector *self) {
   GST_OBJECT_UNLOCK(self);
   if (!changed) return TRUE;
   try {
-    p->state.ids = uwar::IdSet::parse(text);
+    p->state.ids = uwar::detect::IdSet::parse(text);
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()),
                       ("%s: property 'ids'", GST_OBJECT_NAME(self)));

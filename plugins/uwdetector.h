@@ -3,7 +3,7 @@
  * It owns everything but the algorithm: caps (luma-plane and packed RGB formats),
  * read-only mapping (never a pixel copy, also behind a tee), the grey view, the
  * marker and timing metas, the "uw-markers" message, the upstream quads event and
- * the optional ROI metas. A subclass only builds a uwar::MarkerDetector from its
+ * the optional ROI metas. A subclass only builds a uwar::detect::MarkerDetector from its
  * settings (create_detector), which the base calls at start and whenever a property
  * changed, and may reset frame-to-frame state (reset).
  */
@@ -15,6 +15,7 @@
 #include <gst/base/gstbasetransform.h>
 #include <gst/video/video.h>
 
+#include "uwar/detect/detector.hpp"
 #include "uwar/marker.hpp"
 
 G_BEGIN_DECLS
@@ -35,7 +36,7 @@ struct _UwDetectorClass {
    * subclass's own). Sets *family to the name markers are reported under. Returns NULL
    * and sets *error to a message naming the bad value or file on failure (RESOURCE/SETTINGS),
    * or leaves *error empty when it posted the error itself (e.g. uw_check_input_file). */
-  uwar::MarkerDetector *(*create_detector)(UwDetector *self, const UwDetectorSettings &settings,
+  uwar::detect::MarkerDetector *(*create_detector)(UwDetector *self, const UwDetectorSettings &settings,
                                            std::string *family, std::string *error);
   /* Optional: forget frame-to-frame state (flush, new stream, restart). */
   void (*reset)(UwDetector *self);
@@ -45,8 +46,8 @@ struct _UwDetectorClass {
   /* Optional: apply changed subclass settings to @algorithm in place (no rebuild) and
    * return TRUE, or FALSE when it must be rebuilt. Called instead of create_detector when
    * only the subclass's own settings changed (streaming thread). */
-  gboolean (*update_detector)(UwDetector *self, uwar::MarkerDetector *algorithm);
-  gboolean (*check_frame_size)(UwDetector *self, uwar::MarkerDetector *algorithm, int width,
+  gboolean (*update_detector)(UwDetector *self, uwar::detect::MarkerDetector *algorithm);
+  gboolean (*check_frame_size)(UwDetector *self, uwar::detect::MarkerDetector *algorithm, int width,
                                int height, std::string *error);
 };
 
@@ -55,6 +56,6 @@ struct _UwDetectorClass {
 void uw_detector_settings_changed(UwDetector *self);
 
 /* For subclasses that keep their C++ detector: the one built last (streaming thread). */
-uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self);
+uwar::detect::MarkerDetector *uw_detector_get_algorithm(UwDetector *self);
 
 G_END_DECLS

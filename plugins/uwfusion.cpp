@@ -5,7 +5,7 @@
 #include "plugin.h"
 #include "uwcolorenhancer.h"
 #include "uwar/enhance/fusion.hpp"
-#include "uwar/enhance/packed_bgr.hpp"
+#include "uwar/imgproc/packed_bgr.hpp"
 
 enum {
   PROP_0,
@@ -84,16 +84,16 @@ static gboolean uw_fusion_snapshot(UwColorEnhancer *base) {
 }
 
 static gboolean uw_fusion_process(UwColorEnhancer *base, cv::Mat &image,
-                                  const uwar::PackedLayout &layout, std::string *error) {
+                                  const uwar::imgproc::PackedLayout &layout, std::string *error) {
   Private *p = UW_FUSION(base)->p;
   const uwar::enhance::FusionParams &s = p->frame;
   if (s != p->fusion.params())
     p->fusion.set_params(s);
   // 3-byte BGR is read in place; other layouts are reordered into a reused scratch.
-  const bool bgr = uwar::enhance::is_bgr(layout);
-  if (!bgr) uwar::enhance::packed_to_bgr(image, layout, p->bgr_in);
+  const bool bgr = uwar::imgproc::is_bgr(layout);
+  if (!bgr) uwar::imgproc::packed_to_bgr(image, layout, p->bgr_in);
   p->fusion.apply(bgr ? image : p->bgr_in, p->bgr_out);
-  uwar::enhance::bgr_to_packed(p->bgr_out, layout, image);
+  uwar::imgproc::bgr_to_packed(p->bgr_out, layout, image);
   (void) error;
   return TRUE;
 }

@@ -123,7 +123,7 @@ static void uw_mbwb_reset(UwColorEnhancer *base) {
   self->p->have_last = false;
 }
 
-static gboolean uw_mbwb_process(UwColorEnhancer *base, cv::Mat &image, const uwar::PackedLayout &layout,
+static gboolean uw_mbwb_process(UwColorEnhancer *base, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
                                 std::string *error) {
   UwMbwb *self = UW_MBWB(base);
   Private *p = self->p;

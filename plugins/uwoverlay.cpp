@@ -5,7 +5,7 @@
  * comes from the marker meta (uwpose records it), so no calibration is needed here.
  * Draws on packed RGB directly and on the Y and chroma planes of I420/YV12/NV12/NV21/
  * Y42B/Y444 and on GRAY8's luma (no conversion, no copy). Text grows with the frame
- * height (its 720p size up to 720 lines, proportionally above). Algorithms: uwar::Canvas, uwar::SceneDrawer (lib/core/uwar/pose). */
+ * height (its 720p size up to 720 lines, proportionally above). Algorithms: uwar::render::Canvas, uwar::render::SceneDrawer (lib/core/uwar/pose). */
 #include <cmath>
 #include <sstream>
 #include <string>
@@ -14,8 +14,9 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
-#include "uwar/pose/canvas.hpp"
-#include "uwar/pose/model.hpp"
+#include "uwar/error.hpp"
+#include "uwar/render/canvas.hpp"
+#include "uwar/render/model.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -56,8 +57,8 @@ struct Target {
 struct State {
   Settings settings;  /* copy taken at start, show-* refreshed per frame */
   Target target;
-  uwar::SceneDrawer drawer;
-  uwar::Canvas canvas;
+  uwar::render::SceneDrawer drawer;
+  uwar::render::Canvas canvas;
   std::vector<cv::Point2f> quad;
   std::string text;
 };
@@ -170,7 +171,7 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
     st.target.id = s.model_target_id;
     const cv::Vec3d offset = triple("model-offset", s.model_offset);
     const cv::Vec3d rotation = triple("model-rotation", s.model_rotation);
-    uwar::Model model = s.model_location.empty() ? uwar::default_villa() : uwar::load_obj(s.model_location);
+    uwar::render::Model model = s.model_location.empty() ? uwar::render::default_villa() : uwar::render::load_obj(s.model_location);
     st.drawer.set_model(std::move(model), s.model_scale, offset, rotation);
   } catch (const std::exception &e) {  /* uwar::Error: malformed model or impossible settings */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
@@ -180,15 +181,15 @@ static gboolean uw_overlay_start(GstBaseTransform *trans) {
 }
 
 /* Points the canvas at the frame's planes (views, stride honoured). */
-static gboolean setup_canvas(uwar::Canvas &canvas, GstVideoFrame *frame) {
+static gboolean setup_canvas(uwar::render::Canvas &canvas, GstVideoFrame *frame) {
   const GstVideoFormat fmt = GST_VIDEO_FRAME_FORMAT(frame);
   const int w = GST_VIDEO_FRAME_WIDTH(frame), h = GST_VIDEO_FRAME_HEIGHT(frame);
   auto comp_view = [&](int comp, int channels) {
-    return uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_COMP_DATA(frame, comp)),
+    return uwar::imgproc::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_COMP_DATA(frame, comp)),
                             GST_VIDEO_FRAME_COMP_WIDTH(frame, comp), GST_VIDEO_FRAME_COMP_HEIGHT(frame, comp),
                             GST_VIDEO_FRAME_COMP_STRIDE(frame, comp), channels);
   };
-  const cv::Mat y = uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 0)), w, h,
+  const cv::Mat y = uwar::imgproc::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 0)), w, h,
                                      GST_VIDEO_FRAME_PLANE_STRIDE(frame, 0));
   switch (fmt) {
     case GST_VIDEO_FORMAT_I420: case GST_VIDEO_FORMAT_YV12: case GST_VIDEO_FORMAT_Y42B: case GST_VIDEO_FORMAT_Y444:
@@ -198,14 +199,14 @@ static gboolean setup_canvas(uwar::Canvas &canvas, GstVideoFrame *frame) {
       canvas.set_gray(y);
       return TRUE;
     case GST_VIDEO_FORMAT_NV12: case GST_VIDEO_FORMAT_NV21: {
-      const cv::Mat uv = uwar::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 1)),
+      const cv::Mat uv = uwar::imgproc::plane_view(static_cast<uint8_t *>(GST_VIDEO_FRAME_PLANE_DATA(frame, 1)),
                                           GST_VIDEO_FRAME_COMP_WIDTH(frame, 1), GST_VIDEO_FRAME_COMP_HEIGHT(frame, 1),
                                           GST_VIDEO_FRAME_PLANE_STRIDE(frame, 1), 2);
       canvas.set_nv(y, uv, fmt == GST_VIDEO_FORMAT_NV21);
       return TRUE;
     }
     default: {
-      uwar::PackedLayout layout;
+      uwar::imgproc::PackedLayout layout;
       if (!uw_packed_layout(&frame->info, &layout)) return FALSE;
       canvas.set_packed(uw_plane_view(frame, 0), layout);
       return TRUE;
@@ -213,15 +214,15 @@ static gboolean setup_canvas(uwar::Canvas &canvas, GstVideoFrame *frame) {
   }
 }
 
-static uwar::Calibration camera_of(const UwMarkerMeta *meta) {
-  uwar::Calibration c;
+static uwar::pose::Calibration camera_of(const UwMarkerMeta *meta) {
+  uwar::pose::Calibration c;
   for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = meta->camera_matrix[i];
   for (int i = 0; i < 5; ++i) c.distortion[i] = meta->distortion[i];
   return c;
 }
 
 /* Axis length for a marker when axis-length is 0: half its side, from its pixel size and depth. */
-static double auto_axis_length(const UwMarker *m, const uwar::Calibration &camera) {
+static double auto_axis_length(const UwMarker *m, const uwar::pose::Calibration &camera) {
   double side = 0;
   for (int k = 0; k < 4; ++k) {
     const int j = (k + 1) % 4;
@@ -255,7 +256,7 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
     uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
     return GST_FLOW_OK;
   }
-  uwar::Canvas &canvas = st.canvas;
+  uwar::render::Canvas &canvas = st.canvas;
   if (!setup_canvas(canvas, frame)) {
     GST_ELEMENT_ERROR(self, STREAM, FORMAT, ("unsupported format %s",
         gst_video_format_to_string(GST_VIDEO_FRAME_FORMAT(frame))), (NULL));
@@ -287,7 +288,7 @@ static GstFlowReturn uw_overlay_transform_frame_ip(GstVideoFilter *filter, GstVi
     double sx, sy;
     scale_of(meta, &sx, &sy);
     const bool can_project = meta->has_camera && std::abs(sx - 1) < 1e-9 && std::abs(sy - 1) < 1e-9;
-    const uwar::Calibration camera = can_project ? camera_of(meta) : uwar::Calibration();
+    const uwar::pose::Calibration camera = can_project ? camera_of(meta) : uwar::pose::Calibration();
     for (guint i = 0; i < n; ++i) {
       const UwMarker *mk = uw_marker_meta_get_marker(meta, i);
       if (show_outlines) {

@@ -2,7 +2,7 @@
  * UwMarkerMeta on the buffer. Never touches pixels (nothing is mapped): it fills the
  * markers' pose fields, appends UwBoardPose entries, and records the camera it used in the
  * meta so uwoverlay can project without a calibration of its own.
- * Algorithms: uwar::PoseEstimator, uwar::load_calibration, uwar boards (lib/core/uwar/pose). */
+ * Algorithms: uwar::pose::PoseEstimator, uwar::pose::load_calibration, uwar boards (lib/core/uwar/pose). */
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -13,6 +13,7 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
+#include "uwar/error.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
 #include "uwar/pose/pose_estimator.hpp"
@@ -58,7 +59,7 @@ struct Settings {
 struct CameraSource {
   bool from_truth = false;
   bool have_file = false;       /* calibration file, scaled to the frames */
-  uwar::Calibration file;
+  uwar::pose::Calibration file;
   bool have_values = false;     /* fx/fy/cx/cy/distortion */
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::array<double, 5> distortion{};
@@ -66,7 +67,7 @@ struct CameraSource {
 };
 
 struct State {
-  std::unique_ptr<uwar::PoseEstimator> estimator;
+  std::unique_ptr<uwar::pose::PoseEstimator> estimator;
   CameraSource source;
   bool warned_no_truth_camera = false;
   bool warned_no_meta = false;
@@ -75,11 +76,11 @@ struct State {
   bool have_info = false;
   guint64 frame = 0;                /* buffers seen since start/flush */
   /* scratch */
-  std::vector<uwar::PoseInput> inputs;
-  std::vector<uwar::MarkerPose> poses;
-  std::vector<uwar::BoardPose> boards;
+  std::vector<uwar::pose::PoseInput> inputs;
+  std::vector<uwar::pose::MarkerPose> poses;
+  std::vector<uwar::pose::BoardPose> boards;
   int cached_w = -1, cached_h = -1;
-  uwar::Calibration cached;  /* camera for the last frame size (file/values/fov) */
+  uwar::pose::Calibration cached;  /* camera for the last frame size (file/values/fov) */
 };
 
 /* The boards property: a set of choices (gst-launch: board=baiae+grid). */
@@ -195,16 +196,16 @@ static void uw_pose_get_property(GObject *object, guint prop_id, GValue *value, 
 }
 
 /* The boards the 'board' flags name. */
-static std::vector<uwar::Board> build_boards(const Settings &s) {
-  std::vector<uwar::Board> boards;
+static std::vector<uwar::pose::Board> build_boards(const Settings &s) {
+  std::vector<uwar::pose::Board> boards;
   if (s.board & BOARD_GRID)
-    boards.push_back(uwar::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
+    boards.push_back(uwar::pose::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
                                       s.board_separation, s.board_first_id, s.board_dictionary));
-  if (s.board & BOARD_BAIAE) boards.push_back(uwar::preset_board("baiae"));
-  if (s.board & BOARD_SHEET) boards.push_back(uwar::preset_board("sheet"));
+  if (s.board & BOARD_BAIAE) boards.push_back(uwar::pose::preset_board("baiae"));
+  if (s.board & BOARD_SHEET) boards.push_back(uwar::pose::preset_board("sheet"));
   if (s.board & BOARD_FILE) {
     if (s.board_file.empty()) throw uwar::Error("board 'file' needs the board-file property");
-    for (auto &bf : uwar::load_board_file(s.board_file)) boards.push_back(std::move(bf));
+    for (auto &bf : uwar::pose::load_board_file(s.board_file)) boards.push_back(std::move(bf));
   }
   return boards;
 }
@@ -222,7 +223,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
       src.from_truth = true;
     } else if (!s.calibration.empty()) {
       if (!uw_check_input_file(GST_ELEMENT(self), "calibration", s.calibration)) return FALSE;
-      src.file = uwar::load_calibration(s.calibration);
+      src.file = uwar::pose::load_calibration(s.calibration);
       src.have_file = true;
     }
     if (s.fx > 0 || s.fy > 0) {
@@ -252,16 +253,16 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
       throw uwar::Error("no camera calibration: set 'calibration' (a file or from-truth), fx/fy, or "
                         "approximate-fov (degrees)");
 
-    uwar::PoseSettings ps;
+    uwar::pose::PoseSettings ps;
     ps.marker_length = s.marker_length;
-    ps.marker_lengths = uwar::parse_marker_lengths(s.marker_lengths);
+    ps.marker_lengths = uwar::pose::parse_marker_lengths(s.marker_lengths);
     if ((s.board & BOARD_FILE) && !s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
       return FALSE;
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
-    st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
-    for (const uwar::Board &b : st.estimator->settings().boards)
+    st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);
+    for (const uwar::pose::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));
   } catch (const uwar::Error &e) {  /* malformed file or impossible settings */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
@@ -299,7 +300,7 @@ static gboolean uw_pose_sink_event(GstBaseTransform *trans, GstEvent *event) {
 
 /* A calibration made for another image size is scaled to the frame; far from it (another
  * aspect ratio, or more than 4x either way) the result is likely wrong: said once per size. */
-static void warn_if_scaled_far(UwPose *self, const uwar::Calibration &c, int w, int h) {
+static void warn_if_scaled_far(UwPose *self, const uwar::pose::Calibration &c, int w, int h) {
   if (c.width <= 0 || c.height <= 0 || (c.width == w && c.height == h)) return;
   const double sx = (double) w / c.width, sy = (double) h / c.height;
   const double aspect = sx / sy, scale = std::max(sx, sy) >= 1 ? std::max(sx, sy) : 1 / std::min(sx, sy);
@@ -312,13 +313,13 @@ static void warn_if_scaled_far(UwPose *self, const uwar::Calibration &c, int w, 
 }
 
 /* The camera for a frame of w x h, or FALSE when none is known for it. */
-static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Calibration *out) {
+static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::pose::Calibration *out) {
   State &st = *self->state;
   const CameraSource &src = st.source;
   if (src.from_truth) {
     UwMarkerMeta *truth = uw_buffer_get_truth_meta(buf);
     if (truth && truth->has_camera) {
-      uwar::Calibration c;
+      uwar::pose::Calibration c;
       for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = truth->camera_matrix[i];
       for (int i = 0; i < 5; ++i) c.distortion[i] = truth->distortion[i];
       c.width = truth->width;
@@ -340,12 +341,12 @@ static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Cal
       st.cached = src.file.scaled_to(w, h);
       warn_if_scaled_far(self, src.file, w, h);
     } else if (src.have_values) {
-      st.cached = uwar::Calibration();
+      st.cached = uwar::pose::Calibration();
       st.cached.camera_matrix = cv::Matx33d(src.fx, 0, src.cx >= 0 ? src.cx : 0.5 * (w - 1), 0, src.fy,
                                             src.cy >= 0 ? src.cy : 0.5 * (h - 1), 0, 0, 1);
       st.cached.distortion = src.distortion;
     } else {
-      st.cached = uwar::calibration_from_fov(src.fov, w, h);
+      st.cached = uwar::pose::calibration_from_fov(src.fov, w, h);
       st.cached.distortion = src.distortion;
     }
     st.cached_w = w;
@@ -374,14 +375,14 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
          "crop before the detector); frame %" G_GUINT64_FORMAT, GST_OBJECT_NAME(self), frame_index));
     st.warned_no_meta = true;
   }
-  uwar::Calibration camera;
+  uwar::pose::Calibration camera;
   if (meta && meta->width > 0 && meta->height > 0 &&
       camera_for(self, buf, meta->width, meta->height, &camera)) {
     const guint n = uw_marker_meta_n_markers(meta);
     st.inputs.resize(n);
     for (guint i = 0; i < n; ++i) {
       const UwMarker *m = uw_marker_meta_get_marker(meta, i);
-      uwar::PoseInput &in = st.inputs[i];
+      uwar::pose::PoseInput &in = st.inputs[i];
       in.id = m->id;
       in.family = uw_marker_family(m) ? uw_marker_family(m) : "";
       for (int k = 0; k < 4; ++k) in.corners[k] = cv::Point2f(m->corners[2 * k], m->corners[2 * k + 1]);
@@ -394,7 +395,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
     }
     for (guint i = 0; i < n; ++i) {
       UwMarker *m = uw_marker_meta_get_marker(meta, i);
-      const uwar::MarkerPose &p = st.poses[i];
+      const uwar::pose::MarkerPose &p = st.poses[i];
       m->has_pose = p.ok;
       m->board_id = p.board;
       if (!p.ok) continue;
@@ -404,7 +405,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
       }
       m->reprojection_error = p.rms;
     }
-    for (const uwar::BoardPose &b : st.boards) {
+    for (const uwar::pose::BoardPose &b : st.boards) {
       UwBoardPose bp;
       bp.id = b.board;
       for (int k = 0; k < 3; ++k) {

@@ -9,7 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "plugin.h"
-#include "uwar/files.hpp"
+#include "uwar/io/files.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"
@@ -114,7 +114,7 @@ struct SceneState {
   GstVideoInfo info;
   cv::Mat bgr, yuv;            /* scratch, reused every frame */
   uwar::scene::FrameTruth truth;
-  uwar::OutputFile truth_file;  /* every write and the close checked (uwar/files.hpp) */
+  uwar::io::OutputFile truth_file;  /* every write and the close checked (uwar/io/files.hpp) */
   guint64 frame = 0;
   guint64 rendered = 0, skipped = 0;  /* live: frames pushed, and lost (behind the clock) */
   GstClockTime origin = GST_CLOCK_TIME_NONE;  /* live: running time of frame 0's exposure */

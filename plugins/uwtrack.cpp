@@ -4,7 +4,7 @@
  * "uwtrack") with the accepted detections, the markers decoded again or recovered at their
  * predicted places (flag recovered) and those followed by optical flow (flag tracked);
  * detections it rejects are left out and counted. Sends the upstream quads event with the
- * tracked and predicted quads. Algorithm: uwar::MarkerTracker (lib/core/uwar/tracker.hpp);
+ * tracked and predicted quads. Algorithm: uwar::detect::MarkerTracker (lib/core/uwar/detect/tracker.hpp);
  * docs/uwtrack.md. */
 #include <algorithm>
 #include <map>
@@ -16,8 +16,9 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
-#include "uwar/board_recovery.hpp"
-#include "uwar/tracker.hpp"
+#include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/tracker.hpp"
+#include "uwar/error.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -44,8 +45,8 @@ struct Settings {
 
 struct State {
   Settings s;  /* copied at start */
-  std::optional<uwar::Board> board;
-  std::map<GQuark, std::unique_ptr<uwar::MarkerTracker>> trackers;  /* per family */
+  std::optional<uwar::pose::Board> board;
+  std::map<GQuark, std::unique_ptr<uwar::detect::MarkerTracker>> trackers;  /* per family */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -125,7 +126,7 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
   st.s = s;
   st.frame = 0;
   try {
-    st.board = uwar::named_board(s.board, s.board_file);
+    st.board = uwar::detect::named_board(s.board, s.board_file);
     if (st.board && !st.board->planar) throw uwar::Error("board '" + s.board + "' is not planar");
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
@@ -158,27 +159,27 @@ static gboolean uw_track_sink_event(GstBaseTransform *trans, GstEvent *event) {
 
 /* The tracker of a family, made at its first frame: with the family's codebook when uwar
  * knows the name (re-detection and recovery), and the board when it is of that family. */
-static uwar::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
+static uwar::detect::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
   State &st = *self->state;
   auto it = st.trackers.find(family);
   if (it != st.trackers.end()) return it->second.get();
   const std::string name = g_quark_to_string(family) ? g_quark_to_string(family) : "";
-  std::shared_ptr<const uwar::Codebook> book;
+  std::shared_ptr<const uwar::detect::Codebook> book;
   try {
-    book = uwar::Codebook::resolve(name, "");
+    book = uwar::detect::Codebook::resolve(name, "");
   } catch (const uwar::Error &) {
     GST_WARNING_OBJECT(self, "family '%s' is not a dictionary uwar knows: optical flow only", name.c_str());
   }
-  uwar::TrackerParams p;
+  uwar::detect::TrackerParams p;
   p.max_age = st.s.max_age;
   p.redetect = st.s.redetect;
   p.optical_flow = st.s.optical_flow;
   p.reject_off_board = st.s.reject_off_board;
   p.jump_tolerance = st.s.jump_tolerance;
-  std::optional<uwar::Board> board;
+  std::optional<uwar::pose::Board> board;
   if (st.board && book && (st.board->family.empty() || st.board->family == name)) board = st.board;
-  auto t = std::make_unique<uwar::MarkerTracker>(p, book, board);
-  uwar::MarkerTracker *raw = t.get();
+  auto t = std::make_unique<uwar::detect::MarkerTracker>(p, book, board);
+  uwar::detect::MarkerTracker *raw = t.get();
   st.trackers.emplace(family, std::move(t));
   return raw;
 }
@@ -218,7 +219,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
   std::vector<uwar::Quad> &predicted = st.family_predicted;
   try {
     for (GQuark family : families) {
-      uwar::MarkerTracker *tr = tracker_for(self, family);
+      uwar::detect::MarkerTracker *tr = tracker_for(self, family);
       st.markers.clear();
       for (guint i = 0; i < uw_marker_meta_n_markers(in); ++i) {
         const UwMarker *m = uw_marker_meta_get_marker(in, i);

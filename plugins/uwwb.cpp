@@ -71,7 +71,7 @@ static gboolean uw_wb_snapshot(UwColorEnhancer *base) {
   return FALSE;  /* even 0/100 stretches min..max: never an identity */
 }
 
-static gboolean uw_wb_process(UwColorEnhancer *base, cv::Mat &image, const uwar::PackedLayout &layout,
+static gboolean uw_wb_process(UwColorEnhancer *base, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
                               std::string *error) {
   Private *p = UW_WB(base)->p;
   const Settings &s = p->frame;

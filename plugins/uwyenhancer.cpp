@@ -15,7 +15,7 @@ using RunFn = gboolean (*)(UwYEnhancer *self, State &st, GstVideoFrame *frame, s
 
 struct State {
   RunFn run = nullptr;
-  uwar::PackedLayout layout;
+  uwar::imgproc::PackedLayout layout;
   cv::Mat y_scratch; /* packed formats: the luma, reused across frames */
 };
 

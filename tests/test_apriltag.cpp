@@ -18,8 +18,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 
 using uwtest::Found;
 
@@ -117,7 +118,7 @@ TEST(AprilTagFamily, QuadrantOrderIsLibapriltags) {
                  {6, tag36h11_create, tag36h11_destroy}};
   for (auto &nat : natives) {
     apriltag_family_t *f = nat.create();
-    auto order = uwar::AprilTagFamily::quadrant_order(nat.n);
+    auto order = uwar::detect::AprilTagFamily::quadrant_order(nat.n);
     ASSERT_EQ(order.size(), f->nbits);
     for (size_t i = 0; i < order.size(); ++i) {
       EXPECT_EQ((uint32_t) order[i].x, f->bit_x[i]) << nat.n << "x" << nat.n << " bit " << i;
@@ -126,7 +127,7 @@ TEST(AprilTagFamily, QuadrantOrderIsLibapriltags) {
     nat.destroy(f);
   }
   // 7x7: 49 distinct cells, the centre last.
-  auto order = uwar::AprilTagFamily::quadrant_order(7);
+  auto order = uwar::detect::AprilTagFamily::quadrant_order(7);
   std::set<std::pair<int, int>> cells;
   for (auto p : order) cells.insert({p.x, p.y});
   EXPECT_EQ(cells.size(), 49u);
@@ -134,8 +135,8 @@ TEST(AprilTagFamily, QuadrantOrderIsLibapriltags) {
 }
 
 TEST(AprilTagFamily, ArucoGeometryAndCodes) {
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
-  auto fam = uwar::AprilTagFamily::from_aruco(*dict, "DICT_6X6_50");
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  auto fam = uwar::detect::AprilTagFamily::from_aruco(*dict, "DICT_6X6_50");
   const apriltag_family_t *f = fam->get();
   EXPECT_EQ(f->ncodes, 50u);
   EXPECT_EQ(f->nbits, 36u);
@@ -152,28 +153,28 @@ TEST(AprilTagFamily, ArucoGeometryAndCodes) {
 
 TEST(AprilTagFamily, HammingIsCapped) {
   // ArUco: at the dictionary's maxCorrectionBits (OpenCV's own field).
-  EXPECT_EQ(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_6X6_50"), "a")->hamming_limit(), 3);
-  EXPECT_EQ(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_4X4_50"), "a")->hamming_limit(), 1);
-  EXPECT_EQ(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_4X4_1000"), "a")->hamming_limit(), 0);
-  EXPECT_EQ(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_ARUCO_ORIGINAL"), "a")->hamming_limit(), 0);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_6X6_50"), "a")->hamming_limit(), 3);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_4X4_50"), "a")->hamming_limit(), 1);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_4X4_1000"), "a")->hamming_limit(), 0);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_ARUCO_ORIGINAL"), "a")->hamming_limit(), 0);
   // 7x7_1000 could correct 6, but a 3-bit table would hold 331M entries.
-  EXPECT_EQ(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_7X7_1000"), "a")->hamming_limit(), 2);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_7X7_1000"), "a")->hamming_limit(), 2);
   // tag36h11 could correct 5; 3 bits would take a 75M-entry table: libapriltag's default 2.
-  EXPECT_EQ(uwar::AprilTagFamily::native("tag36h11")->hamming_limit(), 2);
-  EXPECT_EQ(uwar::AprilTagFamily::native("tag16h5")->hamming_limit(), 2);
-  EXPECT_EQ(uwar::AprilTagFamily::native("tagStandard52h13")->hamming_limit(), 1);
-  EXPECT_EQ(uwar::AprilTagFamily::native("tagCustom48h12")->hamming_limit(), 1);
-  uwar::AprilTagParams p;
+  EXPECT_EQ(uwar::detect::AprilTagFamily::native("tag36h11")->hamming_limit(), 2);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::native("tag16h5")->hamming_limit(), 2);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::native("tagStandard52h13")->hamming_limit(), 1);
+  EXPECT_EQ(uwar::detect::AprilTagFamily::native("tagCustom48h12")->hamming_limit(), 1);
+  uwar::detect::AprilTagParams p;
   p.max_hamming = 3;
-  uwar::AprilTagDetector det(uwar::AprilTagFamily::native("tag25h9"), p);
+  uwar::detect::AprilTagDetector det(uwar::detect::AprilTagFamily::native("tag25h9"), p);
   EXPECT_EQ(det.hamming(), 3);
-  uwar::AprilTagDetector det2(uwar::AprilTagFamily::from_aruco(*uwar::aruco_dictionary("DICT_5X5_250"), "a"), p);
+  uwar::detect::AprilTagDetector det2(uwar::detect::AprilTagFamily::from_aruco(*uwar::detect::aruco_dictionary("DICT_5X5_250"), "a"), p);
   EXPECT_EQ(det2.hamming(), 2);
 }
 
 TEST(AprilTagFamily, BadNamesAndSizes) {
   try {
-    uwar::AprilTagFamily::resolve("tag99h1", "", nullptr);
+    uwar::detect::AprilTagFamily::resolve("tag99h1", "", nullptr);
     FAIL() << "no error";
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find("tag99h1"), std::string::npos);
@@ -181,14 +182,14 @@ TEST(AprilTagFamily, BadNamesAndSizes) {
   }
   cv::aruco::Dictionary big(cv::Mat(1, 8, CV_8UC4, cv::Scalar::all(0)), 8, 0);  // 8x8: 64 bits
   try {
-    uwar::AprilTagFamily::from_aruco(big, "big.yml");
+    uwar::detect::AprilTagFamily::from_aruco(big, "big.yml");
     FAIL() << "no error";
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find("big.yml"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("8x8"), std::string::npos) << e.what();
   }
   std::string family;
-  auto f = uwar::AprilTagFamily::resolve("tagCircle21h7", "", &family);
+  auto f = uwar::detect::AprilTagFamily::resolve("tagCircle21h7", "", &family);
   EXPECT_EQ(family, "tagCircle21h7");
   EXPECT_EQ(f->get()->ncodes, 38u);
 }
@@ -280,7 +281,7 @@ TEST(AprilTagDetect, CanonicalTagBitmaps) {
 TEST(AprilTagDetect, ArucoFamiliesAtFourRotations) {
   const int side = 96, cell = 160;
   for (const char *name : {"DICT_4X4_50", "DICT_5X5_100", "DICT_6X6_250", "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL"}) {
-    auto dict = uwar::aruco_dictionary(name);
+    auto dict = uwar::detect::aruco_dictionary(name);
     const int n = dict->bytesList.rows;
     // A marker that looks the same turned by 180 degrees has no defined corner order
     // (DICT_ARUCO_ORIGINAL's last one does): take the last one that has one.
@@ -388,7 +389,7 @@ TEST(AprilTagDetect, PropertiesHaveLibapriltagDefaults) {
 // more threads find the same markers.
 TEST(AprilTagDetect, SettingsKeepPixelsAndResults) {
   cv::Mat gray(480, 641, CV_8UC1, cv::Scalar(200));  // odd width: padded rows
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   for (int i = 0; i < 3; ++i) {
     cv::Mat m;
     dict->drawMarker(i, 100 + 20 * i, m);

@@ -13,7 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/aruco_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
 #include "uwar/uwarmeta.h"
 
 using uwtest::Found;
@@ -485,8 +485,8 @@ TEST(Aruco3FrameCheck, RefusesExactlyTheSizesOpenCvThrowsOn) {
     const cv::Mat gray(size, CV_8UC1, cv::Scalar(128));
     for (int canonical : {8, 16, 32, 64, 128, 256, 512, 1024}) {
       for (float ratio : {0.f, 0.02f, 0.05f, 0.2f, 1.f}) {
-        const cv::aruco::DetectorParameters p = uwar::aruco3_parameters(ratio, canonical);
-        const std::string problem = uwar::aruco3_frame_problem(p, size.width, size.height);
+        const cv::aruco::DetectorParameters p = uwar::detect::aruco3_parameters(ratio, canonical);
+        const std::string problem = uwar::detect::aruco3_frame_problem(p, size.width, size.height);
         auto params = cv::makePtr<cv::aruco::DetectorParameters>(p);
         std::vector<std::vector<cv::Point2f>> corners, rejected;
         std::vector<int> ids;

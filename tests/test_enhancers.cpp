@@ -19,9 +19,10 @@
 
 #include "testutil.h"
 #include "uwar/enhance/filters.hpp"
-#include "uwar/enhance/gaussian_blur.hpp"
+#include "uwar/error.hpp"
+#include "uwar/imgproc/gaussian_blur.hpp"
 #include "uwar/enhance/white_balance.hpp"
-#include "uwar/enhance/yuv420.hpp"
+#include "uwar/imgproc/yuv420.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -534,7 +535,7 @@ TEST(WhiteBalance, PercentileStretchOnAKnownHistogram) {
   }
   // The lib function alone against the definition.
   uwar::enhance::RgbHistograms hist;
-  uwar::enhance::rgb_histograms(rgb, uwar::PackedLayout{3, 0, 1, 2}, hist);
+  uwar::enhance::rgb_histograms(rgb, uwar::imgproc::PackedLayout{3, 0, 1, 2}, hist);
   uwar::enhance::RgbStretch s = uwar::enhance::percentile_stretch(hist, 2, 98);
   EXPECT_EQ(s.low[0], 10);
   EXPECT_EQ(s.high[0], 105);
@@ -771,7 +772,7 @@ TEST(MarkerGain, EnhancersFindMoreMarkersInHazyPhotos) {
 // The SIMD luma path of packed RGB is bit-exact with the scalar definition, for every
 // byte order, at widths that leave a scalar tail, on padded (strided) views.
 TEST(PackedLuma, SimdMatchesTheScalarDefinition) {
-  const uwar::PackedLayout layouts[] = {{3, 0, 1, 2}, {3, 2, 1, 0}, {4, 0, 1, 2}, {4, 2, 1, 0},
+  const uwar::imgproc::PackedLayout layouts[] = {{3, 0, 1, 2}, {3, 2, 1, 0}, {4, 0, 1, 2}, {4, 2, 1, 0},
                                         {4, 1, 2, 3}, {4, 3, 2, 1}};
   cv::RNG rng(3);
   for (const auto &l : layouts)
@@ -781,7 +782,7 @@ TEST(PackedLuma, SimdMatchesTheScalarDefinition) {
       cv::Mat packed = big.colRange(0, w);  // padded rows
       cv::Mat y_simd, y_ref;
       uwar::enhance::packed_luma(packed, l, y_simd);
-      uwar::packed_to_gray(packed, l, y_ref);
+      uwar::imgproc::packed_to_gray(packed, l, y_ref);
       ASSERT_EQ(cv::norm(y_simd, y_ref, cv::NORM_INF), 0) << l.pixel_stride << " " << l.r << " w " << w;
       // Add-back: the scalar formula, saturating; the padding byte untouched.
       cv::Mat y_new(packed.size(), CV_8UC1);
@@ -814,11 +815,11 @@ TEST(Yuv420Rgb, AnyPlaneLayoutGivesOpenCVsConversion) {
   cv::cvtColor(packed_i420, expected_rgb, cv::COLOR_YUV2RGB_I420);
   const cv::Mat u_ref(h / 2, w / 2, CV_8UC1, packed_i420.ptr(h)),
       v_ref(h / 2, w / 2, CV_8UC1, packed_i420.ptr(h) + (w / 2) * (h / 2));
-  uwar::enhance::Yuv420Rgb conv;
+  uwar::imgproc::Yuv420Rgb conv;
   cv::Mat out_rgb;
   {  // OpenCV's own layout: read and written in place
     cv::Mat frame = packed_i420.clone();
-    uwar::enhance::Yuv420Views v{frame.rowRange(0, h), cv::Mat(h / 2, w / 2, CV_8UC1, frame.ptr(h)),
+    uwar::imgproc::Yuv420Views v{frame.rowRange(0, h), cv::Mat(h / 2, w / 2, CV_8UC1, frame.ptr(h)),
                                  cv::Mat(h / 2, w / 2, CV_8UC1, frame.ptr(h) + (w / 2) * (h / 2)), {}};
     conv.to_rgb(v, out_rgb);
     EXPECT_EQ(cv::norm(out_rgb, expected_rgb, cv::NORM_INF), 0);
@@ -828,7 +829,7 @@ TEST(Yuv420Rgb, AnyPlaneLayoutGivesOpenCVsConversion) {
   {  // padded strides, separate planes
     cv::Mat y_big(h, w + 8, CV_8UC1, cv::Scalar(0)), u_big(h / 2, w / 2 + 4, CV_8UC1, cv::Scalar(0)),
         v_big(h / 2, w / 2 + 4, CV_8UC1, cv::Scalar(0));
-    uwar::enhance::Yuv420Views v{y_big.colRange(0, w), u_big.colRange(0, w / 2), v_big.colRange(0, w / 2), {}};
+    uwar::imgproc::Yuv420Views v{y_big.colRange(0, w), u_big.colRange(0, w / 2), v_big.colRange(0, w / 2), {}};
     packed_i420.rowRange(0, h).copyTo(v.y);
     u_ref.copyTo(v.u);
     v_ref.copyTo(v.v);
@@ -845,7 +846,7 @@ TEST(Yuv420Rgb, AnyPlaneLayoutGivesOpenCVsConversion) {
     cv::Mat y = packed_i420.rowRange(0, h).clone(), uv;
     const cv::Mat planes[2] = {u_ref, v_ref};
     cv::merge(planes, 2, uv);
-    uwar::enhance::Yuv420Views v{y, {}, {}, uv};
+    uwar::imgproc::Yuv420Views v{y, {}, {}, uv};
     conv.to_rgb(v, out_rgb);
     EXPECT_EQ(cv::norm(out_rgb, expected_rgb, cv::NORM_INF), 0);
     cv::Mat uv_expected = uv.clone();
@@ -868,7 +869,7 @@ TEST(ColorEnhancers, EvenSizedYuvIsTheLibraryRoundTrip) {
     ASSERT_EQ(in.buffers.size(), 1u);
     ASSERT_EQ(out.buffers.size(), 1u);
     const bool nv12 = std::string(format) == "NV12";
-    uwar::enhance::Yuv420Views v;
+    uwar::imgproc::Yuv420Views v;
     v.y = plane_of(in.buffers[0], format, w, h, 0);
     if (nv12) {
       v.uv = plane_of(in.buffers[0], format, w, h, 1);
@@ -876,11 +877,11 @@ TEST(ColorEnhancers, EvenSizedYuvIsTheLibraryRoundTrip) {
       v.u = plane_of(in.buffers[0], format, w, h, 1);
       v.v = plane_of(in.buffers[0], format, w, h, 2);
     }
-    uwar::enhance::Yuv420Rgb conv;
+    uwar::imgproc::Yuv420Rgb conv;
     cv::Mat rgb, lut;
     uwar::enhance::RgbHistograms hist;
     conv.to_rgb(v, rgb);
-    uwar::enhance::white_balance(rgb, uwar::PackedLayout{3, 0, 1, 2}, 2, 98, hist, lut);
+    uwar::enhance::white_balance(rgb, uwar::imgproc::PackedLayout{3, 0, 1, 2}, 2, 98, hist, lut);
     conv.from_rgb(rgb, v);
     EXPECT_EQ(max_abs_diff(plane_of(out.buffers[0], format, w, h, 0), v.y), 0) << format;
     if (nv12) {
@@ -909,7 +910,7 @@ cv::Mat opencv_clahe(const cv::Mat &src, double clip, int tx, int ty) {
 
 // Ours on a header over a buffer with 11 bytes of padding after each row (as a GStreamer
 // plane), compared with OpenCV on a continuous copy; the padding must stay untouched.
-void expect_clahe_equal(uwar::enhance::Clahe &clahe, const cv::Mat &img, double clip, int tx, int ty,
+void expect_clahe_equal(uwar::imgproc::Clahe &clahe, const cv::Mat &img, double clip, int tx, int ty,
                         const std::string &what) {
   const int pad = 11;
   std::vector<uint8_t> buf((size_t) (img.cols + pad) * img.rows, 0xA5);
@@ -942,7 +943,7 @@ const double kClaheClips[] = {0, 0.5, 1, 2, 4, 6, 40, 256};
 
 TEST(Clahe, SameAsOpenCVOnEverySetting) {
   cv::RNG rng(11);
-  uwar::enhance::Clahe clahe;  // one object: every size and grid change reconfigures it
+  uwar::imgproc::Clahe clahe;  // one object: every size and grid change reconfigures it
   const int grids[][2] = {{1, 1}, {2, 3}, {8, 8}, {4, 3}, {16, 9}, {7, 5}, {256, 256}};
   // Multiples of the grids and not, odd widths, fewer pixels than tiles, single rows/columns.
   const int sizes[][2] = {{640, 480}, {641, 481}, {255, 257}, {17, 13}, {7, 9}, {3, 2}, {1, 1}, {33, 1}, {1, 33}};
@@ -954,7 +955,7 @@ TEST(Clahe, SameAsOpenCVOnEverySetting) {
 
 TEST(Clahe, SameAsOpenCVAtVideoSizes) {
   cv::RNG rng(12);
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   const int grids[][2] = {{8, 8}, {4, 3}, {16, 9}, {256, 256}};
   for (const cv::Size size : {cv::Size(1920, 1080), cv::Size(1280, 720), cv::Size(1921, 1079)}) {
     cv::Mat img;
@@ -966,7 +967,7 @@ TEST(Clahe, SameAsOpenCVAtVideoSizes) {
 
 TEST(Clahe, SameAsOpenCVOnRandomSettings) {
   cv::RNG rng(13);
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   for (int i = 0; i < 400; ++i) {
     const int w = 1 + rng.uniform(0, 300), h = 1 + rng.uniform(0, 200);
     const bool coarse = i % 2 == 0;
@@ -985,7 +986,7 @@ TEST(Clahe, SameAsOpenCVOnUnderwaterPhotos) {
   cv::glob(uwtest::data_path("underwater/euvp/*.jpg"), more);
   files.insert(files.end(), more.begin(), more.end());
   ASSERT_GE(files.size(), 30u);
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   for (const auto &f : files) {
     const cv::Mat gray = cv::imread(f, cv::IMREAD_GRAYSCALE);
     ASSERT_FALSE(gray.empty()) << f;
@@ -1003,7 +1004,7 @@ TEST(Clahe, ReuseAndRoiViews) {
   cv::cvtColor(test_image(700, 500), big, cv::COLOR_BGR2GRAY);
   const cv::Rect r(13, 7, 641, 481);
   const cv::Mat expected = opencv_clahe(big(r).clone(), 2, 8, 8);
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   for (int frame = 0; frame < 3; ++frame) {
     cv::Mat copy = big.clone(), roi = copy(r);
     clahe.apply(roi, 2, 8, 8);
@@ -1015,7 +1016,7 @@ TEST(Clahe, ReuseAndRoiViews) {
 }
 
 TEST(Clahe, RefusesWhatOpenCVCannotDo) {
-  uwar::enhance::Clahe clahe;
+  uwar::imgproc::Clahe clahe;
   cv::Mat y(8, 8, CV_8UC1, cv::Scalar(3)), bgr(8, 8, CV_8UC3), empty(0, 0, CV_8UC1);
   EXPECT_THROW(clahe.apply(bgr, 2, 2, 2), uwar::Error);
   EXPECT_THROW(clahe.apply(y, 2, 0, 2), uwar::Error);  // OpenCV divides by zero (SIGFPE)
@@ -1051,7 +1052,7 @@ cv::Mat bilateral_input(cv::Size size, int kind, cv::RNG &rng) {
 
 // Runs filter on a copy of img held in a strided buffer (step > cols, as a video plane);
 // returns the filtered view and checks the bytes past each row were left alone.
-cv::Mat bilateral_in_strided_view(uwar::enhance::BilateralFilter &filter, const cv::Mat &img,
+cv::Mat bilateral_in_strided_view(uwar::imgproc::BilateralFilter &filter, const cv::Mat &img,
                                   double sigma_color, double sigma_space) {
   const int pad = 13;
   std::vector<uint8_t> buf((size_t) img.rows * (img.cols + pad), 0xA5);
@@ -1070,7 +1071,7 @@ TEST(Bilateral, SameAsOpenCVOnManySizesAndSigmas) {
   const cv::Size sizes[] = {{1, 1}, {2, 3}, {3, 1},   {1, 7},   {5, 5},    {7, 9},   {8, 8},   {9, 4},
                             {15, 2}, {16, 17}, {17, 13}, {31, 30}, {33, 40}, {64, 20}, {101, 77}, {257, 9}};
   const double colors[] = {0.5, 2, 20, 80, 255}, spaces[] = {0.5, 1, 4, 8, 20};
-  uwar::enhance::BilateralFilter filter;
+  uwar::imgproc::BilateralFilter filter;
   cv::RNG rng(12345);
   int compared = 0;
   for (bool avx512 : {true, false}) {  // both x86 kernels where the CPU has AVX-512
@@ -1102,7 +1103,7 @@ TEST(Bilateral, SameAsOpenCVAtTheRangeEnds) {
   const Case cases[] = {{{641, 481}, 2, 4},   {{641, 481}, 20, 3}, {{643, 97}, 255, 8}, {{200, 150}, 0.01, 3},
                         {{90, 70}, 30, 50},   {{7, 200}, 255, 50}, {{160, 3}, 10, 50},  {{33, 21}, 0, 0},
                         {{33, 21}, -1, 2}};
-  uwar::enhance::BilateralFilter filter;
+  uwar::imgproc::BilateralFilter filter;
   cv::RNG rng(99);
   for (const Case &c : cases)
     for (int kind = 0; kind < 2; ++kind)
@@ -1126,7 +1127,7 @@ TEST(Bilateral, AViewIsFilteredOnItsOwn) {
   cv::bilateralFilter(big(roi).clone(), expected, -1, 20, 4, cv::BORDER_REFLECT_101);
   const cv::Mat outside = big.clone();
   cv::Mat view = big(roi);
-  uwar::enhance::BilateralFilter filter;
+  uwar::imgproc::BilateralFilter filter;
   filter.apply(view, 20, 4);
   EXPECT_EQ(max_abs_diff(view, expected), 0);
   outside(roi).copyTo(big(roi));
@@ -1175,7 +1176,7 @@ TEST(GaussianBlur, SameAsOpenCVAtEverySizeAndSigma) {
   const cv::Size sizes[] = {{1, 1},  {1, 9},   {9, 1},    {2, 3},  {5, 4},   {15, 17}, {16, 16},
                             {17, 33}, {64, 48}, {101, 7}, {7, 101}, {333, 45}, {641, 31}};
   cv::RNG rng(2024);
-  uwar::enhance::GaussianBlur blur;  // one object throughout: sizes and sigmas change
+  uwar::imgproc::GaussianBlur blur;  // one object throughout: sizes and sigmas change
   int compared = 0;
   for (double sigma : kBlurSigmas)
     for (const cv::Size &size : sizes)
@@ -1214,7 +1215,7 @@ TEST(GaussianBlur, SameAsOpenCVOnFrames) {
   const cv::Mat img = test_image();
   cv::Mat gray;
   cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
-  uwar::enhance::GaussianBlur blur;
+  uwar::imgproc::GaussianBlur blur;
   cv::Mat buffer(gray.rows, gray.cols + 63, CV_8UC1, cv::Scalar(0));
   cv::Mat view(gray.rows, gray.cols, CV_8UC1, buffer.data, buffer.step);
   for (double sigma : {0.4, 1.0, 2.5, 2.8, 7.3, 50.0}) {
@@ -1234,7 +1235,7 @@ TEST(GaussianBlur, UnsharpAsWithOpenCVsBlur) {
   const cv::Mat img = test_image();
   cv::Mat gray;
   cv::cvtColor(img, gray, cv::COLOR_BGR2GRAY);
-  uwar::enhance::GaussianBlur blur;
+  uwar::imgproc::GaussianBlur blur;
   cv::Mat blurred, buffer(gray.rows, gray.cols + 17, CV_8UC1);
   cv::Mat view(gray.rows, gray.cols, CV_8UC1, buffer.data, buffer.step);
   for (double sigma : {0.4, 1.0, 2.8, 7.3})
@@ -1252,10 +1253,10 @@ TEST(GaussianBlur, UnsharpAsWithOpenCVsBlur) {
 TEST(GaussianBlur, FixedPointKernel) {
   for (double sigma : kBlurSigmas) {
     const int n = cvRound(sigma * 6 + 1) | 1;
-    const std::vector<int> k = uwar::enhance::GaussianBlur::fixed_kernel(n, sigma);
+    const std::vector<int> k = uwar::imgproc::GaussianBlur::fixed_kernel(n, sigma);
     ASSERT_EQ((int) k.size(), n);
     EXPECT_EQ(std::accumulate(k.begin(), k.end(), 0), 256) << sigma;
     for (int i = 0; i < n; ++i) EXPECT_EQ(k[i], k[n - 1 - i]) << sigma;
   }
-  EXPECT_EQ(uwar::enhance::GaussianBlur::fixed_kernel(3, 0.4), (std::vector<int>{10, 236, 10}));
+  EXPECT_EQ(uwar::imgproc::GaussianBlur::fixed_kernel(3, 0.4), (std::vector<int>{10, 236, 10}));
 }

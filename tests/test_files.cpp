@@ -1,4 +1,4 @@
-// uwar/files.hpp: what is read (regular files only, bounded by the bytes read) and how files
+// uwar/io/files.hpp: what is read (regular files only, bounded by the bytes read) and how files
 // are written (symlinks followed, devices and FIFOs written through, nothing replaced that
 // is not a regular file), and every reader of uwar-core on what is not a settings file.
 #include <fcntl.h>
@@ -19,18 +19,18 @@
 #include <gtest/gtest.h>
 #include <opencv2/aruco.hpp>
 
-#include "uwar/aruco_parameters.hpp"
-#include "uwar/dictionary.hpp"
-#include "uwar/files.hpp"
+#include "uwar/detect/aruco_parameters.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/io/files.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
-#include "uwar/pose/model.hpp"
+#include "uwar/render/model.hpp"
 #include "uwar/scene/scene.hpp"
-#include "uwar/storage_file.hpp"
+#include "uwar/io/storage_file.hpp"
 
 namespace {
 
-using Kind = uwar::FileError::Kind;
+using Kind = uwar::io::FileError::Kind;
 
 struct TempDir {
   std::string path;
@@ -88,15 +88,15 @@ std::string error_within_seconds(const std::function<void()> &read, const std::s
 // Every whole-file reader of uwar-core, by the property that names its file.
 const std::vector<std::pair<std::string, std::function<void(const std::string &)>>> &readers() {
   static const std::vector<std::pair<std::string, std::function<void(const std::string &)>>> r = {
-      {"calibration", [](const std::string &p) { uwar::load_calibration(p); }},
-      {"dictionary-file", [](const std::string &p) { uwar::load_aruco_dictionary(p); }},
+      {"calibration", [](const std::string &p) { uwar::pose::load_calibration(p); }},
+      {"dictionary-file", [](const std::string &p) { uwar::detect::load_aruco_dictionary(p); }},
       {"params-file",
        [](const std::string &p) {
          cv::aruco::DetectorParameters params;
-         uwar::load_detector_parameters(p, params);
+         uwar::detect::load_detector_parameters(p, params);
        }},
-      {"board-file", [](const std::string &p) { uwar::load_board_file(p); }},
-      {"model-location", [](const std::string &p) { uwar::load_obj(p); }},
+      {"board-file", [](const std::string &p) { uwar::pose::load_board_file(p); }},
+      {"model-location", [](const std::string &p) { uwar::render::load_obj(p); }},
       {"trajectory-location", [](const std::string &p) { uwar::scene::load_trajectory(p); }},
   };
   return r;
@@ -129,8 +129,8 @@ TEST(FileReading, ErrorsSayWhichKindOfFailureItIs) {
   TempDir dir;
   auto kind_of = [](const std::string &path, size_t max) {
     try {
-      uwar::read_regular_file(path, "test file", max);
-    } catch (const uwar::FileError &e) {
+      uwar::io::read_regular_file(path, "test file", max);
+    } catch (const uwar::io::FileError &e) {
       return e.kind();
     }
     ADD_FAILURE() << path << " was read";
@@ -142,7 +142,7 @@ TEST(FileReading, ErrorsSayWhichKindOfFailureItIs) {
   EXPECT_EQ(kind_of("/dev/zero", 100), Kind::NotRegular);
   write_text(dir / "big.yml", std::string(101, 'a'));
   EXPECT_EQ(kind_of(dir / "big.yml", 100), Kind::TooLarge);
-  EXPECT_EQ(uwar::read_regular_file(dir / "big.yml", "test file", 101), std::string(101, 'a'));
+  EXPECT_EQ(uwar::io::read_regular_file(dir / "big.yml", "test file", 101), std::string(101, 'a'));
   write_text(dir / "secret.yml", "a: 1\n");
   chmod((dir / "secret.yml").c_str(), 0);
   if (geteuid() != 0) {
@@ -156,12 +156,12 @@ TEST(FileReading, ProcFilesThatSayTheyAreEmptyAreBoundedByTheBytesRead) {
   ASSERT_EQ(stat("/proc/self/maps", &st), 0);
   ASSERT_EQ(st.st_size, 0);
   try {
-    uwar::read_regular_file("/proc/self/maps", "test file", 16);
+    uwar::io::read_regular_file("/proc/self/maps", "test file", 16);
     ADD_FAILURE() << "read past the bound";
-  } catch (const uwar::FileError &e) {
+  } catch (const uwar::io::FileError &e) {
     EXPECT_EQ(e.kind(), Kind::TooLarge) << e.what();
   }
-  EXPECT_FALSE(uwar::read_regular_file("/proc/self/maps", "test file", 1 << 20).empty());
+  EXPECT_FALSE(uwar::io::read_regular_file("/proc/self/maps", "test file", 1 << 20).empty());
 }
 
 TEST(FileReading, ASparseGiantModelIsRefusedBeforeItIsRead) {
@@ -170,10 +170,10 @@ TEST(FileReading, ASparseGiantModelIsRefusedBeforeItIsRead) {
   const std::string obj = dir / "giant.obj";
   const int fd = open(obj.c_str(), O_WRONLY | O_CREAT, 0600);
   ASSERT_GE(fd, 0);
-  ASSERT_EQ(ftruncate(fd, (off_t) uwar::kMaxModelFileBytes + 1), 0);
+  ASSERT_EQ(ftruncate(fd, (off_t) uwar::render::kMaxModelFileBytes + 1), 0);
   close(fd);
   const auto t0 = std::chrono::steady_clock::now();
-  const std::string e = error_within_seconds([&] { uwar::load_obj(obj); });
+  const std::string e = error_within_seconds([&] { uwar::render::load_obj(obj); });
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(2));
   EXPECT_NE(e.find("is larger than 256 MB"), std::string::npos) << e;
 }
@@ -183,11 +183,11 @@ TEST(FileReading, AnErrorQuotesAtMostABoundedExcerptOfTheBadLine) {
   TempDir dir;
   const std::string obj = dir / "long-line.obj";
   write_text(obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 " + std::string(1 << 20, '9') + "x\n");
-  std::string e = error_within_seconds([&] { uwar::load_obj(obj); });
+  std::string e = error_within_seconds([&] { uwar::render::load_obj(obj); });
   EXPECT_NE(e.find("line 4"), std::string::npos) << e.substr(0, 300);
   EXPECT_LT(e.size(), 400u) << e.substr(0, 300);
   write_text(obj, "v 0 0 " + std::string(1 << 20, 'z') + "\n");
-  e = error_within_seconds([&] { uwar::load_obj(obj); });
+  e = error_within_seconds([&] { uwar::render::load_obj(obj); });
   EXPECT_NE(e.find("line 1"), std::string::npos) << e.substr(0, 300);
   EXPECT_LT(e.size(), 400u) << e.substr(0, 300);
   const std::string csv = dir / "long-line.csv";
@@ -202,17 +202,17 @@ TEST(FileWriting, ASymlinkIsFollowedAndItsTargetWrittenNotReplaced) {
   const std::string target = dir / "real.json", link = dir / "link.json";
   write_text(target, "old");
   ASSERT_EQ(symlink("real.json", link.c_str()), 0);
-  uwar::write_file_replacing(link, "summary-location", "new\n");
+  uwar::io::write_file_replacing(link, "summary-location", "new\n");
   EXPECT_TRUE(is_symlink(link));
   EXPECT_EQ(slurp(target), "new\n");
   // A dangling symlink: its target is created, the link stays.
   const std::string dangling = dir / "dangling.json";
   ASSERT_EQ(symlink("created.json", dangling.c_str()), 0);
-  uwar::write_file_replacing(dangling, "summary-location", "made\n");
+  uwar::io::write_file_replacing(dangling, "summary-location", "made\n");
   EXPECT_TRUE(is_symlink(dangling));
   EXPECT_EQ(slurp(dir / "created.json"), "made\n");
   // The same for a file written piece by piece.
-  uwar::OutputFile f;
+  uwar::io::OutputFile f;
   f.open(link, "location");
   f.write("line\n");
   f.close();
@@ -226,9 +226,9 @@ TEST(FileWriting, ANullDeviceIsWrittenThroughNotReplacedByAFile) {
   TempDir dir;
   const std::string dev = dir / "null";
   ASSERT_EQ(mknod(dev.c_str(), S_IFCHR | 0666, makedev(1, 3)), 0) << strerror(errno);
-  uwar::write_file_replacing(dev, "summary-location", "summary\n");
+  uwar::io::write_file_replacing(dev, "summary-location", "summary\n");
   EXPECT_TRUE(is_char_device(dev));
-  uwar::OutputFile f;
+  uwar::io::OutputFile f;
   f.open(dev, "location");
   f.write("line\n");
   f.close();
@@ -244,7 +244,7 @@ TEST(FileWriting, ARegularFileIsReplacedAtomicallyKeepingItsPermissions) {
   chmod(p.c_str(), 0640);
   struct stat before;
   ASSERT_EQ(stat(p.c_str(), &before), 0);
-  uwar::write_file_replacing(p, "summary-location", "new");
+  uwar::io::write_file_replacing(p, "summary-location", "new");
   struct stat after;
   ASSERT_EQ(stat(p.c_str(), &after), 0);
   EXPECT_EQ(slurp(p), "new");
@@ -258,19 +258,19 @@ TEST(FileWriting, FoldersFifosWithoutReaderAndMissingFoldersAreClearErrors) {
   auto error_of = [](const std::function<void()> &f) {
     try {
       f();
-    } catch (const uwar::FileError &e) {
+    } catch (const uwar::io::FileError &e) {
       return std::string(e.what());
     }
     return std::string();
   };
-  EXPECT_NE(error_of([&] { uwar::write_file_replacing(dir.path, "summary-location", "x"); }).find("is a directory"),
+  EXPECT_NE(error_of([&] { uwar::io::write_file_replacing(dir.path, "summary-location", "x"); }).find("is a directory"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { uwar::write_file_replacing(dir / "no/such.json", "summary-location", "x"); })
+  EXPECT_NE(error_of([&] { uwar::io::write_file_replacing(dir / "no/such.json", "summary-location", "x"); })
                 .find("its folder '" + dir / "no" + "' does not exist"),
             std::string::npos);
   const std::string fifo = dir / "out.fifo";
   ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
-  uwar::OutputFile f;
+  uwar::io::OutputFile f;
   EXPECT_NE(error_of([&] { f.open(fifo, "location"); }).find("is a FIFO that no process reads"), std::string::npos);
   // With a reader, a FIFO is written through.
   const int reader = open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
@@ -285,12 +285,12 @@ TEST(FileWriting, FoldersFifosWithoutReaderAndMissingFoldersAreClearErrors) {
 }
 
 TEST(FileWriting, AFullDiskIsAnErrorOnTheWrite) {
-  uwar::OutputFile f;
+  uwar::io::OutputFile f;
   f.open("/dev/full", "truth-location");
   try {
     f.write("a line\n");
     ADD_FAILURE() << "the write to /dev/full did not fail";
-  } catch (const uwar::FileError &e) {
+  } catch (const uwar::io::FileError &e) {
     EXPECT_EQ(e.kind(), Kind::WriteFailed);
     EXPECT_NE(std::string(e.what()).find("No space left on device"), std::string::npos) << e.what();
   }
@@ -300,27 +300,27 @@ TEST(FileWriting, AFullDiskIsAnErrorOnTheWrite) {
   TempDir dir;
   const std::string full = dir / "full";
   ASSERT_EQ(mknod(full.c_str(), S_IFCHR | 0666, makedev(1, 7)), 0) << strerror(errno);
-  EXPECT_THROW(uwar::write_file_replacing(full, "summary-location", "x"), uwar::FileError);
+  EXPECT_THROW(uwar::io::write_file_replacing(full, "summary-location", "x"), uwar::io::FileError);
   EXPECT_TRUE(is_char_device(full));
 }
 
 TEST(FileWriting, SameOutputFileComparesResolvedPaths) {
   TempDir dir;
   const std::string a = dir / "a.json";
-  EXPECT_TRUE(uwar::same_output_file(a, dir.path + "/./a.json"));  // neither exists yet
+  EXPECT_TRUE(uwar::io::same_output_file(a, dir.path + "/./a.json"));  // neither exists yet
   write_text(a, "x");
   ASSERT_EQ(symlink("a.json", (dir / "l.json").c_str()), 0);
   ASSERT_EQ(link(a.c_str(), (dir / "hard.json").c_str()), 0);
-  EXPECT_TRUE(uwar::same_output_file(a, dir / "l.json"));
-  EXPECT_TRUE(uwar::same_output_file(a, dir / "hard.json"));
-  EXPECT_TRUE(uwar::same_output_file(a, dir.path + "/../" + dir.path.substr(dir.path.rfind('/') + 1) + "/a.json"));
-  EXPECT_FALSE(uwar::same_output_file(a, dir / "b.json"));
-  EXPECT_FALSE(uwar::same_output_file("/dev/null", "/dev/null"));  // two writers of a device lose nothing
+  EXPECT_TRUE(uwar::io::same_output_file(a, dir / "l.json"));
+  EXPECT_TRUE(uwar::io::same_output_file(a, dir / "hard.json"));
+  EXPECT_TRUE(uwar::io::same_output_file(a, dir.path + "/../" + dir.path.substr(dir.path.rfind('/') + 1) + "/a.json"));
+  EXPECT_FALSE(uwar::io::same_output_file(a, dir / "b.json"));
+  EXPECT_FALSE(uwar::io::same_output_file("/dev/null", "/dev/null"));  // two writers of a device lose nothing
 }
 
 TEST(FileWriting, ExcerptIsBoundedAndOnOneLine) {
-  EXPECT_EQ(uwar::excerpt("short"), "short");
-  EXPECT_EQ(uwar::excerpt("a\nb\tc"), "a?b?c");
-  const std::string e = uwar::excerpt(std::string(1000, 'x'));
+  EXPECT_EQ(uwar::io::excerpt("short"), "short");
+  EXPECT_EQ(uwar::io::excerpt("a\nb\tc"), "a?b?c");
+  const std::string e = uwar::io::excerpt(std::string(1000, 'x'));
   EXPECT_EQ(e, std::string(60, 'x') + "... (1000 characters)");
 }

@@ -14,16 +14,20 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/alloc_free.hpp"
+#include "uwar/imgproc/box_filter.hpp"
+#include "uwar/imgproc/morphology.hpp"
+#include "uwar/imgproc/laplacian.hpp"
+#include "uwar/imgproc/gaussian_blur.hpp"
 #include <opencv2/ximgproc.hpp>
 
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/fusion.hpp"
-#include "uwar/enhance/packed_bgr.hpp"
-#include "uwar/enhance/pyramid.hpp"
+#include "uwar/imgproc/packed_bgr.hpp"
+#include "uwar/imgproc/pyramid.hpp"
 #include "uwar/uwarmeta.h"
 
 using namespace uwar::enhance;
+using namespace uwar::imgproc;
 
 namespace {
 
@@ -248,13 +252,13 @@ TEST(FusionLib, PyramidFiltersMatchOpenCV) {
         else rng.fill(padded, cv::RNG::UNIFORM, 0, fill == 0 ? 256 : 2);
         if (fill == 2) padded *= 255;
         const cv::Mat lab8 = padded(cv::Rect(1, 1, size.width, size.height));
-        uwar::gaussian5x5(lab8, mine, colsum);
+        uwar::imgproc::gaussian5x5(lab8, mine, colsum);
         // (On the view itself OpenCV would read the pixels around it: ours never does.)
         cv::GaussianBlur(lab8.clone(), theirs, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
         ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "GaussianBlur " << size << " fill " << fill;
         cv::extractChannel(padded, gray, 1);
         const cv::Mat luma = gray(cv::Rect(1, 1, size.width, size.height));
-        uwar::laplacian4(luma, mine);
+        uwar::imgproc::laplacian4(luma, mine);
         cv::Laplacian(luma.clone(), theirs, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE);
         ASSERT_EQ(mine.type(), CV_16SC1);
         ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "Laplacian " << size << " fill " << fill;
@@ -423,7 +427,7 @@ TEST(BcpLib, GuidedFilterIsXimgprocs) {
 // agrees with cv::boxFilter to float rounding, the rectangle maximum with cv::dilate exactly,
 // on odd and even sizes, radii larger than the image, and strided views.
 TEST(BcpLib, WindowFiltersMatchOpenCV) {
-  uwar::BoxMeanF32Scratch box;
+  uwar::imgproc::BoxMeanF32Scratch box;
   cv::Mat mine, theirs, tmp;
   for (cv::Size size : {cv::Size(1, 1), cv::Size(5, 3), cv::Size(47, 31), cv::Size(64, 9), cv::Size(200, 150),
                         cv::Size(1920, 1080)}) {
@@ -432,7 +436,7 @@ TEST(BcpLib, WindowFiltersMatchOpenCV) {
     for (int r : {0, 1, 3, 7, 30, 61}) {
       if (size.area() > 100000 && r != 30) continue;  // 1080p: the guided filter's radius only
       for (int border : {cv::BORDER_REFLECT, cv::BORDER_REPLICATE}) {
-        uwar::box_mean_f32(f, r, border, mine, box);
+        uwar::imgproc::box_mean_f32(f, r, border, mine, box);
         cv::boxFilter(f, theirs, CV_32F, cv::Size(2 * r + 1, 2 * r + 1), cv::Point(-1, -1), true, border);
         ASSERT_LT(cv::norm(mine, theirs, cv::NORM_INF), 2e-6) << size << " r " << r << " border " << border;
       }
@@ -440,7 +444,7 @@ TEST(BcpLib, WindowFiltersMatchOpenCV) {
     cv::Mat u8(size, CV_8UC1);
     cv::randu(u8, 0, 256);
     for (cv::Size k : {cv::Size(1, 1), cv::Size(3, 3), cv::Size(15, 15), cv::Size(4, 6), cv::Size(1, 9), cv::Size(31, 2)}) {
-      uwar::rect_max(u8, k.width, k.height, mine, tmp);
+      uwar::imgproc::rect_max(u8, k.width, k.height, mine, tmp);
       cv::dilate(u8, theirs, cv::getStructuringElement(cv::MORPH_RECT, k), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << size << " window " << k;
     }
@@ -449,7 +453,7 @@ TEST(BcpLib, WindowFiltersMatchOpenCV) {
   cv::Mat wide(40, 80, CV_32FC1);
   cv::randu(wide, 0.f, 1.f);
   const cv::Mat view = wide(cv::Rect(3, 2, 61, 33));
-  uwar::box_mean_f32(view, 5, cv::BORDER_REFLECT, mine, box);
+  uwar::imgproc::box_mean_f32(view, 5, cv::BORDER_REFLECT, mine, box);
   cv::boxFilter(view.clone(), theirs, CV_32F, cv::Size(11, 11), cv::Point(-1, -1), true, cv::BORDER_REFLECT);
   EXPECT_LT(cv::norm(mine, theirs, cv::NORM_INF), 2e-6);
 }
@@ -590,7 +594,7 @@ cv::Mat bgr_of(GstBuffer *buf, const char *format, int w, int h) {
   gst_video_info_set_format(&info, gst_video_format_from_string(format), w, h);
   GstVideoFrame frame;
   EXPECT_TRUE(gst_video_frame_map(&frame, &info, buf, GST_MAP_READ));
-  uwar::PackedLayout layout;
+  uwar::imgproc::PackedLayout layout;
   const GstVideoFormatInfo *fi = info.finfo;
   layout.pixel_stride = GST_VIDEO_FORMAT_INFO_PSTRIDE(fi, 0);
   layout.r = GST_VIDEO_FORMAT_INFO_POFFSET(fi, GST_VIDEO_COMP_R);

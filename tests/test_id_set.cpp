@@ -3,10 +3,11 @@
 
 #include <gtest/gtest.h>
 
-#include "uwar/id_set.hpp"
+#include "uwar/detect/id_set.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 
-using uwar::IdSet;
+using uwar::detect::IdSet;
 
 TEST(IdSet, EmptyTextKeepsEveryId) {
   for (const char *t : {"", " ", "\t "}) {

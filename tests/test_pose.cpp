@@ -18,10 +18,11 @@
 #include <unistd.h>
 
 #include "testutil.h"
+#include "uwar/error.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
-#include "uwar/pose/canvas.hpp"
-#include "uwar/pose/model.hpp"
+#include "uwar/render/canvas.hpp"
+#include "uwar/render/model.hpp"
 #include "uwar/pose/pose_estimator.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -41,7 +42,7 @@ std::vector<Placed> single_marker(int id, double length) {
   return {{id, {cv::Point3f(-h, h, 0), cv::Point3f(h, h, 0), cv::Point3f(h, -h, 0), cv::Point3f(-h, -h, 0)}}};
 }
 
-std::vector<Placed> board_markers(const uwar::Board &b, const std::set<int> &hidden = {}) {
+std::vector<Placed> board_markers(const uwar::pose::Board &b, const std::set<int> &hidden = {}) {
   std::vector<Placed> out;
   for (const auto &m : b.markers)
     if (!hidden.count(m.first)) out.push_back({m.first, m.second});
@@ -109,7 +110,7 @@ std::vector<cv::Point3f> margin_quad(double half_w, double half_h) {
 }
 
 double rotation_error_deg(const cv::Vec3d &a, const cv::Vec3d &b) {
-  return uwar::rotation_angle_between(a, b) * 180 / CV_PI;
+  return uwar::pose::rotation_angle_between(a, b) * 180 / CV_PI;
 }
 
 // Smallest side in pixels of a marker's projection.
@@ -227,7 +228,7 @@ struct BoardRun {
 
 std::vector<BoardRun> run_board(const std::string &preset, const std::vector<std::pair<cv::Vec3d, cv::Vec3d>> &poses,
                                 const std::set<int> &hidden, double min_px) {
-  const uwar::Board board = uwar::preset_board(preset);
+  const uwar::pose::Board board = uwar::pose::preset_board(preset);
   std::vector<cv::Mat> frames;
   const auto &c0 = board.markers.begin()->second;
   const double half = std::abs(c0[0].x) + 0.04;
@@ -295,24 +296,24 @@ TEST(PoseExact, SheetBoard) {
 
 TEST(PoseBoards, OutlierMarkerIsRejected) {
   // Core estimator: a board's marker with corners off by 15 px is dropped, the pose stays right.
-  const uwar::Board board = uwar::preset_board("baiae");
-  uwar::PoseSettings ps;
+  const uwar::pose::Board board = uwar::pose::preset_board("baiae");
+  uwar::pose::PoseSettings ps;
   ps.boards = {board};
-  uwar::PoseEstimator est(ps);
-  uwar::Calibration cam;
+  uwar::pose::PoseEstimator est(ps);
+  uwar::pose::Calibration cam;
   cam.camera_matrix = kK;
   const cv::Vec3d r = rvec_of(30, 10, 0), t(0, 0, 2.2);
-  std::vector<uwar::PoseInput> in;
+  std::vector<uwar::pose::PoseInput> in;
   for (const auto &m : board.markers) {
-    uwar::PoseInput p;
+    uwar::pose::PoseInput p;
     p.id = m.first;
     p.family = "DICT_6X6_50";
     const auto px = project(std::vector<cv::Point3f>(m.second.begin(), m.second.end()), r, t, kK);
     for (int k = 0; k < 4; ++k) p.corners[k] = px[k] + (m.first == 4 ? cv::Point2f(15, -10) : cv::Point2f(0, 0));
     in.push_back(p);
   }
-  std::vector<uwar::MarkerPose> out;
-  std::vector<uwar::BoardPose> boards;
+  std::vector<uwar::pose::MarkerPose> out;
+  std::vector<uwar::pose::BoardPose> boards;
   est.estimate(in, cam, out, boards);
   ASSERT_EQ(boards.size(), 1u);
   EXPECT_EQ(boards[0].n_markers, 8);
@@ -336,7 +337,7 @@ TEST(PoseBoards, BoardFileWithTwoBoards) {
              "  - name: right\n"
              "    markers:\n"
              "      - { id: 20, corners: [[-0.05, 0.05, 0], [0.05, 0.05, 0], [0.05, -0.05, 0], [-0.05, -0.05, 0]] }\n");
-  const auto boards = uwar::load_board_file(path);
+  const auto boards = uwar::pose::load_board_file(path);
   ASSERT_EQ(boards.size(), 2u);
   EXPECT_EQ(boards[0].name, "left");
   EXPECT_EQ(boards[0].family, "DICT_6X6_50");
@@ -346,7 +347,7 @@ TEST(PoseBoards, BoardFileWithTwoBoards) {
 
   write_file(path, "%YAML:1.0\nmarkers:\n  - { id: 1, corners: [[0, 0, 0], [1, 0, 0]] }\n");
   try {
-    uwar::load_board_file(path);
+    uwar::pose::load_board_file(path);
     FAIL() << "a marker with 2 corners was accepted";
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
@@ -433,7 +434,7 @@ const char *kRosYaml =
 
 void expect_error_names(const std::string &path, const std::string &key) {
   try {
-    uwar::load_calibration(path);
+    uwar::pose::load_calibration(path);
     ADD_FAILURE() << path << ": no error (expected one about '" << key << "')";
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
@@ -444,10 +445,10 @@ void expect_error_names(const std::string &path, const std::string &key) {
 
 TEST(PoseCalibration, OpenCvAndRosFilesGiveTheSameCamera) {
   UW_REQUIRE_DATA();
-  const uwar::Calibration cv_cal = uwar::load_calibration(uwtest::data_path("markers/opencv/tutorial_camera_params.yml"));
+  const uwar::pose::Calibration cv_cal = uwar::pose::load_calibration(uwtest::data_path("markers/opencv/tutorial_camera_params.yml"));
   const std::string ros = tmp_path("ros.yaml");
   write_file(ros, kRosYaml);
-  const uwar::Calibration ros_cal = uwar::load_calibration(ros);
+  const uwar::pose::Calibration ros_cal = uwar::pose::load_calibration(ros);
   for (int i = 0; i < 9; ++i) EXPECT_DOUBLE_EQ(cv_cal.camera_matrix.val[i], ros_cal.camera_matrix.val[i]) << i;
   for (int i = 0; i < 5; ++i) EXPECT_DOUBLE_EQ(cv_cal.distortion[i], ros_cal.distortion[i]) << i;
   EXPECT_DOUBLE_EQ(cv_cal.fx(), 628.158);
@@ -458,7 +459,7 @@ TEST(PoseCalibration, OpenCvAndRosFilesGiveTheSameCamera) {
   write_file(ros, "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [628.158, 0.0, 324.099, "
                   "0.0, 628.156, 260.908, 0.0, 0.0, 1.0]}\ndistortion_coefficients: {rows: 1, cols: 5, data: "
                   "[0.0995485, -0.206384, 0.00754589, 0.00336531, 0]}\n");
-  const uwar::Calibration flow = uwar::load_calibration(ros);
+  const uwar::pose::Calibration flow = uwar::pose::load_calibration(ros);
   for (int i = 0; i < 9; ++i) EXPECT_DOUBLE_EQ(cv_cal.camera_matrix.val[i], flow.camera_matrix.val[i]) << i;
   std::remove(ros.c_str());
 }
@@ -471,9 +472,9 @@ TEST(PoseCalibration, XmlAndScaledToTheStream) {
     fs << "camera_matrix" << cv::Mat(cv::Matx33d(1600, 0, 639.5, 0, 1600, 479.5, 0, 0, 1));
     fs << "distortion_coefficients" << cv::Mat(cv::Matx<double, 1, 5>(0.1, -0.2, 0, 0, 0.05));
   }
-  const uwar::Calibration c = uwar::load_calibration(xml);
+  const uwar::pose::Calibration c = uwar::pose::load_calibration(xml);
   EXPECT_EQ(c.width, 1280);
-  const uwar::Calibration s = c.scaled_to(640, 480);
+  const uwar::pose::Calibration s = c.scaled_to(640, 480);
   EXPECT_DOUBLE_EQ(s.fx(), 800);
   EXPECT_DOUBLE_EQ(s.fy(), 800);
   EXPECT_DOUBLE_EQ(s.cx(), 319.5);
@@ -550,7 +551,7 @@ TEST(PoseCalibration, ElementRefusesToStartWithoutCalibration) {
 }
 
 TEST(PoseMessages, MessageCarriesPosesAndBoards) {
-  const uwar::Board board = uwar::preset_board("baiae");
+  const uwar::pose::Board board = uwar::pose::preset_board("baiae");
   const cv::Vec3d r = rvec_of(30, 0, 0), t(0, 0, 2.2);
   std::vector<cv::Mat> frames = {render(board_markers(board), r, t, margin_quad(0.38, 0.38)),
                                  cv::Mat(kH, kW, CV_8UC3, cv::Scalar(90, 110, 60))};
@@ -582,7 +583,7 @@ namespace {
 const std::vector<std::pair<cv::Vec3d, cv::Vec3d>> kOverlayPose = {{rvec_of(-45, 0, 10), {0.0, 0.1, 2.0}}};
 
 cv::Mat board_frame() {
-  const uwar::Board board = uwar::preset_board("baiae");
+  const uwar::pose::Board board = uwar::pose::preset_board("baiae");
   return render(board_markers(board), kOverlayPose[0].first, kOverlayPose[0].second, margin_quad(0.38, 0.38));
 }
 
@@ -600,10 +601,10 @@ TEST(Overlay, ModelIsDrawnWhereTheProjectionSays) {
   UwMarkerMeta *meta = uw_buffer_get_marker_meta(res.buffers[0], NULL);
   ASSERT_EQ(meta->boards->len, 1u);
   const UwBoardPose &b = g_array_index(meta->boards, UwBoardPose, 0);
-  uwar::Calibration cam;
+  uwar::pose::Calibration cam;
   cam.camera_matrix = kK;
-  uwar::SceneDrawer drawer;
-  uwar::Model villa = uwar::default_villa();
+  uwar::render::SceneDrawer drawer;
+  uwar::render::Model villa = uwar::render::default_villa();
   drawer.set_model(villa, 1.0, {0, 0, 0}, {0, 0, 0});
   // Face centroids: whichever face ends up in front there, the model covers that pixel.
   std::vector<cv::Point2f> vpx;
@@ -737,7 +738,7 @@ TEST(Overlay, ObjModelAndItsErrors) {
 }
 
 TEST(Overlay, WritesAPlayableMp4) {
-  const uwar::Board board = uwar::preset_board("baiae");
+  const uwar::pose::Board board = uwar::pose::preset_board("baiae");
   std::vector<cv::Mat> frames;
   for (int i = 0; i < 12; ++i)
     frames.push_back(render(board_markers(board), rvec_of(35, 2.0 * i - 10, 5), {0.02 * i - 0.1, 0.05, 2.1},
@@ -798,18 +799,18 @@ TEST(PoseCalibration, ATinyFocalLengthGivesNoPoseNeverANaNPose) {
     }
   }
   // The same in uwar-core: every pose the estimator reports ok is finite.
-  uwar::PoseSettings ps;
+  uwar::pose::PoseSettings ps;
   ps.marker_length = 0.19;
-  uwar::PoseEstimator est(ps);
-  uwar::Calibration cal;
+  uwar::pose::PoseEstimator est(ps);
+  uwar::pose::Calibration cal;
   cal.camera_matrix = cv::Matx33d(1e-300, 0, 319.5, 0, 1e-300, 239.5, 0, 0, 1);
   const auto px = project(std::vector<cv::Point3f>(marker[0].corners.begin(), marker[0].corners.end()), r, t, kK);
-  uwar::PoseInput in;
+  uwar::pose::PoseInput in;
   in.id = 7;
   in.family = "DICT_6X6_50";
   for (int k = 0; k < 4; ++k) in.corners[k] = px[k];
-  std::vector<uwar::MarkerPose> poses;
-  std::vector<uwar::BoardPose> boards;
+  std::vector<uwar::pose::MarkerPose> poses;
+  std::vector<uwar::pose::BoardPose> boards;
   est.estimate({in}, cal, poses, boards);
   ASSERT_EQ(poses.size(), 1u);
   if (poses[0].ok) {

@@ -15,9 +15,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -158,7 +159,7 @@ static void run_aruco_over_paths(const cv::aruco::DetectorParameters &params,
       p.near_distance = p.marker_size * 900 / 200;
       if (path == uwar::scene::Path::Orbit) p.k1 = -0.1, p.k2 = 0.01;  // with lens distortion
       SceneRenderer r(p);
-      uwar::ArucoDetector det(uwar::aruco_dictionary(p.dictionary), params);
+      uwar::detect::ArucoDetector det(uwar::detect::aruco_dictionary(p.dictionary), params);
       cv::Mat img, gray;
       FrameTruth truth;
       uwar::Markers ms;
@@ -275,9 +276,9 @@ TEST(SceneGeometry, AprilTagsAreTheReferenceBitmaps) {
           wrong += white != (bmp.at<uint8_t>(cy + 1, cx + 1) > 128);
         }
       EXPECT_EQ(wrong, 0) << file << ": " << wrong << " of " << cells * cells << " cells differ";
-      uwar::AprilTagParams ap;
+      uwar::detect::AprilTagParams ap;
       ap.quad_decimate = 1;
-      uwar::AprilTagDetector det(uwar::AprilTagFamily::native(fam.second), ap);
+      uwar::detect::AprilTagDetector det(uwar::detect::AprilTagFamily::native(fam.second), ap);
       uwar::Markers ms;
       det.detect(gray, ms);
       ASSERT_EQ(ms.size(), 1u) << file;

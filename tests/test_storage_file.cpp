@@ -1,4 +1,4 @@
-// uwar's reader of YAML/JSON/XML settings files (lib/core/uwar/storage_file.hpp): what
+// uwar's reader of YAML/JSON/XML settings files (lib/core/uwar/io/storage_file.hpp): what
 // OpenCV's FileStorage writes reads back the same, hand-written YAML and ROS files read, and
 // everything else is an error with its line.
 #include <gtest/gtest.h>
@@ -9,17 +9,18 @@
 #include <opencv2/core.hpp>
 
 #include "testutil.h"
-#include "uwar/aruco_parameters.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/aruco_parameters.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/calibration.hpp"
-#include "uwar/storage_file.hpp"
+#include "uwar/io/storage_file.hpp"
 
 namespace {
 
-using uwar::StorageNode;
+using uwar::io::StorageNode;
 
-StorageNode parse(const std::string &text) { return uwar::parse_storage_text(text, "t.yml", "test file"); }
+StorageNode parse(const std::string &text) { return uwar::io::parse_storage_text(text, "t.yml", "test file"); }
 
 std::string error_of(const std::string &text) {
   try {
@@ -72,7 +73,7 @@ TEST(StorageFile, ReadsWhatOpenCvWrites) {
       fs << "quote" << "He said \"hi\" #1";
       fs << "empty" << cv::Mat();
     }
-    const StorageNode root = uwar::read_storage_file(path, "test file");
+    const StorageNode root = uwar::io::read_storage_file(path, "test file");
     ASSERT_TRUE(root.is_map()) << ext;
     long long w = 0;
     EXPECT_TRUE(root.find("image_width")->integer(&w, 0, 100000)) << ext;
@@ -204,17 +205,17 @@ TEST(StorageFile, NestingAndSizeAreBounded) {
   std::string block;
   for (int i = 0; i < 100; ++i) block += std::string(i, ' ') + "k:\n";
   EXPECT_NE(error_of(block).find("nested deeper than 64 levels"), std::string::npos);
-  EXPECT_NE(error_of(std::string(uwar::kMaxStorageFileBytes + 1, ' ')).find("is larger than 8 MB"), std::string::npos);
+  EXPECT_NE(error_of(std::string(uwar::io::kMaxStorageFileBytes + 1, ' ')).find("is larger than 8 MB"), std::string::npos);
   // Values are bounded too: memory stays small whatever fits in 8 MB.
   std::string many = "a: [";
-  for (size_t i = 0; i <= uwar::kMaxStorageValues; ++i) many += "0,";
+  for (size_t i = 0; i <= uwar::io::kMaxStorageValues; ++i) many += "0,";
   EXPECT_NE(error_of(many + "0]\n").find("holds more than 300000 values"), std::string::npos);
   std::string lines;
-  for (size_t i = 0; i <= uwar::kMaxStorageValues; ++i) lines += "-\n";
+  for (size_t i = 0; i <= uwar::io::kMaxStorageValues; ++i) lines += "-\n";
   EXPECT_NE(error_of(lines).find("holds more than 300000 lines"), std::string::npos);
   const std::string dir = ::testing::TempDir();
   try {
-    uwar::read_storage_file(dir, "test file");
+    uwar::io::read_storage_file(dir, "test file");
     ADD_FAILURE() << "a directory was read";
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
@@ -227,13 +228,13 @@ TEST(StorageFile, OpenCvSampleFilesRead) {
   // tutorial camera and dictionary.
   cv::aruco::DetectorParameters p;
   p.adaptiveThreshWinSizeMax = 99;
-  const auto ignored = uwar::load_detector_parameters(uwtest::data_path("markers/opencv/detector_params.yml"), p);
+  const auto ignored = uwar::detect::load_detector_parameters(uwtest::data_path("markers/opencv/detector_params.yml"), p);
   EXPECT_EQ(p.adaptiveThreshWinSizeMax, 23);
   EXPECT_DOUBLE_EQ(p.perspectiveRemoveIgnoredMarginPerCell, 0.13);
   EXPECT_FLOAT_EQ(p.minMarkerLengthRatioOriginalImg, 0.02f);
   EXPECT_EQ(ignored, (std::vector<std::string>{"adaptiveThreshWinSize", "minMarkerDistance", "cameraMotionSpeed",
                                                 "useGlobalThreshold"}));
-  const auto dict = uwar::load_aruco_dictionary(uwtest::data_path("markers/opencv/tutorial_dict.yml"));
+  const auto dict = uwar::detect::load_aruco_dictionary(uwtest::data_path("markers/opencv/tutorial_dict.yml"));
   EXPECT_EQ(dict->bytesList.rows, 35);
   EXPECT_EQ(dict->markerSize, 6);
 }
@@ -241,7 +242,7 @@ TEST(StorageFile, OpenCvSampleFilesRead) {
 TEST(StorageFile, CalibrationOfAnotherDistortionModelIsRefused) {
   const std::string path = tmp("calib-model.yaml");
   auto error_for = [&](const std::string &text) {
-    return error_loading(path, text, [](const std::string &p) { uwar::load_calibration(p); });
+    return error_loading(path, text, [](const std::string &p) { uwar::pose::load_calibration(p); });
   };
   const std::string k = "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n";
   EXPECT_NE(error_for(k + "distortion_model: equidistant\ndistortion_coefficients: {rows: 1, cols: 4, data: [0.1, 0, 0, 0]}\n")
@@ -263,7 +264,7 @@ TEST(StorageFile, ParameterValuesKeepTheirRanges) {
   auto error_for = [&](const std::string &text) {
     return error_loading(path, text, [](const std::string &p) {
       cv::aruco::DetectorParameters params;
-      uwar::load_detector_parameters(p, params);
+      uwar::detect::load_detector_parameters(p, params);
     });
   };
   EXPECT_NE(error_for("%YAML:1.0\nadaptiveThreshWinSizeMin: 1\n").find("line 2: adaptiveThreshWinSizeMin: 1 is not an integer in 3..1001"),

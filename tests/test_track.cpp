@@ -14,15 +14,16 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/board_recovery.hpp"
-#include "uwar/marker_bits.hpp"
-#include "uwar/dictionary.hpp"
-#include "uwar/quad_decoder.hpp"
-#include "uwar/tracker.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/marker_bits.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/quad_decoder.hpp"
+#include "uwar/detect/tracker.hpp"
 #include "uwar/uwarmeta.h"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 
 namespace {
 
@@ -42,7 +43,7 @@ cv::Mat paste(cv::Mat canvas, const cv::Mat &marker, const uwar::Quad &at) {
 
 cv::Mat aruco_marker(const std::string &dict, int id, int side) {
   cv::Mat m;
-  cv::aruco::drawMarker(uwar::aruco_dictionary(dict), id, side, m, 1);
+  cv::aruco::drawMarker(uwar::detect::aruco_dictionary(dict), id, side, m, 1);
   return m;
 }
 
@@ -67,7 +68,7 @@ double max_error(const uwar::Quad &a, const uwar::Quad &b) {
 TEST(QuadDecoder, DecodesAPerspectiveArucoMarkerGivenFromAnyCornerAndReturnsArucoOrder) {
   const uwar::Quad at = {cv::Point2f(100, 80), cv::Point2f(260, 95), cv::Point2f(250, 240), cv::Point2f(90, 220)};
   cv::Mat g = paste(cv::Mat(320, 360, CV_8UC1, cv::Scalar(200)), aruco_marker("DICT_6X6_50", 17, 160), at);
-  uwar::QuadDecoder dec(uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::QuadDecodeParams{});
+  uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::QuadDecodeParams{});
   for (int r = 0; r < 4; ++r) {
     uwar::Marker m;
     ASSERT_TRUE(dec.decode(g, turned(at, r), m)) << "rotation " << r;
@@ -80,7 +81,7 @@ TEST(QuadDecoder, DecodesAPerspectiveArucoMarkerGivenFromAnyCornerAndReturnsAruc
 
 TEST(QuadDecoder, ReadsTheSameIdsAsOpenCvOnEveryMarkerOfFourDictionaries) {
   for (const char *name : {"DICT_4X4_50", "DICT_5X5_100", "DICT_7X7_50", "DICT_APRILTAG_36h11"}) {
-    uwar::QuadDecoder dec(uwar::Codebook::resolve(name, ""), uwar::QuadDecodeParams{});
+    uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve(name, ""), uwar::detect::QuadDecodeParams{});
     const int n = dec.codebook()->size();
     for (int id = 0; id < std::min(n, 50); ++id) {
       const uwar::Quad at = square(40, 30, 120);
@@ -95,11 +96,11 @@ TEST(QuadDecoder, ReadsTheSameIdsAsOpenCvOnEveryMarkerOfFourDictionaries) {
 
 TEST(QuadDecoder, DecodesLibapriltagsOwnTag36h11BitmapsWhereLibapriltagFindsThem) {
   apriltag_family_t *fam = tag36h11_create();
-  auto book = uwar::Codebook::from_apriltag(*fam);
+  auto book = uwar::detect::Codebook::from_apriltag(*fam);
   EXPECT_EQ(book->size(), (int) fam->ncodes);
   EXPECT_EQ(book->correction(), 3);
-  uwar::QuadDecoder dec(book, uwar::QuadDecodeParams{});
-  uwar::AprilTagDetector det(uwar::AprilTagFamily::native("tag36h11"), uwar::AprilTagParams{});
+  uwar::detect::QuadDecoder dec(book, uwar::detect::QuadDecodeParams{});
+  uwar::detect::AprilTagDetector det(uwar::detect::AprilTagFamily::native("tag36h11"), uwar::detect::AprilTagParams{});
   for (int id : {0, 1, 7, 42, 300, 586}) {
     image_u8_t *im = apriltag_to_image(fam, id);
     cv::Mat tag(im->height, im->width, CV_8UC1, im->buf, im->stride), big;
@@ -124,7 +125,7 @@ TEST(QuadDecoder, DecodesLibapriltagsOwnTag36h11BitmapsWhereLibapriltagFindsThem
 }
 
 TEST(QuadDecoder, RejectsPlainSquaresNoiseAndQuadsOutsideTheFrame) {
-  uwar::QuadDecoder dec(uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::QuadDecodeParams{});
+  uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::QuadDecodeParams{});
   cv::Mat g(200, 200, CV_8UC1, cv::Scalar(200));
   cv::rectangle(g, cv::Rect(50, 50, 100, 100), cv::Scalar(20), cv::FILLED);
   uwar::Marker m;
@@ -149,12 +150,12 @@ TEST(QuadDecoder, NormalisationReadsAMarkerUnderAStrongLightingGradientThatOtsuA
   for (int y = 0; y < f.rows; ++y)
     for (int x = 0; x < f.cols; ++x) f.at<float>(y, x) += 120.f * x / f.cols - 60.f;
   f.convertTo(g, CV_8U);
-  uwar::QuadDecodeParams plain;
-  uwar::QuadDecodeParams norm;
+  uwar::detect::QuadDecodeParams plain;
+  uwar::detect::QuadDecodeParams norm;
   norm.normalize = true;
   uwar::Marker m;
-  EXPECT_FALSE(uwar::QuadDecoder(uwar::Codebook::resolve("DICT_6X6_50", ""), plain).decode(g, at, m));
-  ASSERT_TRUE(uwar::QuadDecoder(uwar::Codebook::resolve("DICT_6X6_50", ""), norm).decode(g, at, m));
+  EXPECT_FALSE(uwar::detect::QuadDecoder(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), plain).decode(g, at, m));
+  ASSERT_TRUE(uwar::detect::QuadDecoder(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), norm).decode(g, at, m));
   EXPECT_EQ(m.id, 5);
 }
 
@@ -170,9 +171,9 @@ TEST(QuadDecoder, DecodeIdAcceptsMoreErrorsOnlyForTheExpectedIdAndRotation) {
   cv::resize(marker, big, cv::Size(160, 160), 0, 0, cv::INTER_NEAREST);
   cv::Mat g = paste(cv::Mat(200, 200, CV_8UC1, cv::Scalar(255)), big, at);
   uwar::Marker m;
-  uwar::QuadDecoder strict(uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::QuadDecodeParams{});
+  uwar::detect::QuadDecoder strict(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::QuadDecodeParams{});
   EXPECT_FALSE(strict.decode(g, at, m));
-  uwar::QuadDecoder relaxed(uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::relaxed_decode_params());
+  uwar::detect::QuadDecoder relaxed(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::relaxed_decode_params());
   ASSERT_TRUE(relaxed.decode_id(g, at, 9, true, m));
   EXPECT_EQ(m.hamming, 4);
   EXPECT_FALSE(relaxed.decode_id(g, turned(at, 1), 9, true, m)) << "a turned prediction";
@@ -187,10 +188,10 @@ TEST(Rejected, EveryDetectorReportsAnUndecodedSquareAndNotItsMarkers) {
   fake(cv::Rect(27, 27, 106, 106)).setTo(0);
   cv::rectangle(fake, cv::Rect(60, 60, 40, 40), cv::Scalar(255), cv::FILLED);
   paste(g, fake, square(380, 140, 160));
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
-  std::vector<std::unique_ptr<uwar::MarkerDetector>> dets;
-  dets.emplace_back(new uwar::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
-  dets.emplace_back(new uwar::UwArucoDetector(dict, uwar::UwArucoParams{}));
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  std::vector<std::unique_ptr<uwar::detect::MarkerDetector>> dets;
+  dets.emplace_back(new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  dets.emplace_back(new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
   for (auto &d : dets) {
     uwar::Markers out;
     d->detect(g, out);
@@ -204,7 +205,7 @@ TEST(Rejected, EveryDetectorReportsAnUndecodedSquareAndNotItsMarkers) {
     }
     EXPECT_TRUE(fake_seen);
   }
-  uwar::AprilTagDetector at(uwar::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr), uwar::AprilTagParams{});
+  uwar::detect::AprilTagDetector at(uwar::detect::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr), uwar::detect::AprilTagParams{});
   uwar::Markers out;
   at.detect(g, out);
   EXPECT_TRUE(at.rejected().empty()) << "libapriltag does not return its undecoded quads";
@@ -223,15 +224,15 @@ struct BoardScene {
 };
 
 BoardScene board_scene(const std::set<int> &cut) {
-  const uwar::Board board = uwar::preset_board("baiae");
+  const uwar::pose::Board board = uwar::pose::preset_board("baiae");
   const cv::Point2f plane[4] = {{-0.335f, 0.335f}, {0.335f, 0.335f}, {0.335f, -0.335f}, {-0.335f, -0.335f}};
   const cv::Point2f image[4] = {{130, 70}, {540, 100}, {520, 430}, {110, 400}};
-  const cv::Matx33d h = uwar::quad_homography(plane, image);
+  const cv::Matx33d h = uwar::detect::quad_homography(plane, image);
   BoardScene s;
   s.gray = cv::Mat(480, 640, CV_8UC1, cv::Scalar(210));
   for (const auto &[id, corners] : board.markers) {
     uwar::Quad q;
-    for (int k = 0; k < 4; ++k) q[k] = uwar::apply_homography(h, uwar::board_plane_point(corners[k]));
+    for (int k = 0; k < 4; ++k) q[k] = uwar::detect::apply_homography(h, uwar::detect::board_plane_point(corners[k]));
     cv::Mat m = aruco_marker("DICT_6X6_50", id, 160);
     if (cut.count(id)) m(cv::Rect(0, 58, 160, 5)).setTo(255);
     // paste() maps pixel centres -0.5..s-0.5 onto the quad: the quad is the outer edge.
@@ -242,14 +243,14 @@ BoardScene board_scene(const std::set<int> &cut) {
   return s;
 }
 
-std::vector<std::pair<std::string, std::unique_ptr<uwar::MarkerDetector>>> four_detectors() {
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
-  std::vector<std::pair<std::string, std::unique_ptr<uwar::MarkerDetector>>> d;
-  d.emplace_back("arucodetect", new uwar::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
-  d.emplace_back("aruco3detect", new uwar::ArucoDetector(dict, uwar::aruco3_parameters()));
-  d.emplace_back("uwaruco", new uwar::UwArucoDetector(dict, uwar::UwArucoParams{}));
-  d.emplace_back("apriltagdetect", new uwar::AprilTagDetector(uwar::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr),
-                                                             uwar::AprilTagParams{}));
+std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> four_detectors() {
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> d;
+  d.emplace_back("arucodetect", new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  d.emplace_back("aruco3detect", new uwar::detect::ArucoDetector(dict, uwar::detect::aruco3_parameters()));
+  d.emplace_back("uwaruco", new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
+  d.emplace_back("apriltagdetect", new uwar::detect::AprilTagDetector(uwar::detect::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr),
+                                                             uwar::detect::AprilTagParams{}));
   return d;
 }
 
@@ -263,7 +264,7 @@ TEST(BoardRecovery, ABoardWithFourOfNineMarkersDetectedGetsTheOtherFiveRecovered
     std::set<int> ids;
     for (const auto &m : found) ids.insert(m.id);
     ASSERT_EQ(ids, (std::set<int>{0, 2, 4, 6})) << name << ": the scene must leave 5 markers undetected";
-    uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+    uwar::detect::BoardRecovery rec(uwar::pose::preset_board("baiae"), uwar::detect::Codebook::resolve("DICT_6X6_50", ""));
     EXPECT_EQ(rec.recover(s.gray, found, det->rejected()), 5) << name;
     ASSERT_EQ(found.size(), 9u) << name;
     for (const auto &m : found) {
@@ -283,11 +284,11 @@ TEST(BoardRecovery, RecoversNothingWhereTheBoardsMissingMarkersAreNotInTheImage)
     for (const auto &p : s.truth[id]) poly.emplace_back(cvRound(p.x), cvRound(p.y));
     cv::fillConvexPoly(s.gray, poly, cv::Scalar(210));
   }
-  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
   uwar::Markers found;
   det.detect(s.gray, found);
   ASSERT_EQ(found.size(), 4u);
-  uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+  uwar::detect::BoardRecovery rec(uwar::pose::preset_board("baiae"), uwar::detect::Codebook::resolve("DICT_6X6_50", ""));
   EXPECT_EQ(rec.recover(s.gray, found, det.rejected()), 0);
   EXPECT_EQ(found.size(), 4u);
 }
@@ -306,7 +307,7 @@ TEST(BoardRecovery, AFoundMarkerOffTheBoardsHomographyIsAnOutlier) {
   f.id = 8;
   f.corners = square(20, 20, 60);
   found.push_back(f);
-  uwar::BoardRecovery rec(uwar::preset_board("baiae"), uwar::Codebook::resolve("DICT_6X6_50", ""));
+  uwar::detect::BoardRecovery rec(uwar::pose::preset_board("baiae"), uwar::detect::Codebook::resolve("DICT_6X6_50", ""));
   cv::Matx33d h;
   std::vector<int> outliers;
   ASSERT_TRUE(rec.fit(found, h, &outliers));
@@ -339,8 +340,8 @@ cv::Mat moving_marker(int k, int hide_from, int hide_to, uwar::Quad *truth) {
 }  // namespace
 
 TEST(MarkerTracker, AMarkerHiddenForTenFramesIsCarriedByTheTrackAndFlaggedTracked) {
-  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
-  uwar::MarkerTracker tr(uwar::TrackerParams{}, uwar::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
   float last_confidence = 1e9f;
   for (int k = 0; k < 20; ++k) {
     uwar::Quad truth;
@@ -363,10 +364,10 @@ TEST(MarkerTracker, AMarkerHiddenForTenFramesIsCarriedByTheTrackAndFlaggedTracke
 }
 
 TEST(MarkerTracker, AMarkerHiddenLongerThanMaxAgeIsDropped) {
-  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
-  uwar::TrackerParams p;
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::detect::TrackerParams p;
   p.max_age = 3;
-  uwar::MarkerTracker tr(p, uwar::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
+  uwar::detect::MarkerTracker tr(p, uwar::detect::Codebook::resolve("DICT_6X6_50", ""), std::nullopt);
   for (int k = 0; k < 12; ++k) {
     const cv::Mat g = moving_marker(k, 5, 100, nullptr);
     uwar::Markers found;
@@ -387,11 +388,11 @@ TEST(MarkerTracker, AFalseQuadOffTheBoardAndAnIdNotOnItAreRejected) {
   s.gray.copyTo(wide(cv::Rect(0, 0, 640, 480)));
   paste(wide, aruco_marker("DICT_6X6_50", 4, 80), square(660, 20, 80));
   paste(wide, aruco_marker("DICT_6X6_50", 20, 80), square(660, 300, 80));
-  uwar::UwArucoDetector det(uwar::aruco_dictionary("DICT_6X6_50"), uwar::UwArucoParams{});
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
   uwar::Markers found;
   det.detect(wide, found);
   ASSERT_EQ(found.size(), 10u);
-  uwar::MarkerTracker tr(uwar::TrackerParams{}, uwar::Codebook::resolve("DICT_6X6_50", ""), uwar::preset_board("baiae"));
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::pose::preset_board("baiae"));
   tr.update(wide, det.rejected(), found);
   EXPECT_EQ(tr.stats().rejected, 2);
   EXPECT_EQ(found.size(), 8u);

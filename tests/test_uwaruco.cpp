@@ -10,13 +10,17 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/alloc_free.hpp"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/contours.hpp"
-#include "uwar/dictionary.hpp"
-#include "uwar/marker_bits.hpp"
-#include "uwar/polygon.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/error.hpp"
+#include "uwar/imgproc/box_filter.hpp"
+#include "uwar/imgproc/resize.hpp"
+#include "uwar/imgproc/morphology.hpp"
+#include "uwar/imgproc/corner_subpix.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/imgproc/contours.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/marker_bits.hpp"
+#include "uwar/imgproc/polygon.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 
 namespace {
 
@@ -49,7 +53,7 @@ const Photo kPhotos[] = {{"singlemarkersoriginal.jpg", "DICT_6X6_250", ""},
 
 cv::Ptr<cv::aruco::Dictionary> dictionary_of(const Photo &p) {
   std::string family;
-  return uwar::resolve_aruco_dictionary(
+  return uwar::detect::resolve_aruco_dictionary(
       p.dictionary, *p.dictionary_file ? uwtest::data_path(p.dictionary_file) : "", &family);
 }
 
@@ -124,8 +128,8 @@ TEST(UwArucoLib, HazyPhotosMoreThanAruco) {
     for (const Severity &s : severities) {
       const cv::Mat gray = hazy(bgr, s.contrast, s.blur, s.noise, seed++);
       const std::string what = std::string(p.file) + " contrast " + std::to_string(s.contrast);
-      uwar::ArucoDetector aruco(dict, cv::aruco::DetectorParameters());
-      uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+      uwar::detect::ArucoDetector aruco(dict, cv::aruco::DetectorParameters());
+      uwar::detect::UwArucoDetector uw(dict, uwar::detect::UwArucoParams{});
       uwar::Markers a, u, u2;
       aruco.detect(gray, a);
       uw.detect(gray, u);   // first frame: no mask yet
@@ -155,8 +159,8 @@ TEST(UwArucoLib, FeedbackFollowsMarkers) {
   auto dict = dictionary_of(p);
   cv::Mat gray = cv::imread(uwtest::data_path(std::string("markers/opencv/") + p.file), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(gray.empty());
-  uwar::UwArucoParams params;
-  uwar::UwArucoDetector uw(dict, params);
+  uwar::detect::UwArucoParams params;
+  uwar::detect::UwArucoDetector uw(dict, params);
   EXPECT_FALSE(uw.feedback().masking);
 
   uwar::Markers found;
@@ -219,16 +223,16 @@ TEST(UwArucoLib, FixedMaskHidesWhatItMasks) {
   UW_REQUIRE_DATA();
   auto dict = dictionary_of(kPhotos[0]);
   cv::Mat gray = cv::imread(uwtest::data_path("markers/opencv/singlemarkersoriginal.jpg"), cv::IMREAD_GRAYSCALE);
-  uwar::UwArucoParams params;
+  uwar::detect::UwArucoParams params;
   params.feedback = false;
   params.fixed_noise_threshold = 255;  // no block has a full 0..255 range
-  uwar::UwArucoDetector masked(dict, params);
+  uwar::detect::UwArucoDetector masked(dict, params);
   uwar::Markers found;
   masked.detect(gray, found);
   EXPECT_TRUE(found.empty());
   EXPECT_TRUE(masked.feedback().masking);
   params.fixed_noise_threshold = 40;  // the markers have ~200 levels of contrast
-  uwar::UwArucoDetector loose(dict, params);
+  uwar::detect::UwArucoDetector loose(dict, params);
   loose.detect(gray, found);
   EXPECT_EQ(found.size(), 6u);
 }
@@ -239,7 +243,7 @@ TEST(UwArucoLib, Deterministic) {
   const Photo &p = kPhotos[1];
   auto dict = dictionary_of(p);
   const cv::Mat gray = hazy(uwtest::load_bgr(std::string("markers/opencv/") + p.file), 0.15, 1.0, 2.0, 7);
-  uwar::UwArucoDetector a(dict, uwar::UwArucoParams{}), b(dict, uwar::UwArucoParams{});
+  uwar::detect::UwArucoDetector a(dict, uwar::detect::UwArucoParams{}), b(dict, uwar::detect::UwArucoParams{});
   uwar::Markers ma, mb, mc;
   a.detect(gray, ma);
   b.detect(gray, mb);
@@ -268,9 +272,9 @@ TEST(UwArucoLib, LargeFrameSearchedShrunkCornersAtFullResolution) {
     cv::Mat gray = cv::imread(uwtest::data_path(std::string("markers/opencv/") + p.file), cv::IMREAD_GRAYSCALE);
     cv::Mat big;
     cv::resize(gray, big, cv::Size(), 3, 3, cv::INTER_CUBIC);  // 1920x1440
-    uwar::UwArucoParams params;
+    uwar::detect::UwArucoParams params;
     params.max_search_side = search_side;
-    uwar::UwArucoDetector uw(dict, params);
+    uwar::detect::UwArucoDetector uw(dict, params);
     uwar::Markers found;
     uw.detect(big, found);
     const auto truth = ground_truth(p.file);
@@ -288,9 +292,9 @@ TEST(UwArucoLib, LargeFrameSearchedShrunkCornersAtFullResolution) {
 }
 
 // The detector refuses params, naming the bad value in its message.
-static void expect_refused(const uwar::UwArucoParams &p, const std::string &named) {
+static void expect_refused(const uwar::detect::UwArucoParams &p, const std::string &named) {
   try {
-    uwar::UwArucoDetector d(uwar::aruco_dictionary("DICT_6X6_50"), p);
+    uwar::detect::UwArucoDetector d(uwar::detect::aruco_dictionary("DICT_6X6_50"), p);
     ADD_FAILURE() << "accepted: " << named;
   } catch (const uwar::Error &e) {
     EXPECT_NE(std::string(e.what()).find(named), std::string::npos) << e.what();
@@ -298,23 +302,23 @@ static void expect_refused(const uwar::UwArucoParams &p, const std::string &name
 }
 
 TEST(UwArucoLib, BadParametersNameTheValue) {
-  uwar::UwArucoParams p;
+  uwar::detect::UwArucoParams p;
   p.block_size = 1;
   expect_refused(p, "block size 1");
-  p = uwar::UwArucoParams{};
+  p = uwar::detect::UwArucoParams{};
   p.threshold_windows = {9, 2};
   expect_refused(p, "threshold window 2");
-  p = uwar::UwArucoParams{};
+  p = uwar::detect::UwArucoParams{};
   p.threshold_windows.clear();
   expect_refused(p, "no threshold window");
-  p = uwar::UwArucoParams{};
+  p = uwar::detect::UwArucoParams{};
   p.max_search_side = 15;
   expect_refused(p, "max search side 15");
 }
 
 TEST(UwArucoLib, TinyAndFlatFramesFindNothing) {
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
-  uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  uwar::detect::UwArucoDetector uw(dict, uwar::detect::UwArucoParams{});
   uwar::Markers found;
   for (cv::Size sz : {cv::Size(1, 1), cv::Size(7, 7), cv::Size(8, 8), cv::Size(3000, 9)}) {
     uw.detect(cv::Mat(sz, CV_8UC1, cv::Scalar(90)), found);
@@ -354,9 +358,9 @@ TEST(UwArucoElement, RepeatedFramesSameMarkers) {
 // id, hamming distance and margin as that OpenCV path, on 400 random perspective views
 // of noisy markers, some reaching past the frame's edge.
 TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
-  uwar::DecodeParams params;
-  uwar::MarkerDecoder decoder(dict, params);
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  uwar::detect::DecodeParams params;
+  uwar::detect::MarkerDecoder decoder(dict, params);
   cv::RNG rng(5);
   const int ppc = params.pixels_per_cell, n = dict->markerSize + 2, side = n * ppc;
   const int m = (int) std::lround(ppc * params.ignored_margin_per_cell), inner = ppc - 2 * m;
@@ -415,7 +419,7 @@ TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
       ok = ok && dict->identify(in, id, rotation, params.error_correction_rate);
       if (ok) hamming = dict->getDistanceToId(in, id, true);
     }
-    uwar::Decoded d;
+    uwar::detect::Decoded d;
     auto q = quad;
     ASSERT_EQ(decoder.decode(frame, q, d), ok) << "view " << k;
     if (!ok) continue;
@@ -433,7 +437,7 @@ TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
 // one-pixel lines and nested holes, foreground touching the image edge included.
 TEST(ContourFinder, SameAsOpenCV) {
   cv::RNG rng(21);
-  uwar::ContourFinder finder;
+  uwar::imgproc::ContourFinder finder;
   cv::Mat bordered;
   size_t compared = 0;
   for (int k = 0; k < 80; ++k) {
@@ -444,7 +448,7 @@ TEST(ContourFinder, SameAsOpenCV) {
     cv::adaptiveThreshold(img, binary, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, 3 + 2 * (k % 6), 1);
     if (k % 5 == 0) {  // a marker, lines and lone pixels
       cv::Mat marker;
-      cv::aruco::drawMarker(uwar::aruco_dictionary("DICT_6X6_50"), k % 50, 16, marker, 1);
+      cv::aruco::drawMarker(uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 16, marker, 1);
       cv::Mat(255 - marker).copyTo(binary(cv::Rect(2, 2, 16, 16)));
       cv::line(binary, cv::Point(0, binary.rows - 1), cv::Point(binary.cols - 1, 0), cv::Scalar(255), 1);
       for (int i = 0; i < 10; ++i) binary.at<uint8_t>(rng.uniform(0, binary.rows), rng.uniform(0, binary.cols)) = 255;
@@ -476,7 +480,7 @@ TEST(ApproxClosedPolygon, SameAsOpenCV) {
     cv::GaussianBlur(img, img, cv::Size(0, 0), 1 + k % 7);
     if (k % 3 == 0) {  // markers too: straight edges, right angles
       cv::Mat marker;
-      cv::aruco::drawMarker(uwar::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
+      cv::aruco::drawMarker(uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
       marker.copyTo(img(cv::Rect(10, 10, marker.cols, marker.rows)));
     }
     cv::Mat binary;
@@ -486,7 +490,7 @@ TEST(ApproxClosedPolygon, SameAsOpenCV) {
     for (const auto &c : contours) {
       for (double eps : {0.5, 1.0, 0.03 * c.size(), 0.1 * c.size()}) {
         cv::approxPolyDP(c, theirs, eps, true);
-        uwar::approx_closed_polygon(c, eps, mine, stack);
+        uwar::imgproc::approx_closed_polygon(c, eps, mine, stack);
         ASSERT_EQ(mine, theirs) << "image " << k << ", contour of " << c.size() << " points, eps " << eps;
         ++compared;
       }
@@ -498,7 +502,7 @@ TEST(ApproxClosedPolygon, SameAsOpenCV) {
 }
 
 // uwaruco's per-frame image operations, re-done without heap allocation
-// (uwar/alloc_free.hpp), against the OpenCV calls they replace, on noise and marker images
+// (uwar/imgproc/: box_filter, resize, morphology, corner_subpix), against the OpenCV calls they replace, on noise and marker images
 // of odd and even sizes.
 TEST(AllocFree, SameAsOpenCV) {
   cv::RNG rng(9);
@@ -511,18 +515,18 @@ TEST(AllocFree, SameAsOpenCV) {
     if (k % 2) cv::GaussianBlur(img, img, cv::Size(0, 0), 2);
     if (img.rows % 2) img = img.rowRange(0, img.rows - 1).clone();  // (OpenCV reads beyond a ROI)
     for (int w : {1, 3, 5, 9, 15, 17, 19, 35, 39, 69, 99}) {
-      uwar::box_mean(img, w, mine, colsum);
+      uwar::imgproc::box_mean(img, w, mine, colsum);
       cv::blur(img, theirs, cv::Size(w, w), cv::Point(-1, -1), cv::BORDER_REPLICATE);
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "box " << w << " on image " << k;
     }
-    uwar::halve_area(img, mine);
+    uwar::imgproc::halve_area(img, mine);
     cv::resize(img, theirs, cv::Size(img.cols / 2, img.rows / 2), 0, 0, cv::INTER_AREA);
     ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "halve on image " << k;
     for (int r : {1, 2, 3}) {
-      uwar::square_min(img, r, mine, tmp);
+      uwar::imgproc::square_min(img, r, mine, tmp);
       cv::erode(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "min " << r;
-      uwar::square_max(img, r, mine, tmp);
+      uwar::imgproc::square_max(img, r, mine, tmp);
       cv::dilate(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "max " << r;
     }
@@ -530,7 +534,7 @@ TEST(AllocFree, SameAsOpenCV) {
   // Area shrinking by factors that are not whole: 1280x720 -> 960x540 (uwaruco at 720p) and
   // others; and by whole ones (1080p -> 640x360, aruco3detect's search), where OpenCV rounds
   // differently (integer sums; half to even except at 2x2).
-  uwar::AreaResizeScratch area;
+  uwar::imgproc::AreaResizeScratch area;
   for (const auto &sizes : std::vector<std::pair<cv::Size, cv::Size>>{{{1280, 720}, {960, 540}}, {{1366, 768}, {960, 540}},
                                                                         {{100, 77}, {61, 50}}, {{33, 17}, {10, 9}},
                                                                         {{2560, 1440}, {960, 540}}, {{1920, 1080}, {640, 360}},
@@ -541,13 +545,13 @@ TEST(AllocFree, SameAsOpenCV) {
                                                                         {{640, 480}, {8, 6}}}) {
     cv::Mat img(sizes.first, CV_8UC1);
     rng.fill(img, cv::RNG::UNIFORM, 0, 256);
-    uwar::area_resize(img, sizes.second, mine, area);
+    uwar::imgproc::area_resize(img, sizes.second, mine, area);
     cv::resize(img, theirs, sizes.second, 0, 0, cv::INTER_AREA);
     ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "area " << sizes.first << " -> " << sizes.second;
   }
   // Corners: a rendered marker, blurred and noisy, its corners moved up to 2 px; also some
   // within the window of the image edge.
-  auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   double worst = 0;
   int moved = 0;
   for (int k = 0; k < 40; ++k) {
@@ -563,7 +567,7 @@ TEST(AllocFree, SameAsOpenCV) {
     for (int half : {2, 3, 5}) {
       const cv::TermCriteria crit(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS, 30, 0.01);
       std::vector<cv::Point2f> a = start, b = start;
-      uwar::corner_subpix(frame, a, half, crit, patch);
+      uwar::imgproc::corner_subpix(frame, a, half, crit, patch);
       cv::cornerSubPix(frame, b, cv::Size(half, half), cv::Size(-1, -1), crit);
       for (int c = 0; c < 4; ++c) {
         worst = std::max(worst, (double) cv::norm(a[c] - b[c]));
@@ -584,8 +588,8 @@ TEST(DictionaryCodes, SameAsOpenCV) {
   int compared = 0;
   for (const char *name : {"DICT_4X4_50", "DICT_5X5_100", "DICT_6X6_250", "DICT_7X7_50",
                            "DICT_ARUCO_ORIGINAL", "DICT_APRILTAG_36h11"}) {
-    auto dict = uwar::aruco_dictionary(name);
-    uwar::DictionaryCodes codes(*dict);
+    auto dict = uwar::detect::aruco_dictionary(name);
+    uwar::detect::DictionaryCodes codes(*dict);
     const int n = dict->markerSize;
     auto check = [&](const cv::Mat &bits) {
       for (double rate : {0.0, 0.6, 1.0}) {

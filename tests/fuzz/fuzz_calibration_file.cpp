@@ -1,12 +1,13 @@
 // Camera calibration files (OpenCV FileStorage YAML/XML and ROS camera_info YAML, told
 // apart by their first line): a usable calibration or uwar::Error, nothing else.
 #include "fuzz_util.h"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/calibration.hpp"
 
 namespace {
 
-void check_usable(const uwar::Calibration &c) {
+void check_usable(const uwar::pose::Calibration &c) {
   for (double v : c.camera_matrix.val) uwfuzz::require(uwfuzz::finite(v), "camera matrix finite");
   for (double v : c.distortion) uwfuzz::require(uwfuzz::finite(v), "distortion finite");
   uwfuzz::require(c.fx() > 0 && c.fy() > 0, "focal lengths positive");
@@ -19,7 +20,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   uwfuzz::quiet_opencv();
   const std::string path = uwfuzz::as_file(data, size, ".yaml");
   try {
-    const uwar::Calibration c = uwar::load_calibration(path);
+    const uwar::pose::Calibration c = uwar::pose::load_calibration(path);
     check_usable(c);
     // What uwpose does with it: scale to the stream's resolution.
     check_usable(c.scaled_to(640, 480));

@@ -7,15 +7,16 @@
 #include <vector>
 
 #include "fuzz_util.h"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/dictionary.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 
 namespace {
 
 struct Entry {
-  std::unique_ptr<uwar::MarkerDetector> detector;
+  std::unique_ptr<uwar::detect::MarkerDetector> detector;
   int max_id;      // ids are 0 .. max_id
   bool uwaruco;    // stateful: reset and run twice (second run masked by the first's markers)
 };
@@ -23,24 +24,24 @@ struct Entry {
 std::vector<Entry> &detectors() {
   static std::vector<Entry> d = [] {
     std::vector<Entry> v;
-    auto dict = uwar::aruco_dictionary("DICT_6X6_50");
+    auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
     const int n = dict->bytesList.rows - 1;
-    v.push_back({std::make_unique<uwar::ArucoDetector>(dict, cv::aruco::DetectorParameters()), n, false});
-    v.push_back({std::make_unique<uwar::ArucoDetector>(dict, uwar::aruco3_parameters()), n, false});
-    uwar::UwArucoParams uw;
-    v.push_back({std::make_unique<uwar::UwArucoDetector>(dict, uw), n, true});
+    v.push_back({std::make_unique<uwar::detect::ArucoDetector>(dict, cv::aruco::DetectorParameters()), n, false});
+    v.push_back({std::make_unique<uwar::detect::ArucoDetector>(dict, uwar::detect::aruco3_parameters()), n, false});
+    uwar::detect::UwArucoParams uw;
+    v.push_back({std::make_unique<uwar::detect::UwArucoDetector>(dict, uw), n, true});
     // Shrunk contour search and a fixed mask: the other code paths of UWARUco.
     uw.max_search_side = 48;
     uw.feedback = false;
     uw.fixed_brightness_threshold = 40;
     uw.fixed_noise_threshold = 20;
-    v.push_back({std::make_unique<uwar::UwArucoDetector>(dict, uw), n, true});
-    uwar::AprilTagParams at;
-    v.push_back({std::make_unique<uwar::AprilTagDetector>(uwar::AprilTagFamily::native("tag36h11"), at), 586, false});
+    v.push_back({std::make_unique<uwar::detect::UwArucoDetector>(dict, uw), n, true});
+    uwar::detect::AprilTagParams at;
+    v.push_back({std::make_unique<uwar::detect::AprilTagDetector>(uwar::detect::AprilTagFamily::native("tag36h11"), at), 586, false});
     at.quad_decimate = 1.0f;
     at.quad_sigma = 0.8f;
-    v.push_back({std::make_unique<uwar::AprilTagDetector>(
-                     uwar::AprilTagFamily::from_aruco(*dict, "DICT_6X6_50"), at), n, false});
+    v.push_back({std::make_unique<uwar::detect::AprilTagDetector>(
+                     uwar::detect::AprilTagFamily::from_aruco(*dict, "DICT_6X6_50"), at), n, false});
     return v;
   }();
   return d;
@@ -62,7 +63,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   const std::vector<uint8_t> before = pixels;
   cv::Mat gray(h, w, CV_8UC1, pixels.data(), stride);  // a padded view, as from GStreamer
   uwar::Markers out;
-  if (e.uwaruco) static_cast<uwar::UwArucoDetector &>(*e.detector).reset();
+  if (e.uwaruco) static_cast<uwar::detect::UwArucoDetector &>(*e.detector).reset();
   for (int run = 0; run < (e.uwaruco ? 2 : 1); ++run) {
     e.detector->detect(gray, out);
     for (const auto &m : out) {

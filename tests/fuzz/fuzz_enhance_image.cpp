@@ -11,27 +11,28 @@
 #include "uwar/enhance/bcp.hpp"
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/fusion.hpp"
-#include "uwar/enhance/packed_bgr.hpp"
+#include "uwar/imgproc/packed_bgr.hpp"
 #include "uwar/enhance/white_balance.hpp"
-#include "uwar/gray.hpp"
+#include "uwar/imgproc/gray.hpp"
 
 namespace {
 
 using uwfuzz::require;
 namespace en = uwar::enhance;
+namespace ip = uwar::imgproc;
 
 enum Enhancer { kGaussian, kMedian, kBilateral, kEqualize, kClahe, kUnsharp, kFusion, kBcp, kWb, kMbwb, kCount };
 
 // Layouts of GStreamer's formats: GRAY8 (Y plane), BGR, RGB, BGRx, RGBx, xRGB, xBGR.
-const uwar::PackedLayout kLayouts[] = {
+const uwar::imgproc::PackedLayout kLayouts[] = {
     {1, 0, 0, 0}, {3, 2, 1, 0}, {3, 0, 1, 2}, {4, 2, 1, 0}, {4, 0, 1, 2}, {4, 1, 2, 3}, {4, 3, 2, 1}};
 
 // Scratch kept across inputs, as the elements keep it across frames.
 struct State {
   cv::Mat y, scratch, bgr_in, bgr_out, mask, lut;
-  en::GaussianBlur blur;
-  en::Clahe clahe;
-  en::BilateralFilter bilateral;
+  ip::GaussianBlur blur;
+  ip::Clahe clahe;
+  ip::BilateralFilter bilateral;
   en::FusionEnhancer fusion;
   en::BcpEnhancer bcp;
   en::RgbHistograms hist;
@@ -64,7 +65,7 @@ void luma(State &st, Enhancer which, cv::Mat &y, uwfuzz::ByteReader &in) {
   }
 }
 
-void colour(State &st, Enhancer which, cv::Mat &packed, const uwar::PackedLayout &layout,
+void colour(State &st, Enhancer which, cv::Mat &packed, const uwar::imgproc::PackedLayout &layout,
             uwfuzz::ByteReader &in) {
   switch (which) {
     case kFusion:
@@ -87,8 +88,8 @@ void colour(State &st, Enhancer which, cv::Mat &packed, const uwar::PackedLayout
         p.dark_fraction = in.range(1e-5, 1);
         st.bcp.set_params(p);
       }
-      const bool bgr = en::is_bgr(layout);
-      if (!bgr) en::packed_to_bgr(packed, layout, st.bgr_in);
+      const bool bgr = ip::is_bgr(layout);
+      if (!bgr) ip::packed_to_bgr(packed, layout, st.bgr_in);
       const cv::Mat &src = bgr ? packed : st.bgr_in;
       if (which == kFusion) {
         st.fusion.apply(src, st.bgr_out);
@@ -101,7 +102,7 @@ void colour(State &st, Enhancer which, cv::Mat &packed, const uwar::PackedLayout
         require(lo >= st.bcp.params().t_min - 1e-6 && hi <= 1 + 1e-6, "BCP transmittance in [t_min, 1]");
       }
       require(st.bgr_out.size() == packed.size() && st.bgr_out.type() == CV_8UC3, "output BGR, same size");
-      en::bgr_to_packed(st.bgr_out, layout, packed);
+      ip::bgr_to_packed(st.bgr_out, layout, packed);
       break;
     }
     case kWb:
@@ -152,7 +153,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   // Sizes up to 64 with 1 and 2 over-represented: 1x1, 1xN, Nx1 and 2xN are the edge cases.
   auto side = [](uint8_t b) { return b < 32 ? 1 + b % 2 : 1 + b % 64; };
   const int w = side(data[0]), h = side(data[1]), pad = data[2] % 8;
-  const uwar::PackedLayout &layout = kLayouts[data[3] % (sizeof kLayouts / sizeof kLayouts[0])];
+  const uwar::imgproc::PackedLayout &layout = kLayouts[data[3] % (sizeof kLayouts / sizeof kLayouts[0])];
   const Enhancer which = (Enhancer) (data[4] % kCount);
   const bool is_luma = which <= kUnsharp;
   if (!is_luma && layout.pixel_stride == 1) return 0;  // colour enhancers take RGB only
@@ -175,7 +176,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
     if (ps == 1) {
       luma(st, which, image, params);
     } else {
-      uwar::packed_to_gray(image, layout, st.y);
+      uwar::imgproc::packed_to_gray(image, layout, st.y);
       luma(st, which, st.y, params);
       require(st.y.size() == image.size() && st.y.type() == CV_8UC1, "luma same size and type");
       uwar::enhance::apply_luma_change(image, layout, st.y);

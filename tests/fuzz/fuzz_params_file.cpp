@@ -1,6 +1,7 @@
 // OpenCV detector parameters files: parameters or uwar::Error, nothing else.
 #include "fuzz_util.h"
-#include "uwar/aruco_parameters.hpp"
+#include "uwar/detect/aruco_parameters.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
@@ -8,7 +9,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   const std::string path = uwfuzz::as_file(data, size, ".yml");
   cv::aruco::DetectorParameters p;
   try {
-    uwar::load_detector_parameters(path, p);
+    uwar::detect::load_detector_parameters(path, p);
   } catch (const uwar::Error &) {
   }
   return 0;

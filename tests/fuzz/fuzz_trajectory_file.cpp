@@ -2,6 +2,7 @@
 // uwar::Error naming the line, nothing else; a scene on an accepted trajectory renders
 // finite camera poses and truth.
 #include "fuzz_util.h"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/scene/scene.hpp"
 

@@ -4,8 +4,9 @@
 #include <string>
 
 #include "fuzz_util.h"
-#include "uwar/apriltag_detector.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
@@ -19,15 +20,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   try {
     switch (which) {
       case 0: {
-        for (const auto &kv : uwar::parse_marker_lengths(text)) {
+        for (const auto &kv : uwar::pose::parse_marker_lengths(text)) {
           uwfuzz::require(kv.first >= 0, "marker ids not negative");
           uwfuzz::require(uwfuzz::finite(kv.second) && kv.second > 0, "marker lengths positive");
         }
         break;
       }
       case 1: {
-        for (double v : uwar::parse_distortion(text)) uwfuzz::require(uwfuzz::finite(v), "distortion finite");
-        const uwar::Calibration c = uwar::calibration_from_values(800, 800, 320, 240, text);
+        for (double v : uwar::pose::parse_distortion(text)) uwfuzz::require(uwfuzz::finite(v), "distortion finite");
+        const uwar::pose::Calibration c = uwar::pose::calibration_from_values(800, 800, 320, 240, text);
         for (double v : c.distortion) uwfuzz::require(uwfuzz::finite(v), "distortion finite");
         break;
       }
@@ -42,20 +43,20 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
         break;
       }
       case 4: {
-        const uwar::Board b = uwar::preset_board(text);
+        const uwar::pose::Board b = uwar::pose::preset_board(text);
         uwfuzz::require(!b.markers.empty(), "preset boards have markers");
         break;
       }
       case 5: {
-        const bool known = uwar::is_aruco_dictionary_name(text);
-        auto dict = uwar::aruco_dictionary(text);
+        const bool known = uwar::detect::is_aruco_dictionary_name(text);
+        auto dict = uwar::detect::aruco_dictionary(text);
         uwfuzz::require(known && dict && dict->bytesList.rows > 0, "a dictionary only for a known name");
         break;
       }
       case 6: {
         // Native families only: building a family from an ArUco dictionary is slow.
-        if (!uwar::AprilTagFamily::is_native_name(text)) break;
-        auto f = uwar::AprilTagFamily::native(text);
+        if (!uwar::detect::AprilTagFamily::is_native_name(text)) break;
+        auto f = uwar::detect::AprilTagFamily::native(text);
         uwfuzz::require(f && f->get(), "a native family");
         break;
       }

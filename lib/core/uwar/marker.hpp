@@ -1,8 +1,9 @@
-// Plain marker results shared by every detector of uwar-core.
+// The marker vocabulary every domain of uwar-core shares: detectors report Markers, the tracker
+// and board recovery refine them, pose estimation, scoring, the scene renderer's ground truth
+// and the elements' metadata read them.
 #pragma once
 
 #include <array>
-#include <stdexcept>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -30,27 +31,5 @@ struct Marker {
 };
 
 using Markers = std::vector<Marker>;
-
-// Every detector implements this: the grey image is a view (any stride), never written.
-class MarkerDetector {
- public:
-  virtual ~MarkerDetector() = default;
-  virtual void detect(const cv::Mat &gray, Markers &out) = 0;
-  // The candidate quads of the last detect() that looked like markers but were not decoded,
-  // in image pixels (empty when the detector does not report them). Valid until the next
-  // detect().
-  virtual const std::vector<Quad> &rejected() const {
-    static const std::vector<Quad> none;
-    return none;
-  }
-  // Forgets frame-to-frame state (flush, new stream, restart).
-  virtual void reset() {}
-};
-
-// Raised by uwar-core for bad user input (names, files, values); what() names the problem.
-class Error : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
 
 }  // namespace uwar

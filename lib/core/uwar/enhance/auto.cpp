@@ -7,6 +7,7 @@
 
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/white_balance.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 
 namespace uwar::enhance {

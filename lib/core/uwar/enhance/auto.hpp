@@ -10,8 +10,8 @@
 
 #include <opencv2/core.hpp>
 
-#include "uwar/enhance/clahe.hpp"
-#include "uwar/enhance/gaussian_blur.hpp"
+#include "uwar/imgproc/clahe.hpp"
+#include "uwar/imgproc/gaussian_blur.hpp"
 
 namespace uwar::enhance {
 
@@ -42,8 +42,8 @@ class AutoEnhancer {
   void apply(cv::Mat &y, int arm, const std::vector<float> &marker_quads, int from_w, int from_h);
 
  private:
-  Clahe clahe_;
-  GaussianBlur blur_;
+  imgproc::Clahe clahe_;
+  imgproc::GaussianBlur blur_;
   cv::Mat blurred_, mask_;
   std::array<uint32_t, 256> hist_{};
   std::array<uint8_t, 256> lut_{};

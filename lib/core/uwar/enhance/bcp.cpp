@@ -5,8 +5,9 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/alloc_free.hpp"
-#include "uwar/parallel_rows.hpp"
+#include "uwar/imgproc/box_filter.hpp"
+#include "uwar/imgproc/morphology.hpp"
+#include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::enhance {
 
@@ -14,7 +15,7 @@ void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelS
   CV_Assert(bgr.type() == CV_8UC3 && window >= 1);
   cv::Mat &channel = scratch.channel;
   channel.create(bgr.size(), CV_8U);
-  uwar::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *p = bgr.ptr<uchar>(y);
       uchar *o = channel.ptr<uchar>(y);
@@ -26,7 +27,7 @@ void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelS
   });
   // The window maximum: cv::dilate with a rectangle, in reused scratch (OpenCV's builds a
   // filter engine per call).
-  rect_max(channel, window, window, out, scratch.ring);
+  imgproc::rect_max(channel, window, window, out, scratch.ring);
 }
 
 cv::Vec3f estimate_background_light(const cv::Mat &bgr, const cv::Mat &gray, const cv::Mat &bright,
@@ -49,8 +50,8 @@ cv::Vec3f estimate_background_light(const cv::Mat &bgr, const cv::Mat &gray, con
   // Local grey variance E[g^2] - E[g]^2 over the window, by two box filters.
   gray.convertTo(s.gray_f, CV_32F);
   cv::multiply(s.gray_f, s.gray_f, s.gray_sq);
-  box_mean_f32(s.gray_f, window / 2, cv::BORDER_REPLICATE, s.mean, s.box);
-  box_mean_f32(s.gray_sq, window / 2, cv::BORDER_REPLICATE, s.mean_sq, s.box);
+  imgproc::box_mean_f32(s.gray_f, window / 2, cv::BORDER_REPLICATE, s.mean, s.box);
+  imgproc::box_mean_f32(s.gray_sq, window / 2, cv::BORDER_REPLICATE, s.mean_sq, s.box);
   float best = 0;
   cv::Point at(-1, -1);
   for (int y = 0; y < bgr.rows; ++y) {
@@ -92,7 +93,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
   CV_Assert(guide.type() == CV_32F && p.type() == CV_32F && guide.size() == p.size() && r >= 1 && eps > 0);
   CV_Assert(q.empty() || (q.data != guide.data && q.data != p.data));
   // ximgproc's box means: normalised, BORDER_REFLECT (ours: no allocation per call).
-  auto mean = [&](const cv::Mat &src, cv::Mat &dst) { box_mean_f32(src, r, cv::BORDER_REFLECT, dst, box_); };
+  auto mean = [&](const cv::Mat &src, cv::Mat &dst) { imgproc::box_mean_f32(src, r, cv::BORDER_REFLECT, dst, box_); };
   mean(guide, mean_i_);
   mean(p, mean_p_);
   cv::multiply(guide, p, product_);
@@ -103,7 +104,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
   a_.create(p.size(), CV_32F);
   b_.create(p.size(), CV_32F);
   const float e = (float) eps;
-  uwar::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
+  uwar::imgproc::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
     for (int y = rr.start; y < rr.end; ++y) {
       const float *mi = mean_i_.ptr<float>(y), *mp = mean_p_.ptr<float>(y), *cip = corr_ip_.ptr<float>(y),
                   *cii = corr_ii_.ptr<float>(y);
@@ -118,7 +119,7 @@ void GrayGuidedFilter::apply(const cv::Mat &guide, const cv::Mat &p, int r, doub
   mean(a_, mean_a_);
   mean(b_, mean_b_);
   q.create(p.size(), CV_32F);
-  uwar::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
+  uwar::imgproc::parallel_rows(cv::Range(0, p.rows), [&](const cv::Range &rr) {
     for (int y = rr.start; y < rr.end; ++y) {
       const float *ma = mean_a_.ptr<float>(y), *mb = mean_b_.ptr<float>(y), *i = guide.ptr<float>(y);
       float *o = q.ptr<float>(y);
@@ -155,7 +156,7 @@ void BcpEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
 
   out.create(bgr.size(), CV_8UC3);
   const float a[3] = {background_[0] * 255.f, background_[1] * 255.f, background_[2] * 255.f};
-  uwar::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, bgr.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *p = bgr.ptr<uchar>(y);
       const float *t = refined_.ptr<float>(y);

@@ -15,7 +15,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "uwar/alloc_free.hpp"
+#include "uwar/imgproc/box_filter.hpp"
 
 namespace uwar::enhance {
 
@@ -43,7 +43,7 @@ void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelS
 // Scratch of estimate_background_light, reused across frames.
 struct BackgroundScratch {
   cv::Mat gray_f, gray_sq, mean, mean_sq;
-  BoxMeanF32Scratch box;
+  imgproc::BoxMeanF32Scratch box;
 };
 
 // Background light A (B, G, R order, in [0,1]) from the image, its grey (CV_8U) and its
@@ -68,7 +68,7 @@ class GrayGuidedFilter {
 
  private:
   cv::Mat mean_i_, mean_p_, corr_ip_, corr_ii_, product_, a_, b_, mean_a_, mean_b_;
-  BoxMeanF32Scratch box_;
+  imgproc::BoxMeanF32Scratch box_;
 };
 
 class BcpEnhancer {

@@ -4,11 +4,11 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
-#include "uwar/parallel_rows.hpp"
+#include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::enhance {
 
-void gaussian(cv::Mat &y, double sigma, GaussianBlur &blur) {
+void gaussian(cv::Mat &y, double sigma, imgproc::GaussianBlur &blur) {
   if (sigma <= 0) return;
   blur.apply(y, sigma);
 }
@@ -20,14 +20,14 @@ void median(cv::Mat &y, int window, cv::Mat &scratch) {
   cv::medianBlur(scratch, y, window);
 }
 
-void bilateral(cv::Mat &y, double sigma_color, double sigma_space, BilateralFilter &filter) {
+void bilateral(cv::Mat &y, double sigma_color, double sigma_space, imgproc::BilateralFilter &filter) {
   if (sigma_color <= 0 || sigma_space <= 0) return;
   filter.apply(y, sigma_color, sigma_space);  // in place: no copy of the frame
 }
 
 void equalize(cv::Mat &y) { cv::equalizeHist(y, y); }
 
-void unsharp(cv::Mat &y, double sigma, double weight, GaussianBlur &blur, cv::Mat &blurred) {
+void unsharp(cv::Mat &y, double sigma, double weight, imgproc::GaussianBlur &blur, cv::Mat &blurred) {
   if (sigma <= 0 || weight == 0) return;
   blur.apply(y, blurred, sigma);
   cv::addWeighted(y, 1.0 + weight, blurred, -weight, 0.0, y);
@@ -56,7 +56,7 @@ struct LayoutVecs {
   cv::v_uint16x8 w[4];
   cv::v_uint8x16 colour[4];  // all ones on R, G, B; zero on the padding/alpha byte
   int wi[4] = {0, 0, 0, 0};
-  explicit LayoutVecs(const PackedLayout &l) {
+  explicit LayoutVecs(const imgproc::PackedLayout &l) {
     wi[l.r] = 77;
     wi[l.g] = 150;
     wi[l.b] = 29;
@@ -90,7 +90,7 @@ inline int luma_scalar(const uint8_t *p, const int *w, int ps) {
 }
 
 template <int PS>
-void luma_rows(const cv::Mat &packed, const PackedLayout &l, cv::Mat &y, int row0, int row1) {
+void luma_rows(const cv::Mat &packed, const imgproc::PackedLayout &l, cv::Mat &y, int row0, int row1) {
   const LayoutVecs lv(l);
   const int cols = packed.cols;
   for (int row = row0; row < row1; ++row) {
@@ -116,7 +116,7 @@ inline cv::v_uint8x16 add_delta(const cv::v_uint8x16 &c, const cv::v_int16x8 &d0
 }
 
 template <int PS>
-void luma_change_rows(cv::Mat &packed, const PackedLayout &l, const cv::Mat &y_new, int row0, int row1) {
+void luma_change_rows(cv::Mat &packed, const imgproc::PackedLayout &l, const cv::Mat &y_new, int row0, int row1) {
   const LayoutVecs lv(l);
   const int cols = packed.cols;
   for (int row = row0; row < row1; ++row) {
@@ -145,7 +145,7 @@ void luma_change_rows(cv::Mat &packed, const PackedLayout &l, const cv::Mat &y_n
   }
 }
 
-void check_layout(const cv::Mat &packed, const PackedLayout &l) {
+void check_layout(const cv::Mat &packed, const imgproc::PackedLayout &l) {
   CV_Assert(packed.depth() == CV_8U && packed.channels() == l.pixel_stride &&
             (l.pixel_stride == 3 || l.pixel_stride == 4));
   CV_Assert(l.r >= 0 && l.r < l.pixel_stride && l.g >= 0 && l.g < l.pixel_stride && l.b >= 0 &&
@@ -154,19 +154,19 @@ void check_layout(const cv::Mat &packed, const PackedLayout &l) {
 
 }  // namespace
 
-void packed_luma(const cv::Mat &packed, const PackedLayout &layout, cv::Mat &y) {
+void packed_luma(const cv::Mat &packed, const imgproc::PackedLayout &layout, cv::Mat &y) {
   check_layout(packed, layout);
   y.create(packed.rows, packed.cols, CV_8UC1);
-  uwar::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
+  uwar::imgproc::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
     if (layout.pixel_stride == 3) luma_rows<3>(packed, layout, y, rows.start, rows.end);
     else luma_rows<4>(packed, layout, y, rows.start, rows.end);
   });
 }
 
-void apply_luma_change(cv::Mat &packed, const PackedLayout &layout, const cv::Mat &y_new) {
+void apply_luma_change(cv::Mat &packed, const imgproc::PackedLayout &layout, const cv::Mat &y_new) {
   check_layout(packed, layout);
   CV_Assert(y_new.type() == CV_8UC1 && y_new.size() == packed.size());
-  uwar::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
+  uwar::imgproc::parallel_rows(cv::Range(0, packed.rows), [&](const cv::Range &rows) {
     if (layout.pixel_stride == 3) luma_change_rows<3>(packed, layout, y_new, rows.start, rows.end);
     else luma_change_rows<4>(packed, layout, y_new, rows.start, rows.end);
   });

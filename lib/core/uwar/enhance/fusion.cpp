@@ -6,8 +6,9 @@
 
 #include <opencv2/core/hal/intrin.hpp>
 
-#include "uwar/alloc_free.hpp"
-#include "uwar/parallel_rows.hpp"
+#include "uwar/imgproc/laplacian.hpp"
+#include "uwar/imgproc/gaussian_blur.hpp"
+#include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::enhance {
 
@@ -66,16 +67,16 @@ void fusion_weight(const cv::Mat &lab8, double exposedness_sigma, cv::Mat &weigh
   cv::extractChannel(lab8, s.luma, 0);
   // cv::Laplacian(luma, CV_16S, ksize 1, BORDER_REPLICATE): the 4-neighbour Laplacian
   // [0 1 0; 1 -4 1; 0 1 0], without OpenCV's per-call filter engine.
-  uwar::laplacian4(s.luma, s.laplacian);
+  uwar::imgproc::laplacian4(s.luma, s.laplacian);
   // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency: cv::GaussianBlur(lab8,
   // {5, 5}, 0, 0, BORDER_REPLICATE), the same bytes.
-  uwar::gaussian5x5(lab8, s.blurred, s.blur_colsum);
+  uwar::imgproc::gaussian5x5(lab8, s.blurred, s.blur_colsum);
   const cv::Scalar mean = cv::mean(lab8);
   const float m0 = (float) mean[0], m1 = (float) mean[1], m2 = (float) mean[2];
   weight.create(lab8.size(), CV_32F);
   const float inv255 = 1.0f / 255.0f;
   const float *lut = s.exposedness_lut;
-  uwar::parallel_rows(cv::Range(0, lab8.rows), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, lab8.rows), [&](const cv::Range &r) {
     const cv::v_float32x4 vm0 = cv::v_setall_f32(m0), vm1 = cv::v_setall_f32(m1),
                           vm2 = cv::v_setall_f32(m2), vinv = cv::v_setall_f32(inv255);
     for (int y = r.start; y < r.end; ++y) {
@@ -119,7 +120,7 @@ void normalize_weights(std::vector<cv::Mat> &weights) {
   const int n = (int) weights.size();
   const cv::Size size = weights[0].size();
   for (const auto &w : weights) CV_Assert(w.type() == CV_32F && w.size() == size);
-  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     cv::AutoBuffer<float *, 8> rows(n);  // on the stack for up to 8 inputs: no allocation
     const cv::v_float32x4 veps = cv::v_setall_f32(eps), vsum0 = cv::v_setall_f32(n * eps),
                           one = cv::v_setall_f32(1.0f);
@@ -149,7 +150,7 @@ namespace {
 void accumulate_band(cv::Mat &result, const cv::Mat &w, const cv::Mat &g, const cv::Mat *up,
                      bool first) {
   const int cols = g.cols;
-  uwar::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, g.rows), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       float *o = result.ptr<float>(y);
       const float *wr = w.ptr<float>(y);
@@ -208,7 +209,7 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   const int cols3 = 3 * size.width;
   // D = (I0 - I1) / 255: the only image whose pyramid is needed.
   diff_.create(size, CV_32FC3);
-  uwar::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, size.height), [&](const cv::Range &r) {
     for (int y = r.start; y < r.end; ++y) {
       const uchar *a = in0.ptr<uchar>(y), *b = in1.ptr<uchar>(y);
       float *d = diff_.ptr<float>(y);
@@ -229,8 +230,8 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   gauss_[0] = diff_;
   weight_pyr_[0] = w0;
   for (int l = 1; l < levels; ++l) {
-    pyr_down(gauss_[l - 1], gauss_[l], pyr_);
-    pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
+    imgproc::pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+    imgproc::pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
   }
   // Coarsest level first, each in one pass over its rows: the band and the collapse,
   //   R_l = G_l{W0} (G_l{D} - expand(G_{l+1}{D})) + expand(R_{l+1}),  R_{L-1} = G{W0} G{D},
@@ -244,15 +245,15 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
     if (l > 0) result_[l].create(g.size(), CV_32FC3);
     const int cols = g.cols, n = 3 * cols;
     const int stripes = std::max(1, std::min(cv::getNumThreads(), g.rows / 16));
-    const size_t ring_g = coarsest ? 0 : PyrUpRows::buffer_size(gauss_[l + 1]),
-                 ring_r = coarsest ? 0 : PyrUpRows::buffer_size(result_[l + 1]);
+    const size_t ring_g = coarsest ? 0 : imgproc::PyrUpRows::buffer_size(gauss_[l + 1]),
+                 ring_r = coarsest ? 0 : imgproc::PyrUpRows::buffer_size(result_[l + 1]);
     const size_t per_stripe = ring_g + ring_r + 3 * (size_t) n;
     if (band_rows_.size() < stripes * per_stripe) band_rows_.resize(stripes * per_stripe);
-    uwar::parallel_rows(cv::Range(0, stripes), [&](const cv::Range &range) {
+    uwar::imgproc::parallel_rows(cv::Range(0, stripes), [&](const cv::Range &range) {
       for (int i = range.start; i < range.end; ++i) {
         float *const buf = band_rows_.data() + i * per_stripe;
         float *const up_g = buf + ring_g + ring_r, *const up_r = up_g + n, *const w3 = up_r + n;
-        std::optional<PyrUpRows> expand_g, expand_r;
+        std::optional<imgproc::PyrUpRows> expand_g, expand_r;
         if (!coarsest) {
           expand_g.emplace(gauss_[l + 1], g.size(), buf);
           expand_r.emplace(result_[l + 1], g.size(), buf + ring_g);
@@ -309,15 +310,15 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     gauss_[0] = inputs[k];
     weight_pyr_[0] = weights[k];
     for (int l = 1; l < levels; ++l) {
-      pyr_down(gauss_[l - 1], gauss_[l], pyr_);
-      pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
+      imgproc::pyr_down(gauss_[l - 1], gauss_[l], pyr_);
+      imgproc::pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
     }
     const bool first = k == 0;
     for (int l = 0; l < levels; ++l) {
       result_[l].create(gauss_[l].size(), CV_32FC3);
       if (l + 1 < levels) {
         // Laplacian band l = G_l - expand(G_{l+1}), blended without storing it.
-        pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
+        imgproc::pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l], first);
       } else {
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], nullptr, first);
@@ -330,10 +331,10 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     return;
   }
   for (int l = levels - 2; l >= 1; --l) {
-    pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
+    imgproc::pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
     result_[l] += up_[l];
   }
-  pyr_up(result_[1], result_[0].size(), up_[0], pyr_);
+  imgproc::pyr_up(result_[1], result_[0].size(), up_[0], pyr_);
   cv::add(result_[0], up_[0], out);
 }
 

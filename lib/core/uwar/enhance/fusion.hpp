@@ -18,9 +18,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/enhance/bilateral.hpp"
-#include "uwar/enhance/clahe.hpp"
-#include "uwar/enhance/pyramid.hpp"
+#include "uwar/imgproc/bilateral.hpp"
+#include "uwar/imgproc/clahe.hpp"
+#include "uwar/imgproc/pyramid.hpp"
 
 namespace uwar::enhance {
 
@@ -100,7 +100,7 @@ class PyramidBlender {
   std::vector<cv::Mat> up_;  // blend()'s upsampled images, one per level (one Mat would be
                              // reallocated at every size)
   cv::Mat diff_;
-  PyramidScratch pyr_;
+  imgproc::PyramidScratch pyr_;
   std::vector<float> band_rows_;  // blend_pair's rows, per parallel stripe
 };
 
@@ -123,8 +123,8 @@ class FusionEnhancer {
 
  private:
   FusionParams params_;
-  Clahe clahe_;  // ours: OpenCV's result without its per-call allocations
-  BilateralFilter bilateral_filter_;  // likewise: cv::bilateralFilter's BGR result
+  imgproc::Clahe clahe_;  // ours: OpenCV's result without its per-call allocations
+  imgproc::BilateralFilter bilateral_filter_;  // likewise: cv::bilateralFilter's BGR result
   cv::Mat inputs8_[2], lab8_[2], bilateral_, lab_l_;
   std::vector<cv::Mat> weights_;
   WeightScratch weight_scratch_;

@@ -8,7 +8,7 @@
 
 namespace uwar::enhance {
 
-void rgb_histograms(const cv::Mat &packed, const PackedLayout &layout, RgbHistograms &out,
+void rgb_histograms(const cv::Mat &packed, const imgproc::PackedLayout &layout, RgbHistograms &out,
                     const cv::Mat &mask, cv::Rect roi) {
   CV_Assert(packed.depth() == CV_8U && packed.channels() == layout.pixel_stride);
   CV_Assert(mask.empty() || (mask.type() == CV_8UC1 && mask.size() == packed.size()));
@@ -71,7 +71,7 @@ RgbStretch percentile_stretch(const RgbHistograms &h, double black, double white
   return s;
 }
 
-void stretch_lut(const RgbStretch &s, const PackedLayout &layout, cv::Mat &lut) {
+void stretch_lut(const RgbStretch &s, const imgproc::PackedLayout &layout, cv::Mat &lut) {
   const int ps = layout.pixel_stride;
   lut.create(1, 256, CV_8UC(ps));
   uint8_t *d = lut.ptr<uint8_t>(0);
@@ -90,7 +90,7 @@ void stretch_lut(const RgbStretch &s, const PackedLayout &layout, cv::Mat &lut) 
 
 void apply_lut(cv::Mat &packed, const cv::Mat &lut) { cv::LUT(packed, lut, packed); }
 
-RgbStretch white_balance(cv::Mat &packed, const PackedLayout &layout, double black, double white,
+RgbStretch white_balance(cv::Mat &packed, const imgproc::PackedLayout &layout, double black, double white,
                          RgbHistograms &hist_scratch, cv::Mat &lut_scratch) {
   rgb_histograms(packed, layout, hist_scratch);
   const RgbStretch s = percentile_stretch(hist_scratch, black, white);

@@ -11,7 +11,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "uwar/gray.hpp"
+#include "uwar/imgproc/gray.hpp"
 
 namespace uwar::enhance {
 
@@ -31,7 +31,7 @@ struct RgbStretch {
 // Histograms of the packed image. With a non-empty mask (CV_8UC1, same size, nonzero =
 // counted) only masked pixels count, and only inside `roi` (the mask's bounding box,
 // or the whole image when empty) is looked at.
-void rgb_histograms(const cv::Mat &packed, const PackedLayout &layout, RgbHistograms &out,
+void rgb_histograms(const cv::Mat &packed, const imgproc::PackedLayout &layout, RgbHistograms &out,
                     const cv::Mat &mask = cv::Mat(), cv::Rect roi = cv::Rect());
 
 // low = the smallest value v with count(<= v) > black% of the pixels (black 0: the
@@ -47,13 +47,13 @@ std::string percentile_problem(double black, double white);
 // The LUT of a stretch for cv::LUT on this layout (1x256, pixel_stride channels; the
 // padding/alpha byte maps to itself). A channel with high <= low is left unchanged.
 // out = clamp(round((v - low) * 255 / (high - low)), 0, 255).
-void stretch_lut(const RgbStretch &s, const PackedLayout &layout, cv::Mat &lut);
+void stretch_lut(const RgbStretch &s, const imgproc::PackedLayout &layout, cv::Mat &lut);
 
 // Applies the LUT in place.
 void apply_lut(cv::Mat &packed, const cv::Mat &lut);
 
 // The whole percentile white balance of one image, in place (the "WB" enhancer).
-RgbStretch white_balance(cv::Mat &packed, const PackedLayout &layout, double black, double white,
+RgbStretch white_balance(cv::Mat &packed, const imgproc::PackedLayout &layout, double black, double white,
                          RgbHistograms &hist_scratch, cv::Mat &lut_scratch);
 
 // MBUWWB's region: the union of the marker quads (8 floats each, corner order), each

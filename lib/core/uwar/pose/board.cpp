@@ -4,9 +4,10 @@
 #include <cmath>
 #include <sstream>
 
-#include "uwar/storage_file.hpp"
+#include "uwar/io/storage_file.hpp"
+#include "uwar/error.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 namespace {
 
@@ -23,45 +24,45 @@ bool check_planar(const Board &b) {
   return true;
 }
 
-std::string text_of(const StorageNode &n, const std::string &path, const std::string &where, const char *key) {
+std::string text_of(const io::StorageNode &n, const std::string &path, const std::string &where, const char *key) {
   if (!n.is_scalar())
     throw Error("board file '" + path + "': line " + std::to_string(n.line) + ": " + where + ": '" + key +
                 "' must be one word or a quoted text");
   return n.text;
 }
 
-Board read_board(const StorageNode &node, const std::string &path, const std::string &where) {
+Board read_board(const io::StorageNode &node, const std::string &path, const std::string &where) {
   auto fail = [&](int line, const std::string &why) {
     throw Error("board file '" + path + "': line " + std::to_string(line) + ": " + why);
   };
   if (!node.is_map()) fail(node.line, where + " must be a map with a 'markers' list");
   Board b;
-  if (const StorageNode *n = node.find("name")) b.name = text_of(*n, path, where, "name");
-  if (const StorageNode *n = node.find("dictionary")) b.family = text_of(*n, path, where, "dictionary");
-  const StorageNode *markers = node.find("markers");
+  if (const io::StorageNode *n = node.find("name")) b.name = text_of(*n, path, where, "name");
+  if (const io::StorageNode *n = node.find("dictionary")) b.family = text_of(*n, path, where, "dictionary");
+  const io::StorageNode *markers = node.find("markers");
   if (!markers || !markers->is_sequence() || markers->items.empty())
     fail(markers ? markers->line : node.line, where + " has no 'markers' list");
   int index = 0;
-  for (const StorageNode &m : markers->items) {
+  for (const io::StorageNode &m : markers->items) {
     const std::string at = where + " marker " + std::to_string(index++);
-    const StorageNode *id_node = m.find("id");
+    const io::StorageNode *id_node = m.find("id");
     long long id = 0;
     if (!id_node || !id_node->integer(&id, 0, INT_MAX))
       fail(m.line, at + ": missing integer 'id' (0.." + std::to_string(INT_MAX) + ")");
     const std::string named = at + " (id " + std::to_string(id) + ")";
-    const StorageNode *corners = m.find("corners");
+    const io::StorageNode *corners = m.find("corners");
     if (!corners || !corners->is_sequence() || corners->items.size() != 4)
       fail(corners ? corners->line : m.line, named + ": 'corners' must list 4 corners");
     std::array<cv::Point3f, 4> c;
     for (int k = 0; k < 4; ++k) {
-      const StorageNode &p = corners->items[k];
+      const io::StorageNode &p = corners->items[k];
       if (!p.is_sequence() || (p.items.size() != 3 && p.items.size() != 2))
         fail(p.line, named + ": corner " + std::to_string(k) + " must be [x, y, z] in metres");
       double v[3] = {0, 0, 0};
       for (size_t j = 0; j < p.items.size(); ++j)
         if (!p.items[j].number(&v[j]))
           fail(p.line, named + ": corners must be finite numbers (metres); corner " + std::to_string(k) + " has '" +
-                           shown(p.items[j].text) + "'" + (p.items[j].quoted ? " (quoted: a text)" : ""));
+                           io::shown(p.items[j].text) + "'" + (p.items[j].quoted ? " (quoted: a text)" : ""));
       c[k] = cv::Point3f((float) v[0], (float) v[1], (float) v[2]);
       if (!std::isfinite(c[k].x) || !std::isfinite(c[k].y) || !std::isfinite(c[k].z))  // beyond float's range
         fail(p.line, named + ": corners must be finite numbers (metres) within float's range");
@@ -104,14 +105,14 @@ Board preset_board(const std::string &name) {
 }
 
 std::vector<Board> load_board_file(const std::string &path) {
-  const StorageNode root = read_storage_file(path, "board file");
+  const io::StorageNode root = io::read_storage_file(path, "board file");
   if (!root.is_map()) throw Error("board file '" + path + "': expected 'markers:' or 'boards:' at the top level");
   std::vector<Board> out;
-  if (const StorageNode *boards = root.find("boards")) {
+  if (const io::StorageNode *boards = root.find("boards")) {
     if (!boards->is_sequence() || boards->items.empty())
       throw Error("board file '" + path + "': line " + std::to_string(boards->line) + ": 'boards' must be a list of boards");
     int i = 0;
-    for (const StorageNode &b : boards->items) {
+    for (const io::StorageNode &b : boards->items) {
       out.push_back(read_board(b, path, "board " + std::to_string(i)));
       if (out.back().name.empty()) out.back().name = "board" + std::to_string(i);
       ++i;
@@ -146,4 +147,4 @@ std::map<int, double> parse_marker_lengths(const std::string &text) {
   return out;
 }
 
-}  // namespace uwar
+}  // namespace uwar::pose

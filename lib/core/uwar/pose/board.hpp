@@ -10,7 +10,7 @@
 
 #include "uwar/marker.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 // A rigid set of markers. Board frame: metres, X right and Y up as printed, +Z out of the
 // board towards the viewer; a grid board has its origin in its centre. Corners are in
@@ -29,7 +29,7 @@ Board grid_board(const std::string &name, int columns, int rows, double length, 
 // "baiae": 3x3 DICT_6X6_50 markers of 0.19 m, 0.05 m apart, ids 0-8 (the Villa a Protiro
 // site); "sheet": the chapter's A4 sheet, 3 columns x 2 rows of 0.07 m markers 0.01 m apart.
 Board preset_board(const std::string &name);
-// YAML/XML/JSON (uwar/storage_file.hpp): either "markers: [{id, corners: [[x,y,z] x4]}]" for one board, or
+// YAML/XML/JSON (uwar/io/storage_file.hpp): either "markers: [{id, corners: [[x,y,z] x4]}]" for one board, or
 // "boards: [{name, dictionary (optional), markers: [...]}]" for several. Throws uwar::Error
 // naming the file and the entry at fault.
 std::vector<Board> load_board_file(const std::string &path);
@@ -37,4 +37,4 @@ std::vector<Board> load_board_file(const std::string &path);
 // "0:0.19,7:0.15" -> {0: 0.19, 7: 0.15}; throws uwar::Error naming a bad entry.
 std::map<int, double> parse_marker_lengths(const std::string &text);
 
-}  // namespace uwar
+}  // namespace uwar::pose

@@ -6,9 +6,10 @@
 #include <sstream>
 #include <vector>
 
-#include "uwar/storage_file.hpp"
+#include "uwar/io/storage_file.hpp"
+#include "uwar/error.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 namespace {
 
@@ -47,18 +48,18 @@ void check(const Calibration &c, const std::string &path) {
 
 // camera_matrix / distortion_coefficients: an OpenCV matrix (!!opencv-matrix or type_id,
 // with rows, cols, dt and data), ROS's {rows, cols, data}, or a plain list of numbers.
-std::vector<double> read_numbers(const StorageNode &root, const std::string &key, size_t min_count,
+std::vector<double> read_numbers(const io::StorageNode &root, const std::string &key, size_t min_count,
                                  size_t max_count, const std::string &path) {
-  const StorageNode *n = root.find(key);
+  const io::StorageNode *n = root.find(key);
   if (!n) fail(path, "missing key '" + key + "'");
   auto bad = [&](int line, const std::string &why) { fail(path, "line " + std::to_string(line) + ": " + key + ": " + why); };
   const std::string entries = "rows x cols must be 1 to " + std::to_string(max_count) + " entries";
-  const StorageNode *data = n;
+  const io::StorageNode *data = n;
   long long rows = -1, cols = -1;
   if (n->is_map()) {
     const bool opencv = n->type == "opencv-matrix";
     for (const char *dim : {"rows", "cols"}) {
-      const StorageNode *d = n->find(dim);
+      const io::StorageNode *d = n->find(dim);
       long long v = 0;
       if (!d && opencv) bad(n->line, std::string("an opencv-matrix needs '") + dim + "'");
       // (an empty matrix, rows or cols 0, is what OpenCV and ROS write for no distortion)
@@ -66,18 +67,18 @@ std::vector<double> read_numbers(const StorageNode &root, const std::string &key
       (dim[0] == 'r' ? rows : cols) = d ? v : -1;
     }
     if (rows > 0 && cols > 0 && rows * cols > (long long) max_count) bad(n->line, entries);
-    const StorageNode *dt = n->find("dt");
+    const io::StorageNode *dt = n->find("dt");
     if (dt && (!dt->is_scalar() || dt->text.size() != 1 || !std::strchr("ucwsifd", dt->text[0])))
       bad(dt->line, "dt must be one type letter (u, c, w, s, i, f, d)");
     if (!dt && opencv) bad(n->line, "an opencv-matrix needs 'dt'");
     data = n->find("data");
     if (!data) bad(n->line, "missing 'data: [...]'");
   }
-  std::vector<const StorageNode *> values;
+  std::vector<const io::StorageNode *> values;
   if (data->is_scalar()) values.push_back(data);
-  else if (!data->is_sequence() && data->kind != StorageNode::Kind::Empty) bad(data->line, "expected a list of numbers");
-  for (const StorageNode &v : data->items) {  // a flat list, or a list of rows
-    if (v.is_sequence()) for (const StorageNode &w : v.items) values.push_back(&w);
+  else if (!data->is_sequence() && data->kind != io::StorageNode::Kind::Empty) bad(data->line, "expected a list of numbers");
+  for (const io::StorageNode &v : data->items) {  // a flat list, or a list of rows
+    if (v.is_sequence()) for (const io::StorageNode &w : v.items) values.push_back(&w);
     else values.push_back(&v);
     if (values.size() > max_count) break;
   }
@@ -88,10 +89,10 @@ std::vector<double> read_numbers(const StorageNode &root, const std::string &key
   if (rows > 0 && cols > 0 && (size_t) (rows * cols) != values.size())
     bad(data->line, "rows x cols is " + std::to_string(rows * cols) + " but data holds " + std::to_string(values.size()));
   std::vector<double> out;
-  for (const StorageNode *v : values) {
+  for (const io::StorageNode *v : values) {
     double x;
     if (!v->number(&x))
-      bad(v->line, "every entry must be a finite number ('" + shown(v->text) + "' is not" +
+      bad(v->line, "every entry must be a finite number ('" + io::shown(v->text) + "' is not" +
                        (v->quoted ? ": it is quoted, a text)" : v->is_scalar() ? ")" : ": it is a list or map)"));
     out.push_back(x);
   }
@@ -116,17 +117,17 @@ Calibration Calibration::scaled_to(int new_width, int new_height) const {
 }
 
 Calibration load_calibration(const std::string &path) {
-  const StorageNode root = read_storage_file(path, "calibration file");
+  const io::StorageNode root = io::read_storage_file(path, "calibration file");
   if (!root.is_map()) fail(path, "expected keys camera_matrix and distortion_coefficients at the top level");
   Calibration c;
   const std::vector<double> k = read_numbers(root, "camera_matrix", 9, 9, path);
   for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = k[i];
   // uwar's poses use OpenCV's standard model (k1, k2, p1, p2, k3): a calibration of another
   // model (fisheye, or rational with k4..k6 set) would give wrong poses, so it is refused.
-  if (const StorageNode *model = root.find("distortion_model")) {
+  if (const io::StorageNode *model = root.find("distortion_model")) {
     const std::string m = model->is_scalar() ? model->text : "";
     if (m != "plumb_bob" && m != "rational_polynomial" && m != "radtan")
-      fail(path, "line " + std::to_string(model->line) + ": distortion_model '" + shown(m) +
+      fail(path, "line " + std::to_string(model->line) + ": distortion_model '" + io::shown(m) +
                      "' is not supported (uwar uses OpenCV's standard model: plumb_bob / radtan)");
   }
   const std::vector<double> d = read_numbers(root, "distortion_coefficients", 0, 14, path);
@@ -137,11 +138,11 @@ Calibration load_calibration(const std::string &path) {
                      ": distortion_coefficients: coefficient " + std::to_string(i + 1) + " is " + std::to_string(d[i]) +
                      "; uwar uses OpenCV's standard model (k1, k2, p1, p2, k3), so coefficients beyond the 5th must be 0");
   for (const char *key : {"image_width", "image_height"}) {
-    const StorageNode *n = root.find(key);
+    const io::StorageNode *n = root.find(key);
     long long v = 0;
     if (!n) continue;
     if (!n->integer(&v, 0, (long long) kMaxDimension))
-      fail(path, "line " + std::to_string(n->line) + ": " + key + ": '" + shown(n->text) + "' is not an integer in 0.." +
+      fail(path, "line " + std::to_string(n->line) + ": " + key + ": '" + io::shown(n->text) + "' is not an integer in 0.." +
                      std::to_string((long long) kMaxDimension));
     (std::string(key) == "image_width" ? c.width : c.height) = (int) v;
   }
@@ -184,4 +185,4 @@ Calibration calibration_from_fov(double fov_deg, int width, int height) {
   return c;
 }
 
-}  // namespace uwar
+}  // namespace uwar::pose

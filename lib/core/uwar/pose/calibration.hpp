@@ -9,7 +9,7 @@
 
 #include "uwar/marker.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 struct Calibration {
   cv::Matx33d camera_matrix = cv::Matx33d::eye();
@@ -30,7 +30,7 @@ struct Calibration {
 // Reads a file as OpenCV writes it (YAML/XML/JSON with camera_matrix and
 // distortion_coefficients as opencv-matrix, optional image_width/image_height) or a ROS
 // camera_info YAML (camera_matrix: {rows, cols, data: [...]}, distortion_coefficients,
-// image_width, image_height), with uwar's reader (uwar/storage_file.hpp). Throws uwar::Error
+// image_width, image_height), with uwar's reader (uwar/io/storage_file.hpp). Throws uwar::Error
 // naming the file, the line and the key for a missing/malformed file, key or a non-positive
 // focal length.
 Calibration load_calibration(const std::string &path);
@@ -43,4 +43,4 @@ std::array<double, 5> parse_distortion(const std::string &text);
 // A pinhole camera with a horizontal field of view of fov_deg and the centre in the middle.
 Calibration calibration_from_fov(double fov_deg, int width, int height);
 
-}  // namespace uwar
+}  // namespace uwar::pose

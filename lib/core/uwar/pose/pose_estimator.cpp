@@ -1,11 +1,12 @@
 #include "uwar/pose/pose_estimator.hpp"
+#include "uwar/error.hpp"
 
 #include <algorithm>
 #include <cmath>
 
 #include <opencv2/calib3d.hpp>
 
-namespace uwar {
+namespace uwar::pose {
 
 double reprojection_rms(const std::vector<cv::Point3f> &obj, const std::vector<cv::Point2f> &img,
                         const cv::Vec3d &rvec, const cv::Vec3d &tvec, const Calibration &camera,
@@ -273,4 +274,4 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
   ++frame_;
 }
 
-}  // namespace uwar
+}  // namespace uwar::pose

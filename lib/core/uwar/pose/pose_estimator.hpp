@@ -13,7 +13,7 @@
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 struct PoseSettings {
   double marker_length = 0.19;            // metres, markers not on a board
@@ -91,4 +91,4 @@ double reprojection_rms(const std::vector<cv::Point3f> &obj, const std::vector<c
 // Angle in radians between two rotations given as Rodrigues vectors.
 double rotation_angle_between(const cv::Vec3d &a, const cv::Vec3d &b);
 
-}  // namespace uwar
+}  // namespace uwar::pose

@@ -1,4 +1,5 @@
 // Synthetic underwater scene: see scene.hpp and docs/uwscenesrc.md (image formation model).
+#include "uwar/error.hpp"
 #include "uwar/scene/scene.hpp"
 
 #include <algorithm>
@@ -20,10 +21,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/dictionary.hpp"
-#include "uwar/files.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/io/files.hpp"
 #include "uwar/marker.hpp"
-#include "uwar/parallel_rows.hpp"
+#include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar {
 namespace scene {
@@ -117,10 +118,10 @@ void load_art(const std::string &name, MarkerArt &art) {
     art.count = (int) art.april->ncodes;
     return;
   }
-  if (!is_aruco_dictionary_name(name))
+  if (!detect::is_aruco_dictionary_name(name))
     throw Error("unknown dictionary '" + name +
                 "' (an OpenCV ArUco dictionary name such as DICT_6X6_50, or tag36h11, tag25h9, tag16h5)");
-  art.aruco = aruco_dictionary(name);
+  art.aruco = detect::aruco_dictionary(name);
   art.cells = art.aruco->markerSize + 2;
   art.count = art.aruco->bytesList.rows;
 }
@@ -142,7 +143,7 @@ constexpr int kStripeRows = 32;
 template <typename Fn>
 void for_stripes(int rows, const Fn &fn) {
   const int n = (rows + kStripeRows - 1) / kStripeRows;
-  uwar::parallel_rows(cv::Range(0, n), [&](const cv::Range &r) {
+  uwar::imgproc::parallel_rows(cv::Range(0, n), [&](const cv::Range &r) {
     for (int i = r.start; i < r.end; ++i) fn(i, i * kStripeRows, std::min(rows, (i + 1) * kStripeRows));
   }, n);
 }
@@ -182,8 +183,8 @@ Path path_from_name(const std::string &name) {
 constexpr double kMaxTrajectoryValue = 1000;
 
 std::vector<PoseSample> load_trajectory(const std::string &path) {
-  // A regular file of at most kMaxTrajectoryFileBytes, counted as read (uwar/files.hpp).
-  std::istringstream in(read_regular_file(path, "trajectory file", kMaxTrajectoryFileBytes));
+  // A regular file of at most kMaxTrajectoryFileBytes, counted as read (uwar/io/files.hpp).
+  std::istringstream in(io::read_regular_file(path, "trajectory file", kMaxTrajectoryFileBytes));
   std::vector<PoseSample> out;
   std::string line;
   int lineno = 0;
@@ -200,7 +201,7 @@ std::vector<PoseSample> load_trajectory(const std::string &path) {
     const bool extra = bool(ss >> rest);
     const std::string where = "trajectory file '" + path + "' line " + std::to_string(lineno);
     if (n != 7 || extra)
-      throw Error(where + ": expected 7 numbers 't, x, y, z, rx, ry, rz', got '" + excerpt(trim(line)) + "'");
+      throw Error(where + ": expected 7 numbers 't, x, y, z, rx, ry, rz', got '" + io::excerpt(trim(line)) + "'");
     for (double x : v)
       if (!std::isfinite(x)) throw Error(where + ": value is not finite");
     // Beyond this the projected corners overflow float (and pixel arithmetic int).
@@ -725,9 +726,9 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       m.caustic_mean = tx->caustic_mean;
     }
     if (!p.backdrop_location.empty()) {
-      // A regular file of at most kMaxBackdropFileBytes (uwar/files.hpp): imread would wait
+      // A regular file of at most kMaxBackdropFileBytes (uwar/io/files.hpp): imread would wait
       // on a FIFO forever.
-      const std::string bytes = read_regular_file(p.backdrop_location, "backdrop-location", kMaxBackdropFileBytes);
+      const std::string bytes = io::read_regular_file(p.backdrop_location, "backdrop-location", kMaxBackdropFileBytes);
       cv::Mat photo = cv::imdecode(cv::Mat(1, (int) bytes.size(), CV_8UC1, (void *) bytes.data()), cv::IMREAD_COLOR);
       if (photo.empty())
         throw Error("cannot read backdrop image '" + p.backdrop_location + "'");

@@ -34,7 +34,7 @@ struct PoseSample {
 // Reads CSV lines "t, x, y, z, rx, ry, rz" ('#' comments and blank lines skipped, t
 // increasing; positions and rotations within +-1000 m / rad); throws uwar::Error naming
 // the file and line of the first bad one. Only a regular file of at most
-// kMaxTrajectoryFileBytes is read (uwar::FileError otherwise, uwar/files.hpp).
+// kMaxTrajectoryFileBytes is read (uwar::FileError otherwise, uwar/io/files.hpp).
 constexpr size_t kMaxTrajectoryFileBytes = 64u << 20;
 // backdrop-location: an image file of at most this many bytes.
 constexpr size_t kMaxBackdropFileBytes = 256u << 20;

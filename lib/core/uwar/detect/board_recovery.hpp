@@ -1,0 +1,92 @@
+// Board-aware recovery, for every detector: once some markers of a known planar board are
+// found, the board's homography predicts where the others must be, and they are decoded
+// there, from the quads the detector rejected near the prediction, else by sampling the
+// predicted quad itself with relaxed thresholds (the idea of OpenCV's
+// refineDetectedMarkers). Also the board's consistency check: found markers that do not
+// fit the homography of the others.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "uwar/marker.hpp"
+#include "uwar/pose/board.hpp"
+#include "uwar/detect/quad_decoder.hpp"
+
+namespace uwar::detect {
+
+struct RecoveryParams {
+  // Found board markers needed before the others are predicted (one marker's four corners
+  // already give a homography; two make it robust and checkable).
+  int min_found = 1;
+  // A found marker fits the board when each corner lies within this fraction of its side
+  // (of the marker's mean side length) from the homography's projection.
+  double fit_tolerance = 0.15;
+  // A rejected quad is taken for a predicted one when each corner lies within this fraction
+  // of the predicted side.
+  double match_tolerance = 0.3;
+  // Sample predicted quads directly (when no rejected quad matched).
+  bool sample_predicted = true;
+  // Snap sampled corners to the image with cv::cornerSubPix (half-window: this fraction of
+  // a cell, at least 2 px); kept only when the marker still decodes on them.
+  bool refine_corners = true;
+  double refine_window_rate = 0.5;
+  // Predicted markers with a side below this many pixels per cell are not tried.
+  double min_cell_px = 2.0;
+  // Second-look thresholds (uwar::relaxed_decode_params()).
+  QuadDecodeParams decode = relaxed_decode_params();
+};
+
+class BoardRecovery {
+ public:
+  // Throws uwar::Error when the board is not planar or has no marker in the codebook.
+  BoardRecovery(pose::Board board, std::shared_ptr<const Codebook> book, const RecoveryParams &params = {});
+
+  // The homography from board coordinates (metres, X right, Y up) to the image, fitted on
+  // the markers of `markers` that belong to the board. Markers that do not fit it are
+  // listed in *outliers (indices into markers) when given. False with too few markers.
+  bool fit(const Markers &markers, cv::Matx33d &h, std::vector<int> *outliers = nullptr);
+  // The image quad of board marker `id` under h (ArUco order). False when id is not on it.
+  bool predict(const cv::Matx33d &h, int id, Quad &quad) const;
+  // The board's markers missing from `markers`, decoded at their predicted places and
+  // appended with kMarkerRecovered (found ones are never changed). Returns how many.
+  int recover(const cv::Mat &gray, Markers &markers, const std::vector<Quad> &rejected);
+
+  const pose::Board &board() const { return board_; }
+  QuadDecoder &decoder() { return decoder_; }
+  const RecoveryParams &params() const { return params_; }
+
+ private:
+  bool decode_at(const cv::Mat &gray, int id, const Quad &predicted, const std::vector<Quad> &rejected,
+                 Marker &out);
+
+  pose::Board board_;
+  RecoveryParams params_;
+  QuadDecoder decoder_;
+  // Scratch.
+  std::vector<cv::Point2f> src_, dst_;
+  std::vector<int> members_;
+  std::vector<unsigned char> inlier_mask_;
+  std::vector<cv::Point2f> refine_;
+};
+
+// The board a detector's or uwtrack's `board` setting names: "none" or "" (no board),
+// "baiae", "sheet" (uwar::preset_board), or "file" (the one board of `file`, a uwpose board
+// file). Throws uwar::Error naming the bad value or file.
+std::optional<pose::Board> named_board(const std::string &name, const std::string &file);
+
+// The two boards' corners (board metres, X right, Y up) to the 2D points a homography maps.
+inline cv::Point2f board_plane_point(const cv::Point3f &p) { return {p.x, p.y}; }
+
+// Applies a homography to a point.
+inline cv::Point2f apply_homography(const cv::Matx33d &h, const cv::Point2f &p) {
+  const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
+  return {(float) ((h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w),
+          (float) ((h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w)};
+}
+
+}  // namespace uwar::detect

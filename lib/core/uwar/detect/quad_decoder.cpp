@@ -1,0 +1,319 @@
+#include "uwar/detect/quad_decoder.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <apriltag/apriltag.h>
+
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/marker_bits.hpp"
+#include "uwar/error.hpp"
+
+namespace uwar::detect {
+
+namespace {
+
+int otsu(const int *hist, int n) {
+  double mu = 0;
+  for (int i = 0; i < 256; ++i) mu += i * (double) hist[i];
+  mu /= n;
+  double mu1 = 0, q1 = 0, best = -1;
+  int t = 0;
+  for (int i = 0; i < 256; ++i) {
+    const double p = hist[i] / (double) n;
+    const double q1n = q1 + p;
+    if (q1n > 1e-9 && q1n < 1 - 1e-9) {
+      mu1 = (mu1 * q1 + i * p) / q1n;
+      const double mu2 = (mu - q1n * mu1) / (1 - q1n);
+      const double s = q1n * (1 - q1n) * (mu1 - mu2) * (mu1 - mu2);
+      if (s > best) best = s, t = i;
+    } else if (q1n > 1e-9) {
+      mu1 = (mu1 * q1 + i * p) / q1n;
+    }
+    q1 = q1n;
+  }
+  return t;
+}
+
+inline float bilinear(const cv::Mat &g, float x, float y) {
+  const int x0 = (int) std::floor(x), y0 = (int) std::floor(y);
+  const float fx = x - x0, fy = y - y0;
+  const int xa = std::clamp(x0, 0, g.cols - 1), xb = std::clamp(x0 + 1, 0, g.cols - 1);
+  const int ya = std::clamp(y0, 0, g.rows - 1), yb = std::clamp(y0 + 1, 0, g.rows - 1);
+  const uint8_t *ra = g.ptr<uint8_t>(ya), *rb = g.ptr<uint8_t>(yb);
+  return (1 - fy) * ((1 - fx) * ra[xa] + fx * ra[xb]) + fy * ((1 - fx) * rb[xa] + fx * rb[xb]);
+}
+
+}  // namespace
+
+void Codebook::finish(const std::vector<uint64_t> &upright) {
+  const int n = nbits();
+  const int W = grid_;
+  // perm[r][i]: the upright bit read at position i when the quad is turned r quarter turns.
+  std::vector<std::vector<int>> perm(4, std::vector<int>(n));
+  for (int i = 0; i < n; ++i) {
+    cv::Point c = cells_[i];
+    for (int r = 0; r < 4; ++r) {
+      int j = -1;
+      for (int k = 0; k < n; ++k)
+        if (cells_[k] == c) { j = k; break; }
+      if (j < 0) throw Error("codebook '" + name_ + "': its bit layout is not symmetric under a quarter turn");
+      perm[r][i] = j;
+      c = cv::Point(W - 1 - c.y, c.x);
+    }
+  }
+  codes_.assign(4 * upright.size(), 0);
+  for (size_t id = 0; id < upright.size(); ++id)
+    for (int r = 0; r < 4; ++r) {
+      uint64_t v = 0;
+      for (int i = 0; i < n; ++i) v |= ((upright[id] >> perm[r][i]) & 1ull) << i;
+      codes_[4 * id + r] = v;
+    }
+}
+
+std::shared_ptr<const Codebook> Codebook::from_aruco(const cv::aruco::Dictionary &dict,
+                                                     const std::string &name) {
+  const int n = dict.markerSize;
+  if (n < 2 || n * n > 64) throw Error("dictionary '" + name + "': the quad decoder takes 2x2 to 8x8 markers");
+  std::shared_ptr<Codebook> b(new Codebook());
+  b->name_ = name;
+  b->grid_ = n + 2;
+  b->correction_ = dict.maxCorrectionBits;
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) b->cells_.emplace_back(x + 1, y + 1);
+  std::vector<uint64_t> upright(dict.bytesList.rows);
+  for (int id = 0; id < dict.bytesList.rows; ++id) {
+    const cv::Mat bits = cv::aruco::Dictionary::getBitsFromByteList(dict.bytesList.row(id), n);
+    uint64_t v = 0;
+    for (int i = 0; i < n * n; ++i)
+      if (bits.at<uint8_t>(i / n, i % n)) v |= 1ull << i;
+    upright[id] = v;
+  }
+  b->finish(upright);
+  return b;
+}
+
+std::shared_ptr<const Codebook> Codebook::from_apriltag(const apriltag_family &f) {
+  if (f.nbits < 1 || f.nbits > 64) throw Error(std::string("AprilTag family '") + f.name + "' has more than 64 bits");
+  std::shared_ptr<Codebook> b(new Codebook());
+  b->name_ = f.name ? f.name : "";
+  b->grid_ = f.width_at_border;
+  b->reversed_border_ = f.reversed_border;
+  b->correction_ = std::min(3, ((int) f.h - 1) / 2);
+  for (uint32_t i = 0; i < f.nbits; ++i)
+    b->cells_.emplace_back((int) (int32_t) f.bit_x[i], (int) (int32_t) f.bit_y[i]);
+  std::vector<uint64_t> upright(f.ncodes);
+  for (uint32_t id = 0; id < f.ncodes; ++id) {
+    uint64_t v = 0;
+    for (uint32_t i = 0; i < f.nbits; ++i)
+      if ((f.codes[id] >> (f.nbits - 1 - i)) & 1ull) v |= 1ull << i;
+    upright[id] = v;
+  }
+  b->finish(upright);
+  return b;
+}
+
+std::shared_ptr<const Codebook> Codebook::resolve(const std::string &name, const std::string &file) {
+  if (file.empty() && AprilTagFamily::is_native_name(name)) {
+    auto fam = AprilTagFamily::native(name);
+    return from_apriltag(*fam->get());
+  }
+  std::string family;
+  auto dict = resolve_aruco_dictionary(name, file, &family);
+  return from_aruco(*dict, family);
+}
+
+QuadDecodeParams relaxed_decode_params() {
+  QuadDecodeParams p;
+  p.correction_rate = 1.0;  // all the family corrects: the id (and rotation) is expected
+  p.min_stddev = 2.5;
+  p.max_border_error_rate = 0.3;
+  p.normalize = true;
+  return p;
+}
+
+QuadDecoder::QuadDecoder(std::shared_ptr<const Codebook> book, const QuadDecodeParams &params)
+    : book_(std::move(book)), params_(params) {
+  const int W = book_->grid();
+  // Slots: the border ring, then every bit's cell.
+  for (int y = 0; y < W; ++y)
+    for (int x = 0; x < W; ++x)
+      if (x == 0 || y == 0 || x == W - 1 || y == W - 1) {
+        slot_cells_.emplace_back(x, y);
+        slot_bit_.push_back(-1);
+      }
+  for (int i = 0; i < book_->nbits(); ++i) {
+    slot_cells_.push_back(book_->cells()[i]);
+    slot_bit_.push_back(i);
+  }
+}
+
+int QuadDecoder::max_hamming() const {
+  if (params_.max_hamming >= 0) return params_.max_hamming;
+  return (int) (book_->correction() * params_.correction_rate);
+}
+
+bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, float &margin) {
+  CV_Assert(gray.type() == CV_8UC1);
+  const int W = book_->grid();
+  const cv::Point2f src[4] = {{0.f, 0.f}, {(float) W, 0.f}, {(float) W, (float) W}, {0.f, (float) W}};
+  for (const auto &p : quad)
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return false;
+  const cv::Matx33d h = quad_homography(src, quad.data());
+  const int s = std::max(1, params_.samples_per_cell);
+  const int nslots = (int) slot_cells_.size();
+  values_.resize((size_t) nslots * s * s);
+  cell_mean_.resize(nslots);
+  int hist[256] = {0};
+  double sum = 0, sum2 = 0;
+  const double lo = params_.cell_margin, span = 1.0 - 2 * params_.cell_margin;
+  int inside = 0;
+  for (int k = 0; k < nslots; ++k) {
+    const cv::Point c = slot_cells_[k];
+    float cell_sum = 0;
+    for (int j = 0; j < s; ++j)
+      for (int i = 0; i < s; ++i) {
+        const double u = c.x + lo + span * (s == 1 ? 0.5 : (double) i / (s - 1));
+        const double v = c.y + lo + span * (s == 1 ? 0.5 : (double) j / (s - 1));
+        const double w = h(2, 0) * u + h(2, 1) * v + h(2, 2);
+        if (!(std::fabs(w) > 1e-12)) return false;
+        const double x = (h(0, 0) * u + h(0, 1) * v + h(0, 2)) / w;
+        const double y = (h(1, 0) * u + h(1, 1) * v + h(1, 2)) / w;
+        float val = 0;
+        if (x >= -0.5 && y >= -0.5 && x <= gray.cols - 0.5 && y <= gray.rows - 0.5) {
+          val = bilinear(gray, (float) x, (float) y);
+          ++inside;
+        }
+        values_[(size_t) k * s * s + j * s + i] = val;
+        cell_sum += val;
+      }
+    cell_mean_[k] = cell_sum / (s * s);
+  }
+  const int total = nslots * s * s;
+  // A quad mostly outside the frame is not read.
+  if (inside < total * 0.9) return false;
+  if (params_.normalize) {
+    // A linear illumination gradient a + b x + c y fitted together with the pattern: cell
+    // mean = plane + d * white, the border ring taken as its known colour and the data
+    // cells classified by the previous round (first: above the quad's mean). A plane
+    // fitted to the means alone would be pulled by the pattern's own layout.
+    const bool border_white = book_->reversed_border();
+    double mean_all = 0;
+    for (int k = 0; k < nslots; ++k) mean_all += cell_mean_[k];
+    mean_all /= nslots;
+    white_.resize(nslots);
+    for (int k = 0; k < nslots; ++k) white_[k] = slot_bit_[k] < 0 ? border_white : cell_mean_[k] > mean_all;
+    cv::Vec4d coef(0, 0, 0, 0);
+    for (int round = 0; round < 3; ++round) {
+      cv::Matx44d A = cv::Matx44d::zeros();
+      cv::Vec4d rhs(0, 0, 0, 0);
+      for (int k = 0; k < nslots; ++k) {
+        const cv::Vec4d f(1.0, slot_cells_[k].x + 0.5 - W * 0.5, slot_cells_[k].y + 0.5 - W * 0.5, white_[k] ? 1.0 : 0.0);
+        A += f * f.t();
+        rhs += f * (double) cell_mean_[k];
+      }
+      if (!cv::solve(A, rhs, coef, cv::DECOMP_SVD)) break;
+      // Reclassify the data cells on the flattened means (midpoint of the two levels).
+      const double mid = coef[0] + 0.5 * coef[3];
+      bool changed = false;
+      for (int k = 0; k < nslots; ++k) {
+        if (slot_bit_[k] < 0) continue;
+        const double flat = cell_mean_[k] - coef[1] * (slot_cells_[k].x + 0.5 - W * 0.5) -
+                            coef[2] * (slot_cells_[k].y + 0.5 - W * 0.5);
+        const bool w = coef[3] >= 0 ? flat > mid : flat < mid;
+        changed = changed || w != (bool) white_[k];
+        white_[k] = w;
+      }
+      if (!changed && round > 0) break;
+    }
+    for (int k = 0; k < nslots; ++k) {
+      const double plane = coef[1] * (slot_cells_[k].x + 0.5 - W * 0.5) + coef[2] * (slot_cells_[k].y + 0.5 - W * 0.5);
+      for (int q = 0; q < s * s; ++q) values_[(size_t) k * s * s + q] -= (float) plane;
+      cell_mean_[k] -= (float) plane;
+    }
+  }
+  for (int i = 0; i < total; ++i) {
+    const int v = std::clamp((int) std::lround(values_[i]), 0, 255);
+    ++hist[v];
+    sum += v;
+    sum2 += (double) v * v;
+  }
+  const double mean = sum / total;
+  if (std::sqrt(std::max(0.0, sum2 / total - mean * mean)) < params_.min_stddev) return false;
+  // Otsu's split, then the midpoint of the two classes' means (Otsu's criterion is flat
+  // between two well separated modes: its first maximum would sit on the dark one).
+  const int otsu_t = otsu(hist, total);
+  double lo_sum = 0, hi_sum = 0;
+  int lo_n = 0, hi_n = 0;
+  for (int v = 0; v < 256; ++v) {
+    if (v <= otsu_t) lo_sum += (double) v * hist[v], lo_n += hist[v];
+    else hi_sum += (double) v * hist[v], hi_n += hist[v];
+  }
+  if (!lo_n || !hi_n) return false;
+  const double t = 0.5 * (lo_sum / lo_n + hi_sum / hi_n);  // white: above
+  double wsum = 0, bsum = 0;
+  int whites = 0, blacks = 0, border_errors = 0, border_cells = 0;
+  const bool border_white = book_->reversed_border();
+  bits = 0;
+  for (int k = 0; k < nslots; ++k) {
+    const bool white = cell_mean_[k] > t;
+    if (white) wsum += cell_mean_[k] - t, ++whites;
+    else bsum += t - cell_mean_[k], ++blacks;
+    if (slot_bit_[k] < 0) {
+      ++border_cells;
+      border_errors += white != border_white;
+    } else if (white) {
+      bits |= 1ull << slot_bit_[k];
+    }
+  }
+  if (border_errors > params_.max_border_error_rate * border_cells) return false;
+  margin = (float) std::min(whites ? wsum / whites : 0.0, blacks ? bsum / blacks : 0.0);
+  return margin >= params_.min_margin;
+}
+
+bool QuadDecoder::decode(const cv::Mat &gray, const Quad &quad, Marker &out) {
+  uint64_t bits = 0;
+  float margin = 0;
+  if (!read(gray, quad, bits, margin)) return false;
+  const int limit = max_hamming();
+  int best = 65, second = 65, best_id = -1, best_r = 0;
+  const int n = book_->size();
+  for (int id = 0; id < n; ++id)
+    for (int r = 0; r < 4; ++r) {
+      const int d = __builtin_popcountll(book_->code(id, r) ^ bits);
+      if (d < best) {
+        second = best;
+        best = d, best_id = id, best_r = r;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+  if (best_id < 0 || best > limit || second == best) return false;
+  out.id = best_id;
+  for (int k = 0; k < 4; ++k) out.corners[k] = quad[(k + 4 - best_r) % 4];
+  out.hamming = best;
+  out.confidence = margin;
+  return true;
+}
+
+bool QuadDecoder::decode_id(const cv::Mat &gray, const Quad &quad, int id, bool keep_rotation,
+                            Marker &out) {
+  if (id < 0 || id >= book_->size()) return false;
+  uint64_t bits = 0;
+  float margin = 0;
+  if (!read(gray, quad, bits, margin)) return false;
+  int best = 65, best_r = 0;
+  for (int r = 0; r < (keep_rotation ? 1 : 4); ++r) {
+    const int d = __builtin_popcountll(book_->code(id, r) ^ bits);
+    if (d < best) best = d, best_r = r;
+  }
+  if (best > max_hamming()) return false;
+  out.id = id;
+  for (int k = 0; k < 4; ++k) out.corners[k] = quad[(k + 4 - best_r) % 4];
+  out.hamming = best;
+  out.confidence = margin;
+  return true;
+}
+
+}  // namespace uwar::detect

@@ -1,0 +1,120 @@
+// Decoding one given quad, for every detector: the second look of board-aware recovery
+// and of tracking (a predicted quad, or a candidate the detector rejected). The quad's
+// cells are sampled through its homography, split by Otsu's threshold on the quad
+// (optionally after removing a linear illumination gradient across it), and matched in
+// every rotation against a codebook: an OpenCV ArUco dictionary or a libapriltag family.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/aruco.hpp>
+#include <opencv2/core.hpp>
+
+#include "uwar/marker.hpp"
+
+struct apriltag_family;
+
+namespace uwar::detect {
+
+// A marker family's codes and bit layout, in one form for ArUco dictionaries and AprilTag
+// families. The marker's grid is `grid` x `grid` cells between the quad's corners (the
+// outer edge of the black border); bit i lies in cell cells[i] (which may lie outside the
+// grid, as in tagStandard41h12); the ring of cells on the grid's edge is the border.
+class Codebook {
+ public:
+  // ArUco: n x n data cells inside a one-cell border (grid n + 2), bits row-major from the
+  // top-left as Dictionary::getBitsFromByteList gives them; correction = maxCorrectionBits.
+  static std::shared_ptr<const Codebook> from_aruco(const cv::aruco::Dictionary &dict,
+                                                    const std::string &name);
+  // A libapriltag family (bit_x/bit_y cells in a width_at_border grid, codes MSB first,
+  // white = 1); correction = (h - 1) / 2, at most 3.
+  static std::shared_ptr<const Codebook> from_apriltag(const apriltag_family &family);
+  // The family a detector's settings name: a dictionary file, else a native AprilTag family,
+  // else a predefined ArUco dictionary. Throws uwar::Error naming a bad name or file.
+  static std::shared_ptr<const Codebook> resolve(const std::string &name, const std::string &file);
+
+  const std::string &name() const { return name_; }
+  int grid() const { return grid_; }
+  int nbits() const { return (int) cells_.size(); }
+  int size() const { return (int) codes_.size() / 4; }  // number of ids
+  int correction() const { return correction_; }       // bits the family corrects safely
+  bool reversed_border() const { return reversed_border_; }
+  const std::vector<cv::Point> &cells() const { return cells_; }
+  // codes_[4 * id + r]: the bits read (bit i at position i, LSB first) from a quad whose
+  // corner order is turned r quarter turns from the marker's own TL, TR, BR, BL.
+  uint64_t code(int id, int rotation) const { return codes_[4 * (size_t) id + rotation]; }
+
+ private:
+  Codebook() = default;
+  void finish(const std::vector<uint64_t> &upright);  // builds the rotated codes
+
+  std::string name_;
+  int grid_ = 0;
+  int correction_ = 0;
+  bool reversed_border_ = false;
+  std::vector<cv::Point> cells_;
+  std::vector<uint64_t> codes_;
+};
+
+struct QuadDecodeParams {
+  // Most bits corrected: max_hamming when >= 0, else correction_rate x the codebook's
+  // correction() (ArUco's errorCorrectionRate, 0.6 by default). An unknown-id decode also
+  // needs the best match to be unique (no other id or rotation as close).
+  int max_hamming = -1;
+  double correction_rate = 0.6;
+  // Samples per cell side (s x s bilinear samples in the middle of each cell).
+  int samples_per_cell = 3;
+  // Fraction of a cell's side left out at each edge of it (blur between cells).
+  double cell_margin = 0.2;
+  // The quad's samples must spread at least this much (grey levels, standard deviation).
+  double min_stddev = 5.0;
+  // Fraction of the border ring's cells allowed to read white.
+  double max_border_error_rate = 0.2;
+  // Remove a linear illumination gradient across the quad before thresholding (turbid
+  // water lit from above; a quad half in a caustic).
+  bool normalize = false;
+  // Smallest decision margin accepted (grey levels).
+  double min_margin = 0.0;
+};
+
+// Thresholds for a second look at a quad whose id is already expected (a predicted or
+// tracked quad): more bits corrected and a fainter quad accepted, since the id and its
+// rotation are checked against the expectation.
+QuadDecodeParams relaxed_decode_params();
+
+class QuadDecoder {
+ public:
+  QuadDecoder() = default;
+  QuadDecoder(std::shared_ptr<const Codebook> book, const QuadDecodeParams &params);
+
+  // Any id, any rotation. quad: four image points in clockwise order (any starting corner).
+  // On success fills out (id, corners in ArUco order, hamming, confidence = decision
+  // margin; flags untouched) and returns true.
+  bool decode(const cv::Mat &gray, const Quad &quad, Marker &out);
+  // Only `id`; with keep_rotation the quad is taken to be in ArUco order already (a
+  // prediction) and only rotation 0 is accepted.
+  bool decode_id(const cv::Mat &gray, const Quad &quad, int id, bool keep_rotation, Marker &out);
+
+  const QuadDecodeParams &params() const { return params_; }
+  void set_params(const QuadDecodeParams &p) { params_ = p; }
+  const std::shared_ptr<const Codebook> &codebook() const { return book_; }
+
+ private:
+  // Samples, thresholds and packs the bits of the quad as given (rotation 0 = quad order).
+  bool read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, float &margin);
+  int max_hamming() const;
+
+  std::shared_ptr<const Codebook> book_;
+  QuadDecodeParams params_;
+  // Scratch, reused.
+  std::vector<cv::Point2f> grid_pts_;  // sample points in cell units
+  std::vector<int> owner_;             // sample -> cell slot
+  std::vector<float> values_, cell_mean_;
+  std::vector<char> white_;
+  std::vector<cv::Point> slot_cells_;  // slot -> cell
+  std::vector<int> slot_bit_;          // slot -> bit index, -1 for border
+};
+
+}  // namespace uwar::detect

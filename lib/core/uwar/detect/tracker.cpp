@@ -1,0 +1,314 @@
+#include "uwar/detect/tracker.hpp"
+#include "uwar/error.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+namespace uwar::detect {
+
+namespace {
+
+double mean_side(const Quad &q) {
+  double s = 0;
+  for (int k = 0; k < 4; ++k) s += cv::norm(q[k] - q[(k + 1) % 4]);
+  return s / 4;
+}
+
+double area(const Quad &q) {
+  double a = 0;
+  for (int k = 0; k < 4; ++k) a += q[k].x * q[(k + 1) % 4].y - q[(k + 1) % 4].x * q[k].y;
+  return 0.5 * a;  // positive: clockwise in image coordinates
+}
+
+cv::Point2f centre(const Quad &q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25f; }
+
+bool convex_clockwise(const Quad &q) {
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2f a = q[(k + 1) % 4] - q[k], b = q[(k + 2) % 4] - q[(k + 1) % 4];
+    if (a.x * b.y - a.y * b.x <= 0) return false;
+  }
+  return true;
+}
+
+bool inside(const Quad &q, const cv::Mat &g, float margin) {
+  for (const auto &p : q)
+    if (!(p.x >= margin && p.y >= margin && p.x <= g.cols - 1 - margin && p.y <= g.rows - 1 - margin)) return false;
+  return true;
+}
+
+double max_corner_distance(const Quad &a, const Quad &b) {
+  double e = 0;
+  for (int k = 0; k < 4; ++k) e = std::max(e, (double) cv::norm(a[k] - b[k]));
+  return e;
+}
+
+}  // namespace
+
+MarkerTracker::MarkerTracker(const TrackerParams &params, std::shared_ptr<const Codebook> book,
+                             std::optional<pose::Board> board)
+    : params_(params), book_(std::move(book)) {
+  if (book_) decoder_ = std::make_unique<QuadDecoder>(book_, params_.recovery.decode);
+  if (board) {
+    std::shared_ptr<const Codebook> b = book_;
+    if (!b) throw Error("a board needs the markers' dictionary");
+    board_ = std::make_unique<BoardRecovery>(*board, b, params_.recovery);
+  }
+}
+
+void MarkerTracker::reset() {
+  tracks_.clear();
+  have_h_ = have_prev_h_ = false;
+  stats_ = {};
+}
+
+bool MarkerTracker::board_homography(cv::Matx33d &h) const {
+  if (!have_h_) return false;
+  h = h_;
+  return true;
+}
+
+MarkerTracker::Track *MarkerTracker::find(int id) {
+  for (auto &t : tracks_)
+    if (t.id == id) return &t;
+  return nullptr;
+}
+
+Quad MarkerTracker::predict(const Track &t) const {
+  Quad q;
+  for (int k = 0; k < 4; ++k) q[k] = t.corners[k] + t.velocity[k];
+  return q;
+}
+
+void MarkerTracker::store_patch(const cv::Mat &gray, Track &t) {
+  if (!params_.optical_flow) return;
+  float x0 = t.corners[0].x, x1 = x0, y0 = t.corners[0].y, y1 = y0;
+  for (const auto &p : t.corners) {
+    x0 = std::min(x0, p.x), x1 = std::max(x1, p.x);
+    y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+  }
+  const float m = (float) (0.5 * mean_side(t.corners) + params_.flow_window);
+  cv::Rect r(cv::Point((int) std::floor(x0 - m), (int) std::floor(y0 - m)),
+             cv::Point((int) std::ceil(x1 + m) + 1, (int) std::ceil(y1 + m) + 1));
+  r &= cv::Rect(0, 0, gray.cols, gray.rows);
+  if (r.width < 8 || r.height < 8) {
+    t.patch.release();
+    return;
+  }
+  gray(r).copyTo(t.patch);  // reallocates only when the size changes
+  t.patch_origin = r.tl();
+}
+
+bool MarkerTracker::follow(const cv::Mat &gray, Track &t, const Quad &guess, Quad &out) {
+  if (t.patch.empty()) return false;
+  const cv::Rect r(t.patch_origin, t.patch.size());
+  if ((r & cv::Rect(0, 0, gray.cols, gray.rows)) != r) return false;
+  const cv::Mat cur = gray(r);  // a view
+  const cv::Point2f o((float) r.x, (float) r.y);
+  p0_.resize(4);
+  p1_.resize(4);
+  for (int k = 0; k < 4; ++k) {
+    p0_[k] = t.corners[k] - o;
+    p1_[k] = guess[k] - o;
+  }
+  const cv::Size win(params_.flow_window, params_.flow_window);
+  const cv::TermCriteria crit(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
+  cv::calcOpticalFlowPyrLK(t.patch, cur, p0_, p1_, status_, err_, win, params_.flow_levels, crit,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  pb_ = p0_;
+  cv::calcOpticalFlowPyrLK(cur, t.patch, p1_, pb_, status_b_, err_, win, params_.flow_levels, crit,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  for (int k = 0; k < 4; ++k) {
+    if (!status_[k] || !status_b_[k]) return false;
+    if (cv::norm(pb_[k] - p0_[k]) > params_.max_flow_error) return false;
+    out[k] = p1_[k] + o;
+  }
+  // Still a plausible marker: convex, clockwise, not grown or shrunk by more than 30 %.
+  if (!convex_clockwise(out)) return false;
+  const double ratio = area(out) / std::max(1e-6, area(t.corners));
+  return ratio > 0.5 && ratio < 2.0;
+}
+
+void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
+                           std::vector<Quad> *predicted) {
+  CV_Assert(gray.type() == CV_8UC1);
+  stats_ = {};
+  if (predicted) predicted->clear();
+  keep_.assign(markers.size(), 1);
+
+  // 1. Detections of ids not on the board; a second detection of one id (the one nearer
+  // its prediction, else the more confident, stays).
+  for (size_t i = 0; i < markers.size(); ++i) {
+    if (board_ && params_.reject_off_board && !board_->board().markers.count(markers[i].id)) keep_[i] = 0;
+  }
+  for (size_t i = 0; i < markers.size(); ++i)
+    for (size_t j = i + 1; j < markers.size(); ++j) {
+      if (!keep_[i] || !keep_[j] || markers[i].id != markers[j].id) continue;
+      const Track *t = find(markers[i].id);
+      double ei = -markers[i].confidence, ej = -markers[j].confidence;
+      if (t) {
+        const Quad p = predict(*t);
+        ei = max_corner_distance(markers[i].corners, p);
+        ej = max_corner_distance(markers[j].corners, p);
+      }
+      keep_[ei <= ej ? j : i] = 0;
+    }
+
+  // 2. Motion: against the median motion of the detections whose track was seen last frame.
+  {
+    std::vector<float> dx, dy;
+    for (size_t i = 0; i < markers.size(); ++i) {
+      const Track *t = keep_[i] ? find(markers[i].id) : nullptr;
+      if (!t || t->age != 0) continue;
+      const cv::Point2f d = centre(markers[i].corners) - centre(t->corners);
+      dx.push_back(d.x);
+      dy.push_back(d.y);
+    }
+    if (dx.size() >= 3) {
+      std::vector<float> sx = dx, sy = dy;
+      std::nth_element(sx.begin(), sx.begin() + sx.size() / 2, sx.end());
+      std::nth_element(sy.begin(), sy.begin() + sy.size() / 2, sy.end());
+      const cv::Point2f med(sx[sx.size() / 2], sy[sy.size() / 2]);
+      for (size_t i = 0; i < markers.size(); ++i) {
+        const Track *t = keep_[i] ? find(markers[i].id) : nullptr;
+        if (!t || t->age != 0) continue;
+        const cv::Point2f d = centre(markers[i].corners) - centre(t->corners) - med;
+        if (cv::norm(d) > params_.jump_tolerance * mean_side(t->corners) + 2.0) keep_[i] = 0;
+      }
+    }
+  }
+
+  // 3. The board: detections off its homography are rejected (a fit of at least 3 markers
+  // decides; with 2 the previous frame's board motion must confirm one of them).
+  accepted_.clear();
+  for (size_t i = 0; i < markers.size(); ++i)
+    if (keep_[i]) accepted_.push_back(markers[i]);
+  stats_.rejected = (int) (markers.size() - accepted_.size());
+  have_prev_h_ = have_h_;
+  prev_h_ = h_;
+  have_h_ = false;
+  if (board_) {
+    int on_board = 0;
+    for (const auto &m : accepted_) on_board += board_->board().markers.count(m.id) ? 1 : 0;
+    cv::Matx33d h;
+    if (on_board >= 1 && board_->fit(accepted_, h, &outliers_)) {
+      if (on_board >= 3 && !outliers_.empty()) {
+        for (auto it = outliers_.rbegin(); it != outliers_.rend(); ++it) accepted_.erase(accepted_.begin() + *it);
+        stats_.rejected += (int) outliers_.size();
+        board_->fit(accepted_, h, nullptr);
+      } else if (on_board == 2 && !outliers_.empty() && have_prev_h_) {
+        // Two that disagree: keep the one where the last frame's board says.
+        for (auto it = outliers_.rbegin(); it != outliers_.rend(); ++it) {
+          Quad q;
+          const Marker &m = accepted_[*it];
+          if (board_->predict(prev_h_, m.id, q) && max_corner_distance(q, m.corners) > mean_side(q) * 0.5) {
+            accepted_.erase(accepted_.begin() + *it);
+            ++stats_.rejected;
+          }
+        }
+        board_->fit(accepted_, h, nullptr);
+      }
+      h_ = h;
+      have_h_ = true;
+    } else if (have_prev_h_) {
+      // No board marker detected: the board's last homography (the tracks' velocity moves
+      // the markers themselves).
+      h_ = prev_h_;
+      have_h_ = false;
+    }
+    // Board markers not detected: decoded at their predicted places.
+    if (have_h_ && decoder_) {
+      const size_t before = accepted_.size();
+      stats_.recovered = board_->recover(gray, accepted_, rejected);
+      (void) before;
+    }
+  }
+  stats_.detected = (int) accepted_.size() - stats_.recovered;
+
+  // 4. Tracks not seen this frame: decoded again, else followed, else only predicted.
+  const size_t n_found = accepted_.size();
+  for (Track &t : tracks_) {
+    bool seen = false;
+    for (size_t i = 0; i < n_found && !seen; ++i) seen = accepted_[i].id == t.id;
+    if (seen) continue;
+    Quad guess = predict(t);
+    Quad on_board;
+    const bool board_says = board_ && have_h_ && board_->predict(h_, t.id, on_board);
+    if (board_says) guess = on_board;
+    if (t.age + 1 > params_.max_age) {
+      t.age = params_.max_age + 1;  // expires below
+      continue;
+    }
+    Marker m;
+    bool ok = false;
+    if (params_.redetect && decoder_ && inside(guess, gray, 1.f) && convex_clockwise(guess) &&
+        decoder_->decode_id(gray, guess, t.id, true, m)) {
+      m.flags |= kMarkerRecovered;
+      ++stats_.redetected;
+      ok = true;
+    }
+    Quad flowed;
+    if (!ok && params_.optical_flow && follow(gray, t, guess, flowed)) {
+      // A followed board marker must still fit the board where the board is seen.
+      if (!board_says || max_corner_distance(flowed, on_board) <= params_.recovery.fit_tolerance * mean_side(on_board) * 2) {
+        m.id = t.id;
+        m.corners = flowed;
+        m.hamming = t.hamming;
+        m.confidence = (float) (t.confidence * std::pow(params_.confidence_decay, t.age + 1));
+        m.flags = kMarkerTracked;
+        ++stats_.flowed;
+        ok = true;
+      }
+    }
+    if (ok) {
+      accepted_.push_back(m);
+    } else {
+      ++stats_.predicted;
+      if (predicted) predicted->push_back(guess);
+    }
+  }
+
+  // 5. Tracks follow the output: velocity, age, patch.
+  for (const Marker &m : accepted_) {
+    Track *t = find(m.id);
+    const bool decoded = !(m.flags & kMarkerTracked);
+    if (!t) {
+      tracks_.push_back(Track());
+      t = &tracks_.back();
+      t->id = m.id;
+      t->corners = m.corners;
+    }
+    const int gap = t->age + 1;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2f v = (m.corners[k] - t->corners[k]) * (1.0f / gap);
+      t->velocity[k] = t->age == 0 || decoded ? v : t->velocity[k];
+    }
+    t->corners = m.corners;
+    if (decoded) {
+      t->age = 0;
+      t->hamming = m.hamming;
+      t->confidence = m.confidence;
+    } else {
+      ++t->age;
+    }
+    store_patch(gray, *t);
+  }
+  // Tracks neither found nor followed age; old ones go.
+  for (Track &t : tracks_) {
+    bool out = false;
+    for (const Marker &m : accepted_) out = out || m.id == t.id;
+    if (!out) {
+      ++t.age;
+      // The patch stays the last frame it was seen in; the flow starts from there.
+      for (auto &v : t.velocity) v = {0.f, 0.f};
+    }
+  }
+  tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(),
+                               [&](const Track &t) { return t.age > params_.max_age; }),
+                tracks_.end());
+  markers.swap(accepted_);
+}
+
+}  // namespace uwar::detect

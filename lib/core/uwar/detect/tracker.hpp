@@ -1,0 +1,105 @@
+// Following markers across frames (uwtrack's algorithm): a track per id, predicted each
+// frame at constant velocity (and by the board's homography when a board is known). A
+// tracked marker missing in a frame is decoded again at its predicted place (relaxed
+// thresholds), else its corners are followed by pyramidal Lucas-Kanade optical flow from
+// the last frame for at most max_age frames, flagged kMarkerTracked with a decaying
+// confidence. Detections that contradict the board's layout, the motion of the other
+// markers, or another detection of their id are rejected.
+//
+// State kept between frames: per track its last corners and velocity, and the grey patch
+// around it in the last frame (for the optical flow): never a whole frame.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "uwar/detect/board_recovery.hpp"
+#include "uwar/marker.hpp"
+#include "uwar/pose/board.hpp"
+#include "uwar/detect/quad_decoder.hpp"
+
+namespace uwar::detect {
+
+struct TrackerParams {
+  int max_age = 10;              // frames a marker missing from detection is carried
+  double confidence_decay = 0.8; // per carried frame
+  bool redetect = true;          // decode a missing marker at its predicted place
+  bool optical_flow = true;      // else follow its corners by optical flow
+  int flow_window = 21;          // Lucas-Kanade window side (pixels)
+  int flow_levels = 2;           // pyramid levels above the patch
+  double max_flow_error = 1.0;   // forward-backward error (pixels) a followed corner may have
+  // A detection whose motion since the last frame differs from the median motion of the
+  // others by more than this fraction of its side is rejected (needs 3 detections followed).
+  double jump_tolerance = 0.5;
+  // With a board: reject detections of ids not on it.
+  bool reject_off_board = true;
+  // Board recovery, fit tolerance and second-look decoding.
+  RecoveryParams recovery;
+};
+
+struct TrackerStats {
+  int detected = 0;     // detections accepted this frame
+  int rejected = 0;     // detections rejected this frame
+  int recovered = 0;    // board markers decoded at their predicted places (not detected)
+  int redetected = 0;   // tracked markers decoded again at their predicted places
+  int flowed = 0;       // carried by optical flow (kMarkerTracked)
+  int predicted = 0;    // tracks alive but not seen: only their predicted quads
+};
+
+class MarkerTracker {
+ public:
+  // book may be null (no decoding: no recovery, no re-detection); board may be empty.
+  MarkerTracker(const TrackerParams &params, std::shared_ptr<const Codebook> book,
+                std::optional<pose::Board> board);
+  void reset();
+
+  // One frame. markers: this frame's detections in; out: the accepted ones, then those
+  // recovered, re-detected and followed (flagged). rejected: the detector's undecoded
+  // candidates (may be empty). *predicted (when given) receives the predicted quads of
+  // tracks alive but not found in this frame.
+  void update(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
+              std::vector<Quad> *predicted = nullptr);
+
+  const TrackerStats &stats() const { return stats_; }
+  const TrackerParams &params() const { return params_; }
+  // The board's homography (board metres -> image) of the last frame, when known.
+  bool board_homography(cv::Matx33d &h) const;
+
+ private:
+  struct Track {
+    int id = -1;
+    Quad corners{};
+    std::array<cv::Point2f, 4> velocity{};  // per frame
+    int age = 0;                 // frames since last decoded
+    int hamming = 0;
+    float confidence = 0;
+    cv::Mat patch;               // grey around the marker in the last frame
+    cv::Point patch_origin;
+  };
+
+  Track *find(int id);
+  Quad predict(const Track &t) const;
+  bool follow(const cv::Mat &gray, Track &t, const Quad &guess, Quad &out);
+  void store_patch(const cv::Mat &gray, Track &t);
+
+  TrackerParams params_;
+  std::shared_ptr<const Codebook> book_;
+  std::unique_ptr<QuadDecoder> decoder_;
+  std::unique_ptr<BoardRecovery> board_;
+  std::vector<Track> tracks_;
+  TrackerStats stats_;
+  bool have_h_ = false, have_prev_h_ = false;
+  cv::Matx33d h_, prev_h_;
+  // Scratch.
+  std::vector<int> outliers_;
+  std::vector<char> keep_;
+  std::vector<cv::Point2f> p0_, p1_, pb_;
+  std::vector<uchar> status_, status_b_;
+  std::vector<float> err_;
+  Markers accepted_;
+};
+
+}  // namespace uwar::detect

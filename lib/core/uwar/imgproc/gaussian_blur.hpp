@@ -1,0 +1,67 @@
+// Gaussian blur of 8-bit single-channel images, bit-identical to OpenCV 4.6's
+// cv::GaussianBlur(src, dst, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101) on a
+// non-ROI 8UC1 Mat, but without its per-call heap allocations and able to run in place.
+//
+// What OpenCV computes for 8U (its "bit-exact" fixed-point path): kernel size
+// cvRound(6 sigma + 1) | 1 (1 along a dimension of length 1), the Gaussian rounded to
+// 1/256 steps by error diffusion (the centre tap takes the rest, so the taps sum to 256),
+// a horizontal pass into exact 16-bit sums, a vertical pass into exact 32-bit sums and
+// (sum + 2^15) >> 16. No rounding happens between the passes, so the result is the exact
+// 2-D sum whatever the order of the passes: we run the vertical one first (16-bit, the
+// cheap one) and the horizontal one second (32-bit, pairs of taps per multiply).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+namespace uwar::imgproc {
+
+class GaussianBlur {
+ public:
+  // dst = Gaussian(src, sigma). dst is src itself (in place: same data) or memory apart
+  // from it, created at src's size if it is not already. Any step. sigma <= 0 copies.
+  // The buffers are made at the first call for a size and sigma and reused afterwards: no
+  // allocation per frame.
+  void apply(const cv::Mat &src, cv::Mat &dst, double sigma);
+  void apply(cv::Mat &y, double sigma) { apply(y, y, sigma); }
+
+  // OpenCV's 8U kernel for a length n and sigma, in 1/256 (exposed for the tests).
+  static std::vector<int> fixed_kernel(int n, double sigma);
+
+  // The two passes, specialised by kernel size (internal to gaussian_blur.cpp).
+  using VerticalFn = void (*)(const uint8_t *const *rows, const int16_t *coef, const int16_t *ky, int r,
+                              int16_t *t, int cols, uint8_t *save);
+  using HorizontalFn = void (*)(const int16_t *t, const int16_t *coef, int npairs, const int16_t *kx,
+                                int n, uint8_t *out, int cols);
+
+ private:
+  void configure(int cols, int rows, double sigma);
+
+  // Settings the buffers were made for.
+  double sigma_ = -1;
+  int cols_ = -1, rows_ = -1;
+  // The kernels with their zero end taps dropped (they add nothing), in 1/256.
+  std::vector<int16_t> kx_, ky_;
+  int rx_ = 0, ry_ = 0;  // radii of the trimmed kernels
+  std::vector<int16_t> vcoef_, hcoef_;  // the kernels in SIMD lanes, 8 int16 per vector
+  VerticalFn vertical_ = nullptr;
+  HorizontalFn horizontal_ = nullptr;
+  // One vertically filtered row (16-bit, offset to fit int16), with rx_ reflected
+  // columns on each side.
+  std::vector<int16_t> row_;
+  // In place: the originals of the last ry_ rows, which the rows below still read, and
+  // of the current one.
+  std::vector<uint8_t> ring_;
+  std::vector<const uint8_t *> rows_in_;
+};
+
+// cv::GaussianBlur(src, dst, {5, 5}, 0, 0, BORDER_REPLICATE) for CV_8UC3: OpenCV's 8-bit
+// fixed-point path, whose kernel for 5 taps and sigma 0 is exactly [1 4 6 4 1] / 16, so each
+// pixel is (sum of the 5x5 binomial weights times the pixels + 128) >> 8, per channel, edges
+// clamped. Exact; unlike OpenCV on a ROI, it never reads outside src. Summed down the
+// columns first, in 16 bits; colsum is scratch (one row per parallel stripe).
+void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &colsum);
+
+}  // namespace uwar::imgproc
