@@ -24,7 +24,7 @@ const uw::Table<Settings> &table() {
 struct Private {
   uw::Settings<Settings> settings; /* the properties, under the object lock */
   Settings frame;    /* this frame's copy, streaming thread */
-  uwar::enhance::BilateralFilter filter;
+  uwar::imgproc::BilateralFilter filter;
 };
 }  // namespace
 
