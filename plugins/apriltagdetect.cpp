@@ -1,12 +1,14 @@
 /* apriltagdetect: libapriltag 3's detector, on AprilTag's own families and on OpenCV's
  * ArUco dictionaries (built as AprilTag families at run time, so it runs on the same
- * DICT_6X6_50 markers as every other detector). Algorithm: uwar::AprilTagDetector. */
-#include "uwar/apriltag_detector.hpp"
+ * DICT_6X6_50 markers as every other detector). Algorithm: uwar::detect::AprilTagDetector. */
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/error.hpp"
 #include "uwdetector.h"
 #include "uwsettings.h"
 
 namespace {
-using Settings = uwar::AprilTagParams; /* libapriltag's defaults */
+using Settings = uwar::detect::AprilTagParams; /* libapriltag's defaults */
 
 const uw::Table<Settings> &table() {
   const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
@@ -60,14 +62,14 @@ static void uw_apriltag_detect_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_apriltag_detect_parent_class)->finalize(object);
 }
 
-static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(base);
-  uwar::AprilTagParams params;
+  uwar::detect::AprilTagParams params;
   self->p->settings.copy(self, params);
   try {
-    auto fam = uwar::AprilTagFamily::resolve(common.dictionary, common.dictionary_file, family);
-    auto *det = new uwar::AprilTagDetector(std::move(fam), params);
+    auto fam = uwar::detect::AprilTagFamily::resolve(common.dictionary, common.dictionary_file, family);
+    auto *det = new uwar::detect::AprilTagDetector(std::move(fam), params);
     self->p->built_max_hamming = params.max_hamming;
     self->p->built_threads = params.threads;
     if (det->hamming() < params.max_hamming)
@@ -82,10 +84,10 @@ static uwar::MarkerDetector *uw_apriltag_detect_create_detector(UwDetector *base
 
 /* Everything but max-hamming (the decode table) changes in place: a rebuild per change
  * made a new libapriltag worker pool each time, which crashed (issue 20). */
-static gboolean uw_apriltag_detect_update(UwDetector *base, uwar::MarkerDetector *algorithm) {
+static gboolean uw_apriltag_detect_update(UwDetector *base, uwar::detect::MarkerDetector *algorithm) {
   UwAprilTagDetect *self = UW_APRILTAG_DETECT(base);
-  auto *det = dynamic_cast<uwar::AprilTagDetector *>(algorithm);
-  uwar::AprilTagParams params;
+  auto *det = dynamic_cast<uwar::detect::AprilTagDetector *>(algorithm);
+  uwar::detect::AprilTagParams params;
   self->p->settings.copy(self, params);
   if (!det || params.max_hamming != self->p->built_max_hamming) return FALSE;
   if (params.threads != self->p->built_threads)

@@ -1,10 +1,10 @@
 /* aruco3detect: OpenCV's ARUco3 fast mode (Romero-Ramirez et al. 2018): the image is
  * downscaled so that the smallest marker looked for becomes min-side-length-canonical
  * pixels wide, contours are found there and refined back in the full image.
- * Algorithm: uwar::ArucoDetector with uwar::aruco3_parameters (lib/core). */
+ * Algorithm: uwar::detect::ArucoDetector with uwar::detect::aruco3_parameters (lib/core). */
 #include "arucodetect.h"
 
-#include "uwar/aruco_detector.hpp"
+#include "uwar/detect/aruco_detector.hpp"
 #include "uwsettings.h"
 
 namespace {

@@ -1,14 +1,16 @@
 /* arucodetect: OpenCV's classic ArUco detector (cv::aruco::detectMarkers), with its
- * main DetectorParameters as properties. Algorithm: uwar::ArucoDetector (lib/core). */
+ * main DetectorParameters as properties. Algorithm: uwar::detect::ArucoDetector (lib/core). */
 #include "arucodetect.h"
 
 #include <type_traits>
 #include <utility>
 #include <variant>
 
-#include "uwar/aruco_detector.hpp"
-#include "uwar/aruco_parameters.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/aruco_parameters.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/error.hpp"
 #include "uwcommon.h"
 #include "uwsettings.h"
 
@@ -61,7 +63,7 @@ static const uw::Table<Settings> &table() {
                    "OpenCV detector parameters file (YAML/XML/JSON like OpenCV's detector_params.yml), read "
                    "over the property values when the element starts; values are checked against the "
                    "properties' ranges", &Settings::params_file, rw)};
-    for (const uwar::ArucoParameter &a : uwar::aruco_parameters()) {
+    for (const uwar::detect::ArucoParameter &a : uwar::detect::aruco_parameters()) {
       if (!a.property) continue;
       rows.push_back(std::visit([&](auto field) {
         /* (of a const Params, .*field would be `const T`: strip it before comparing) */
@@ -86,7 +88,7 @@ static void uw_aruco_detect_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_aruco_detect_parent_class)->finalize(object);
 }
 
-static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwArucoDetect *self = UW_ARUCO_DETECT(base);
   UwArucoDetectClass *klass = UW_ARUCO_DETECT_GET_CLASS(self);
@@ -96,11 +98,11 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
   if (klass->adjust_parameters) klass->adjust_parameters(self, &s.params);
   GST_OBJECT_UNLOCK(self);
   try {
-    auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
+    auto dict = uwar::detect::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
     if (!s.params_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "params-file", s.params_file))
       return nullptr;  /* posted */
     if (!s.params_file.empty()) {
-      const auto ignored = uwar::load_detector_parameters(s.params_file, s.params);
+      const auto ignored = uwar::detect::load_detector_parameters(s.params_file, s.params);
       std::string keys;
       for (const auto &k : ignored) keys += (keys.empty() ? "" : ", ") + k;
       if (!keys.empty())
@@ -113,7 +115,7 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
                std::to_string(s.params.adaptiveThreshWinSizeMax) + ")";
       return nullptr;
     }
-    return new uwar::ArucoDetector(dict, s.params);
+    return new uwar::detect::ArucoDetector(dict, s.params);
   } catch (const uwar::Error &e) {
     *error = e.what();
     return nullptr;
@@ -121,11 +123,11 @@ static uwar::MarkerDetector *uw_aruco_detect_create_detector(UwDetector *base,
 }
 
 /* ARUco3 (also when a params-file switches it on) runs only where its pyramid fits. */
-static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::MarkerDetector *algorithm,
+static gboolean uw_aruco_detect_check_frame_size(UwDetector *, uwar::detect::MarkerDetector *algorithm,
                                                  int width, int height, std::string *error) {
-  const auto *d = dynamic_cast<uwar::ArucoDetector *>(algorithm);
+  const auto *d = dynamic_cast<uwar::detect::ArucoDetector *>(algorithm);
   if (!d) return TRUE;
-  *error = uwar::aruco3_frame_problem(d->parameters(), width, height);
+  *error = uwar::detect::aruco3_frame_problem(d->parameters(), width, height);
   return error->empty();
 }
 

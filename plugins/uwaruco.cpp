@@ -1,14 +1,16 @@
 /* uwaruco: UWARUco, ArUco adapted to underwater images (Čejka et al., Remote Sensing
  * 11(4):459, 2019): masked multi-window thresholding whose mask follows the markers of the
- * previous frame. Algorithm: uwar::UwArucoDetector (lib/core); docs/uwaruco.md. */
+ * previous frame. Algorithm: uwar::detect::UwArucoDetector (lib/core); docs/uwaruco.md. */
 #include "uwdetector.h"
 
-#include "uwar/dictionary.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/detector.hpp"
+#include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
+#include "uwar/error.hpp"
 #include "uwsettings.h"
 
 namespace {
-using Params = uwar::UwArucoParams;
+using Params = uwar::detect::UwArucoParams;
 /* The library's parameters (its defaults), with the three threshold windows as properties
  * of their own (0 = the pass is off). */
 struct Settings {
@@ -90,12 +92,12 @@ static void uw_uwaruco_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_uwaruco_parent_class)->finalize(object);
 }
 
-static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
+static uwar::detect::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
     const UwDetectorSettings &common, std::string *family, std::string *error) {
   UwUwAruco *self = UW_UWARUCO(base);
   Settings s;
   self->p->settings.copy(self, s);
-  uwar::UwArucoParams p = s.params;
+  uwar::detect::UwArucoParams p = s.params;
   /* A window of 0 switches its pass off. */
   std::vector<int> windows;
   for (int w : {s.window_small, s.window_medium, s.window_large})
@@ -106,8 +108,8 @@ static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
   }
   p.threshold_windows = windows;
   try {
-    auto dict = uwar::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
-    return new uwar::UwArucoDetector(dict, p);
+    auto dict = uwar::detect::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
+    return new uwar::detect::UwArucoDetector(dict, p);
   } catch (const uwar::Error &e) {
     *error = e.what();
     return nullptr;
@@ -116,7 +118,7 @@ static uwar::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base,
 
 /* Flush, new stream, restart: the next frame is searched without last frame's mask. */
 static void uw_uwaruco_reset(UwDetector *base) {
-  if (uwar::MarkerDetector *d = uw_detector_get_algorithm(base)) d->reset();
+  if (uwar::detect::MarkerDetector *d = uw_detector_get_algorithm(base)) d->reset();
 }
 
 static void uw_uwaruco_class_init(UwUwArucoClass *klass) {

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "plugin.h"
+#include "uwsettings.h"
 #include "uwyenhancer.h"
 #include "uwar/enhance/auto.hpp"
 #include "uwar/uwarmeta.h"
@@ -24,18 +25,6 @@ GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 #define DEFAULT_MAX_REGIONS 16
 #define DEFAULT_POST_MESSAGES FALSE
 
-enum {
-  PROP_0,
-  PROP_ARMS,
-  PROP_INITIAL,
-  PROP_PROBE_SHARE,
-  PROP_RETRY_REGIONS,
-  PROP_REGION_MARGIN,
-  PROP_MAX_REGIONS,
-  PROP_POST_MESSAGES,
-  PROP_CHOICE,
-};
-
 namespace {
 struct Settings {
   std::string arms = DEFAULT_ARMS, initial = DEFAULT_INITIAL;
@@ -44,8 +33,43 @@ struct Settings {
   double region_margin = DEFAULT_REGION_MARGIN;
   int max_regions = DEFAULT_MAX_REGIONS;
   bool post_messages = DEFAULT_POST_MESSAGES;
-  bool changed = true;
+  std::string choice = DEFAULT_INITIAL; /* read-only: the last frame's enhancement */
 };
+enum : unsigned { kChooser = 1 }; /* settings that rebuild the chooser */
+
+const uw::Table<Settings> &table() {
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::in_group(kChooser, uw::string("arms", "Arms",
+          "Comma-separated enhancements to choose among: none, clahe2, clahe4 (CLAHE clip limit 2, "
+          "4), deblur1, deblur4 (unsharp mask weight 1, 4), stretch (luma percentile stretch "
+          "2/98), mbstretch (the same over the last markers, 3/97). Checked at start; a change "
+          "while playing restarts the learning",
+          &Settings::arms, rw)),
+      uw::in_group(kChooser, uw::string("initial", "Initial",
+          "The enhancement used until a probe shows a better one; one of arms", &Settings::initial, rw)),
+      uw::in_group(kChooser, uw::number("probe-share", "Probe share",
+          "Share of frames that try another enhancement than the current choice (0: never "
+          "change; the first 90 frames probe at least 0.3 of the time unless 0)",
+          &Settings::probe_share, 0.0, 0.5, rw)),
+      uw::boolean("retry-regions", "Retry regions",
+          "Stretch the contrast of the regions around the candidates the detector rejected in "
+          "the previous frame, from each region's own histogram (1/99 percentiles)",
+          &Settings::retry_regions, rw),
+      uw::number("region-margin", "Region margin",
+          "Growth of each rejected quad's bounding box on every side, as a fraction of its size",
+          &Settings::region_margin, 0.0, 2.0, rw),
+      uw::number("max-regions", "Max regions",
+          "Most regions stretched per frame (they also cover at most a quarter of the frame)",
+          &Settings::max_regions, 0, 256, rw),
+      uw::boolean("post-messages", "Post messages",
+          "Post a 'uw-auto' element message per frame: frame, timestamp, choice, incumbent, "
+          "probe, retry-quads", &Settings::post_messages, rw),
+      uw::string("choice", "Choice", "The enhancement used on the last frame (read-only)", &Settings::choice,
+          (GParamFlags) (G_PARAM_READABLE | G_PARAM_STATIC_STRINGS)),
+  };
+  return t;
+}
 /* What the detector last reported (under the object lock). */
 struct Report {
   guint64 frame = 0;
@@ -65,12 +89,12 @@ struct Frame {
   int regions = 0;
 };
 struct Private {
-  Settings settings;                   /* under the object lock */
+  uw::Settings<Settings> settings;     /* the properties, under the object lock */
+  Settings cur;                        /* this frame's copy (object lock held in snapshot) */
   uwar::enhance::AutoChooser chooser;  /* under the object lock */
   uwar::enhance::MarkerTrust trust;    /* under the object lock */
   Report report;                       /* under the object lock */
   guint64 next_frame = 0;              /* under the object lock */
-  int choice = uwar::enhance::kAutoNone; /* under the object lock: the last frame's arm */
   GArray *ids, *confidences, *quads, *rejected; /* src_event scratch (one event at a time) */
   Frame frame;                         /* streaming thread */
   uwar::enhance::AutoEnhancer enhancer;
@@ -122,54 +146,9 @@ static void uw_auto_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_auto_parent_class)->finalize(object);
 }
 
-static void uw_auto_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwAuto *self = UW_AUTO(object);
-  Settings &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_ARMS: {
-      const gchar *v = g_value_get_string(value);
-      s.arms = v ? v : "";
-      s.changed = true;
-      break;
-    }
-    case PROP_INITIAL: {
-      const gchar *v = g_value_get_string(value);
-      s.initial = v ? v : "";
-      s.changed = true;
-      break;
-    }
-    case PROP_PROBE_SHARE: s.probe_share = g_value_get_double(value); s.changed = true; break;
-    case PROP_RETRY_REGIONS: s.retry_regions = g_value_get_boolean(value); break;
-    case PROP_REGION_MARGIN: s.region_margin = g_value_get_double(value); break;
-    case PROP_MAX_REGIONS: s.max_regions = g_value_get_int(value); break;
-    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_auto_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwAuto *self = UW_AUTO(object);
-  const Settings &s = self->p->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_ARMS: g_value_set_string(value, s.arms.c_str()); break;
-    case PROP_INITIAL: g_value_set_string(value, s.initial.c_str()); break;
-    case PROP_PROBE_SHARE: g_value_set_double(value, s.probe_share); break;
-    case PROP_RETRY_REGIONS: g_value_set_boolean(value, s.retry_regions); break;
-    case PROP_REGION_MARGIN: g_value_set_double(value, s.region_margin); break;
-    case PROP_MAX_REGIONS: g_value_set_int(value, s.max_regions); break;
-    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
-    case PROP_CHOICE: g_value_set_string(value, uwar::enhance::auto_arm_name(self->p->choice)); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 /* Object lock held. Rebuilds the chooser from the settings; FALSE with *error on a bad value. */
 static gboolean configure_locked(Private *p, std::string *error) {
-  Settings &s = p->settings;
+  const Settings &s = p->cur;
   const long bits = arms_from_list(s.arms);
   const int initial = uwar::enhance::auto_arm_from_name(s.initial);
   if (bits <= 0) {
@@ -190,7 +169,6 @@ static gboolean configure_locked(Private *p, std::string *error) {
   p->chooser.configure(c);
   p->trust.reset();
   p->report.valid = false;
-  s.changed = false;
   return TRUE;
 }
 
@@ -200,6 +178,7 @@ static gboolean uw_auto_start(GstBaseTransform *trans) {
   std::string error;
   GST_OBJECT_LOCK(self);
   p->next_frame = 0;
+  p->settings.copy_locked(p->cur);
   const gboolean ok = configure_locked(p, &error);
   GST_OBJECT_UNLOCK(self);
   if (!ok) {
@@ -214,28 +193,27 @@ static gboolean uw_auto_snapshot(UwYEnhancer *base) {
   UwAuto *self = UW_AUTO(base);
   Private *p = self->p;
   Frame &f = p->frame;
-  if (p->settings.changed) {
+  if (p->settings.copy_locked(p->cur) & kChooser) {
     std::string error;
     if (!configure_locked(p, &error)) GST_WARNING_OBJECT(self, "%s: keeping the old choice", error.c_str());
-    p->settings.changed = false;
   }
   f.frame = p->next_frame++;
   f.arm = p->chooser.choose(f.frame);
   f.incumbent = p->chooser.incumbent();
   f.probe = f.arm != f.incumbent;
-  f.post = p->settings.post_messages;
-  f.margin = p->settings.region_margin;
-  f.max_regions = p->settings.max_regions;
+  f.post = p->cur.post_messages;
+  f.margin = p->cur.region_margin;
+  f.max_regions = p->cur.max_regions;
   /* The last report steers this frame when it is recent (the detector is a frame or a few
    * behind; an old one describes another scene). */
   const bool recent = p->report.valid && p->report.frame + 3 >= f.frame;
   f.quads.assign(p->report.quads.begin(), recent ? p->report.quads.end() : p->report.quads.begin());
-  f.retry = recent && p->settings.retry_regions && f.max_regions > 0 && !p->report.rejected.empty();
+  f.retry = recent && p->cur.retry_regions && f.max_regions > 0 && !p->report.rejected.empty();
   f.rejected.assign(p->report.rejected.begin(), f.retry ? p->report.rejected.end() : p->report.rejected.begin());
   f.width = p->report.width;
   f.height = p->report.height;
   f.regions = 0;
-  p->choice = f.arm;
+  p->settings.value.choice = uwar::enhance::auto_arm_name(f.arm); /* short: no allocation */
   return f.arm == uwar::enhance::kAutoNone && !f.retry;
 }
 
@@ -329,9 +307,8 @@ static gboolean uw_auto_sink_event(GstBaseTransform *trans, GstEvent *event) {
 static void uw_auto_class_init(UwAutoClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
-  gobject_class->set_property = uw_auto_set_property;
-  gobject_class->get_property = uw_auto_get_property;
   gobject_class->finalize = uw_auto_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_AUTO(o)->p->settings; });
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_auto_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_auto_process;
   trans_class->start = GST_DEBUG_FUNCPTR(uw_auto_start);
@@ -339,42 +316,6 @@ static void uw_auto_class_init(UwAutoClass *klass) {
   trans_class->src_event = GST_DEBUG_FUNCPTR(uw_auto_src_event);
   trans_class->sink_event = GST_DEBUG_FUNCPTR(uw_auto_sink_event);
 
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING);
-  g_object_class_install_property(gobject_class, PROP_ARMS,
-      g_param_spec_string("arms", "Arms",
-          "Comma-separated enhancements to choose among: none, clahe2, clahe4 (CLAHE clip limit 2, "
-          "4), deblur1, deblur4 (unsharp mask weight 1, 4), stretch (luma percentile stretch "
-          "2/98), mbstretch (the same over the last markers, 3/97). Checked at start; a change "
-          "while playing restarts the learning",
-          DEFAULT_ARMS, rw));
-  g_object_class_install_property(gobject_class, PROP_INITIAL,
-      g_param_spec_string("initial", "Initial",
-          "The enhancement used until a probe shows a better one; one of arms", DEFAULT_INITIAL, rw));
-  g_object_class_install_property(gobject_class, PROP_PROBE_SHARE,
-      g_param_spec_double("probe-share", "Probe share",
-          "Share of frames that try another enhancement than the current choice (0: never "
-          "change; the first 90 frames probe at least 0.3 of the time unless 0)",
-          0.0, 0.5, DEFAULT_PROBE_SHARE, rw));
-  g_object_class_install_property(gobject_class, PROP_RETRY_REGIONS,
-      g_param_spec_boolean("retry-regions", "Retry regions",
-          "Stretch the contrast of the regions around the candidates the detector rejected in "
-          "the previous frame, from each region's own histogram (1/99 percentiles)",
-          DEFAULT_RETRY_REGIONS, rw));
-  g_object_class_install_property(gobject_class, PROP_REGION_MARGIN,
-      g_param_spec_double("region-margin", "Region margin",
-          "Growth of each rejected quad's bounding box on every side, as a fraction of its size",
-          0.0, 2.0, DEFAULT_REGION_MARGIN, rw));
-  g_object_class_install_property(gobject_class, PROP_MAX_REGIONS,
-      g_param_spec_int("max-regions", "Max regions",
-          "Most regions stretched per frame (they also cover at most a quarter of the frame)",
-          0, 256, DEFAULT_MAX_REGIONS, rw));
-  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
-      g_param_spec_boolean("post-messages", "Post messages",
-          "Post a 'uw-auto' element message per frame: frame, timestamp, choice, incumbent, "
-          "probe, retry-quads", DEFAULT_POST_MESSAGES, rw));
-  g_object_class_install_property(gobject_class, PROP_CHOICE,
-      g_param_spec_string("choice", "Choice", "The enhancement used on the last frame (read-only)",
-          DEFAULT_INITIAL, (GParamFlags) (G_PARAM_READABLE | G_PARAM_STATIC_STRINGS)));
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Automatic enhancement choice",
       "Filter/Effect/Video",
       "Chooses the luma enhancement per frame and per region from what the detector downstream finds",

@@ -21,7 +21,7 @@ const uw::Table<Settings> &table() {
 struct Private {
   uw::Settings<Settings> settings; /* the properties, under the object lock */
   Settings frame;                  /* this frame's copy, streaming thread */
-  uwar::enhance::GaussianBlur blur; /* streaming thread */
+  uwar::imgproc::GaussianBlur blur; /* streaming thread */
 };
 }  // namespace
 

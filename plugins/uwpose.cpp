@@ -2,7 +2,7 @@
  * UwMarkerMeta on the buffer. Never touches pixels (nothing is mapped): it fills the
  * markers' pose fields, appends UwBoardPose entries, and records the camera it used in the
  * meta so uwoverlay can project without a calibration of its own.
- * Algorithms: uwar::PoseEstimator, uwar::load_calibration, uwar boards (lib/core/uwar/pose). */
+ * Algorithms: uwar::pose::PoseEstimator, uwar::pose::load_calibration, uwar boards (lib/core/uwar/pose). */
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -13,11 +13,13 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
+#include "uwar/error.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
 #include "uwar/pose/pose_estimator.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwsettings.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_pose_debug);
 #define GST_CAT_DEFAULT uw_pose_debug
@@ -28,13 +30,6 @@ G_DECLARE_FINAL_TYPE(UwPose, uw_pose, UW, POSE, GstBaseTransform)
 namespace {
 
 constexpr const char *kFromTruth = "from-truth";
-
-enum {
-  PROP_0, PROP_CALIBRATION, PROP_FX, PROP_FY, PROP_CX, PROP_CY, PROP_DISTORTION, PROP_FOV,
-  PROP_MARKER_LENGTH, PROP_MARKER_LENGTHS, PROP_BOARD, PROP_BOARD_COLUMNS, PROP_BOARD_ROWS,
-  PROP_BOARD_MARKER_LENGTH, PROP_BOARD_SEPARATION, PROP_BOARD_FIRST_ID, PROP_BOARD_DICTIONARY,
-  PROP_BOARD_FILE, PROP_SMOOTHING, PROP_TEMPORAL_CONSISTENCY, PROP_POST_MESSAGES,
-};
 
 struct Settings {
   std::string calibration;
@@ -58,7 +53,7 @@ struct Settings {
 struct CameraSource {
   bool from_truth = false;
   bool have_file = false;       /* calibration file, scaled to the frames */
-  uwar::Calibration file;
+  uwar::pose::Calibration file;
   bool have_values = false;     /* fx/fy/cx/cy/distortion */
   double fx = 0, fy = 0, cx = -1, cy = -1;
   std::array<double, 5> distortion{};
@@ -66,7 +61,8 @@ struct CameraSource {
 };
 
 struct State {
-  std::unique_ptr<uwar::PoseEstimator> estimator;
+  Settings s;  /* this frame's settings (those changeable only in READY are the start's) */
+  std::unique_ptr<uwar::pose::PoseEstimator> estimator;
   CameraSource source;
   bool warned_no_truth_camera = false;
   bool warned_no_meta = false;
@@ -75,11 +71,11 @@ struct State {
   bool have_info = false;
   guint64 frame = 0;                /* buffers seen since start/flush */
   /* scratch */
-  std::vector<uwar::PoseInput> inputs;
-  std::vector<uwar::MarkerPose> poses;
-  std::vector<uwar::BoardPose> boards;
+  std::vector<uwar::pose::PoseInput> inputs;
+  std::vector<uwar::pose::MarkerPose> poses;
+  std::vector<uwar::pose::BoardPose> boards;
   int cached_w = -1, cached_h = -1;
-  uwar::Calibration cached;  /* camera for the last frame size (file/values/fov) */
+  uwar::pose::Calibration cached;  /* camera for the last frame size (file/values/fov) */
 };
 
 /* The boards property: a set of choices (gst-launch: board=baiae+grid). */
@@ -99,12 +95,72 @@ GType uw_pose_boards_get_type() {
   return type;
 }
 
+const uw::Table<Settings> &table() {
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::string("calibration", "Calibration",
+          "Camera calibration: a YAML/XML/JSON file as OpenCV writes it (camera_matrix, distortion_coefficients, "
+          "optional image_width/image_height) or a ROS camera_info YAML, scaled to the stream's "
+          "resolution; or 'from-truth' to use the truth metadata's camera (uwscenesrc). Empty: use "
+          "fx/fy/cx/cy or approximate-fov", &Settings::calibration, rw),
+      uw::number("fx", "fx", "Focal length in pixels along x (0 = unset; used when no calibration file)",
+          &Settings::fx, 0, 1e6, rw),
+      uw::number("fy", "fy", "Focal length in pixels along y (0 = unset)", &Settings::fy, 0, 1e6, rw),
+      uw::number("cx", "cx", "Principal point x in pixels (-1 = centre of the frame)", &Settings::cx, -1, 1e6, rw),
+      uw::number("cy", "cy", "Principal point y in pixels (-1 = centre of the frame)", &Settings::cy, -1, 1e6, rw),
+      uw::doubles("distortion", "Distortion",
+          "Distortion coefficients <k1, k2, p1, p2, k3> (fewer allowed; empty: none) for fx/fy or "
+          "approximate-fov", &Settings::distortion, "coefficient", "Coefficient", "A distortion coefficient", rw),
+      uw::number("approximate-fov", "Approximate field of view",
+          "Horizontal field of view in degrees, used (with a warning) when there is no calibration "
+          "(0 = unset: the element then refuses to start without a calibration)", &Settings::fov, 0, 179, rw),
+      uw::number("marker-length", "Marker length",
+          "Side of a single marker's black square in metres", &Settings::marker_length, 1e-4, 100, rw),
+      uw::string("marker-lengths", "Marker lengths",
+          "Per-id marker lengths in metres, 'id:length,...' e.g. '0:0.19,7:0.15'; others use marker-length",
+          &Settings::marker_lengths, rw),
+      uw::flag_set("board", "Boards",
+          "Boards to solve, e.g. baiae or baiae+grid: none, grid (board-* properties), baiae, sheet, "
+          "file (board-file)", &Settings::board, uw_pose_boards_get_type, rw),
+      uw::number("board-columns", "Board columns", "Markers per row of the grid board", &Settings::board_columns,
+          1, 100, rw),
+      uw::number("board-rows", "Board rows", "Rows of the grid board", &Settings::board_rows, 1, 100, rw),
+      uw::number("board-marker-length", "Board marker length", "Marker side of the grid board (m)",
+          &Settings::board_marker_length, 1e-4, 100, rw),
+      uw::number("board-separation", "Board separation", "Gap between the grid board's markers (m)",
+          &Settings::board_separation, 0, 100, rw),
+      uw::number("board-first-id", "Board first id",
+          "Id of the grid board's top-left marker; ids run row by row", &Settings::board_first_id, 0, 1000000, rw),
+      uw::string("board-dictionary", "Board dictionary",
+          "Family the grid board's markers must be reported under (e.g. DICT_6X6_50); empty = any",
+          &Settings::board_dictionary, rw),
+      uw::string("board-file", "Board file",
+          "YAML board file (see docs/uwpose.md): each marker's id and 4 corners in board coordinates, "
+          "metres; may hold several boards", &Settings::board_file, rw),
+      uw::number("smoothing", "Smoothing",
+          "Temporal smoothing: weight of the previous pose, 0 = off; large jumps are followed at once",
+          &Settings::smoothing, 0, 0.99, rw),
+      uw::boolean("temporal-consistency", "Temporal consistency",
+          "When both solutions of a marker's planar ambiguity fit, take the one nearer the previous "
+          "frame's rotation (otherwise the lower reprojection error always wins)",
+          &Settings::temporal_consistency, rw),
+      uw::boolean("post-messages", "Post messages",
+          "Post a 'uw-markers' element message per frame with poses and a 'boards' list",
+          &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
+  };
+  return t;
+}
+
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  State state;                     /* streaming thread (and start/stop); new after stop */
+};
+
 }  // namespace
 
 struct _UwPose {
   GstBaseTransform parent;
-  Settings *settings; /* under the object lock */
-  State *state;       /* streaming thread (and start/stop) */
+  Private *p;
 };
 
 G_DEFINE_TYPE(UwPose, uw_pose, GST_TYPE_BASE_TRANSFORM);
@@ -115,8 +171,7 @@ static GstStaticPadTemplate src_template = GST_STATIC_PAD_TEMPLATE("src", GST_PA
     GST_STATIC_CAPS("video/x-raw(ANY)"));
 
 static void uw_pose_init(UwPose *self) {
-  self->settings = new Settings();
-  self->state = new State();
+  self->p = new Private();
   gst_base_transform_set_in_place(GST_BASE_TRANSFORM(self), TRUE);
   /* Not passthrough: the buffer must be writable for its metadata (a shallow copy at most). */
   gst_base_transform_set_passthrough(GST_BASE_TRANSFORM(self), FALSE);
@@ -124,105 +179,38 @@ static void uw_pose_init(UwPose *self) {
 
 static void uw_pose_finalize(GObject *object) {
   UwPose *self = UW_POSE(object);
-  delete self->settings;
-  delete self->state;
+  delete self->p;
   G_OBJECT_CLASS(uw_pose_parent_class)->finalize(object);
 }
 
-static std::string str_or_empty(const GValue *v) {
-  const gchar *s = g_value_get_string(v);
-  return s ? s : "";
-}
-
-static void uw_pose_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwPose *self = UW_POSE(object);
-  Settings &s = *self->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_CALIBRATION: s.calibration = str_or_empty(value); break;
-    case PROP_FX: s.fx = g_value_get_double(value); break;
-    case PROP_FY: s.fy = g_value_get_double(value); break;
-    case PROP_CX: s.cx = g_value_get_double(value); break;
-    case PROP_CY: s.cy = g_value_get_double(value); break;
-    case PROP_DISTORTION: s.distortion = uw_value_array_doubles(value); break;
-    case PROP_FOV: s.fov = g_value_get_double(value); break;
-    case PROP_MARKER_LENGTH: s.marker_length = g_value_get_double(value); break;
-    case PROP_MARKER_LENGTHS: s.marker_lengths = str_or_empty(value); break;
-    case PROP_BOARD: s.board = g_value_get_flags(value); break;
-    case PROP_BOARD_COLUMNS: s.board_columns = g_value_get_int(value); break;
-    case PROP_BOARD_ROWS: s.board_rows = g_value_get_int(value); break;
-    case PROP_BOARD_MARKER_LENGTH: s.board_marker_length = g_value_get_double(value); break;
-    case PROP_BOARD_SEPARATION: s.board_separation = g_value_get_double(value); break;
-    case PROP_BOARD_FIRST_ID: s.board_first_id = g_value_get_int(value); break;
-    case PROP_BOARD_DICTIONARY: s.board_dictionary = str_or_empty(value); break;
-    case PROP_BOARD_FILE: s.board_file = str_or_empty(value); break;
-    case PROP_SMOOTHING: s.smoothing = g_value_get_double(value); break;
-    case PROP_TEMPORAL_CONSISTENCY: s.temporal_consistency = g_value_get_boolean(value); break;
-    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_pose_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwPose *self = UW_POSE(object);
-  const Settings &s = *self->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_CALIBRATION: g_value_set_string(value, s.calibration.c_str()); break;
-    case PROP_FX: g_value_set_double(value, s.fx); break;
-    case PROP_FY: g_value_set_double(value, s.fy); break;
-    case PROP_CX: g_value_set_double(value, s.cx); break;
-    case PROP_CY: g_value_set_double(value, s.cy); break;
-    case PROP_DISTORTION: uw_value_array_set_doubles(value, s.distortion); break;
-    case PROP_FOV: g_value_set_double(value, s.fov); break;
-    case PROP_MARKER_LENGTH: g_value_set_double(value, s.marker_length); break;
-    case PROP_MARKER_LENGTHS: g_value_set_string(value, s.marker_lengths.c_str()); break;
-    case PROP_BOARD: g_value_set_flags(value, s.board); break;
-    case PROP_BOARD_COLUMNS: g_value_set_int(value, s.board_columns); break;
-    case PROP_BOARD_ROWS: g_value_set_int(value, s.board_rows); break;
-    case PROP_BOARD_MARKER_LENGTH: g_value_set_double(value, s.board_marker_length); break;
-    case PROP_BOARD_SEPARATION: g_value_set_double(value, s.board_separation); break;
-    case PROP_BOARD_FIRST_ID: g_value_set_int(value, s.board_first_id); break;
-    case PROP_BOARD_DICTIONARY: g_value_set_string(value, s.board_dictionary.c_str()); break;
-    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
-    case PROP_SMOOTHING: g_value_set_double(value, s.smoothing); break;
-    case PROP_TEMPORAL_CONSISTENCY: g_value_set_boolean(value, s.temporal_consistency); break;
-    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
 /* The boards the 'board' flags name. */
-static std::vector<uwar::Board> build_boards(const Settings &s) {
-  std::vector<uwar::Board> boards;
+static std::vector<uwar::pose::Board> build_boards(const Settings &s) {
+  std::vector<uwar::pose::Board> boards;
   if (s.board & BOARD_GRID)
-    boards.push_back(uwar::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
+    boards.push_back(uwar::pose::grid_board("grid", s.board_columns, s.board_rows, s.board_marker_length,
                                       s.board_separation, s.board_first_id, s.board_dictionary));
-  if (s.board & BOARD_BAIAE) boards.push_back(uwar::preset_board("baiae"));
-  if (s.board & BOARD_SHEET) boards.push_back(uwar::preset_board("sheet"));
+  if (s.board & BOARD_BAIAE) boards.push_back(uwar::pose::preset_board("baiae"));
+  if (s.board & BOARD_SHEET) boards.push_back(uwar::pose::preset_board("sheet"));
   if (s.board & BOARD_FILE) {
     if (s.board_file.empty()) throw uwar::Error("board 'file' needs the board-file property");
-    for (auto &bf : uwar::load_board_file(s.board_file)) boards.push_back(std::move(bf));
+    for (auto &bf : uwar::pose::load_board_file(s.board_file)) boards.push_back(std::move(bf));
   }
   return boards;
 }
 
 static gboolean uw_pose_start(GstBaseTransform *trans) {
   UwPose *self = UW_POSE(trans);
-  GST_OBJECT_LOCK(self);
-  const Settings s = *self->settings;
-  GST_OBJECT_UNLOCK(self);
-  State &st = *self->state;
-  st = State();
+  State &st = self->p->state;
+  uw::reset(st);
+  self->p->settings.copy(self, st.s);
+  const Settings &s = st.s;
   try {
     CameraSource &src = st.source;
     if (s.calibration == kFromTruth) {
       src.from_truth = true;
     } else if (!s.calibration.empty()) {
       if (!uw_check_input_file(GST_ELEMENT(self), "calibration", s.calibration)) return FALSE;
-      src.file = uwar::load_calibration(s.calibration);
+      src.file = uwar::pose::load_calibration(s.calibration);
       src.have_file = true;
     }
     if (s.fx > 0 || s.fy > 0) {
@@ -252,16 +240,16 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
       throw uwar::Error("no camera calibration: set 'calibration' (a file or from-truth), fx/fy, or "
                         "approximate-fov (degrees)");
 
-    uwar::PoseSettings ps;
+    uwar::pose::PoseSettings ps;
     ps.marker_length = s.marker_length;
-    ps.marker_lengths = uwar::parse_marker_lengths(s.marker_lengths);
+    ps.marker_lengths = uwar::pose::parse_marker_lengths(s.marker_lengths);
     if ((s.board & BOARD_FILE) && !s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
       return FALSE;
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
-    st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
-    for (const uwar::Board &b : st.estimator->settings().boards)
+    st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);
+    for (const uwar::pose::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));
   } catch (const uwar::Error &e) {  /* malformed file or impossible settings */
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
@@ -278,12 +266,12 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
 
 static gboolean uw_pose_stop(GstBaseTransform *trans) {
   UwPose *self = UW_POSE(trans);
-  *self->state = State();
+  uw::reset(self->p->state);
   return TRUE;
 }
 
 static gboolean uw_pose_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstCaps *outcaps) {
-  State &st = *UW_POSE(trans)->state;
+  State &st = UW_POSE(trans)->p->state;
   st.have_info = gst_video_info_from_caps(&st.info, incaps);
   return TRUE;
 }
@@ -291,15 +279,15 @@ static gboolean uw_pose_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstCa
 static gboolean uw_pose_sink_event(GstBaseTransform *trans, GstEvent *event) {
   UwPose *self = UW_POSE(trans);
   if (GST_EVENT_TYPE(event) == GST_EVENT_FLUSH_STOP || GST_EVENT_TYPE(event) == GST_EVENT_STREAM_START) {
-    if (self->state->estimator) self->state->estimator->reset();
-    self->state->frame = 0;
+    if (self->p->state.estimator) self->p->state.estimator->reset();
+    self->p->state.frame = 0;
   }
   return GST_BASE_TRANSFORM_CLASS(uw_pose_parent_class)->sink_event(trans, event);
 }
 
 /* A calibration made for another image size is scaled to the frame; far from it (another
  * aspect ratio, or more than 4x either way) the result is likely wrong: said once per size. */
-static void warn_if_scaled_far(UwPose *self, const uwar::Calibration &c, int w, int h) {
+static void warn_if_scaled_far(UwPose *self, const uwar::pose::Calibration &c, int w, int h) {
   if (c.width <= 0 || c.height <= 0 || (c.width == w && c.height == h)) return;
   const double sx = (double) w / c.width, sy = (double) h / c.height;
   const double aspect = sx / sy, scale = std::max(sx, sy) >= 1 ? std::max(sx, sy) : 1 / std::min(sx, sy);
@@ -312,13 +300,13 @@ static void warn_if_scaled_far(UwPose *self, const uwar::Calibration &c, int w, 
 }
 
 /* The camera for a frame of w x h, or FALSE when none is known for it. */
-static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Calibration *out) {
-  State &st = *self->state;
+static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::pose::Calibration *out) {
+  State &st = self->p->state;
   const CameraSource &src = st.source;
   if (src.from_truth) {
     UwMarkerMeta *truth = uw_buffer_get_truth_meta(buf);
     if (truth && truth->has_camera) {
-      uwar::Calibration c;
+      uwar::pose::Calibration c;
       for (int i = 0; i < 9; ++i) c.camera_matrix(i / 3, i % 3) = truth->camera_matrix[i];
       for (int i = 0; i < 5; ++i) c.distortion[i] = truth->distortion[i];
       c.width = truth->width;
@@ -340,12 +328,12 @@ static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Cal
       st.cached = src.file.scaled_to(w, h);
       warn_if_scaled_far(self, src.file, w, h);
     } else if (src.have_values) {
-      st.cached = uwar::Calibration();
+      st.cached = uwar::pose::Calibration();
       st.cached.camera_matrix = cv::Matx33d(src.fx, 0, src.cx >= 0 ? src.cx : 0.5 * (w - 1), 0, src.fy,
                                             src.cy >= 0 ? src.cy : 0.5 * (h - 1), 0, 0, 1);
       st.cached.distortion = src.distortion;
     } else {
-      st.cached = uwar::calibration_from_fov(src.fov, w, h);
+      st.cached = uwar::pose::calibration_from_fov(src.fov, w, h);
       st.cached.distortion = src.distortion;
     }
     st.cached_w = w;
@@ -357,11 +345,10 @@ static gboolean camera_for(UwPose *self, GstBuffer *buf, int w, int h, uwar::Cal
 
 static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *buf) {
   UwPose *self = UW_POSE(trans);
-  State &st = *self->state;
+  State &st = self->p->state;
   const guint64 t0 = uw_now_us();
-  GST_OBJECT_LOCK(self);
-  const bool post_messages = self->settings->post_messages;
-  GST_OBJECT_UNLOCK(self);
+  self->p->settings.copy(self, st.s);  /* no allocation: the strings keep their size while running */
+  const bool post_messages = st.s.post_messages;
 
   UwMarkerMeta *meta = uw_buffer_get_marker_meta(buf, NULL);
   const guint64 frame_index = st.frame++;
@@ -374,14 +361,14 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
          "crop before the detector); frame %" G_GUINT64_FORMAT, GST_OBJECT_NAME(self), frame_index));
     st.warned_no_meta = true;
   }
-  uwar::Calibration camera;
+  uwar::pose::Calibration camera;
   if (meta && meta->width > 0 && meta->height > 0 &&
       camera_for(self, buf, meta->width, meta->height, &camera)) {
     const guint n = uw_marker_meta_n_markers(meta);
     st.inputs.resize(n);
     for (guint i = 0; i < n; ++i) {
       const UwMarker *m = uw_marker_meta_get_marker(meta, i);
-      uwar::PoseInput &in = st.inputs[i];
+      uwar::pose::PoseInput &in = st.inputs[i];
       in.id = m->id;
       in.family = uw_marker_family(m) ? uw_marker_family(m) : "";
       for (int k = 0; k < 4; ++k) in.corners[k] = cv::Point2f(m->corners[2 * k], m->corners[2 * k + 1]);
@@ -394,7 +381,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
     }
     for (guint i = 0; i < n; ++i) {
       UwMarker *m = uw_marker_meta_get_marker(meta, i);
-      const uwar::MarkerPose &p = st.poses[i];
+      const uwar::pose::MarkerPose &p = st.poses[i];
       m->has_pose = p.ok;
       m->board_id = p.board;
       if (!p.ok) continue;
@@ -404,7 +391,7 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
       }
       m->reprojection_error = p.rms;
     }
-    for (const uwar::BoardPose &b : st.boards) {
+    for (const uwar::pose::BoardPose &b : st.boards) {
       UwBoardPose bp;
       bp.id = b.board;
       for (int k = 0; k < 3; ++k) {
@@ -445,9 +432,8 @@ static void uw_pose_class_init(UwPoseClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
   GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
-  gobject_class->set_property = uw_pose_set_property;
-  gobject_class->get_property = uw_pose_get_property;
   gobject_class->finalize = uw_pose_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_POSE(o)->p->settings; });
   trans_class->start = uw_pose_start;
   trans_class->stop = uw_pose_stop;
   trans_class->sink_event = uw_pose_sink_event;
@@ -455,78 +441,6 @@ static void uw_pose_class_init(UwPoseClass *klass) {
   trans_class->transform_ip = uw_pose_transform_ip;
 
   /* Read at start (the estimator is built then), except post-messages. */
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
-  const Settings d;
-  g_object_class_install_property(gobject_class, PROP_CALIBRATION,
-      g_param_spec_string("calibration", "Calibration",
-          "Camera calibration: a YAML/XML/JSON file as OpenCV writes it (camera_matrix, distortion_coefficients, "
-          "optional image_width/image_height) or a ROS camera_info YAML, scaled to the stream's "
-          "resolution; or 'from-truth' to use the truth metadata's camera (uwscenesrc). Empty: use "
-          "fx/fy/cx/cy or approximate-fov", "", rw));
-  g_object_class_install_property(gobject_class, PROP_FX,
-      g_param_spec_double("fx", "fx", "Focal length in pixels along x (0 = unset; used when no calibration file)",
-          0, 1e6, d.fx, rw));
-  g_object_class_install_property(gobject_class, PROP_FY,
-      g_param_spec_double("fy", "fy", "Focal length in pixels along y (0 = unset)", 0, 1e6, d.fy, rw));
-  g_object_class_install_property(gobject_class, PROP_CX,
-      g_param_spec_double("cx", "cx", "Principal point x in pixels (-1 = centre of the frame)", -1, 1e6, d.cx, rw));
-  g_object_class_install_property(gobject_class, PROP_CY,
-      g_param_spec_double("cy", "cy", "Principal point y in pixels (-1 = centre of the frame)", -1, 1e6, d.cy, rw));
-  g_object_class_install_property(gobject_class, PROP_DISTORTION,
-      gst_param_spec_array("distortion", "Distortion",
-          "Distortion coefficients <k1, k2, p1, p2, k3> (fewer allowed; empty: none) for fx/fy or "
-          "approximate-fov", g_param_spec_double("coefficient", "Coefficient", "A distortion coefficient",
-              -G_MAXDOUBLE, G_MAXDOUBLE, 0, G_PARAM_READWRITE), rw));
-  g_object_class_install_property(gobject_class, PROP_FOV,
-      g_param_spec_double("approximate-fov", "Approximate field of view",
-          "Horizontal field of view in degrees, used (with a warning) when there is no calibration "
-          "(0 = unset: the element then refuses to start without a calibration)", 0, 179, d.fov, rw));
-  g_object_class_install_property(gobject_class, PROP_MARKER_LENGTH,
-      g_param_spec_double("marker-length", "Marker length",
-          "Side of a single marker's black square in metres", 1e-4, 100, d.marker_length, rw));
-  g_object_class_install_property(gobject_class, PROP_MARKER_LENGTHS,
-      g_param_spec_string("marker-lengths", "Marker lengths",
-          "Per-id marker lengths in metres, 'id:length,...' e.g. '0:0.19,7:0.15'; others use marker-length",
-          "", rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD,
-      g_param_spec_flags("board", "Boards",
-          "Boards to solve, e.g. baiae or baiae+grid: none, grid (board-* properties), baiae, sheet, "
-          "file (board-file)", uw_pose_boards_get_type(), d.board, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_COLUMNS,
-      g_param_spec_int("board-columns", "Board columns", "Markers per row of the grid board", 1, 100,
-          d.board_columns, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_ROWS,
-      g_param_spec_int("board-rows", "Board rows", "Rows of the grid board", 1, 100, d.board_rows, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_MARKER_LENGTH,
-      g_param_spec_double("board-marker-length", "Board marker length", "Marker side of the grid board (m)",
-          1e-4, 100, d.board_marker_length, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_SEPARATION,
-      g_param_spec_double("board-separation", "Board separation", "Gap between the grid board's markers (m)",
-          0, 100, d.board_separation, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_FIRST_ID,
-      g_param_spec_int("board-first-id", "Board first id",
-          "Id of the grid board's top-left marker; ids run row by row", 0, 1000000, d.board_first_id, rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_DICTIONARY,
-      g_param_spec_string("board-dictionary", "Board dictionary",
-          "Family the grid board's markers must be reported under (e.g. DICT_6X6_50); empty = any", "", rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
-      g_param_spec_string("board-file", "Board file",
-          "YAML board file (see docs/uwpose.md): each marker's id and 4 corners in board coordinates, "
-          "metres; may hold several boards", "", rw));
-  g_object_class_install_property(gobject_class, PROP_SMOOTHING,
-      g_param_spec_double("smoothing", "Smoothing",
-          "Temporal smoothing: weight of the previous pose, 0 = off; large jumps are followed at once",
-          0, 0.99, d.smoothing, rw));
-  g_object_class_install_property(gobject_class, PROP_TEMPORAL_CONSISTENCY,
-      g_param_spec_boolean("temporal-consistency", "Temporal consistency",
-          "When both solutions of a marker's planar ambiguity fit, take the one nearer the previous "
-          "frame's rotation (otherwise the lower reprojection error always wins)",
-          d.temporal_consistency, rw));
-  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
-      g_param_spec_boolean("post-messages", "Post messages",
-          "Post a 'uw-markers' element message per frame with poses and a 'boards' list",
-          d.post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)));
-
   gst_element_class_add_static_pad_template(element_class, &sink_template);
   gst_element_class_add_static_pad_template(element_class, &src_template);
   gst_element_class_set_static_metadata(element_class, "Marker pose estimator", "Filter/Analyzer/Video",

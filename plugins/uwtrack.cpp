@@ -4,7 +4,7 @@
  * "uwtrack") with the accepted detections, the markers decoded again or recovered at their
  * predicted places (flag recovered) and those followed by optical flow (flag tracked);
  * detections it rejects are left out and counted. Sends the upstream quads event with the
- * tracked and predicted quads. Algorithm: uwar::MarkerTracker (lib/core/uwar/tracker.hpp);
+ * tracked and predicted quads. Algorithm: uwar::detect::MarkerTracker (lib/core/uwar/detect/tracker.hpp);
  * docs/uwtrack.md. */
 #include <algorithm>
 #include <map>
@@ -16,10 +16,12 @@
 #include <gst/video/video.h>
 
 #include "plugin.h"
-#include "uwar/board_recovery.hpp"
-#include "uwar/tracker.hpp"
+#include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/tracker.hpp"
+#include "uwar/error.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwsettings.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_track_debug);
 #define GST_CAT_DEFAULT uw_track_debug
@@ -29,11 +31,6 @@ G_DECLARE_FINAL_TYPE(UwTrack, uw_track, UW, TRACK, GstBaseTransform)
 
 namespace {
 
-enum {
-  PROP_0, PROP_BOARD, PROP_BOARD_FILE, PROP_MAX_AGE, PROP_REDETECT, PROP_OPTICAL_FLOW,
-  PROP_REJECT_OFF_BOARD, PROP_JUMP_TOLERANCE, PROP_POST_MESSAGES,
-};
-
 struct Settings {
   std::string board = "none", board_file;
   int max_age = 10;
@@ -42,10 +39,40 @@ struct Settings {
   bool post_messages = false;
 };
 
+const uw::Table<Settings> &table() {
+  /* Changeable in READY, except post-messages. */
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
+  static const auto &t = *new uw::Table<Settings>{
+      uw::string("board", "Board",
+          "Board the markers belong to: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
+          "(board-file). With a board: its missing markers are predicted by its homography and decoded there, "
+          "detections off its layout are rejected",
+          &Settings::board, rw),
+      uw::string("board-file", "Board file", "uwpose board file (one board) for board=file", &Settings::board_file, rw),
+      uw::number("max-age", "Max age",
+          "Frames a marker missing from detection is carried (re-detected or followed); 0 = no carrying",
+          &Settings::max_age, 0, 1000, rw),
+      uw::boolean("redetect", "Re-detect",
+          "Decode a missing tracked marker at its predicted place with relaxed thresholds", &Settings::redetect, rw),
+      uw::boolean("optical-flow", "Optical flow",
+          "Follow a missing marker's corners by pyramidal Lucas-Kanade optical flow (flag tracked)",
+          &Settings::optical_flow, rw),
+      uw::boolean("reject-off-board", "Reject off board",
+          "With a board: reject detections of ids that are not on it", &Settings::reject_off_board, rw),
+      uw::number("jump-tolerance", "Jump tolerance",
+          "Reject a detection whose motion differs from the median motion of the other followed markers by "
+          "more than this many marker sides (needs 3 followed)", &Settings::jump_tolerance, 0, 100, rw),
+      uw::boolean("post-messages", "Post messages",
+          "Post a 'uw-markers' element message per frame with rejected, tracked, recovered and predicted counts",
+          &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
+  };
+  return t;
+}
+
 struct State {
-  Settings s;  /* copied at start */
-  std::optional<uwar::Board> board;
-  std::map<GQuark, std::unique_ptr<uwar::MarkerTracker>> trackers;  /* per family */
+  Settings s;  /* this frame's settings (those changeable only in READY are the start's) */
+  std::optional<uwar::pose::Board> board;
+  std::map<GQuark, std::unique_ptr<uwar::detect::MarkerTracker>> trackers;  /* per family */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -55,77 +82,39 @@ struct State {
   guint64 frame = 0;
 };
 
+struct Private {
+  uw::Settings<Settings> settings; /* the properties, under the object lock */
+  State state;                     /* streaming thread (and start/stop); new after stop */
+};
+
 }  // namespace
 
 struct _UwTrack {
   GstBaseTransform parent;
-  Settings *settings; /* under the object lock */
-  State *state;       /* streaming thread (and start/stop) */
+  Private *p;
 };
 
 G_DEFINE_TYPE(UwTrack, uw_track, GST_TYPE_BASE_TRANSFORM);
 
 static void uw_track_init(UwTrack *self) {
-  self->settings = new Settings();
-  self->state = new State();
+  self->p = new Private();
   gst_base_transform_set_in_place(GST_BASE_TRANSFORM(self), TRUE);
   gst_base_transform_set_passthrough(GST_BASE_TRANSFORM(self), FALSE);
 }
 
 static void uw_track_finalize(GObject *object) {
   UwTrack *self = UW_TRACK(object);
-  delete self->settings;
-  delete self->state;
+  delete self->p;
   G_OBJECT_CLASS(uw_track_parent_class)->finalize(object);
-}
-
-static void uw_track_set_property(GObject *object, guint prop_id, const GValue *value, GParamSpec *pspec) {
-  UwTrack *self = UW_TRACK(object);
-  Settings &s = *self->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BOARD: s.board = g_value_get_string(value) ? g_value_get_string(value) : ""; break;
-    case PROP_BOARD_FILE: s.board_file = g_value_get_string(value) ? g_value_get_string(value) : ""; break;
-    case PROP_MAX_AGE: s.max_age = g_value_get_int(value); break;
-    case PROP_REDETECT: s.redetect = g_value_get_boolean(value); break;
-    case PROP_OPTICAL_FLOW: s.optical_flow = g_value_get_boolean(value); break;
-    case PROP_REJECT_OFF_BOARD: s.reject_off_board = g_value_get_boolean(value); break;
-    case PROP_JUMP_TOLERANCE: s.jump_tolerance = g_value_get_double(value); break;
-    case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
-}
-
-static void uw_track_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwTrack *self = UW_TRACK(object);
-  const Settings &s = *self->settings;
-  GST_OBJECT_LOCK(self);
-  switch (prop_id) {
-    case PROP_BOARD: g_value_set_string(value, s.board.c_str()); break;
-    case PROP_BOARD_FILE: g_value_set_string(value, s.board_file.c_str()); break;
-    case PROP_MAX_AGE: g_value_set_int(value, s.max_age); break;
-    case PROP_REDETECT: g_value_set_boolean(value, s.redetect); break;
-    case PROP_OPTICAL_FLOW: g_value_set_boolean(value, s.optical_flow); break;
-    case PROP_REJECT_OFF_BOARD: g_value_set_boolean(value, s.reject_off_board); break;
-    case PROP_JUMP_TOLERANCE: g_value_set_double(value, s.jump_tolerance); break;
-    case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
 }
 
 static gboolean uw_track_start(GstBaseTransform *trans) {
   UwTrack *self = UW_TRACK(trans);
-  State &st = *self->state;
-  GST_OBJECT_LOCK(self);
-  const Settings s = *self->settings;
-  GST_OBJECT_UNLOCK(self);
-  st.trackers.clear();
-  st.s = s;
-  st.frame = 0;
+  State &st = self->p->state;
+  self->p->settings.copy(self, st.s);
+  const Settings &s = st.s;
   try {
-    st.board = uwar::named_board(s.board, s.board_file);
+    st.board = uwar::detect::named_board(s.board, s.board_file);
     if (st.board && !st.board->planar) throw uwar::Error("board '" + s.board + "' is not planar");
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
@@ -136,13 +125,13 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
 
 static gboolean uw_track_stop(GstBaseTransform *trans) {
   UwTrack *self = UW_TRACK(trans);
-  self->state->trackers.clear();
+  uw::reset(self->p->state);
   return TRUE;
 }
 
 static gboolean uw_track_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstCaps *) {
   UwTrack *self = UW_TRACK(trans);
-  if (!gst_video_info_from_caps(&self->state->info, incaps)) {
+  if (!gst_video_info_from_caps(&self->p->state.info, incaps)) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL), ("invalid caps %" GST_PTR_FORMAT, incaps));
     return FALSE;
   }
@@ -152,44 +141,43 @@ static gboolean uw_track_set_caps(GstBaseTransform *trans, GstCaps *incaps, GstC
 static gboolean uw_track_sink_event(GstBaseTransform *trans, GstEvent *event) {
   UwTrack *self = UW_TRACK(trans);
   if (GST_EVENT_TYPE(event) == GST_EVENT_FLUSH_STOP || GST_EVENT_TYPE(event) == GST_EVENT_STREAM_START)
-    for (auto &t : self->state->trackers) t.second->reset();
+    for (auto &t : self->p->state.trackers) t.second->reset();
   return GST_BASE_TRANSFORM_CLASS(uw_track_parent_class)->sink_event(trans, event);
 }
 
 /* The tracker of a family, made at its first frame: with the family's codebook when uwar
  * knows the name (re-detection and recovery), and the board when it is of that family. */
-static uwar::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
-  State &st = *self->state;
+static uwar::detect::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
+  State &st = self->p->state;
   auto it = st.trackers.find(family);
   if (it != st.trackers.end()) return it->second.get();
   const std::string name = g_quark_to_string(family) ? g_quark_to_string(family) : "";
-  std::shared_ptr<const uwar::Codebook> book;
+  std::shared_ptr<const uwar::detect::Codebook> book;
   try {
-    book = uwar::Codebook::resolve(name, "");
+    book = uwar::detect::Codebook::resolve(name, "");
   } catch (const uwar::Error &) {
     GST_WARNING_OBJECT(self, "family '%s' is not a dictionary uwar knows: optical flow only", name.c_str());
   }
-  uwar::TrackerParams p;
+  uwar::detect::TrackerParams p;
   p.max_age = st.s.max_age;
   p.redetect = st.s.redetect;
   p.optical_flow = st.s.optical_flow;
   p.reject_off_board = st.s.reject_off_board;
   p.jump_tolerance = st.s.jump_tolerance;
-  std::optional<uwar::Board> board;
+  std::optional<uwar::pose::Board> board;
   if (st.board && book && (st.board->family.empty() || st.board->family == name)) board = st.board;
-  auto t = std::make_unique<uwar::MarkerTracker>(p, book, board);
-  uwar::MarkerTracker *raw = t.get();
+  auto t = std::make_unique<uwar::detect::MarkerTracker>(p, book, board);
+  uwar::detect::MarkerTracker *raw = t.get();
   st.trackers.emplace(family, std::move(t));
   return raw;
 }
 
 static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *buf) {
   UwTrack *self = UW_TRACK(trans);
-  State &st = *self->state;
+  State &st = self->p->state;
   const guint64 t0 = uw_now_us();
-  GST_OBJECT_LOCK(self);
-  const bool post_messages = self->settings->post_messages;
-  GST_OBJECT_UNLOCK(self);
+  self->p->settings.copy(self, st.s);  /* no allocation: the strings keep their size while running */
+  const bool post_messages = st.s.post_messages;
 
   UwMarkerMeta *in = uw_buffer_get_marker_meta(buf, NULL);
   if (!in) return GST_FLOW_OK;  /* nothing detected upstream: nothing to follow */
@@ -218,7 +206,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
   std::vector<uwar::Quad> &predicted = st.family_predicted;
   try {
     for (GQuark family : families) {
-      uwar::MarkerTracker *tr = tracker_for(self, family);
+      uwar::detect::MarkerTracker *tr = tracker_for(self, family);
       st.markers.clear();
       for (guint i = 0; i < uw_marker_meta_n_markers(in); ++i) {
         const UwMarker *m = uw_marker_meta_get_marker(in, i);
@@ -307,9 +295,8 @@ static void uw_track_class_init(UwTrackClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
   GstBaseTransformClass *trans_class = GST_BASE_TRANSFORM_CLASS(klass);
-  gobject_class->set_property = uw_track_set_property;
-  gobject_class->get_property = uw_track_get_property;
   gobject_class->finalize = uw_track_finalize;
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_TRACK(o)->p->settings; });
   trans_class->start = GST_DEBUG_FUNCPTR(uw_track_start);
   trans_class->stop = GST_DEBUG_FUNCPTR(uw_track_stop);
   trans_class->set_caps = GST_DEBUG_FUNCPTR(uw_track_set_caps);
@@ -317,40 +304,6 @@ static void uw_track_class_init(UwTrackClass *klass) {
   trans_class->transform_ip = GST_DEBUG_FUNCPTR(uw_track_transform_ip);
   trans_class->passthrough_on_same_caps = FALSE;
   trans_class->transform_ip_on_passthrough = FALSE;
-
-  /* Read at start, except post-messages. */
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_READY);
-  const Settings d;
-  g_object_class_install_property(gobject_class, PROP_BOARD,
-      g_param_spec_string("board", "Board",
-          "Board the markers belong to: none, baiae (3x3 DICT_6X6_50, ids 0-8), sheet (3x2, ids 0-5) or file "
-          "(board-file). With a board: its missing markers are predicted by its homography and decoded there, "
-          "detections off its layout are rejected",
-          d.board.c_str(), rw));
-  g_object_class_install_property(gobject_class, PROP_BOARD_FILE,
-      g_param_spec_string("board-file", "Board file", "uwpose board file (one board) for board=file", "", rw));
-  g_object_class_install_property(gobject_class, PROP_MAX_AGE,
-      g_param_spec_int("max-age", "Max age",
-          "Frames a marker missing from detection is carried (re-detected or followed); 0 = no carrying", 0, 1000,
-          d.max_age, rw));
-  g_object_class_install_property(gobject_class, PROP_REDETECT,
-      g_param_spec_boolean("redetect", "Re-detect",
-          "Decode a missing tracked marker at its predicted place with relaxed thresholds", d.redetect, rw));
-  g_object_class_install_property(gobject_class, PROP_OPTICAL_FLOW,
-      g_param_spec_boolean("optical-flow", "Optical flow",
-          "Follow a missing marker's corners by pyramidal Lucas-Kanade optical flow (flag tracked)",
-          d.optical_flow, rw));
-  g_object_class_install_property(gobject_class, PROP_REJECT_OFF_BOARD,
-      g_param_spec_boolean("reject-off-board", "Reject off board",
-          "With a board: reject detections of ids that are not on it", d.reject_off_board, rw));
-  g_object_class_install_property(gobject_class, PROP_JUMP_TOLERANCE,
-      g_param_spec_double("jump-tolerance", "Jump tolerance",
-          "Reject a detection whose motion differs from the median motion of the other followed markers by "
-          "more than this many marker sides (needs 3 followed)", 0, 100, d.jump_tolerance, rw));
-  g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
-      g_param_spec_boolean("post-messages", "Post messages",
-          "Post a 'uw-markers' element message per frame with rejected, tracked, recovered and predicted counts",
-          d.post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)));
 
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
   gst_element_class_set_static_metadata(element_class, "uwar marker tracker", "Filter/Analyzer/Video",
