@@ -171,16 +171,16 @@ void install(GObjectClass *klass, ClassTable *table);
 }  // namespace detail
 
 /* Rows. The field is `&S::member`, or `&S::outer, &O::member` for a member of a member. */
-template <typename S, typename T, typename B>
-Row number(const char *name, const char *nick, const char *blurb, T S::*field, B min, B max, GParamFlags flags) {
+template <typename S, typename T, typename B, typename C>
+Row number(const char *name, const char *nick, const char *blurb, T S::*field, B min, C max, GParamFlags flags) {
   Row r = detail::row(name, nick, blurb, flags, detail::number_kind<T>(), detail::offset_of(field), sizeof(T));
   r.min = (double) min;
   r.max = (double) max;
   r.is_signed = std::is_signed_v<T>;
   return r;
 }
-template <typename S, typename O, typename T, typename B>
-Row number(const char *name, const char *nick, const char *blurb, O S::*outer, T O::*field, B min, B max,
+template <typename S, typename O, typename T, typename B, typename C>
+Row number(const char *name, const char *nick, const char *blurb, O S::*outer, T O::*field, B min, C max,
            GParamFlags flags) {
   Row r = detail::row(name, nick, blurb, flags, detail::number_kind<T>(), detail::offset_of(outer, field), sizeof(T));
   r.min = (double) min;
