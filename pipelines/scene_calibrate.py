@@ -1,14 +1,18 @@
 #!/usr/bin/python3
 """Fast calibration of uwscenesrc's sites against the chapter's findings (issue 18).
 
-Renders N frames of each environment's whole path ONCE (raw RGB + truth JSON lines, as
-`synth:envN?seconds=S` would give them, but N frames), then runs the chapter's enhancer x
-detector grid on those files with gst-launch (filesrc ! rawvideoparse ! videoconvert ! uwENH
-! videoconvert ! DETECTOR ! uwcountsink), matches detections to the truth with uwbench's
-rules and prints the counts and the ten findings (held / not held).
+Renders each environment as the scorer does for `synth:envN?seconds=S` (quick.toml: S = 3):
+uwscenesrc into the chapter's codec with uwbench.scenes (env1/3/4 MPEG-4 in MP4, env2 MPEG-2
+in a transport stream), decodes it and keeps every STRIDE-th frame (raw I420 + truth JSON
+lines), so the frames are quick.toml's frames, compression included, only fewer. Then runs
+the chapter's enhancer x detector grid on those files with gst-launch (filesrc !
+rawvideoparse ! videoconvert ! uwENH ! videoconvert ! DETECTOR ! uwcountsink, one core, one
+OpenCV thread, thread-CPU timing), matches detections to the truth with uwbench's rules and
+prints the counts and the issue's ten findings (held / not held). --raw renders N raw frames
+of the whole path instead (no codec; the harness of session 5).
 
-    /usr/bin/python3 pipelines/scene_calibrate.py [--frames 30] [--jobs 2] [--out /tmp/cal]
-        [--env env2] [--set env2:turbidity=0.7 ...]
+    /usr/bin/python3 pipelines/scene_calibrate.py [--seconds 3] [--stride 4] [--jobs 2]
+        [--out /tmp/cal] [--env env2] [--set env2:turbidity=0.7 ...] [--raw --frames 24]
 """
 import argparse
 import concurrent.futures as cf
@@ -23,6 +27,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "pipelines"))
 from uwbench.experiment import enhancer_launch  # noqa: E402
 from uwbench.match import match_frame  # noqa: E402
+import scene_findings  # noqa: E402
 
 SIZES = {"env1": (1920, 1080), "env2": (1920, 1080), "env3": (1920, 1440), "env4": (1920, 1080)}
 ENH = {
@@ -49,6 +54,47 @@ def env_vars(build):
     return e
 
 
+def render_encoded(env, seconds, stride, out, props, build):
+    """quick.toml's input (synth:ENV?seconds=S, props as its query), encoded and decoded as the
+    scorer does; every stride-th frame kept as raw I420 with its truth line."""
+    from uwbench import scenes
+    fps, _, outputs = scenes.ENVS[env]
+    suffix, encode, w, h = outputs[0]
+    frames = scenes.frames_of(fps, seconds)
+    video = os.path.join(out, f"{env}.{suffix}")
+    truth_all = os.path.join(out, f"{env}.all.truth.jsonl")
+    extra = [tuple(kv.split("=", 1)) for kv in shlex.split(props)]
+    desc = scenes.pipeline(env, fps, frames, f"{seconds:g}", encode, w, h, video, truth_all, props=extra)
+    job = os.path.join(out, f"{env}.render.json")
+    json.dump({"pipeline": desc, "fps": list(fps)}, open(job, "w"))
+    rc = subprocess.run([sys.executable, "-m", "uwbench.scenes", job],
+                        env=dict(env_vars(build), PYTHONPATH=os.path.join(ROOT, "pipelines"))).returncode
+    if rc:
+        raise RuntimeError(f"rendering {env} failed")
+    raw, truth = os.path.join(out, f"{env}.i420"), os.path.join(out, f"{env}.truth.jsonl")
+    size = w * h * 3 // 2
+    dec = subprocess.Popen(["gst-launch-1.0", "-q", "filesrc", f"location={video}", "!", "decodebin", "!",
+                            "videoconvert", "!", f"video/x-raw,format=I420,width={w},height={h}", "!", "fdsink", "fd=1"],
+                           stdout=subprocess.PIPE, env=env_vars(build))
+    lines = open(truth_all).read().splitlines()
+    kept = []
+    with open(raw, "wb") as f:
+        n = 0
+        while True:
+            buf = dec.stdout.read(size)
+            if len(buf) < size:
+                break
+            if n % stride == 0:
+                f.write(buf)
+                kept.append(lines[n])
+            n += 1
+    dec.wait()
+    if n != frames:
+        raise RuntimeError(f"{env}: decoded {n} of {frames} frames")
+    open(truth, "w").write("\n".join(kept) + "\n")
+    return raw, truth
+
+
 def render(env, frames, out, props, build):
     raw, truth = os.path.join(out, f"{env}.rgb"), os.path.join(out, f"{env}.truth.jsonl")
     w, h = SIZES[env]
@@ -63,11 +109,12 @@ def run(env, raw, enh, det, out, build):
     w, h = SIZES[env]
     log = os.path.join(out, f"{env}-{enh}-{det}.jsonl")
     chain = " ! ".join(enhancer_launch(ENH[enh]) + ["videoconvert"]) if ENH[enh] != "none" else "videoconvert"
-    desc = (f"filesrc location={raw} ! rawvideoparse format=rgb width={w} height={h} framerate=30/1 ! "
+    fmt = "i420" if raw.endswith(".i420") else "rgb"
+    desc = (f"filesrc location={raw} ! rawvideoparse format={fmt} width={w} height={h} framerate=30/1 ! "
             f"videoconvert ! {chain} ! {DET[det]} ! uwcountsink location={log}")
     t0 = time.time()
     p = subprocess.run(["/usr/bin/time", "-f", "%U %S", "taskset", "-c", "0", "gst-launch-1.0", "-q"] + shlex.split(desc),
-                       capture_output=True, text=True, env=dict(env_vars(build), OPENCV_FOR_THREADS_NUM="1"))
+                       capture_output=True, text=True, env=dict(env_vars(build), OPENCV_FOR_THREADS_NUM="1", UWAR_TIMING_CLOCK="thread-cpu"))
     if p.returncode:
         raise RuntimeError(f"{desc}: {p.stderr[-400:]}")
     u, s = p.stderr.strip().splitlines()[-1].split()
@@ -93,76 +140,38 @@ def score(log, truth_lines):
             "ms_per_frame": sum(det_us) / max(1, len(det_us)) / 1000}
 
 
-def findings(R, envs):
-    a = lambda e, enh: R[(e, enh, "aruco")]["found"]
-    t = lambda e, enh: R[(e, enh, "apriltag")]["found"]
-    out = []
-    def add(n, text, held, detail):
-        out.append((n, text, held, detail))
-    if "env2" in envs:
-        add(1, "env2: ARUco original < 15 % of AprilTag", a("env2", "original") < 0.15 * t("env2", "original"),
-            f"{a('env2', 'original')} vs {t('env2', 'original')}")
-        ratios = {e: a("env2", e) / max(1, a("env2", "original")) for e in FIRST[1:]}
-        add(2, "env2: every enhancer >= x3 ARUco", all(r >= 3 for r in ratios.values()),
-            ", ".join(f"{k} x{v:.1f}" for k, v in ratios.items()))
-        best = max(FIRST[1:], key=lambda e: a("env2", e))
-        add(3, "env2: MBUWWB 3/97 is ARUco's best", a("env2", "mbwb3_97") >= a("env2", best),
-            f"mbwb3_97 {a('env2', 'mbwb3_97')}, best {best} {a('env2', best)}")
-    o = [e for e in ("env1", "env3", "env4") if e in envs]
-    bad = [(e, x, a(e, x), a(e, "original")) for e in o for x in FIRST[1:]
-           if not (0.7 * a(e, "original") <= a(e, x) <= 1.1 * a(e, "original"))]
-    add(4, "env1/3/4: every enhancer within -30..+10 % of ARUco original", not bad,
-        "; ".join(f"{e} {x} {v}/{b}" for e, x, v, b in bad[:8]) or "all within")
-    c2 = {e: a(e, "clahe2") - a(e, "original") for e in envs}
-    add(5, "CLAHE 2 raises ARUco in env1, env2, lowers in env3, env4",
-        all(c2[e] > 0 for e in ("env1", "env2") if e in envs) and all(c2[e] < 0 for e in ("env3", "env4") if e in envs),
-        ", ".join(f"{e} {a(e, 'original')}->{a(e, 'clahe2')}" for e in envs))
-    add(6, "MBUWWB 3/97 >= WB 3/97 (ARUco) everywhere", all(a(e, "mbwb3_97") >= a(e, "wb3_97") for e in envs),
-        ", ".join(f"{e} {a(e, 'mbwb3_97')}/{a(e, 'wb3_97')}" for e in envs))
-    add(7, "AprilTag original within 5 % of its best enhanced",
-        all(t(e, "original") >= 0.95 * max(t(e, x) for x in SECOND) for e in envs),
-        ", ".join(f"{e} {t(e, 'original')}/{max(t(e, x) for x in SECOND)}" for e in envs))
-    add(8, "CLAHE 6 lowers AprilTag everywhere", all(t(e, "clahe6") < t(e, "original") for e in envs),
-        ", ".join(f"{e} {t(e, 'original')}->{t(e, 'clahe6')}" for e in envs))
-    if "env2" in envs:
-        u, ap, ar, a3, am = (R[("env2", "original", "uwaruco")]["found"], t("env2", "original"), a("env2", "original"),
-                             R[("env2", "original", "aruco3")]["found"], a("env2", "mbwb3_97"))
-        add(9, "Baiae: UWARUco >= 0.95 AprilTag, ARUco+MBUWWB > ARUco > ARUco3",
-            u >= 0.95 * ap and am > ar > a3, f"uwaruco {u}, apriltag {ap}, aruco+mbwb {am}, aruco {ar}, aruco3 {a3}")
-    if "env1" in envs:
-        n = len(R[("env1", "original", "aruco")]["per_frame"])
-        k = max(1, n // 3)
-        gain_far = sum(sum(R[("env1", x, "aruco")]["per_frame"][:k]) - sum(R[("env1", "original", "aruco")]["per_frame"][:k]) for x in FIRST[1:])
-        gain_near = sum(sum(R[("env1", x, "aruco")]["per_frame"][-k:]) - sum(R[("env1", "original", "aruco")]["per_frame"][-k:]) for x in FIRST[1:])
-        add(10, "env1: enhancers gain most in the far third, converge near", gain_far > gain_near and abs(gain_near) <= 0.1 * k * 6 * len(FIRST[1:]),
-            f"summed gain far third {gain_far}, near third {gain_near}")
-    return out
-
-
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--frames", type=int, default=30)
+    ap.add_argument("--raw", action="store_true", help="raw frames of the whole path, no codec")
+    ap.add_argument("--frames", type=int, default=24, help="--raw: frames per site")
+    ap.add_argument("--seconds", type=float, default=3.0, help="as synth:ENV?seconds=S (quick.toml: 3)")
+    ap.add_argument("--stride", type=int, default=4, help="keep every STRIDE-th decoded frame")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default="/tmp/uwscene-cal")
     ap.add_argument("--env", action="append")
     ap.add_argument("--set", action="append", default=[], help="envN:prop=value (uwscenesrc property)")
     ap.add_argument("--build", default=os.path.join(ROOT, "build"))
     ap.add_argument("--reuse", action="store_true", help="keep rendered files")
+    ap.add_argument("--timing", action="store_true", help="only ARUco and MBUWWB 3/97 + ARUco (the timing question)")
     a = ap.parse_args()
     envs = a.env or ["env1", "env2", "env3", "env4"]
     os.makedirs(a.out, exist_ok=True)
     props = {e: " ".join(s.split(":", 1)[1] for s in a.set if s.startswith(e + ":")) for e in envs}
     runs = [(e, x, "aruco") for e in envs for x in dict.fromkeys(FIRST + SECOND)]
     runs += [(e, x, "apriltag") for e in envs for x in SECOND]
-    runs += [(e, "original", d) for e in envs for d in ("uwaruco", "aruco3") if e == "env2"]
+    runs += [(e, "original", d) for e in envs for d in ("uwaruco", "aruco3")]
+    if a.timing:
+        runs = [(e, x, "aruco") for e in envs for x in ("original", "mbwb3_97")]
     t0 = time.time()
     with cf.ThreadPoolExecutor(a.jobs) as ex:
         rendered = {}
         for e in envs:
-            raw = os.path.join(a.out, f"{e}.rgb")
+            raw = os.path.join(a.out, f"{e}.rgb" if a.raw else f"{e}.i420")
             if a.reuse and os.path.exists(raw):
                 rendered[e] = (raw, os.path.join(a.out, f"{e}.truth.jsonl"))
-        todo = {e: ex.submit(render, e, a.frames, a.out, props[e], a.build) for e in envs if e not in rendered}
+        todo = {e: (ex.submit(render, e, a.frames, a.out, props[e], a.build) if a.raw else
+                    ex.submit(render_encoded, e, a.seconds, a.stride, a.out, props[e], a.build))
+                for e in envs if e not in rendered}
         rendered.update({e: f.result() for e, f in todo.items()})
         print(f"rendered in {time.time() - t0:.0f} s", flush=True)
         truth = {e: [json.loads(l) for l in open(rendered[e][1])] for e in envs}
@@ -187,12 +196,16 @@ def main():
     for e in envs:
         o, m = R[(e, "original", "aruco")], R[(e, "mbwb3_97", "aruco")]
         print(f"{e}: {o['cpu_s']:.1f} / {m['cpu_s']:.1f} s; meta {o['ms_per_frame']:.1f} / {m['ms_per_frame']:.1f} ms")
+    if a.timing:
+        return
     print("\nfindings:")
-    held = 0
-    for n, text, h, d in findings(R, envs):
-        held += bool(h)
-        print(f"| {n} | {text} | {'held' if h else 'not held'} | {d} |")
-    print(f"held: {held}")
+    rows = scene_findings.findings(lambda e, x, d: R[(e, x, d)]["found"], lambda e, x, d: R[(e, x, d)]["per_frame"],
+                                   lambda e, x, d: (len(R[(e, x, d)]["per_frame"]),
+                                                    R[(e, x, d)]["ms_per_frame"] * len(R[(e, x, d)]["per_frame"])),
+                                   envs)
+    tim = scene_findings.timing(lambda e, x, d: (len(R[(e, x, d)]["per_frame"]),
+                                                 R[(e, x, d)]["ms_per_frame"] * len(R[(e, x, d)]["per_frame"])), envs)
+    scene_findings.print_table(rows, tim)
     json.dump({f"{k[0]}|{k[1]}|{k[2]}": v for k, v in R.items()}, open(os.path.join(a.out, "results.json"), "w"))
 
 

@@ -400,6 +400,89 @@ TEST(SceneNoise, SeedMakesFramesReproducible) {
   ASSERT_EQ(ta.markers.size(), tb.markers.size());
 }
 
+// The noise setting scales the sensor noise: against the same frame without noise, the
+// difference's spread halves at noise=0.5 (the environments' value, the cameras' processed
+// video), and noise=0 gives the noiseless frame.
+TEST(SceneNoise, NoiseSettingScalesTheNoiseInTheFrame) {
+  SceneParams p;
+  uwar::scene::apply_environment("env2", p);
+  p.width = 640;
+  p.height = 360;
+  p.particles = 0;
+  p.fish = 0;
+  p.grain = 0;
+  auto spread = [&p](double noise) {
+    SceneParams q = p;
+    SceneParams z = p;
+    q.noise = noise;
+    z.noise = 0;
+    SceneRenderer a(q), b(z);
+    cv::Mat fa, fb, d;
+    FrameTruth t;
+    a.render(40, fa, t);
+    b.render(40, fb, t);
+    fa.convertTo(fa, CV_32F);
+    fb.convertTo(fb, CV_32F);
+    cv::Scalar mean, sd;
+    cv::subtract(fa, fb, d);
+    cv::meanStdDev(d.reshape(1), mean, sd);
+    return sd[0];
+  };
+  EXPECT_DOUBLE_EQ(p.noise, 0.5) << "env2's camera";
+  const double full = spread(1.0), half = spread(0.5), none = spread(0.0);
+  EXPECT_EQ(none, 0.0);
+  EXPECT_GT(full, 1.0) << "noise=1 must show in 8 bits";
+  EXPECT_NEAR(half / full, 0.5, 0.08) << "noise=1 " << full << " DN, noise=0.5 " << half << " DN";
+}
+
+// The sites' settings from the calibration (docs/uwscenesrc.md): the cameras' noise, env3's
+// sheet of six markers, where each path starts and ends (marker widths in pixels), env1's
+// and env2's turbidity; custom keeps the plain defaults.
+TEST(SceneSites, EnvironmentsSetTheCalibratedCameraTargetAndDistances) {
+  auto site = [](const char *env) {
+    SceneParams p;
+    uwar::scene::apply_environment(env, p);
+    return p;
+  };
+  auto width_px = [](const SceneParams &p, double d) {
+    const double f = p.width / (2.0 * std::tan(p.hfov_deg * CV_PI / 360.0));
+    return p.marker_size * f / d;
+  };
+  for (const char *env : {"env1", "env2", "env3", "env4"}) EXPECT_DOUBLE_EQ(site(env).noise, 0.5) << env;
+  EXPECT_DOUBLE_EQ(site("custom").noise, 1.0);
+  const SceneParams e1 = site("env1"), e2 = site("env2"), e3 = site("env3"), e4 = site("env4");
+  EXPECT_NEAR(width_px(e1, e1.far_distance), 40, 1e-6);   // the approach starts where thresholds fail
+  EXPECT_NEAR(width_px(e2, e2.far_distance), 60, 1e-6);   // the board from ~6 m
+  EXPECT_NEAR(width_px(e2, e2.near_distance), 0.25 * e2.height, 1e-6);
+  EXPECT_EQ(e3.target, "sheet");
+  EXPECT_EQ(e3.columns * e3.rows, 6);
+  // env4's hand holds the sheet at twice the near distance: markers ~54 px wide.
+  EXPECT_NEAR(width_px(e4, 2 * e4.near_distance), 0.05 * e4.height, 1e-6);
+  EXPECT_DOUBLE_EQ(e1.turbidity, 1.3);
+  EXPECT_DOUBLE_EQ(e2.turbidity, 0.7);
+  // A changed site changes the frames: env1's turbidity lowers the far markers' contrast.
+  auto far_contrast = [](double turbidity) {
+    SceneParams p;
+    uwar::scene::apply_environment("env1", p);
+    p.width = 960;
+    p.height = 540;
+    p.noise = 0;
+    p.particles = 0;
+    p.fish = 0;
+    p.hand = false;
+    p.k1 = p.k2 = 0;
+    p.turbidity = turbidity;
+    SceneRenderer r(p);
+    cv::Mat img;
+    FrameTruth t;
+    r.render(0, img, t);
+    double c = 0;
+    for (const auto &m : t.markers) c += marker_contrast(img, m) / t.markers.size();
+    return c;
+  };
+  EXPECT_LT(far_contrast(1.3), 0.85 * far_contrast(1.0));
+}
+
 // Marine snow in front of a marker lowers its visible fraction.
 TEST(SceneNoise, ParticlesReduceVisibleFraction) {
   SceneParams p = clear_params("baiae");

@@ -251,17 +251,27 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.near_distance = p.marker_size * f / (end_frac * p.height);
   };
   if (env == "custom") return;
+  // Where the path starts (marker width in px) and ends (marker side / frame height).
+  double start_px = 20.0, end_frac = 0.25;
+  // The cameras' video is denoised and compressed: what is left of the sensor's noise is
+  // about half of a raw 2000 e- pixel's (docs/uwscenesrc.md, Calibration).
+  p.noise = 0.5;
   if (env == "env1") {  // moderate turbidity, 5-7 m, GoPro, 1080p 29.97 fps, 31 s
-    p.water_type = "3C"; p.turbidity = 1.0; p.depth = 6.0;
+    // Turbidity 1.3 of type 3C (beam attenuation ~0.9/m in green): the approach starts at
+    // 1.6 m (markers ~40 px), where the haze still hides them from ARUco's threshold.
+    p.water_type = "3C"; p.turbidity = 1.3; p.depth = 6.0;
+    start_px = 40.0;
     p.width = 1920; p.height = 1080; p.fps = 30000.0 / 1001.0; p.path_seconds = 31.0;
     p.hfov_deg = 94.0; p.k1 = -0.12; p.k2 = 0.02;
     p.target = "sheet"; p.path = Path::Approach; p.particles = 1.0; p.caustics = 0.3;
     p.floor_depth = 1.5; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.35;
     p.motion_blur = 0.5; p.grain = 0.6;
   } else if (env == "env2") {  // high turbidity, 5-6 m, iPad Pro 9.7, 1080p 30 fps, 85 s (Baiae)
-    // Turbidity 0.8 of type 5C (beam attenuation ~0.8/m in green): like the chapter's site,
-    // plain ARUco finds the board only in the last metres and enhancers matter.
-    p.water_type = "5C"; p.turbidity = 0.6; p.depth = 5.5;
+    // Turbidity 0.7 of type 5C (beam attenuation ~0.7/m in green): like the chapter's site,
+    // plain ARUco finds the board only in the last metres and enhancers matter. The diver
+    // swims down to the board from ~6 m (markers 60 px wide; farther the haze hides it).
+    p.water_type = "5C"; p.turbidity = 0.7; p.depth = 5.5;
+    start_px = 60.0;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "baiae"; p.path = Path::Approach; p.particles = 2.0; p.caustics = 0.2;
@@ -271,21 +281,26 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.water_type = "1C"; p.turbidity = 1.0; p.depth = 21.0;
     p.width = 1920; p.height = 1440; p.fps = 24.0; p.path_seconds = 160.0;
     p.hfov_deg = 100.0; p.k1 = -0.15; p.k2 = 0.03;
-    p.target = "single"; p.path = Path::Orbit; p.particles = 1.0; p.caustics = 0.0;
-    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.vignetting = 0.8;
+    // A sheet of six markers: the chapter's 5847 markers in 3840 frames are 1.5 per frame.
+    p.target = "sheet"; p.path = Path::Orbit; p.particles = 1.0; p.caustics = 0.0;
+    // A dive torch: at 1 m three times the daylight left at 21 m (which has lost its red).
+    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 3.0; p.vignetting = 0.8;
     p.motion_blur = 0.5; p.grain = 0.5;
   } else if (env == "env4") {  // low turbidity, 7-9 m, NVIDIA SHIELD tablet, 1080p/720p 30 fps, 81 s
     p.water_type = "II"; p.turbidity = 0.7; p.depth = 8.0;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 81.0;
     p.hfov_deg = 60.0; p.k1 = 0.0; p.k2 = 0.0;
+    // Held at arm's length and beyond: the handheld path keeps twice the near distance,
+    // markers ~55 px wide (the chapter's ARUco found 4.1 markers per frame).
     p.target = "sheet"; p.path = Path::Handheld; p.particles = 0.6; p.caustics = 0.5;
+    end_frac = 0.1;
     p.floor_depth = 1.2; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.2;
     p.motion_blur = 0.5; p.grain = 0.6;
   } else {
     throw Error("unknown environment '" + env + "' (choose env1, env2, env3, env4 or custom)");
   }
   apply_target_preset(p);
-  distances(20.0, 0.25);
+  distances(start_px, end_frac);
 }
 
 std::string truth_json(const FrameTruth &t, int64_t pts_ns) {
