@@ -454,13 +454,13 @@ TEST(SceneSites, EnvironmentsSetTheCalibratedCameraTargetAndDistances) {
   const SceneParams e1 = site("env1"), e2 = site("env2"), e3 = site("env3"), e4 = site("env4");
   EXPECT_NEAR(width_px(e1, e1.far_distance), 40, 1e-6);   // the approach starts where thresholds fail
   EXPECT_NEAR(width_px(e2, e2.far_distance), 60, 1e-6);   // the board from ~6 m
-  EXPECT_NEAR(width_px(e2, e2.near_distance), 0.25 * e2.height, 1e-6);
+  EXPECT_NEAR(width_px(e2, e2.near_distance), 0.2 * e2.height, 1e-6);
   EXPECT_EQ(e3.target, "sheet");
   EXPECT_EQ(e3.columns * e3.rows, 6);
   // env4's hand holds the sheet at twice the near distance: markers ~54 px wide.
   EXPECT_NEAR(width_px(e4, 2 * e4.near_distance), 0.05 * e4.height, 1e-6);
   EXPECT_DOUBLE_EQ(e1.turbidity, 1.3);
-  EXPECT_DOUBLE_EQ(e2.turbidity, 0.7);
+  EXPECT_DOUBLE_EQ(e2.turbidity, 0.6);
   // A changed site changes the frames: env1's turbidity lowers the far markers' contrast.
   auto far_contrast = [](double turbidity) {
     SceneParams p;

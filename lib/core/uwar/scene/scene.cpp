@@ -268,11 +268,12 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.floor_depth = 1.5; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.35;
     p.motion_blur = 0.5; p.grain = 0.6;
   } else if (env == "env2") {  // high turbidity, 5-6 m, iPad Pro 9.7, 1080p 30 fps, 85 s (Baiae)
-    // Turbidity 0.7 of type 5C (beam attenuation ~0.7/m in green): like the chapter's site,
+    // Turbidity 0.6 of type 5C (beam attenuation ~0.6/m in green): like the chapter's site,
     // plain ARUco finds the board only in the last metres and enhancers matter. The diver
-    // swims down to the board from ~6 m (markers 60 px wide; farther the haze hides it).
-    p.water_type = "5C"; p.turbidity = 0.7; p.depth = 5.5;
-    start_px = 60.0;
+    // swims down to the board from ~6 m (markers 60 px wide; farther the haze hides it) and
+    // stays 1.6 m above it (markers 1/5 of the frame height, the whole board in view).
+    p.water_type = "5C"; p.turbidity = 0.6; p.depth = 5.5;
+    start_px = 60.0; end_frac = 0.2;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
     p.target = "baiae"; p.path = Path::Approach; p.particles = 2.0; p.caustics = 0.2;
@@ -284,8 +285,7 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.hfov_deg = 100.0; p.k1 = -0.15; p.k2 = 0.03;
     // A sheet of six markers: the chapter's 5847 markers in 3840 frames are 1.5 per frame.
     p.target = "sheet"; p.path = Path::Orbit; p.particles = 1.0; p.caustics = 0.0;
-    // A dive torch: at 1 m three times the daylight left at 21 m (which has lost its red).
-    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 3.0; p.vignetting = 0.8;
+    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.vignetting = 0.8;
     p.motion_blur = 0.5; p.grain = 0.5;
   } else if (env == "env4") {  // low turbidity, 7-9 m, NVIDIA SHIELD tablet, 1080p/720p 30 fps, 81 s
     p.water_type = "II"; p.turbidity = 0.7; p.depth = 8.0;
