@@ -16,14 +16,15 @@ def main():
     out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "docs", "img")
     os.makedirs(out, exist_ok=True)
     # The chapter's video lengths (Table 2), which are the presets' path durations.
-    for env, seconds in (("env1", 31), ("env2", 85), ("env3", 160), ("env4", 81)):
+    # 480 px wide at the frame's aspect (1920x1440 for env3): videoscale alone keeps the height.
+    for env, seconds, height in (("env1", 31, 270), ("env2", 85, 270), ("env3", 160, 360), ("env4", 81, 270)):
         with tempfile.TemporaryDirectory() as tmp:
             truth = os.path.join(tmp, "truth.jsonl")
             subprocess.run(["gst-launch-1.0", "-q", "uwscenesrc", f"environment={env}", f"num-buffers={seconds}",
                             f"truth-location={truth}",
                             # a 30 fps camera's exposure, though one frame per second is rendered
                             "motion-blur=0.0167", "!", "video/x-raw,framerate=1/1", "!", "videoconvert", "!",
-                            "videoscale", "!", "video/x-raw,width=480,pixel-aspect-ratio=1/1", "!",
+                            "videoscale", "!", f"video/x-raw,width=480,height={height},pixel-aspect-ratio=1/1", "!",
                             "jpegenc", "quality=70", "!", "multifilesink",
                             f"location={tmp}/%03d.jpg"], check=True)
             dist = []
