@@ -25,7 +25,10 @@ const std::vector<const uwar::ArucoParameter *> &properties() {
   return p;
 }
 
-enum { PROP_0, PROP_CORNER_REFINEMENT, PROP_PARAMS_FILE, PROP_FIRST_PARAM };
+enum { PROP_0, PROP_CORNER_REFINEMENT, PROP_PARAMS_FILE, PROP_FIRST_PARAM, PROP_RETRY_REJECTED = 900 };
+
+/* Off: arucodetect and aruco3detect are OpenCV's detectors as the chapter ran them. */
+#define DEFAULT_RETRY_REJECTED FALSE
 
 struct Settings {
   Params params;  /* OpenCV's defaults */
@@ -58,6 +61,7 @@ static GType corner_refinement_get_type() {
 
 static void uw_aruco_detect_init(UwArucoDetect *self) {
   static_cast<UwArucoDetectPrivate *>(uw_aruco_detect_get_instance_private(self))->settings = new Settings();
+  uw_detector_set_retry_rejected(UW_DETECTOR(self), DEFAULT_RETRY_REJECTED);
 }
 
 static void uw_aruco_detect_finalize(GObject *object) {
@@ -69,6 +73,10 @@ static void uw_aruco_detect_set_property(GObject *object, guint prop_id, const G
                                          GParamSpec *pspec) {
   UwArucoDetect *self = UW_ARUCO_DETECT(object);
   Settings &s = settings_of(self);
+  if (prop_id == PROP_RETRY_REJECTED) {
+    uw_detector_set_retry_rejected(UW_DETECTOR(self), g_value_get_boolean(value));
+    return;
+  }
   GST_OBJECT_LOCK(self);
   if (prop_id == PROP_CORNER_REFINEMENT) {
     s.params.cornerRefinementMethod = g_value_get_enum(value);
@@ -95,6 +103,10 @@ static void uw_aruco_detect_get_property(GObject *object, guint prop_id, GValue 
                                          GParamSpec *pspec) {
   UwArucoDetect *self = UW_ARUCO_DETECT(object);
   Settings &s = settings_of(self);
+  if (prop_id == PROP_RETRY_REJECTED) {
+    g_value_set_boolean(value, uw_detector_get_retry_rejected(UW_DETECTOR(self)));
+    return;
+  }
   GST_OBJECT_LOCK(self);
   if (prop_id == PROP_CORNER_REFINEMENT) {
     g_value_set_enum(value, s.params.cornerRefinementMethod);
@@ -190,6 +202,8 @@ static void uw_aruco_detect_class_init(UwArucoDetectClass *klass) {
     }, ps.field);
     g_object_class_install_property(gobject_class, PROP_FIRST_PARAM + i, spec);
   }
+  g_object_class_install_property(gobject_class, PROP_RETRY_REJECTED,
+                                  uw_detector_retry_rejected_pspec(DEFAULT_RETRY_REJECTED));
 
   if (G_TYPE_FROM_CLASS(klass) == UW_TYPE_ARUCO_DETECT)
     gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "ArUco marker detector",

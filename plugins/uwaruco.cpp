@@ -23,6 +23,7 @@ enum {
   PROP_SUBPIX,
   PROP_SUBPIX_WINDOW_RATE,
   PROP_MAX_SEARCH_SIDE,
+  PROP_RETRY_REJECTED,
 };
 
 struct _UwUwAruco {
@@ -34,7 +35,14 @@ struct _UwUwAruco {
 G_DECLARE_FINAL_TYPE(UwUwAruco, uw_uwaruco, UW, UWARUCO, UwDetector)
 G_DEFINE_TYPE(UwUwAruco, uw_uwaruco, UW_TYPE_DETECTOR);
 
-static void uw_uwaruco_init(UwUwAruco *self) { self->params = new uwar::UwArucoParams(); }
+/* On: uwaruco is uwar's own underwater detector, and the retry costs nothing measurable
+ * (docs/uwaruco.md). */
+#define DEFAULT_RETRY_REJECTED TRUE
+
+static void uw_uwaruco_init(UwUwAruco *self) {
+  self->params = new uwar::UwArucoParams();
+  uw_detector_set_retry_rejected(UW_DETECTOR(self), DEFAULT_RETRY_REJECTED);
+}
 
 static void uw_uwaruco_finalize(GObject *object) {
   delete UW_UWARUCO(object)->params;
@@ -45,6 +53,10 @@ static void uw_uwaruco_set_property(GObject *object, guint prop_id, const GValue
                                     GParamSpec *pspec) {
   UwUwAruco *self = UW_UWARUCO(object);
   uwar::UwArucoParams &p = *self->params;
+  if (prop_id == PROP_RETRY_REJECTED) {
+    uw_detector_set_retry_rejected(UW_DETECTOR(self), g_value_get_boolean(value));
+    return;
+  }
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_WINDOW_SMALL:
@@ -77,6 +89,10 @@ static void uw_uwaruco_get_property(GObject *object, guint prop_id, GValue *valu
                                     GParamSpec *pspec) {
   UwUwAruco *self = UW_UWARUCO(object);
   const uwar::UwArucoParams &p = *self->params;
+  if (prop_id == PROP_RETRY_REJECTED) {
+    g_value_set_boolean(value, uw_detector_get_retry_rejected(UW_DETECTOR(self)));
+    return;
+  }
   GST_OBJECT_LOCK(self);
   switch (prop_id) {
     case PROP_WINDOW_SMALL:
@@ -200,6 +216,8 @@ static void uw_uwaruco_class_init(UwUwArucoClass *klass) {
           "Frames whose longer side exceeds this are searched for contours in a copy shrunk to it "
           "(area average; bits and corners are read in the full frame); windows and blocks scale "
           "with it; 0 never shrinks", 0, 65536, d.max_search_side, rw));
+  g_object_class_install_property(gobject_class, PROP_RETRY_REJECTED,
+                                  uw_detector_retry_rejected_pspec(DEFAULT_RETRY_REJECTED));
 
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "UWARUco marker detector",
       "Filter/Analyzer/Video",

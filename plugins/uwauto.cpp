@@ -19,7 +19,10 @@ GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 #define DEFAULT_ARMS "none,clahe2,clahe4,deblur1,deblur4,stretch,mbstretch"
 #define DEFAULT_INITIAL "none"
 #define DEFAULT_PROBE_SHARE 0.05
-#define DEFAULT_RETRY_REGIONS TRUE
+/* Off: the detectors' own retry (retry-rejected) reads the rejected candidates on a stretched
+ * patch without touching the frame; stretching the frame's regions moved the corners of the
+ * markers beside them (docs/uwauto.md: 350 against 374 true markers on a still scene). */
+#define DEFAULT_RETRY_REGIONS FALSE
 #define DEFAULT_REGION_MARGIN 0.3
 #define DEFAULT_MAX_REGIONS 16
 #define DEFAULT_POST_MESSAGES FALSE
@@ -186,7 +189,8 @@ static gboolean configure_locked(Private *p, std::string *error) {
   c.initial = initial;
   c.probe_share = s.probe_share;
   c.warmup_share = std::max(s.probe_share, c.warmup_share);
-  if (s.probe_share <= 0) c.warmup_share = 0;
+  c.early_share = std::max(s.probe_share, c.early_share);
+  if (s.probe_share <= 0) c.warmup_share = c.early_share = 0;
   p->chooser.configure(c);
   p->trust.reset();
   p->report.valid = false;
@@ -353,7 +357,8 @@ static void uw_auto_class_init(UwAutoClass *klass) {
   g_object_class_install_property(gobject_class, PROP_PROBE_SHARE,
       g_param_spec_double("probe-share", "Probe share",
           "Share of frames that try another enhancement than the current choice (0: never "
-          "change; the first 90 frames probe at least 0.3 of the time unless 0)",
+          "change; unless 0, the first 90 frames probe at least 0.15 of the time, and 0.4 while the "
+          "current choice finds no marker or lost much of its usual count)",
           0.0, 0.5, DEFAULT_PROBE_SHARE, rw));
   g_object_class_install_property(gobject_class, PROP_RETRY_REGIONS,
       g_param_spec_boolean("retry-regions", "Retry regions",

@@ -7,6 +7,7 @@
 
 #include "uwar/board_recovery.hpp"
 #include "uwar/id_set.hpp"
+#include "uwar/quad_decoder.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 
@@ -28,15 +29,19 @@ struct Settings {
   bool changed = true;  /* the algorithm must be (re)built before the next frame */
   std::string ids;      /* id filter text, "" = every id */
   bool ids_changed = true;
+  bool retry_rejected = false;  /* set by the subclasses that install the property */
 };
 
 struct State {
   std::unique_ptr<uwar::MarkerDetector> detector;
   std::unique_ptr<uwar::BoardRecovery> recovery; /* when a board is set */
+  std::unique_ptr<uwar::RejectedRetry> retry;    /* when retry-rejected is on */
+  std::vector<uwar::Quad> still_rejected;        /* the rejected quads the retry left */
   std::string family;
   GQuark family_quark = 0;
   UwDetectorSettings built;  /* the common settings the detector was built with */
   std::string built_board, built_board_file;  /* and the board its recovery was built for */
+  UwDetectorSettings retry_built;             /* the dictionary the retry reads */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -144,6 +149,29 @@ uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self) {
   return priv_of(self)->state.detector.get();
 }
 
+GParamSpec *uw_detector_retry_rejected_pspec(gboolean default_value) {
+  return g_param_spec_boolean("retry-rejected", "Retry rejected",
+      "Decode the candidates the detector rejected a second time, each on a patch of its region stretched by "
+      "the region's own histogram (1st/99th percentiles to 0..255): low-contrast markers (flagged recovered)",
+      default_value,
+      (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING));
+}
+
+void uw_detector_set_retry_rejected(UwDetector *self, gboolean on) {
+  GST_OBJECT_LOCK(self);
+  Settings &s = priv_of(self)->settings;
+  s.changed = s.changed || s.retry_rejected != (bool) on;
+  s.retry_rejected = on;
+  GST_OBJECT_UNLOCK(self);
+}
+
+gboolean uw_detector_get_retry_rejected(UwDetector *self) {
+  GST_OBJECT_LOCK(self);
+  const gboolean on = priv_of(self)->settings.retry_rejected;
+  GST_OBJECT_UNLOCK(self);
+  return on;
+}
+
 static void uw_detector_set_property(GObject *object, guint prop_id, const GValue *value,
                                      GParamSpec *pspec) {
   UwDetector *self = UW_DETECTOR(object);
@@ -209,6 +237,28 @@ static void post_settings_error(UwDetector *self, const std::string &error) {
                     ("%s cannot build its detector", GST_OBJECT_NAME(self)));
 }
 
+/* The retry of rejected candidates (uwar::RejectedRetry), on when wanted, for the dictionary
+ * the detector was built with; the detector itself is left as it is. */
+static gboolean ensure_retry(UwDetector *self, bool wanted) {
+  State &st = priv_of(self)->state;
+  if (!wanted) {
+    st.retry.reset();
+    return TRUE;
+  }
+  if (st.retry && st.retry_built.dictionary == st.built.dictionary &&
+      st.retry_built.dictionary_file == st.built.dictionary_file)
+    return TRUE;
+  try {
+    st.retry = std::make_unique<uwar::RejectedRetry>(
+        uwar::Codebook::resolve(st.built.dictionary, st.built.dictionary_file));
+    st.retry_built = st.built;
+  } catch (const std::exception &e) {
+    post_settings_error(self, std::string("retry-rejected: ") + e.what());
+    return FALSE;
+  }
+  return TRUE;
+}
+
 /* Rebuilds the algorithm when a property changed. Posts the error and returns FALSE
  * when the settings are unusable. */
 static gboolean ensure_detector(UwDetector *self) {
@@ -217,6 +267,7 @@ static gboolean ensure_detector(UwDetector *self) {
   std::string board, board_file;
   GST_OBJECT_LOCK(self);
   const bool changed = p->settings.changed || !p->state.detector;
+  const bool retry = p->settings.retry_rejected;
   common = p->settings.common;
   board = p->settings.board;
   board_file = p->settings.board_file;
@@ -229,7 +280,7 @@ static gboolean ensure_detector(UwDetector *self) {
       common.dictionary_file == p->state.built.dictionary_file && board == p->state.built_board &&
       board_file == p->state.built_board_file &&
       klass->update_detector(self, p->state.detector.get()))
-    return TRUE;
+    return ensure_retry(self, retry);
   std::string family, error;
   uwar::MarkerDetector *d = nullptr;
   std::unique_ptr<uwar::BoardRecovery> recovery;
@@ -275,7 +326,7 @@ static gboolean ensure_detector(UwDetector *self) {
   p->state.family = family;
   p->state.family_quark = g_quark_from_string(family.c_str());
   GST_INFO_OBJECT(self, "detector ready, family %s", family.c_str());
-  return TRUE;
+  return ensure_retry(self, retry);
 }
 
 /* Parses the id filter when it changed. Posts the error and returns FALSE when the text
@@ -319,6 +370,7 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
 
 static gboolean uw_detector_stop(GstBaseTransform *trans) {
   priv_of(UW_DETECTOR(trans))->state.detector.reset();
+  priv_of(UW_DETECTOR(trans))->state.retry.reset();
   priv_of(UW_DETECTOR(trans))->state.recovery.reset();
   return TRUE;
 }
@@ -413,9 +465,17 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
     return GST_FLOW_ERROR;
   }
   const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
+  const std::vector<uwar::Quad> *rejected = nullptr;
   try {
     st.detector->detect(gray, st.markers);
-    if (st.recovery) st.recovery->recover(gray, st.markers, st.detector->rejected());
+    rejected = &st.detector->rejected();
+    /* The second look at the rejected candidates, on locally normalised patches: what it
+     * decodes is no longer a rejected candidate for board recovery or uwauto. */
+    if (st.retry && !rejected->empty()) {
+      st.retry->retry(gray, *rejected, st.markers, &st.still_rejected);
+      rejected = &st.still_rejected;
+    }
+    if (st.recovery) st.recovery->recover(gray, st.markers, *rejected);
   } catch (const std::exception &e) {  /* cv::Exception, uwar::Error, bad_alloc: never past a GStreamer callback */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("detection failed: %s", e.what()), (NULL));
@@ -451,12 +511,11 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
 
   /* Marker-based enhancers upstream (uwmbwb) steer by these. */
   /* ... and uwauto by the ids, confidences and rejected candidates. */
-  const std::vector<uwar::Quad> &rejected = st.detector->rejected();
   static_assert(sizeof(uwar::Quad) == 8 * sizeof(float), "a Quad is 8 packed floats");
   gst_pad_push_event(GST_BASE_TRANSFORM_SINK_PAD(trans),
-      uw_marker_quads_event_new_full(meta, rejected.empty() ? nullptr
-                                     : reinterpret_cast<const gfloat *>(rejected.data()),
-                                     (guint) rejected.size()));
+      uw_marker_quads_event_new_full(meta, rejected->empty() ? nullptr
+                                     : reinterpret_cast<const gfloat *>(rejected->data()),
+                                     (guint) rejected->size()));
   if (post_messages)
     gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self),
         uw_marker_meta_to_structure(meta, buf, &trans->segment)));

@@ -57,4 +57,11 @@ void uw_detector_settings_changed(UwDetector *self);
 /* For subclasses that keep their C++ detector: the one built last (streaming thread). */
 uwar::MarkerDetector *uw_detector_get_algorithm(UwDetector *self);
 
+/* retry-rejected (uwar::RejectedRetry after detect(), before board recovery and the quads
+ * event): installed by the subclasses whose detector fills rejected(), with their default.
+ * Their set/get_property call these; their instance init sets the default. */
+GParamSpec *uw_detector_retry_rejected_pspec(gboolean default_value);
+void uw_detector_set_retry_rejected(UwDetector *self, gboolean on);
+gboolean uw_detector_get_retry_rejected(UwDetector *self);
+
 G_END_DECLS

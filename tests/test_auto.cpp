@@ -1,5 +1,8 @@
 // uwauto: the online choice of the enhancement (uwar::enhance::AutoChooser) on simulated
 // detector rewards, the region stretch, and the element in front of real detectors.
+#include <dirent.h>
+
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -11,7 +14,11 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/aruco_detector.hpp"
+#include "uwar/dictionary.hpp"
 #include "uwar/enhance/auto.hpp"
+#include "uwar/quad_decoder.hpp"
+#include "uwar/uwaruco_detector.hpp"
 
 using uwar::enhance::AutoChooser;
 namespace ue = uwar::enhance;
@@ -298,4 +305,205 @@ TEST(UwAuto, BadArmsFailAtStartWithAClearError) {
   EXPECT_NE(r.error.find("sharpen"), std::string::npos) << r.error;
   uwtest::RunResult r2 = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=none,clahe2 initial=deblur1", 1);
   EXPECT_NE(r2.error.find("initial"), std::string::npos) << r2.error;
+}
+
+// ---- The detectors' retry of rejected candidates on a locally normalised patch (uwar::RejectedRetry).
+
+namespace {
+
+// A 640x480 grey frame, bright on the left and dark on the right (so that neither a global
+// stretch nor the detectors' absolute thresholds fit the marker), with one DICT_6X6_50 marker
+// (id 7, 150 px, its quiet zone the paper) of ink `ink` on paper `paper` in the middle; a
+// Gaussian blur and sensor noise (fixed seed).
+cv::Mat faint_marker(int ink, int paper, double noise, double blur, int id = 7, double ramp = 0) {
+  cv::Mat f(480, 640, CV_32FC1, cv::Scalar(paper));
+  cv::Mat bits;
+  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), id, 150, bits, 1);
+  cv::Mat m;
+  bits.convertTo(m, CV_32FC1, (paper - ink) / 255.0, ink);
+  m.copyTo(f(cv::Rect(245, 165, 150, 150)));
+  // Light falling off across the marker (a caustic's or a torch's edge): x1 at its left edge,
+  // x(1 - ramp) at its right, over the whole card.
+  if (ramp > 0)
+    for (int x = 200; x < 440; x++) f.col(x) *= 1.0 - ramp * std::clamp((x - 245) / 150.0, 0.0, 1.0);
+  f(cv::Rect(0, 0, 120, 480)).setTo(240);
+  f(cv::Rect(520, 0, 120, 480)).setTo(15);
+  if (blur > 0) cv::GaussianBlur(f, f, cv::Size(), blur);
+  cv::Mat n(f.size(), CV_32FC1);
+  cv::RNG rng(1);
+  rng.fill(n, cv::RNG::NORMAL, 0.0, noise);
+  f += n;
+  cv::Mat g;
+  f.convertTo(g, CV_8UC1);
+  return g;
+}
+
+}  // namespace
+
+// The truth of faint_marker's marker: its corners, TL TR BR BL, pixel centres.
+uwar::Quad faint_marker_corners() {
+  return {cv::Point2f(244.5f, 164.5f), cv::Point2f(394.5f, 164.5f), cv::Point2f(394.5f, 314.5f),
+          cv::Point2f(244.5f, 314.5f)};
+}
+
+double max_corner_error(const uwar::Quad &a, const uwar::Quad &b) {
+  double e = 0;
+  for (int k = 0; k < 4; k++) e = std::max(e, (double) cv::norm(a[k] - b[k]));
+  return e;
+}
+
+// The marker in a light gradient (its right edge at half the light of its left: a caustic's or a
+// torch's edge): the adaptive threshold finds its outline, the decoder's one Otsu split over the
+// quad cannot read its cells; on the patch stretched by its region's histogram with the gradient
+// removed it decodes. Both detectors that report rejected candidates.
+TEST(RejectedRetry, AMarkerInALightGradientIsDecodedOnlyOnTheNormalisedPatch) {
+  auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
+  const cv::Mat g = faint_marker(110, 160, 1.0, 1.0, 7, 0.5);
+  uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+  uwar::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
+  for (uwar::MarkerDetector *det : {(uwar::MarkerDetector *) &uw, (uwar::MarkerDetector *) &cvd}) {
+    const char *name = det == &uw ? "uwaruco" : "aruco";
+    uwar::Markers m;
+    det->detect(g, m);
+    ASSERT_TRUE(m.empty()) << name << " reads the marker without the retry: the frame tests nothing";
+    ASSERT_FALSE(det->rejected().empty()) << name << " found no candidate: nothing to retry";
+    uwar::RejectedRetry retry(uwar::Codebook::resolve("DICT_6X6_50", ""));
+    std::vector<uwar::Quad> left;
+    EXPECT_EQ(retry.retry(g, det->rejected(), m, &left), 1) << name;
+    ASSERT_EQ(m.size(), 1u) << name;
+    EXPECT_EQ(m[0].id, 7) << name;
+    EXPECT_TRUE(m[0].flags & uwar::kMarkerRecovered) << name;
+    EXPECT_LT(max_corner_error(m[0].corners, faint_marker_corners()), 3.0) << name;
+    // The decoded quad (and the cells' quads inside it) are no longer rejected.
+    EXPECT_LT(left.size(), det->rejected().size()) << name;
+    for (const uwar::Quad &q : left) {
+      const cv::Point2f c = (q[0] + q[1] + q[2] + q[3]) * 0.25f;
+      EXPECT_LT(cv::pointPolygonTest(std::vector<cv::Point2f>(m[0].corners.begin(), m[0].corners.end()), c, false), 0)
+          << name << ": a quad on the decoded marker is still reported rejected";
+    }
+    // Plain decoding of the same quads (no stretch, no gradient removal) reads nothing.
+    uwar::RejectedRetryParams plain;
+    plain.min_range = 256;  // no region is stretched
+    uwar::Markers none;
+    uwar::RejectedRetry off(uwar::Codebook::resolve("DICT_6X6_50", ""), plain);
+    EXPECT_EQ(off.retry(g, det->rejected(), none), 0) << name;
+  }
+}
+
+namespace {
+
+// Every marker the detector reports on the image, with and without the retry of its rejected
+// candidates (the detector reset before each).
+void detect_with_retry(uwar::MarkerDetector &det, const cv::Mat &g, const std::string &dict,
+                       uwar::Markers &without, uwar::Markers &with) {
+  det.reset();
+  det.detect(g, without);
+  with = without;
+  uwar::RejectedRetry retry(uwar::Codebook::resolve(dict, ""));
+  retry.retry(g, det.rejected(), with);
+}
+
+}  // namespace
+
+// Precision: the retry adds no marker on the real photos of ../shared/data: none on the 30
+// underwater photos (no marker in them), none on the ArUco tutorial photos that is not one of
+// their true markers (DICT_6X6_250, and DICT_6X6_50 where only ids 40 and 23 are), none on
+// the AprilTag photos (tag36h11: no ArUco marker).
+TEST(RejectedRetry, AddsNoFalseMarkerOnTheSharedPhotos) {
+  UW_REQUIRE_DATA();
+  struct Case {
+    std::string image, dict;
+    std::vector<int> ids;  // the true ids; empty: no marker of that dictionary
+  };
+  std::vector<Case> cases;
+  for (const char *sub : {"underwater/suim", "underwater/euvp", "markers/apriltag"}) {
+    DIR *d = opendir(uwtest::data_path(sub).c_str());
+    ASSERT_NE(d, nullptr);
+    while (dirent *e = readdir(d)) {
+      const std::string n = e->d_name;
+      if (n.size() > 4 && (n.substr(n.size() - 4) == ".jpg" || n.substr(n.size() - 4) == ".png"))
+        cases.push_back({std::string(sub) + "/" + n, "DICT_6X6_50", {}});
+    }
+    closedir(d);
+  }
+  cases.push_back({"markers/opencv/singlemarkersoriginal.jpg", "DICT_6X6_50", {40, 23}});
+  cases.push_back({"markers/opencv/singlemarkersoriginal.jpg", "DICT_6X6_250", {}});  // ids from the truth
+  cases.push_back({"markers/opencv/choriginal.jpg", "DICT_6X6_250", {}});
+  {
+    cv::FileStorage fs(uwtest::data_path("markers/opencv/ground_truth.json"), cv::FileStorage::READ);
+    for (Case &c : cases)
+      if (c.dict == "DICT_6X6_250")
+        for (const auto &m : fs[c.image.substr(c.image.rfind('/') + 1)]["markers"]) c.ids.push_back((int) m["id"]);
+  }
+  ASSERT_GE(cases.size(), 35u);
+  int retried = 0;
+  for (const Case &c : cases) {
+    cv::Mat g;
+    cv::cvtColor(uwtest::load_bgr(c.image), g, cv::COLOR_BGR2GRAY);
+    auto dict = uwar::resolve_aruco_dictionary(c.dict, "", nullptr);
+    uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
+    uwar::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
+    for (uwar::MarkerDetector *det : {(uwar::MarkerDetector *) &uw, (uwar::MarkerDetector *) &cvd}) {
+      uwar::Markers without, with;
+      detect_with_retry(*det, g, c.dict, without, with);
+      retried += (int) det->rejected().size();
+      for (size_t i = without.size(); i < with.size(); i++)
+        EXPECT_NE(std::find(c.ids.begin(), c.ids.end(), with[i].id), c.ids.end())
+            << (det == &uw ? "uwaruco" : "aruco") << " + retry: false marker id " << with[i].id << " on " << c.image
+            << " (" << c.dict << ")";
+    }
+  }
+  std::printf("  %zu images, %d rejected candidates retried\n", cases.size(), retried);
+  EXPECT_GT(retried, 100) << "too few candidates retried for the test to mean anything";
+}
+
+// The element's side: retry-rejected on uwaruco (default on) and arucodetect (default off,
+// OpenCV's detector as the chapter ran it) finds the marker in the light gradient, off does not.
+TEST(RetryRejected, AMarkerInALightGradientIsFoundWithTheOptionAndNotWithout) {
+  cv::Mat bgr;
+  cv::cvtColor(faint_marker(110, 160, 1.0, 1.0, 7, 0.5), bgr, cv::COLOR_GRAY2BGR);
+  for (const char *det : {"uwaruco", "arucodetect", "aruco3detect"}) {
+    for (const char *setting : {"", " retry-rejected=true", " retry-rejected=false"}) {
+      uwtest::RunResult r = uwtest::run_on_image(bgr, "GRAY8", std::string(det) + " dictionary=DICT_6X6_50" + setting, 1);
+      ASSERT_EQ(r.error, "") << det << setting;
+      ASSERT_EQ(r.buffers.size(), 1u);
+      const bool on = std::string(setting) == " retry-rejected=true" ||
+                      (std::string(setting).empty() && std::string(det) == "uwaruco");
+      const auto found = uwtest::markers_of(r.buffers[0]);
+      if (std::string(det) == "aruco3detect" && on && found.empty()) {
+        // ARUco3 searches a downscaled image: its candidates may miss the faint outline.
+        std::printf("  aruco3detect: no candidate on the outline (nothing to retry)\n");
+        continue;
+      }
+      EXPECT_EQ(found.size(), on ? 1u : 0u) << det << setting;
+      if (on && !found.empty()) EXPECT_EQ(found[0].id, 7) << det << setting;
+    }
+  }
+}
+
+// Precision on uwscenesrc's clutter (the sea floor, fish, the diver's glove, marine snow, in
+// every environment): the retry adds no marker the truth does not hold.
+TEST(RetryRejected, AddsNoFalseMarkerOnSceneClutter) {
+  for (const char *env : {"env1", "env2", "env3", "env4"}) {
+    double false_markers[2] = {0, 0}, found[2] = {0, 0};
+    for (int on = 0; on < 2; on++) {
+      uwtest::RunResult r = uwtest::run_launch(
+          std::string("uwscenesrc environment=") + env + " num-buffers=12 fish=3 hand=true seed=5 path=handheld path-duration=2 ! "
+          "video/x-raw,width=960,height=540 ! uwaruco retry-rejected=" + (on ? "true" : "false") +
+          " ! uwcountsink name=count");
+      ASSERT_EQ(r.error, "") << env;
+      for (GstStructure *s : r.messages)
+        if (gst_structure_has_name(s, "uw-summary")) {
+          guint64 n = 0;
+          double precision = 1;
+          gst_structure_get_uint64(s, "markers-found", &n);
+          gst_structure_get_double(s, "precision", &precision);
+          found[on] = (double) n;
+          false_markers[on] = std::round(n * (1.0 - precision));
+        }
+    }
+    std::printf("  %s: %.0f markers found (%.0f false) without the retry, %.0f (%.0f false) with it\n", env,
+                found[0], false_markers[0], found[1], false_markers[1]);
+    EXPECT_LE(false_markers[1], false_markers[0]) << env;
+  }
 }

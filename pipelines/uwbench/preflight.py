@@ -82,7 +82,9 @@ def check_synth_query(inp):
     # A value that does not parse leaves the property at its default: say so.
     for k, v in src.properties:
         got = props.get(k)
-        if isinstance(got, float):
+        if hasattr(got, "value_nick"):  # a GEnum: its nick, name or number
+            ok = v.lower() in (str(got.value_nick).lower(), str(got.value_name).lower(), str(int(got)))
+        elif isinstance(got, float):
             try:
                 ok = abs(float(v) - got) <= 1e-6 * max(1.0, abs(got))
             except ValueError:

@@ -315,4 +315,114 @@ bool QuadDecoder::decode_id(const cv::Mat &gray, const Quad &quad, int id, bool 
   return true;
 }
 
+namespace {
+
+// Centre of q inside the (clockwise or anticlockwise) quad m.
+bool centre_inside(const Quad &m, cv::Point2f c) {
+  int pos = 0, neg = 0;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2f a = m[k], b = m[(k + 1) % 4];
+    const float z = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+    pos += z >= 0.f;
+    neg += z <= 0.f;
+  }
+  return pos == 4 || neg == 4;
+}
+
+}  // namespace
+
+RejectedRetry::RejectedRetry(std::shared_ptr<const Codebook> book, const RejectedRetryParams &params)
+    : params_(params), decoder_(std::move(book), params.decode) {}
+
+int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
+                         std::vector<Quad> *still_rejected) {
+  CV_Assert(gray.type() == CV_8UC1);
+  if (still_rejected) still_rejected->clear();
+  int added = 0, tried = 0;
+  const cv::Rect image(0, 0, gray.cols, gray.rows);
+  uint8_t lut[256];
+  int hist[256];
+  for (const Quad &q0 : rejected) {
+    bool ok = true;
+    for (const auto &p : q0) ok = ok && std::isfinite(p.x) && std::isfinite(p.y);
+    const cv::Point2f c = ok ? (q0[0] + q0[1] + q0[2] + q0[3]) * 0.25f : cv::Point2f();
+    bool on_marker = false;
+    for (const Marker &m : markers) on_marker = on_marker || (ok && centre_inside(m.corners, c));
+    if (!ok || on_marker) continue;  // not a candidate any more (a marker found there)
+    if (tried >= params_.max_quads) {
+      if (still_rejected) still_rejected->push_back(q0);
+      continue;
+    }
+    ++tried;
+    float x0 = q0[0].x, x1 = x0, y0 = q0[0].y, y1 = y0;
+    for (const auto &p : q0) {
+      x0 = std::min(x0, p.x), x1 = std::max(x1, p.x);
+      y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+    }
+    const float grow = (float) params_.margin * std::max(x1 - x0, y1 - y0) + 1.f;
+    const cv::Rect roi = cv::Rect(cv::Point((int) std::floor(x0 - grow), (int) std::floor(y0 - grow)),
+                                  cv::Point((int) std::ceil(x1 + grow) + 1, (int) std::ceil(y1 + grow) + 1)) &
+                         image;
+    bool decoded = false;
+    if (roi.width >= 4 && roi.height >= 4) {
+      // The region's own histogram and its percentiles.
+      std::fill(hist, hist + 256, 0);
+      for (int r = roi.y; r < roi.y + roi.height; ++r) {
+        const uint8_t *p = gray.ptr<uint8_t>(r) + roi.x;
+        for (int x = 0; x < roi.width; ++x) ++hist[p[x]];
+      }
+      const double n = (double) roi.area();
+      int low = 0, high = 255;
+      double cum = 0;
+      bool have_low = false;
+      for (int v = 0; v < 256; ++v) {
+        cum += hist[v];
+        if (!have_low && cum > params_.black / 100.0 * n) low = v, have_low = true;
+        if (cum >= params_.white / 100.0 * n) {
+          high = v;
+          break;
+        }
+      }
+      if (high - low >= params_.min_range) {
+        const double gain = 255.0 / (high - low);
+        for (int v = 0; v < 256; ++v) lut[v] = (uint8_t) std::clamp((int) std::lround((v - low) * gain), 0, 255);
+        patch_.create(roi.height, roi.width, CV_8UC1);
+        for (int r = 0; r < roi.height; ++r) {
+          const uint8_t *p = gray.ptr<uint8_t>(roi.y + r) + roi.x;
+          uint8_t *o = patch_.ptr<uint8_t>(r);
+          for (int x = 0; x < roi.width; ++x) o[x] = lut[p[x]];
+        }
+        Quad q;
+        for (int k = 0; k < 4; ++k) q[k] = q0[k] - cv::Point2f((float) roi.x, (float) roi.y);
+        // Clockwise in image coordinates, as the decoder reads them.
+        const cv::Point2f a = q[1] - q[0], b = q[2] - q[0];
+        if (a.x * b.y - a.y * b.x < 0.f) std::swap(q[1], q[3]);
+        Marker m;
+        if (decoder_.decode(patch_, q, m)) {
+          for (auto &p : m.corners) p += cv::Point2f((float) roi.x, (float) roi.y);
+          m.confidence = (float) (m.confidence / gain);
+          m.flags |= kMarkerRecovered;
+          markers.push_back(m);
+          ++added;
+          decoded = true;
+        }
+      }
+    }
+    if (!decoded && still_rejected) still_rejected->push_back(q0);
+  }
+  // Quads retried before a marker was decoded around them (its cells' outlines) are on it.
+  if (added && still_rejected) {
+    const size_t first_new = markers.size() - added;
+    auto on_new = [&](const Quad &q) {
+      const cv::Point2f c = (q[0] + q[1] + q[2] + q[3]) * 0.25f;
+      for (size_t i = first_new; i < markers.size(); ++i)
+        if (centre_inside(markers[i].corners, c)) return true;
+      return false;
+    };
+    still_rejected->erase(std::remove_if(still_rejected->begin(), still_rejected->end(), on_new),
+                          still_rejected->end());
+  }
+  return added;
+}
+
 }  // namespace uwar

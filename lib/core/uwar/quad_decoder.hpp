@@ -117,4 +117,49 @@ class QuadDecoder {
   std::vector<int> slot_bit_;          // slot -> bit index, -1 for border
 };
 
+// The detectors' second look at the candidates they rejected, on a locally normalised patch.
+// The decode step is where low-contrast markers are lost: a candidate's outline was found
+// (an adaptive threshold follows the local mean), but its cells spread less than the decoder's
+// absolute threshold (ArUco's minOtsuStdDev, 5 grey levels) and it is rejected. Here each
+// rejected quad's region (its bounding box grown by `margin` x its size) is stretched by the
+// region's own histogram (the black-th and white-th percentiles to 0 and 255, as MBUWWB does
+// for found markers) into a scratch patch and decoded there (QuadDecoder, any id, the usual
+// thresholds on the stretched values, with a linear illumination gradient across the quad
+// removed: a marker at a caustic's or a torch's edge, whose outline the adaptive threshold
+// finds but which one Otsu split over the quad cannot read). A region whose percentiles span less than `min_range`
+// grey levels is left alone (noise, not a pattern). No allocation once the scratch has grown.
+struct RejectedRetryParams {
+  double margin = 0.15;
+  double black = 1.0, white = 99.0;
+  double min_range = 4.0;
+  int max_quads = 64;  // retried per frame at most (the cost bound), in the order given
+  QuadDecodeParams decode = default_decode();
+  static QuadDecodeParams default_decode() {
+    QuadDecodeParams p;
+    p.normalize = true;   // and a linear illumination gradient removed (a caustic's edge)
+    p.min_margin = 24.0;  // on the stretched patch's 0..255
+    return p;
+  }
+};
+
+class RejectedRetry {
+ public:
+  RejectedRetry(std::shared_ptr<const Codebook> book, const RejectedRetryParams &params = {});
+
+  // Retries every quad of `rejected` (any corner order, either winding) whose centre is not
+  // on a marker of `markers`; a decoded one is appended to `markers` (flagged
+  // kMarkerRecovered, corners in ArUco order, confidence = the margin on the patch scaled
+  // back to the frame's grey levels). still_rejected (optional) gets the quads that stayed
+  // undecoded. Returns the number of markers added.
+  int retry(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
+            std::vector<Quad> *still_rejected = nullptr);
+
+  const RejectedRetryParams &params() const { return params_; }
+
+ private:
+  RejectedRetryParams params_;
+  QuadDecoder decoder_;
+  cv::Mat patch_;  // scratch, grown to the largest region seen
+};
+
 }  // namespace uwar

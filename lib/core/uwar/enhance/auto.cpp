@@ -181,6 +181,7 @@ void AutoChooser::reset() {
   block_arm_ = -1;
   block_left_ = settle_left_ = 0;
   base_mean_ = fast_mean_ = long_mean_ = 0;
+  incumbent_frames_ = 0;
   last_probe_frame_ = 0;
   switches_ = 0;
   any_probe_ = false;
@@ -229,7 +230,13 @@ int AutoChooser::choose(uint64_t frame) {
     // The incumbent's reward fell well below its usual (the water or the scene changed): probe
     // as in the warm-up until it recovers or another arm wins.
     const bool alarm = long_mean_ > 0.5 && fast_mean_ < 0.7 * long_mean_ - 0.25;
-    credit_ += (int64_t) frame < cfg_.warmup || alarm ? cfg_.warmup_share : cfg_.probe_share;
+    // Probing is free while the incumbent finds nothing (no marker to lose): probe as much as
+    // in an alarm. In env2's approach the markers appear far away first, where only CLAHE
+    // finds them; a frame-count warm-up had passed before there was anything to learn.
+    const bool nothing = incumbent_frames_ >= 2 && fast_mean_ < 0.1;
+    credit_ += alarm || nothing ? cfg_.warmup_share
+                                : (int64_t) frame < cfg_.warmup ? std::max(cfg_.probe_share, cfg_.early_share)
+                                                                : cfg_.probe_share;
     const int len = std::max(1, cfg_.probe_frames);
     if (credit_ >= len && (!any_probe_ || frame >= last_probe_frame_ + 2)) {
       double priority = 0;
@@ -266,6 +273,7 @@ void AutoChooser::feedback(uint64_t frame, double reward) {
   s.reward = reward;
   s.has_reward = true;
   if (!s.probe && !s.skip && s.arm == incumbent_) {
+    incumbent_frames_++;
     base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;
     fast_mean_ = 0.6 * fast_mean_ + 0.4 * reward;
     long_mean_ = long_mean_ == 0 ? reward : 0.99 * long_mean_ + 0.01 * reward;

@@ -95,7 +95,9 @@ class AutoChooser {
     unsigned arms = kAutoAllArms;  // bits of the arms allowed
     int initial = kAutoNone;       // incumbent at the start (must be allowed)
     double probe_share = 0.05;     // share of frames that probe another arm
-    double warmup_share = 0.4;     // the share during the first warmup frames
+    double warmup_share = 0.4;     // the share while the incumbent finds nothing (probing
+                                   // costs nothing then) or lost much of its usual reward
+    double early_share = 0.15;     // the share during the first warmup frames otherwise
     int warmup = 90;
     double decay = 0.75;           // weight of an arm's older differences per new probe
     double margin = 0.3;           // switch when an arm's mean difference exceeds
@@ -153,7 +155,7 @@ class AutoChooser {
   int incumbent_ = kAutoNone;
   double credit_ = 0, base_mean_ = 0, fast_mean_ = 0, long_mean_ = 0;
   int block_arm_ = -1, block_left_ = 0, settle_left_ = 0;
-  uint64_t last_probe_frame_ = 0, switches_ = 0;
+  uint64_t last_probe_frame_ = 0, switches_ = 0, incumbent_frames_ = 0;
   bool any_probe_ = false;
 };
 
