@@ -14,14 +14,15 @@
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
-#include "uwar/aruco_detector.hpp"
-#include "uwar/dictionary.hpp"
+#include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
 #include "uwar/enhance/auto.hpp"
-#include "uwar/quad_decoder.hpp"
-#include "uwar/uwaruco_detector.hpp"
+#include "uwar/detect/quad_decoder.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 
 using uwar::enhance::AutoChooser;
 namespace ue = uwar::enhance;
+namespace ud = uwar::detect;
 
 namespace {
 
@@ -307,7 +308,7 @@ TEST(UwAuto, BadArmsFailAtStartWithAClearError) {
   EXPECT_NE(r2.error.find("initial"), std::string::npos) << r2.error;
 }
 
-// ---- The detectors' retry of rejected candidates on a locally normalised patch (uwar::RejectedRetry).
+// ---- The detectors' retry of rejected candidates on a locally normalised patch (ud::RejectedRetry).
 
 namespace {
 
@@ -359,15 +360,15 @@ double max_corner_error(const uwar::Quad &a, const uwar::Quad &b) {
 TEST(RejectedRetry, AMarkerInALightGradientIsDecodedOnlyOnTheNormalisedPatch) {
   auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
   const cv::Mat g = faint_marker(110, 160, 1.0, 1.0, 7, 0.5);
-  uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
-  uwar::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
-  for (uwar::MarkerDetector *det : {(uwar::MarkerDetector *) &uw, (uwar::MarkerDetector *) &cvd}) {
+  ud::UwArucoDetector uw(dict, ud::UwArucoParams{});
+  ud::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
+  for (ud::MarkerDetector *det : {(ud::MarkerDetector *) &uw, (ud::MarkerDetector *) &cvd}) {
     const char *name = det == &uw ? "uwaruco" : "aruco";
     uwar::Markers m;
     det->detect(g, m);
     ASSERT_TRUE(m.empty()) << name << " reads the marker without the retry: the frame tests nothing";
     ASSERT_FALSE(det->rejected().empty()) << name << " found no candidate: nothing to retry";
-    uwar::RejectedRetry retry(uwar::Codebook::resolve("DICT_6X6_50", ""));
+    ud::RejectedRetry retry(ud::Codebook::resolve("DICT_6X6_50", ""));
     std::vector<uwar::Quad> left;
     EXPECT_EQ(retry.retry(g, det->rejected(), m, &left), 1) << name;
     ASSERT_EQ(m.size(), 1u) << name;
@@ -382,10 +383,10 @@ TEST(RejectedRetry, AMarkerInALightGradientIsDecodedOnlyOnTheNormalisedPatch) {
           << name << ": a quad on the decoded marker is still reported rejected";
     }
     // Plain decoding of the same quads (no stretch, no gradient removal) reads nothing.
-    uwar::RejectedRetryParams plain;
+    ud::RejectedRetryParams plain;
     plain.min_range = 256;  // no region is stretched
     uwar::Markers none;
-    uwar::RejectedRetry off(uwar::Codebook::resolve("DICT_6X6_50", ""), plain);
+    ud::RejectedRetry off(ud::Codebook::resolve("DICT_6X6_50", ""), plain);
     EXPECT_EQ(off.retry(g, det->rejected(), none), 0) << name;
   }
 }
@@ -394,12 +395,12 @@ namespace {
 
 // Every marker the detector reports on the image, with and without the retry of its rejected
 // candidates (the detector reset before each).
-void detect_with_retry(uwar::MarkerDetector &det, const cv::Mat &g, const std::string &dict,
+void detect_with_retry(ud::MarkerDetector &det, const cv::Mat &g, const std::string &dict,
                        uwar::Markers &without, uwar::Markers &with) {
   det.reset();
   det.detect(g, without);
   with = without;
-  uwar::RejectedRetry retry(uwar::Codebook::resolve(dict, ""));
+  ud::RejectedRetry retry(ud::Codebook::resolve(dict, ""));
   retry.retry(g, det.rejected(), with);
 }
 
@@ -440,10 +441,10 @@ TEST(RejectedRetry, AddsNoFalseMarkerOnTheSharedPhotos) {
   for (const Case &c : cases) {
     cv::Mat g;
     cv::cvtColor(uwtest::load_bgr(c.image), g, cv::COLOR_BGR2GRAY);
-    auto dict = uwar::resolve_aruco_dictionary(c.dict, "", nullptr);
-    uwar::UwArucoDetector uw(dict, uwar::UwArucoParams{});
-    uwar::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
-    for (uwar::MarkerDetector *det : {(uwar::MarkerDetector *) &uw, (uwar::MarkerDetector *) &cvd}) {
+    auto dict = ud::resolve_aruco_dictionary(c.dict, "", nullptr);
+    ud::UwArucoDetector uw(dict, ud::UwArucoParams{});
+    ud::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
+    for (ud::MarkerDetector *det : {(ud::MarkerDetector *) &uw, (ud::MarkerDetector *) &cvd}) {
       uwar::Markers without, with;
       detect_with_retry(*det, g, c.dict, without, with);
       retried += (int) det->rejected().size();

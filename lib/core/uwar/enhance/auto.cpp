@@ -7,6 +7,7 @@
 
 #include "uwar/enhance/filters.hpp"
 #include "uwar/enhance/white_balance.hpp"
+#include "uwar/error.hpp"
 #include "uwar/marker.hpp"
 
 namespace uwar::enhance {
@@ -234,7 +235,8 @@ int AutoChooser::choose(uint64_t frame) {
     // in an alarm. In env2's approach the markers appear far away first, where only CLAHE
     // finds them; a frame-count warm-up had passed before there was anything to learn.
     const bool nothing = incumbent_frames_ >= 2 && fast_mean_ < 0.1;
-    credit_ += alarm || nothing ? cfg_.warmup_share
+    if (cfg_.probe_share > 0)  // 0: never probe, never change
+      credit_ += alarm || nothing ? cfg_.warmup_share
                                 : (int64_t) frame < cfg_.warmup ? std::max(cfg_.probe_share, cfg_.early_share)
                                                                 : cfg_.probe_share;
     const int len = std::max(1, cfg_.probe_frames);
