@@ -16,10 +16,6 @@ eigen_dep = dependency('eigen3')
 threads_dep = dependency('threads')
 
 add_project_arguments('-DGST_USE_UNSTABLE_API', language : ['c', 'cpp'])
-# uwar's filters are bit-identical to OpenCV's only with its float operations as written:
-# the compiler must not fuse a multiply and an add on its own (it would once FMA is enabled,
-# e.g. -march=native).
-add_project_arguments('-ffp-contract=off', language : ['c', 'cpp'])
 # OpenCV's headers are noisy at warning_level=2.
 add_project_arguments('-Wno-unused-parameter', '-Wno-missing-field-initializers',
                       language : ['c', 'cpp'])

@@ -24,11 +24,11 @@
 #include <gst/app/gstappsrc.h>
 #include <gst/gst.h>
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
 #include "pin_cpu.hpp"
 #include "thread_time.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/io/files.hpp"
 #include "uwar/detect/apriltag_detector.hpp"
 #include "uwar/detect/aruco_detector.hpp"
@@ -337,15 +337,13 @@ int main(int argc, char **argv) {
   }
   // Peers, with the settings a user calling the libraries would pick.
   auto dict = uwar::detect::aruco_dictionary(kFamily);
-  auto classic = cv::aruco::DetectorParameters::create();
-  auto aruco3 = cv::aruco::DetectorParameters::create();
-  *aruco3 = uwar::detect::aruco3_parameters();
+  uwar::detect::cvaruco::Detector classic(dict, cv::aruco::DetectorParameters());
+  uwar::detect::cvaruco::Detector aruco3(dict, uwar::detect::aruco3_parameters());
   std::vector<std::vector<cv::Point2f>> corners, rejected;
   std::vector<int> ids;
-  auto call_opencv = [&](const cv::Ptr<cv::aruco::DetectorParameters> &settings) {
-    return [&, settings](const cv::Mat &y, uwar::Markers &out) {
-      auto params = cv::makePtr<cv::aruco::DetectorParameters>(*settings);  // it writes into them
-      cv::aruco::detectMarkers(y, dict, corners, ids, params, rejected);
+  auto call_opencv = [&](uwar::detect::cvaruco::Detector &opencv) {
+    return [&](const cv::Mat &y, uwar::Markers &out) {
+      opencv.detect(y, corners, ids, rejected);
       out.clear();
       for (size_t i = 0; i < ids.size(); ++i) {
         uwar::Marker m;

@@ -1,12 +1,8 @@
 # uwar-core: the algorithms, GStreamer-free. Images in as cv::Mat views, plain structs out.
 uwar_core_sources = files(
-  'core/uwar/enhance/fusion.cpp',
-  'core/uwar/imgproc/pyramid.cpp',
   'core/uwar/enhance/bcp.cpp',
   'core/uwar/imgproc/packed_bgr.cpp',
   'core/uwar/enhance/filters.cpp',
-  'core/uwar/imgproc/clahe.cpp',
-  'core/uwar/imgproc/gaussian_blur.cpp',
   'core/uwar/enhance/white_balance.cpp',
   'core/uwar/enhance/auto.cpp',
   'core/uwar/imgproc/yuv420.cpp',
@@ -20,13 +16,7 @@ uwar_core_sources = files(
   'core/uwar/detect/aruco_parameters.cpp',
   'core/uwar/io/storage_file.cpp',
   'core/uwar/io/files.cpp',
-  'core/uwar/imgproc/polygon.cpp',
-  'core/uwar/imgproc/contours.cpp',
-  'core/uwar/imgproc/resize.cpp',
-  'core/uwar/imgproc/box_filter.cpp',
-  'core/uwar/imgproc/morphology.cpp',
-  'core/uwar/imgproc/corner_subpix.cpp',
-  'core/uwar/imgproc/laplacian.cpp',
+  'core/uwar/detect/opencv_aruco.cpp',
   'core/uwar/detect/marker_bits.cpp',
   'core/uwar/detect/quad_decoder.cpp',
   'core/uwar/detect/board_recovery.cpp',
@@ -38,33 +28,67 @@ uwar_core_sources = files(
   'core/uwar/detect/apriltag_detector.cpp',
   'core/uwar/score/match.cpp',
 )
-uwar_core_inc = include_directories('core')
-# The bilateral filter (bilateral.hpp) in its own libraries, for their flags: the AVX2 and
-# AVX-512 row kernels are built for those (called only on CPUs that have them), and neither file
-# lets the compiler fuse multiply-adds on its own: bit-exactness with OpenCV depends on
-# exactly which operations are fused.
-bilateral_args = ['-ffp-contract=off']
-bilateral_avx2_args = bilateral_args
-bilateral_avx512_args = bilateral_args
-if host_machine.cpu_family() == 'x86_64'
-  bilateral_avx2_args += ['-mavx2', '-mfma']
-  bilateral_avx512_args += ['-mavx2', '-mfma', '-mavx512f', '-mavx512cd', '-mavx512bw', '-mavx512dq', '-mavx512vl']
-  # GCC 12 warns inside its own AVX-512 headers (their __Y = __Y idiom).
-  bilateral_avx512_args += meson.get_compiler('cpp').get_supported_arguments('-Wno-maybe-uninitialized')
+# uwar_imgproc_config.h: which image operations this build has (imgproc/backend.hpp).
+imgproc_conf = configuration_data()
+imgproc_conf.set10('UWAR_IMGPROC_REFERENCE', get_option('imgproc') == 'reference')
+configure_file(output : 'uwar_imgproc_config.h', configuration : imgproc_conf)
+uwar_core_inc = include_directories('core', '.')
+# The image operations (imgproc/*.hpp), by the meson option imgproc: uwar's own (fast,
+# allocation-free, bit-exact with OpenCV 4.6 where tested) or plain OpenCV calls (reference,
+# imgproc/reference.cpp).
+uwar_core_whole = []
+# Files whose tests compare them with OpenCV's float results bit for bit, in a library of
+# their own for its flag: the compiler must not fuse a multiply and an add where the code does
+# not (it would once FMA is enabled, e.g. -march=native).
+exact_sources = ['core/uwar/enhance/fusion.cpp']
+if get_option('imgproc') == 'fast'
+  uwar_core_sources += files(
+    'core/uwar/imgproc/polygon.cpp',
+    'core/uwar/imgproc/contours.cpp',
+    'core/uwar/imgproc/morphology.cpp',
+    'core/uwar/imgproc/laplacian.cpp',
+  )
+  exact_sources += [
+    'core/uwar/imgproc/pyramid.cpp',
+    'core/uwar/imgproc/clahe.cpp',
+    'core/uwar/imgproc/gaussian_blur.cpp',
+    'core/uwar/imgproc/resize.cpp',
+    'core/uwar/imgproc/box_filter.cpp',
+    'core/uwar/imgproc/corner_subpix.cpp',
+  ]
+  # The bilateral filter (bilateral.hpp) in its own libraries, for their flags: the AVX2 and
+  # AVX-512 row kernels are built for those (called only on CPUs that have them), and neither file
+  # lets the compiler fuse multiply-adds on its own: bit-exactness with OpenCV depends on
+  # exactly which operations are fused.
+  bilateral_args = ['-ffp-contract=off']
+  bilateral_avx2_args = bilateral_args
+  bilateral_avx512_args = bilateral_args
+  if host_machine.cpu_family() == 'x86_64'
+    bilateral_avx2_args += ['-mavx2', '-mfma']
+    bilateral_avx512_args += ['-mavx2', '-mfma', '-mavx512f', '-mavx512cd', '-mavx512bw', '-mavx512dq', '-mavx512vl']
+    # GCC 12 warns inside its own AVX-512 headers (their __Y = __Y idiom).
+    bilateral_avx512_args += meson.get_compiler('cpp').get_supported_arguments('-Wno-maybe-uninitialized')
+  endif
+  uwar_bilateral = static_library('uwar-bilateral', 'core/uwar/imgproc/bilateral.cpp',
+    include_directories : uwar_core_inc, dependencies : [opencv_dep],
+    cpp_args : bilateral_args, pic : true,
+    link_whole : [
+      static_library('uwar-bilateral-avx2', 'core/uwar/imgproc/bilateral_avx2.cpp',
+        include_directories : uwar_core_inc, dependencies : [opencv_dep],
+        cpp_args : bilateral_avx2_args, pic : true),
+      static_library('uwar-bilateral-avx512', 'core/uwar/imgproc/bilateral_avx512.cpp',
+        include_directories : uwar_core_inc, dependencies : [opencv_dep],
+        cpp_args : bilateral_avx512_args, pic : true)])
+  uwar_core_whole += uwar_bilateral
+else
+  uwar_core_sources += files('core/uwar/imgproc/reference.cpp')
 endif
-uwar_bilateral = static_library('uwar-bilateral', 'core/uwar/imgproc/bilateral.cpp',
+uwar_core_whole += static_library('uwar-exact', files(exact_sources),
   include_directories : uwar_core_inc, dependencies : [opencv_dep],
-  cpp_args : bilateral_args, pic : true,
-  link_whole : [
-    static_library('uwar-bilateral-avx2', 'core/uwar/imgproc/bilateral_avx2.cpp',
-      include_directories : uwar_core_inc, dependencies : [opencv_dep],
-      cpp_args : bilateral_avx2_args, pic : true),
-    static_library('uwar-bilateral-avx512', 'core/uwar/imgproc/bilateral_avx512.cpp',
-      include_directories : uwar_core_inc, dependencies : [opencv_dep],
-      cpp_args : bilateral_avx512_args, pic : true)])
+  cpp_args : ['-ffp-contract=off'], pic : true)
 uwar_core = static_library('uwar-core', uwar_core_sources,
   include_directories : uwar_core_inc,
-  link_whole : uwar_bilateral,
+  link_whole : uwar_core_whole,
   dependencies : [opencv_dep, apriltag_dep, eigen_dep, threads_dep],
   pic : true)
 uwar_core_dep = declare_dependency(link_with : uwar_core,

@@ -36,9 +36,10 @@ static void uw_aruco3_detect_set_property(GObject *object, guint prop_id, const 
     case PROP_MIN_MARKER_LENGTH_RATIO: self->min_marker_length_ratio = g_value_get_double(value); break;
     case PROP_MIN_SIDE_LENGTH_CANONICAL: self->min_side_length_canonical = g_value_get_int(value); break;
     default:
+      /* GObject calls a class's set_property only for the properties it installed:
+       * arucodetect's own go to arucodetect's. */
       GST_OBJECT_UNLOCK(self);
-      /* Everything else belongs to arucodetect. */
-      G_OBJECT_CLASS(uw_aruco3_detect_parent_class)->set_property(object, prop_id, value, pspec);
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
       return;
   }
   GST_OBJECT_UNLOCK(self);
@@ -54,7 +55,7 @@ static void uw_aruco3_detect_get_property(GObject *object, guint prop_id, GValue
     case PROP_MIN_SIDE_LENGTH_CANONICAL: g_value_set_int(value, self->min_side_length_canonical); break;
     default:
       GST_OBJECT_UNLOCK(self);
-      G_OBJECT_CLASS(uw_aruco3_detect_parent_class)->get_property(object, prop_id, value, pspec);
+      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
       return;
   }
   GST_OBJECT_UNLOCK(self);

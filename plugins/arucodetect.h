@@ -1,9 +1,9 @@
 /* arucodetect: OpenCV's classic ArUco detector. aruco3detect derives from it. */
 #pragma once
 
-#include <opencv2/aruco.hpp>
-
 #include "uwdetector.h"
+
+#include "uwar/detect/opencv_aruco.hpp"
 
 G_BEGIN_DECLS
 

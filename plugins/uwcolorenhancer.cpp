@@ -56,8 +56,6 @@ static State &state_of(UwColorEnhancer *self) {
   return *static_cast<UwColorEnhancerPrivate *>(uw_color_enhancer_get_instance_private(self))->state;
 }
 
-GstVideoFormat uw_color_enhancer_get_format(UwColorEnhancer *self) { return state_of(self).format; }
-
 static void uw_color_enhancer_init(UwColorEnhancer *self) {
   static_cast<UwColorEnhancerPrivate *>(uw_color_enhancer_get_instance_private(self))->state =
       new State();

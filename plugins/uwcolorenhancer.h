@@ -52,7 +52,4 @@ struct _UwColorEnhancerClass {
   gboolean (*check)(UwColorEnhancer *self, int width, int height, std::string *error);
 };
 
-/* The negotiated input format (e.g. to tell I420 input apart in a subclass). */
-GstVideoFormat uw_color_enhancer_get_format(UwColorEnhancer *self);
-
 G_END_DECLS

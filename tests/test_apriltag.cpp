@@ -13,13 +13,13 @@
 #include <apriltag/tag16h5.h>
 #include <apriltag/tag25h9.h>
 #include <apriltag/tag36h11.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
 #include "uwar/detect/apriltag_detector.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/error.hpp"
 
 using uwtest::Found;
@@ -145,7 +145,7 @@ TEST(AprilTagFamily, ArucoGeometryAndCodes) {
   EXPECT_FALSE(f->reversed_border);
   // Marker 0's first bit is its top-left data cell, white = 1.
   cv::Mat img;
-  dict->drawMarker(0, 8, img, 1);  // one pixel per cell, border included
+  uwar::detect::cvaruco::draw_marker(*dict, 0, 8, img, 1);  // one pixel per cell, border included
   const bool white = img.at<uint8_t>(1, 1) > 127;
   EXPECT_EQ((f->codes[0] >> 35) & 1, white ? 1u : 0u);
   EXPECT_NE(f->codes[0], f->codes[1]);
@@ -294,7 +294,7 @@ TEST(AprilTagDetect, ArucoFamiliesAtFourRotations) {
     for (int r = 0; r < 4; ++r) {
       for (int i = 0; i < 4; ++i) {
         cv::Mat m;
-        dict->drawMarker(ids[i], side, m);
+        uwar::detect::cvaruco::draw_marker(*dict, ids[i], side, m);
         const int x = r * cell + (cell - side) / 2, y = i * cell + (cell - side) / 2;
         cv::Point2f tl(x - 0.5f, y - 0.5f);
         if (r == 1) cv::rotate(m, m, cv::ROTATE_90_CLOCKWISE), tl = {x + side - 0.5f, y - 0.5f};
@@ -392,7 +392,7 @@ TEST(AprilTagDetect, SettingsKeepPixelsAndResults) {
   auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   for (int i = 0; i < 3; ++i) {
     cv::Mat m;
-    dict->drawMarker(i, 100 + 20 * i, m);
+    uwar::detect::cvaruco::draw_marker(*dict, i, 100 + 20 * i, m);
     cv::rectangle(gray, cv::Rect(40 + 200 * i - 20, 120, m.cols + 40, m.rows + 40), cv::Scalar(255), cv::FILLED);
     m.copyTo(gray(cv::Rect(40 + 200 * i, 140, m.cols, m.rows)));
   }

@@ -7,10 +7,10 @@
 #include <gst/app/gstappsrc.h>
 #include <gst/gst.h>
 #include <gtest/gtest.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/enhance/auto.hpp"
 
 using uwar::enhance::AutoChooser;
@@ -164,7 +164,7 @@ cv::Mat marker_frame(int ink, int paper, double noise, double blur) {
   f(cv::Rect(0, 0, 100, 480)).setTo(0);
   f(cv::Rect(540, 0, 100, 480)).setTo(255);
   cv::Mat bits;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), 7, 160, bits, 1);
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, 160, bits, 1);
   cv::Mat card(300, 300, CV_32FC1, cv::Scalar(paper)), m;
   bits.convertTo(m, CV_32FC1, (paper - ink) / 255.0, ink);
   m.copyTo(card(cv::Rect(70, 70, 160, 160)));

@@ -9,11 +9,11 @@
 #include <set>
 
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/uwarmeta.h"
 
 namespace {
@@ -338,10 +338,10 @@ TEST(Chain, IdsFilterDropsOtherMarkersFromMetaMessageAndQuadsEvent) {
 // The same filter on aruco3detect, on a board drawn with OpenCV (ids 0-3, 120 px).
 TEST(Chain, IdsFilterWorksOnAruco3Detect) {
   cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 110, 70));
-  auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
+  auto dict = uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50);
   for (int i = 0; i < 4; ++i) {
     cv::Mat m;
-    dict->drawMarker(i, 120, m);
+    uwar::detect::cvaruco::draw_marker(*dict, i, 120, m);
     const int x = 60 + (i % 2) * 300, y = 20 + (i / 2) * 230;
     cv::rectangle(img, cv::Rect(x - 30, y - 30, 180, 180), cv::Scalar(255, 255, 255), cv::FILLED);
     cv::cvtColor(m, m, cv::COLOR_GRAY2BGR);

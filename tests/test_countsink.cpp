@@ -16,10 +16,10 @@
 #include <unistd.h>
 
 #include <gst/app/gstappsrc.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/score/match.hpp"
 #include "uwar/uwarmeta.h"
 
@@ -282,7 +282,7 @@ const int kW = 320, kH = 240, kSide = 80;
 cv::Mat render_frame(int i, cv::Point *tl = nullptr) {
   cv::Mat img(kH, kW, CV_8UC3, cv::Scalar::all(255));
   cv::Mat marker;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), 7, kSide, marker, 1);
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, kSide, marker, 1);
   cv::Point p(20 + 10 * i, 40);
   cv::cvtColor(marker, img(cv::Rect(p.x, p.y, kSide, kSide)), cv::COLOR_GRAY2BGR);
   if (tl) *tl = p;

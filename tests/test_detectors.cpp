@@ -8,12 +8,12 @@
 #include <dirent.h>
 #include <gst/app/gstappsrc.h>
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
 #include "uwar/detect/aruco_detector.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/uwarmeta.h"
 
 using uwtest::Found;
@@ -201,10 +201,10 @@ class AnyDetector : public ::testing::TestWithParam<const char *> {
 // A synthetic board the tests draw themselves: DICT_6X6_50 ids 0..3, 120 px, wide quiet zone.
 static cv::Mat synthetic_board() {
   cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 110, 70));
-  auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
+  auto dict = uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50);
   for (int i = 0; i < 4; ++i) {
     cv::Mat m;
-    dict->drawMarker(i, 120, m);
+    uwar::detect::cvaruco::draw_marker(*dict, i, 120, m);
     const int x = 60 + (i % 2) * 300, y = 20 + (i / 2) * 230;
     cv::rectangle(img, cv::Rect(x - 30, y - 30, 180, 180), cv::Scalar(255, 255, 255), cv::FILLED);
     cv::cvtColor(m, m, cv::COLOR_GRAY2BGR);
@@ -487,13 +487,12 @@ TEST(Aruco3FrameCheck, RefusesExactlyTheSizesOpenCvThrowsOn) {
       for (float ratio : {0.f, 0.02f, 0.05f, 0.2f, 1.f}) {
         const cv::aruco::DetectorParameters p = uwar::detect::aruco3_parameters(ratio, canonical);
         const std::string problem = uwar::detect::aruco3_frame_problem(p, size.width, size.height);
-        auto params = cv::makePtr<cv::aruco::DetectorParameters>(p);
+        uwar::detect::cvaruco::Detector opencv(uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), p);
         std::vector<std::vector<cv::Point2f>> corners, rejected;
         std::vector<int> ids;
         bool threw = false;
         try {
-          cv::aruco::detectMarkers(gray, cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), corners, ids,
-                                   params, rejected);
+          opencv.detect(gray, corners, ids, rejected);
         } catch (const cv::Exception &) {
           threw = true;
         }

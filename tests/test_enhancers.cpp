@@ -13,13 +13,14 @@
 #include <gst/app/gstappsrc.h>
 #include <gst/base/gstbasetransform.h>
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/enhance/filters.hpp"
 #include "uwar/error.hpp"
+#include "uwar/imgproc/backend.hpp"
 #include "uwar/imgproc/gaussian_blur.hpp"
 #include "uwar/enhance/white_balance.hpp"
 #include "uwar/imgproc/yuv420.hpp"
@@ -586,7 +587,7 @@ cv::Mat mbwb_frame(bool with_marker) {
   if (with_marker) {
     rgb(kCard).setTo(kPaper);
     cv::Mat marker;
-    cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250), 7, 150, marker);
+    uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_250), 7, 150, marker);
     for (int y = 0; y < 150; ++y)
       for (int x = 0; x < 150; ++x)
         rgb.at<cv::Vec3b>(kCard.y + 25 + y, kCard.x + 25 + x) = marker.at<uint8_t>(y, x) ? kPaper : kInk;
@@ -1249,6 +1250,7 @@ TEST(GaussianBlur, UnsharpAsWithOpenCVsBlur) {
     }
 }
 
+#if !UWAR_IMGPROC_REFERENCE
 // The kernel is OpenCV's: symmetric, summing to 256, its size cvRound(6 sigma + 1) | 1.
 TEST(GaussianBlur, FixedPointKernel) {
   for (double sigma : kBlurSigmas) {
@@ -1260,3 +1262,8 @@ TEST(GaussianBlur, FixedPointKernel) {
   }
   EXPECT_EQ(uwar::imgproc::GaussianBlur::fixed_kernel(3, 0.4), (std::vector<int>{10, 236, 10}));
 }
+#else
+TEST(GaussianBlur, FixedPointKernel) {
+  GTEST_SKIP() << "conformance with OpenCV 4.6's fixed-point kernel: the fast imgproc build only";
+}
+#endif

@@ -17,10 +17,9 @@
 #include <string>
 
 #include <gtest/gtest.h>
-#include <opencv2/aruco.hpp>
-
 #include "uwar/detect/aruco_parameters.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/io/files.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"

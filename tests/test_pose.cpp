@@ -10,7 +10,6 @@
 #include <set>
 
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -18,6 +17,7 @@
 #include <unistd.h>
 
 #include "testutil.h"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/error.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
@@ -69,11 +69,11 @@ cv::Mat render(const std::vector<Placed> &markers, const cv::Vec3d &rvec, const 
   std::vector<cv::Point> poly;
   for (const auto &p : project(white, rvec, tvec, k2)) poly.emplace_back(cvRound(p.x), cvRound(p.y));
   cv::fillConvexPoly(big, poly, cv::Scalar(235, 235, 235), cv::LINE_AA);
-  const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
+  const auto dict = uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50);
   const int side = 8 * 40;
   cv::Mat bits, bits_bgr, warped, mask(side, side, CV_8U, cv::Scalar(255)), wmask;
   for (const Placed &m : markers) {
-    cv::aruco::drawMarker(dict, m.id, side, bits, 1);
+    uwar::detect::cvaruco::draw_marker(*dict, m.id, side, bits, 1);
     cv::cvtColor(bits, bits_bgr, cv::COLOR_GRAY2BGR);
     const std::vector<cv::Point3f> c3(m.corners.begin(), m.corners.end());
     const auto dst = project(c3, rvec, tvec, k2);

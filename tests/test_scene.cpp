@@ -10,7 +10,6 @@
 
 #include <gst/app/gstappsink.h>
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -18,6 +17,7 @@
 #include "uwar/detect/apriltag_detector.hpp"
 #include "uwar/detect/aruco_detector.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/error.hpp"
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"

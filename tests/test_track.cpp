@@ -10,7 +10,6 @@
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
@@ -20,6 +19,7 @@
 #include "uwar/detect/detector.hpp"
 #include "uwar/detect/marker_bits.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/detect/quad_decoder.hpp"
 #include "uwar/detect/tracker.hpp"
 #include "uwar/uwarmeta.h"
@@ -43,7 +43,7 @@ cv::Mat paste(cv::Mat canvas, const cv::Mat &marker, const uwar::Quad &at) {
 
 cv::Mat aruco_marker(const std::string &dict, int id, int side) {
   cv::Mat m;
-  cv::aruco::drawMarker(uwar::detect::aruco_dictionary(dict), id, side, m, 1);
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::aruco_dictionary(dict), id, side, m, 1);
   return m;
 }
 
@@ -190,7 +190,7 @@ TEST(Rejected, EveryDetectorReportsAnUndecodedSquareAndNotItsMarkers) {
   paste(g, fake, square(380, 140, 160));
   auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   std::vector<std::unique_ptr<uwar::detect::MarkerDetector>> dets;
-  dets.emplace_back(new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  dets.emplace_back(new uwar::detect::ArucoDetector(dict, cv::aruco::DetectorParameters()));
   dets.emplace_back(new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
   for (auto &d : dets) {
     uwar::Markers out;
@@ -246,7 +246,7 @@ BoardScene board_scene(const std::set<int> &cut) {
 std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> four_detectors() {
   auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> d;
-  d.emplace_back("arucodetect", new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  d.emplace_back("arucodetect", new uwar::detect::ArucoDetector(dict, cv::aruco::DetectorParameters()));
   d.emplace_back("aruco3detect", new uwar::detect::ArucoDetector(dict, uwar::detect::aruco3_parameters()));
   d.emplace_back("uwaruco", new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
   d.emplace_back("apriltagdetect", new uwar::detect::AprilTagDetector(uwar::detect::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr),

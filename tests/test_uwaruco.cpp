@@ -20,6 +20,7 @@
 #include "uwar/detect/dictionary.hpp"
 #include "uwar/detect/marker_bits.hpp"
 #include "uwar/imgproc/polygon.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/detect/uwaruco_detector.hpp"
 
 namespace {
@@ -368,7 +369,7 @@ TEST(MarkerDecoder, SameAsWarpPerspectiveAndOtsu) {
   for (int k = 0; k < 400; ++k) {
     // A marker with a white quiet zone, warped by a random perspective into a grey, noisy frame.
     cv::Mat marker, padded;
-    cv::aruco::drawMarker(dict, rng.uniform(0, 50), 80, marker, 1);
+    uwar::detect::cvaruco::draw_marker(*dict, rng.uniform(0, 50), 80, marker, 1);
     cv::copyMakeBorder(marker, padded, 20, 20, 20, 20, cv::BORDER_CONSTANT, cv::Scalar(255));
     const cv::Point2f from[4] = {{20, 20}, {99, 20}, {99, 99}, {20, 99}};
     std::array<cv::Point2f, 4> quad;
@@ -448,7 +449,7 @@ TEST(ContourFinder, SameAsOpenCV) {
     cv::adaptiveThreshold(img, binary, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, 3 + 2 * (k % 6), 1);
     if (k % 5 == 0) {  // a marker, lines and lone pixels
       cv::Mat marker;
-      cv::aruco::drawMarker(uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 16, marker, 1);
+      uwar::detect::cvaruco::draw_marker(*uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 16, marker, 1);
       cv::Mat(255 - marker).copyTo(binary(cv::Rect(2, 2, 16, 16)));
       cv::line(binary, cv::Point(0, binary.rows - 1), cv::Point(binary.cols - 1, 0), cv::Scalar(255), 1);
       for (int i = 0; i < 10; ++i) binary.at<uint8_t>(rng.uniform(0, binary.rows), rng.uniform(0, binary.cols)) = 255;
@@ -480,7 +481,7 @@ TEST(ApproxClosedPolygon, SameAsOpenCV) {
     cv::GaussianBlur(img, img, cv::Size(0, 0), 1 + k % 7);
     if (k % 3 == 0) {  // markers too: straight edges, right angles
       cv::Mat marker;
-      cv::aruco::drawMarker(uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
+      uwar::detect::cvaruco::draw_marker(*uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
       marker.copyTo(img(cv::Rect(10, 10, marker.cols, marker.rows)));
     }
     cv::Mat binary;
@@ -556,7 +557,7 @@ TEST(AllocFree, SameAsOpenCV) {
   int moved = 0;
   for (int k = 0; k < 40; ++k) {
     cv::Mat marker, frame(160, 200, CV_8UC1, cv::Scalar(200));
-    cv::aruco::drawMarker(dict, k, 80 + k, marker, 1);
+    uwar::detect::cvaruco::draw_marker(*dict, k, 80 + k, marker, 1);
     const int x0 = k % 4 == 0 ? 1 : 40, y0 = k % 4 == 0 ? 2 : 30;
     marker.copyTo(frame(cv::Rect(x0, y0, marker.cols, marker.rows)));
     cv::GaussianBlur(frame, frame, cv::Size(0, 0), 0.8 + 0.05 * k);

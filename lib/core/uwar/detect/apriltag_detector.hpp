@@ -6,9 +6,8 @@
 #include <string>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
-
 #include "uwar/detect/detector.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/marker.hpp"
 
 struct apriltag_family;

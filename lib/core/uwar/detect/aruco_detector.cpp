@@ -46,16 +46,14 @@ std::string aruco3_frame_problem(const cv::aruco::DetectorParameters &p, int wid
 
 ArucoDetector::ArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict,
                              const cv::aruco::DetectorParameters &params)
-    : dict_(dict), settings_(params), working_(cv::aruco::DetectorParameters::create()),
-      decoder_(dict, DecodeParams{}) {}
+    : opencv_(dict, params), decoder_(dict, DecodeParams{}) {}
 
 void ArucoDetector::detect(const cv::Mat &gray, Markers &out) {
   out.clear();
   rejected_quads_.clear();
   if (too_small(gray.cols, gray.rows)) return;
-  *working_ = settings_;
   ids_.clear();
-  cv::aruco::detectMarkers(gray, dict_, corners_, ids_, working_, rejected_);
+  opencv_.detect(gray, corners_, ids_, rejected_);
   out.reserve(ids_.size());
   for (size_t i = 0; i < ids_.size(); ++i) {
     Marker m;

@@ -3,11 +3,10 @@
 
 #include <string>
 
-#include <opencv2/aruco.hpp>
-
 #include "uwar/detect/detector.hpp"
-#include "uwar/marker.hpp"
 #include "uwar/detect/marker_bits.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
+#include "uwar/marker.hpp"
 
 namespace uwar::detect {
 
@@ -31,16 +30,12 @@ class ArucoDetector final : public MarkerDetector {
   // OpenCV's rejectedImgPoints of the last detect(), in its corner order.
   const std::vector<Quad> &rejected() const override { return rejected_quads_; }
 
-  const cv::aruco::DetectorParameters &parameters() const { return settings_; }
+  const cv::aruco::DetectorParameters &parameters() const { return opencv_.parameters(); }
 
  private:
-  cv::Ptr<cv::aruco::Dictionary> dict_;
-  cv::aruco::DetectorParameters settings_;
-  // detectMarkers writes into the parameters it gets (ARUco3 forces SUBPIX when it does
-  // not downscale): hand it a fresh copy of the settings every frame.
-  cv::Ptr<cv::aruco::DetectorParameters> working_;
+  cvaruco::Detector opencv_;
   MarkerDecoder decoder_;
-  std::vector<std::vector<cv::Point2f>> corners_, rejected_;
+  cvaruco::Corners corners_, rejected_;
   std::vector<int> ids_;
   std::vector<Quad> rejected_quads_;
 };

@@ -7,7 +7,7 @@
 #include <variant>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
+#include "uwar/detect/opencv_aruco.hpp"
 
 namespace uwar::detect {
 

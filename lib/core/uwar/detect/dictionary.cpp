@@ -10,13 +10,11 @@
 namespace uwar::detect {
 namespace {
 
-using cv::aruco::PREDEFINED_DICTIONARY_NAME;
-
 // Name tables here and elsewhere in uwar-core are never destroyed: a streaming thread still
 // running while the process exits must not read a table destroyed by the exit handlers
 // (ThreadSanitizer saw exactly that).
-const std::vector<std::pair<std::string, PREDEFINED_DICTIONARY_NAME>> &table() {
-  static const auto &t = *new std::vector<std::pair<std::string, PREDEFINED_DICTIONARY_NAME>>{
+const std::vector<std::pair<std::string, int>> &table() {
+  static const auto &t = *new std::vector<std::pair<std::string, int>>{
       {"DICT_4X4_50", cv::aruco::DICT_4X4_50},       {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
       {"DICT_4X4_250", cv::aruco::DICT_4X4_250},     {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
       {"DICT_5X5_50", cv::aruco::DICT_5X5_50},       {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
@@ -59,7 +57,7 @@ bool is_aruco_dictionary_name(const std::string &name) {
 
 cv::Ptr<cv::aruco::Dictionary> aruco_dictionary(const std::string &name) {
   for (const auto &e : table())
-    if (e.first == name) return cv::aruco::getPredefinedDictionary(e.second);
+    if (e.first == name) return cvaruco::predefined_dictionary(e.second);
   throw Error("unknown dictionary '" + name + "' (known: " + joined_names() + ")");
 }
 

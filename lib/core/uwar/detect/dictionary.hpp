@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
+#include "uwar/detect/opencv_aruco.hpp"
 
 namespace uwar::detect {
 

@@ -8,7 +8,7 @@
 #include <cstdint>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
+#include "uwar/detect/opencv_aruco.hpp"
 
 namespace uwar::detect {
 

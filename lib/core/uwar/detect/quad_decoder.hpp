@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/marker.hpp"
 
 struct apriltag_family;

@@ -10,10 +10,10 @@
 #include <array>
 #include <vector>
 
-#include <opencv2/aruco.hpp>
 #include <opencv2/core.hpp>
 
 #include "uwar/detect/detector.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/imgproc/resize.hpp"
 #include "uwar/imgproc/contours.hpp"
 #include "uwar/marker.hpp"

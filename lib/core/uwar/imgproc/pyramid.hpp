@@ -9,6 +9,8 @@
 
 #include <opencv2/core.hpp>
 
+#include "uwar/imgproc/backend.hpp"
+
 namespace uwar::imgproc {
 
 // Row buffers of pyr_down / pyr_up: a few filtered rows per parallel stripe.
@@ -49,6 +51,9 @@ class PyrUpRows {
   float *ring_;
   bool started_ = false;
   int first_ = 0, next_ = 0;  // the source rows filtered into the ring: [first_, next_)
+#if UWAR_IMGPROC_REFERENCE
+  cv::Mat full_;  // the reference build: cv::pyrUp of the whole image
+#endif
 };
 
 }  // namespace uwar::imgproc

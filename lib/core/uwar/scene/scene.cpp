@@ -1,4 +1,5 @@
 // Synthetic underwater scene: see scene.hpp and docs/uwscenesrc.md (image formation model).
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/error.hpp"
 #include "uwar/scene/scene.hpp"
 
@@ -16,7 +17,6 @@
 #include <apriltag/tag16h5.h>
 #include <apriltag/tag25h9.h>
 #include <apriltag/tag36h11.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -87,7 +87,7 @@ struct MarkerArt {
   void draw(int id, cv::Mat &out) const {
     const int side = cells * kTexelsPerCell;
     if (aruco) {
-      cv::aruco::drawMarker(aruco, id, side, out, 1);
+      detect::cvaruco::draw_marker(*aruco, id, side, out, 1);
       return;
     }
     // AprilTag: black square of width_at_border cells; data bits white where set

@@ -1,0 +1,165 @@
+// The image operations of uwar-core as plain OpenCV calls: the `reference` build
+// (meson setup -Dimgproc=reference) compiles this file in place of uwar's own versions
+// (box_filter, resize, morphology, corner_subpix, laplacian, gaussian_blur, pyramid, clahe,
+// bilateral, contours, polygon). Each function is the OpenCV call its header names; a view is
+// filtered as an isolated image, as the fast versions do. These allocate on every call.
+#include <cmath>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
+
+#include "uwar/error.hpp"
+#include "uwar/imgproc/bilateral.hpp"
+#include "uwar/imgproc/box_filter.hpp"
+#include "uwar/imgproc/clahe.hpp"
+#include "uwar/imgproc/contours.hpp"
+#include "uwar/imgproc/corner_subpix.hpp"
+#include "uwar/imgproc/gaussian_blur.hpp"
+#include "uwar/imgproc/laplacian.hpp"
+#include "uwar/imgproc/morphology.hpp"
+#include "uwar/imgproc/polygon.hpp"
+#include "uwar/imgproc/pyramid.hpp"
+#include "uwar/imgproc/resize.hpp"
+
+namespace uwar::imgproc {
+
+void box_mean(const cv::Mat &src, int k, cv::Mat &dst, std::vector<int> &) {
+  CV_Assert(src.type() == CV_8UC1 && k >= 1 && k % 2 == 1 && dst.data != src.data);
+  cv::blur(src, dst, {k, k}, {-1, -1}, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void box_mean_f32(const cv::Mat &src, int r, int border, cv::Mat &dst, BoxMeanF32Scratch &) {
+  CV_Assert(src.type() == CV_32FC1 && !src.empty() && r >= 0 && dst.data != src.data &&
+            (border == cv::BORDER_REFLECT || border == cv::BORDER_REPLICATE));
+  cv::boxFilter(src, dst, CV_32F, {2 * r + 1, 2 * r + 1}, {-1, -1}, true, border | cv::BORDER_ISOLATED);
+}
+
+void halve_area(const cv::Mat &src, cv::Mat &dst) {
+  CV_Assert(src.type() == CV_8UC1 && src.cols % 2 == 0 && src.rows % 2 == 0);
+  cv::resize(src, dst, {src.cols / 2, src.rows / 2}, 0, 0, cv::INTER_AREA);
+}
+
+void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &) {
+  CV_Assert(src.type() == CV_8UC1);
+  cv::resize(src, dst, size, 0, 0, cv::INTER_AREA);
+}
+
+void rect_max(const cv::Mat &src, int w, int h, cv::Mat &dst, cv::Mat &) {
+  CV_Assert(src.type() == CV_8UC1 && w >= 1 && h >= 1 && dst.data != src.data);
+  cv::dilate(src, dst, cv::getStructuringElement(cv::MORPH_RECT, {w, h}), {-1, -1}, 1,
+             cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void square_min(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &) {
+  CV_Assert(src.type() == CV_8UC1 && r >= 0);
+  cv::erode(src, dst, cv::Mat(), {-1, -1}, r, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void square_max(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &) {
+  CV_Assert(src.type() == CV_8UC1 && r >= 0);
+  cv::dilate(src, dst, cv::Mat(), {-1, -1}, r, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void corner_subpix(const cv::Mat &gray, std::vector<cv::Point2f> &corners, int half, const cv::TermCriteria &criteria,
+                   std::vector<float> &) {
+  CV_Assert(gray.type() == CV_8UC1 && half >= 1);
+  if (corners.empty()) return;
+  cv::cornerSubPix(gray, corners, {half, half}, {-1, -1}, criteria);
+}
+
+void laplacian4(const cv::Mat &src, cv::Mat &dst) {
+  CV_Assert(src.type() == CV_8UC1 && !src.empty() && dst.data != src.data);
+  cv::Laplacian(src, dst, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &) {
+  CV_Assert(src.type() == CV_8UC3 && !src.empty() && dst.data != src.data);
+  cv::GaussianBlur(src, dst, {5, 5}, 0, 0, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
+}
+
+void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
+  CV_Assert(src.type() == CV_8UC1 && !src.empty() && std::isfinite(sigma));
+  if (dst.data != src.data) dst.create(src.size(), CV_8UC1);
+  CV_Assert(dst.type() == CV_8UC1 && dst.size() == src.size());
+  if (sigma <= 0) {
+    if (dst.data != src.data) src.copyTo(dst);
+    return;
+  }
+  cv::GaussianBlur(src, dst, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
+}
+
+void pyr_down(const cv::Mat &src, cv::Mat &dst, PyramidScratch &) {
+  CV_Assert((src.type() == CV_32FC1 || src.type() == CV_32FC3) && !src.empty() && dst.data != src.data);
+  cv::pyrDown(src, dst);
+}
+
+void pyr_up(const cv::Mat &src, cv::Size size, cv::Mat &dst, PyramidScratch &) {
+  CV_Assert((src.type() == CV_32FC1 || src.type() == CV_32FC3) && !src.empty() && dst.data != src.data);
+  cv::pyrUp(src, dst, size);
+}
+
+PyrUpRows::PyrUpRows(const cv::Mat &src, cv::Size size, float *buf)
+    : src_(src), dw_(size.width), dh_(size.height), step_(row_step(src)), ring_(buf) {
+  cv::pyrUp(src, full_, size);
+}
+
+void PyrUpRows::row(int y, float *out) {
+  CV_Assert(y >= 0 && y < dh_);
+  std::copy(full_.ptr<float>(y), full_.ptr<float>(y) + (size_t) dw_ * src_.channels(), out);
+}
+
+void Clahe::apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
+  if (y.type() != CV_8UC1) throw Error("CLAHE: the image must be 8-bit single-channel");
+  if (tiles_x < 1 || tiles_y < 1)
+    throw Error("CLAHE: the tile grid must be at least 1x1, not " + std::to_string(tiles_x) + "x" +
+                std::to_string(tiles_y));
+  if (y.empty()) return;
+  const double tile_area = (double) ((y.cols + tiles_x - 1) / tiles_x) * ((y.rows + tiles_y - 1) / tiles_y);
+  if (clip_limit > 0.0 && !(clip_limit * tile_area / 256 < 2147483648.0))
+    throw Error("CLAHE: clip limit " + std::to_string(clip_limit) + " is too large");
+  cv::createCLAHE(clip_limit, {tiles_x, tiles_y})->apply(y.clone(), y);
+}
+
+void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) {
+  CV_Assert(y.type() == CV_8UC1);
+  if (y.empty()) return;
+  cv::bilateralFilter(y.clone(), y, 0, sigma_color, sigma_space, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
+}
+
+void BilateralFilter::apply(const cv::Mat &src, cv::Mat &dst, int diameter, double sigma_color, double sigma_space,
+                            int border) {
+  CV_Assert(src.type() == CV_8UC3);
+  border &= ~cv::BORDER_ISOLATED;
+  CV_Assert(border == cv::BORDER_REFLECT_101 || border == cv::BORDER_REPLICATE);
+  if (src.empty()) {
+    if (&dst != &src) dst.create(src.size(), CV_8UC3);
+    return;
+  }
+  const cv::Mat in = dst.data == src.data ? src.clone() : src;
+  cv::bilateralFilter(in, dst, diameter, sigma_color, sigma_space, border | cv::BORDER_ISOLATED);
+}
+
+void ContourFinder::find(cv::Mat &image) {
+  CV_Assert(image.type() == CV_8UC1 && image.rows >= 3 && image.cols >= 3);
+  points_.clear();
+  spans_.clear();
+  image.row(0).setTo(0);
+  image.row(image.rows - 1).setTo(0);
+  image.col(0).setTo(0);
+  image.col(image.cols - 1).setTo(0);
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(image, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE, {-1, -1});
+  for (const auto &c : contours) {
+    spans_.emplace_back((int) points_.size(), (int) c.size());
+    points_.insert(points_.end(), c.begin(), c.end());
+  }
+}
+
+void approx_closed_polygon(const cv::Point *contour, int count, double eps, std::vector<cv::Point> &out,
+                           std::vector<std::pair<int, int>> &) {
+  out.clear();
+  if (count <= 0) return;
+  cv::approxPolyDP(cv::Mat(count, 1, CV_32SC2, const_cast<cv::Point *>(contour)), out, eps, true);
+}
+
+}  // namespace uwar::imgproc
