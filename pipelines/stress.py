@@ -1,8 +1,10 @@
 """./uwar stress longrun|media: the long reliability checks of docs/reliability.md.
 
 longrun  a pipeline through every stage (source, enhancer, detector, pose, overlay,
-         counting sink) for --frames frames; samples the gst-launch process's RSS and open
-         file descriptors and reports their growth after warm-up.
+         counting sink) for --frames frames; samples the gst-launch process's RSS, open
+         file descriptors and live heap (tests/heapcount.c preloaded: allocations alive and
+         their bytes) and reports their growth after warm-up; the verdict on memory is the
+         live heap's slope once the camera path has ended.
 media    bad media through decodebin -> detector -> uwcountsink: truncated MP4, MPEG-2 with
          corrupted bytes, a zero-length file, a file that is not video, a stream whose
          resolution changes mid-way. Reports what each did and checks nothing was lost.
@@ -36,18 +38,59 @@ def proc_status(pid):
     return rss, len(os.listdir(f"/proc/{pid}/fd"))
 
 
+# Seconds and frame rate of each environment's camera path (lib/core/uwar/scene/scene.cpp,
+# apply_environment): after it the camera holds still, so the frames stop changing in size
+# of what they show.
+ENV_PATH = {"env1": (31.0, 30000 / 1001), "env2": (85.0, 30.0), "env3": (160.0, 24.0), "env4": (81.0, 30.0)}
+
+
+def slope_per_hour(points):
+    """Least-squares slope of (seconds, value) points, per hour; None below 3 points."""
+    if len(points) < 3:
+        return None
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+    den = sum((x - mx) ** 2 for x in xs)
+    return 3600 * sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / den if den > 0 else 0.0
+
+
+def read_heap_log(path):
+    """tests/heapcount.c's log: (seconds, live allocations, live bytes, RSS bytes) per line."""
+    rows = []
+    try:
+        for line in open(path):
+            f = line.split()
+            if len(f) == 4:
+                rows.append((float(f[0]), int(f[1]), int(f[2]), int(f[3])))
+    except OSError:
+        pass
+    return rows
+
+
 def longrun(args):
     out = tempfile.mkdtemp(prefix="uwar-longrun-")
     live = "true" if args.live else "false"
     caps = f"video/x-raw,width={args.width},height={args.height} ! " if args.width else ""
+    path_duration = f" path-duration={args.path_duration}" if args.path_duration else ""
     frames_path = f"{out}/frames.jsonl"
-    pipeline = (f"uwscenesrc environment={args.env} is-live={live} num-buffers={args.frames} ! {caps}"
+    pipeline = (f"uwscenesrc environment={args.env}{path_duration} is-live={live} num-buffers={args.frames} ! {caps}"
                 f"uwclahe ! uwaruco ! uwpose calibration=from-truth ! uwoverlay ! "
                 f"uwcountsink location={frames_path} summary-location={out}/summary.json")
     print(f"longrun: {pipeline}", file=sys.stderr)
+    # The live heap (allocations alive and their bytes), counted by tests/heapcount.c's
+    # malloc replacement preloaded into gst-launch-1.0: RSS also holds what glibc keeps.
+    env = dict(os.environ)
+    heap_lib = os.path.join(BUILD, "tests", "libuwheapcount.so")
+    heap_path = f"{out}/heap.txt"
+    if os.path.exists(heap_lib):
+        env["LD_PRELOAD"] = heap_lib + (":" + env["LD_PRELOAD"] if env.get("LD_PRELOAD") else "")
+        env["UWAR_HEAP_LOG"] = heap_path
+        env["UWAR_HEAP_LOG_INTERVAL"] = str(args.interval)
+    else:
+        print(f"longrun: {heap_lib} is not built: no live heap", file=sys.stderr)
     # -e: on SIGINT (the --minutes deadline) gst-launch sends EOS, so the summary is complete.
     p = subprocess.Popen(["gst-launch-1.0", "-q", "-e"] + pipeline.split(), stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+                         stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 60 * args.minutes if args.minutes else None
     stopped = False
     samples = []  # (seconds, RSS kB, open fds, frames written so far)
@@ -90,18 +133,68 @@ def longrun(args):
         g10, at = growth(warm[0][3] + 10000)
         rows.append(("RSS growth over the 10,000 frames after warm-up (MB)",
                      f"{g10:+.2f} (frames {warm[0][3]} -> {at})", g10 < 2))
-    # The RSS slope after warm-up: a least-squares line through (seconds, MB), in MB per hour
-    # (a leak shows as a steady slope; allocator steps early on as growth, not slope).
-    slope = None
-    if len(warm) >= 3:
-        xs = [s[0] for s in warm]
-        ys = [s[1] / 1024 for s in warm]
-        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
-        den = sum((x - mx) ** 2 for x in xs)
-        slope = 3600 * sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / den if den > 0 else 0.0
+    # Slopes after warm-up: least-squares lines through (seconds, MB), in MB per hour. RSS is
+    # reported, not judged: it also follows what glibc keeps and what the frames show.
+    slope = slope_per_hour([(s[0], s[1] / 1024) for s in warm])
     if slope is not None:
-        rows.append(("RSS slope after warm-up (MB per hour, least squares)",
-                     f"{slope:+.3f} over {warm[-1][0] - warm[0][0]:.0f} s, {len(warm)} samples", slope < 1))
+        rows.append(("RSS slope after warm-up (MB per hour, least squares; information)",
+                     f"{slope:+.3f} over {warm[-1][0] - warm[0][0]:.0f} s, {len(warm)} samples", True))
+    # The live heap. The verdict is on the frames after the camera path ended (the content
+    # stops changing in size: uwscenesrc's motion-blur box, the detector's candidates and
+    # the overlay grow with the target on screen during the approach, a working set that
+    # follows the content and is freed again; docs/reliability.md), or after warm-up when
+    # the path outlasts the run.
+    heap = read_heap_log(heap_path)
+    if heap:
+        seconds, fps = ENV_PATH.get(args.env, (0.0, 30.0))
+        if args.path_duration:
+            seconds = args.path_duration
+        path_frames = int(seconds * fps)
+        # Frame count at a heap sample's time: from the nearest earlier RSS sample.
+        def frame_at(t):
+            n = 0
+            for s in samples:
+                if s[0] > t:
+                    break
+                n = s[3]
+            return n
+        tagged = [(h, frame_at(h[0])) for h in heap]
+        after_warm = [h for h, n in tagged if n >= 0.1 * max(lines, 1)] or heap
+        steady = [h for h, n in tagged if n >= max(path_frames, 0.1 * max(lines, 1))]
+        still = len(steady) >= 0.2 * len(after_warm) and len(steady) >= 3
+        judged = steady if still else after_warm
+        where = f"after frame {max(path_frames, int(0.1 * lines))} (camera still)" if still else "after warm-up"
+        mb = lambda h: h[2] / 1048576
+        # Each sample also holds what the frame in flight has allocated: the resting heap is
+        # the least of each tenth of the samples; slopes and growth are those of the minima.
+        def resting(part):
+            k = max(1, len(part) // 10)
+            wins = [part[i:i + k] for i in range(0, len(part) - k + 1, k)]
+            return [(sum(h[0] for h in w) / len(w), min(h[1] for h in w), min(h[2] for h in w) / 1048576,
+                     min(h[3] for h in w) / 1048576) for w in wins]
+        r_all, r = resting(after_warm), resting(judged)
+        s_all = slope_per_hour([(w[0], w[2]) for w in r_all])
+        rows.append(("live heap after warm-up -> end (MB, resting; allocations alive)",
+                     f"{r_all[0][2]:.3f} -> {r_all[-1][2]:.3f} ({r_all[-1][2] - r_all[0][2]:+.3f}); "
+                     f"{r_all[0][1]} -> {r_all[-1][1]}" + (f"; slope {s_all:+.3f} MB per hour" if s_all is not None else ""),
+                     True))
+        s_live = slope_per_hour([(w[0], w[2]) for w in r])
+        s_alloc = slope_per_hour([(w[0], w[1]) for w in r])
+        s_rss = slope_per_hour([(h[0], h[3] / 1048576) for h in judged])
+        hours = (judged[-1][0] - judged[0][0]) / 3600
+        grow_mb, grow_n = r[-1][2] - r[0][2], r[-1][1] - r[0][1]
+        # A leak of 16 bytes a frame at 2 fps is 0.11 MB per hour, one allocation a frame
+        # 7,200 allocations per hour: allowed, 0.1 MB and 100 allocations per hour beyond
+        # 64 kB and 50 allocations of noise (a thread's scratch, the clock, a late message).
+        flat = grow_mb < 0.1 * hours + 0.0625 and grow_n < 100 * hours + 50
+        rows.append((f"live heap {where} (MB, resting; allocations alive)",
+                     f"{r[0][2]:.3f} -> {r[-1][2]:.3f} ({grow_mb:+.3f}) over {hours * 3600:.0f} s, "
+                     f"{len(judged)} samples; {r[0][1]} -> {r[-1][1]} ({grow_n:+d})", flat))
+        if s_live is not None:
+            rows.append((f"live heap slope {where} (MB per hour; allocations per hour; information)",
+                         f"{s_live:+.3f}; {s_alloc:+.0f}", True))
+        if s_rss is not None:
+            rows.append((f"RSS slope {where} (MB per hour; information)", f"{s_rss:+.3f}", True))
     fd_growth = (warm[-1][2] - warm[0][2]) if warm else None
     rows += [
         ("RSS after warm-up -> end (MB)",
@@ -214,6 +307,8 @@ def main():
     ap.add_argument("--width", type=int, default=0, help="frame size (default: the environment's)")
     ap.add_argument("--minutes", type=float, default=0, help="stop (EOS) after this long instead")
     ap.add_argument("--height", type=int, default=0)
+    ap.add_argument("--path-duration", type=float, default=0,
+                    help="seconds of uwscenesrc's camera path (default: the environment's); the live heap is judged after it")
     args = ap.parse_args()
     ok = longrun(args) if args.kind == "longrun" else media(args)
     return 0 if ok else 1

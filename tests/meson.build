@@ -8,6 +8,10 @@ test_util = static_library('uwtest', 'testutil.cpp', 'main.cpp',
 test_util_dep = declare_dependency(link_with : test_util,
   dependencies : [gtest_dep, gst_dep, gstapp_dep, gstvideo_dep, uwar_meta_dep, uwar_core_dep])
 
+# The same counter as a library for LD_PRELOAD: `./uwar stress longrun` logs gst-launch-1.0's
+# live heap with it (UWAR_HEAP_LOG).
+uw_heapcount = shared_module('uwheapcount', 'heapcount.c', dependencies : dependency('threads'))
+
 # The tests' environment; test_env_sse2 is the same with OpenCV kept to its SSE2 baseline.
 test_envs = []
 foreach cpu_disable : ['', 'AVX2']
@@ -44,6 +48,8 @@ uwar_tests = [
   ['id_set', files('test_id_set.cpp')],
   ['chain', files('test_chain.cpp')],
   ['auto', files('test_auto.cpp')],
+  # heapcount.c replaces malloc in this binary: live allocations counted (docs/reliability.md)
+  ['memory', files('test_memory.cpp', 'heapcount.c')],
 ]
 
 foreach t : uwar_tests
