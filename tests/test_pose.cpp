@@ -356,6 +356,43 @@ TEST(PoseBoards, BoardFileWithTwoBoards) {
   std::remove(path.c_str());
 }
 
+// Session 6 probe: a marker whose corners are on a line, crossed (a bowtie) or concave was
+// accepted and used for recovery and pose; a negative id was reported as "missing".
+TEST(PoseBoards, BoardFileMarkersThatAreNotConvexQuadrilateralsAreRefusedWithTheirLine) {
+  const std::string path = tmp_path("shapes.yml");
+  auto board = [&](const std::string &corners, const std::string &id = "1") {
+    write_file(path, "%YAML:1.0\nmarkers:\n  - { id: 3, corners: [[2, 0, 0], [3, 0, 0], [3, -1, 0], [2, -1, 0]] }\n"
+                     "  - { id: " + id + ", corners: [" + corners + "] }\n");
+  };
+  auto refused = [&](const std::string &what, const std::string &needle) {
+    try {
+      uwar::pose::load_board_file(path);
+      ADD_FAILURE() << what << " was accepted";
+    } catch (const uwar::Error &e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("line 4"), std::string::npos) << what << ": " << m;
+      EXPECT_NE(m.find(needle), std::string::npos) << what << ": " << m;
+    }
+  };
+  for (const auto &bad : std::vector<std::pair<std::string, std::string>>{
+           {"three corners on a line", "[0, 0, 0], [1, 0, 0], [2, 0, 0], [2, -1, 0]"},
+           {"four corners on a line", "[0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0]"},
+           {"a bowtie (crossed edges)", "[0, 0, 0], [1, -1, 0], [1, 0, 0], [0, -1, 0]"},
+           {"a concave (dart) quad", "[0, 0, 0], [1, 0, 0], [0.2, -0.2, 0], [0, -1, 0]"}}) {
+    board(bad.second);
+    refused(bad.first, "not a convex quadrilateral");
+  }
+  board("[0, 0, 0], [1, 0, 0], [1, -1, 0], [0, -1, 0]", "-4");
+  refused("id -4", "'id' must be an integer 0..2147483647, not '-4'");
+  // Both windings of a square, and a board in 2-D corners, still load.
+  for (const char *ok : {"[0, 0, 0], [1, 0, 0], [1, -1, 0], [0, -1, 0]", "[0, 0], [0, -1], [1, -1], [1, 0]",
+                         "[0, 0, 0], [0.5, 0.01, 0], [0.49, -0.5, 0], [-0.01, -0.49, 0]"}) {
+    board(ok);
+    EXPECT_NO_THROW(uwar::pose::load_board_file(path)) << ok;
+  }
+  std::remove(path.c_str());
+}
+
 // ---------------------------------------------------------------- ambiguity
 
 namespace {

@@ -1,5 +1,6 @@
 #include "uwar/pose/board.hpp"
 
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <sstream>
@@ -47,8 +48,10 @@ Board read_board(const io::StorageNode &node, const std::string &path, const std
     const std::string at = where + " marker " + std::to_string(index++);
     const io::StorageNode *id_node = m.find("id");
     long long id = 0;
-    if (!id_node || !id_node->integer(&id, 0, INT_MAX))
-      fail(m.line, at + ": missing integer 'id' (0.." + std::to_string(INT_MAX) + ")");
+    if (!id_node) fail(m.line, at + ": missing integer 'id' (0.." + std::to_string(INT_MAX) + ")");
+    if (!id_node->integer(&id, 0, INT_MAX))
+      fail(id_node->line, at + ": 'id' must be an integer 0.." + std::to_string(INT_MAX) + ", not '" +
+                              io::shown(id_node->text) + "'");
     const std::string named = at + " (id " + std::to_string(id) + ")";
     const io::StorageNode *corners = m.find("corners");
     if (!corners || !corners->is_sequence() || corners->items.size() != 4)
@@ -68,6 +71,22 @@ Board read_board(const io::StorageNode &node, const std::string &path, const std
         fail(p.line, named + ": corners must be finite numbers (metres) within float's range");
     }
     if (cv::norm(c[1] - c[0]) <= 0 || cv::norm(c[2] - c[1]) <= 0) fail(m.line, named + ": degenerate corners");
+    // A marker is a convex quadrilateral: at every corner the outline turns the same way and
+    // never goes straight on (three corners on a line, crossed or concave edges would give a
+    // homography and pose from a shape no printed marker has).
+    double longest = 0;
+    for (int k = 0; k < 4; ++k) longest = std::max(longest, (double) cv::norm(c[(k + 1) % 4] - c[k]));
+    cv::Point3d first;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point3d e0 = cv::Point3d(c[(k + 1) % 4]) - cv::Point3d(c[k]);
+      const cv::Point3d e1 = cv::Point3d(c[(k + 2) % 4]) - cv::Point3d(c[(k + 1) % 4]);
+      const cv::Point3d turn = e0.cross(e1);
+      if (k == 0) first = turn;
+      if (cv::norm(turn) <= 1e-6 * longest * longest || turn.dot(first) <= 0)
+        fail(m.line, named + ": degenerate corners: not a convex quadrilateral (three corners on a line, "
+                             "crossed or concave edges); list them around the marker: top-left, top-right, "
+                             "bottom-right, bottom-left");
+    }
     if (!b.markers.emplace((int) id, c).second) fail(m.line, where + ": id " + std::to_string(id) + " listed twice");
   }
   b.planar = check_planar(b);
