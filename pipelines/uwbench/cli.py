@@ -45,10 +45,15 @@ def main(argv=None):
     ap.add_argument("--timing", action="store_true",
                     help="run only the grids with table5, one run at a time, for publishable times")
     ap.add_argument("--cache", help="render cache of synthetic inputs (default: $UWBENCH_CACHE or ~/.cache/uwbench)")
+    ap.add_argument("--group", type=int, default=runner.GROUP_RUNS,
+                    help=f"up to N runs of one input in one gst-launch process, the input decoded once "
+                         f"(default {runner.GROUP_RUNS}; 1: a process per run; --timing: 1)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.group < 1:
+        ap.error(f"--group must be >= 1, got {args.group}")
     t_start = time.time()
     started = datetime.datetime.now(datetime.timezone.utc)
     machine = provenance.machine_info()
@@ -61,6 +66,7 @@ def main(argv=None):
         if not exp.grids:
             return _fail(f"{args.experiment}: --timing: no grid has table5")
         args.jobs = 1
+        args.group = 1
     if shutil.which(runner.LAUNCH) is None:
         return _fail(f"{runner.LAUNCH} is not installed")
     out = os.path.abspath(args.out or os.path.join("results", exp.name))
@@ -104,7 +110,8 @@ def main(argv=None):
     except preflight.PreflightError as e:
         return _fail(f"{args.experiment}: {e}")
 
-    run_env = {"UWAR_TIMING_CLOCK": "thread-cpu", "OPENCV_FOR_THREADS_NUM": "1"}
+    run_env = {"UWAR_TIMING_CLOCK": "thread-cpu", "OPENCV_FOR_THREADS_NUM": "1",
+               "GLIBC_TUNABLES": os.environ.get("GLIBC_TUNABLES", runner.MALLOC_TUNABLES)}
     specs = experiment.run_specs(exp, info["digest"], element_props, timing=args.timing, plugin_path=plugin_path,
                                  registry=registry, timeout=args.timeout,
                                  cache_dir=None if args.scheduler else cache, env=run_env)
@@ -147,7 +154,8 @@ def main(argv=None):
     def write_run(r):
         files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
     done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
-                                            progress=not args.no_progress, write_run=write_run, first=first)
+                                            progress=not args.no_progress, write_run=write_run, first=first,
+                                            group=args.group)
     for name, err in render_errors.items():
         print(f"uwbench: input '{name}': {err}", file=sys.stderr)
     total_wall = time.time() - t_runs
@@ -156,6 +164,7 @@ def main(argv=None):
     fresh = [r for k, r in done.items() if k not in reused]
     peak = max([r.get("concurrency") or 0 for r in fresh] or [0])
     contention = (f"Contention: --jobs {args.jobs}{' (--timing: one run at a time)' if args.timing else ''}, "
+                  f"--group {args.group} (runs of one input in one process, each on its own threads), "
                   f"up to {peak} of this scorer's runs at once, load average at start "
                   f"{machine['loadavg_at_start']}" if not args.scheduler else
                   f"Contention: runs on the Dask cluster {args.scheduler}, unknown other load")
@@ -165,7 +174,7 @@ def main(argv=None):
         "GStreamer": info["gstreamer"], "OpenCV": info["opencv"], "libapriltag": info["apriltag"],
         "Python": machine["python"],
         "CPU": f"{machine['cpu']}, {machine['cores']} cores ({machine['usable_cores']} usable), host {machine['host']}",
-        "--jobs": args.jobs, "scheduler": args.scheduler or "local", "mode": "timing" if args.timing else "full",
+        "--jobs": args.jobs, "--group": args.group, "scheduler": args.scheduler or "local", "mode": "timing" if args.timing else "full",
         "date": started.strftime("%Y-%m-%d %H:%M:%S UTC"),
         "wall time": f"{time.time() - t_start:.1f} s (renders and runs {total_wall:.1f} s; each render's wall "
                      f"time below)",

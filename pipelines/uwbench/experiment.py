@@ -252,16 +252,32 @@ def _words_ok(text):
     return bool(words) and all("=" in w for w in words[1:])
 
 
-def pipeline(exp, enh, det):
-    """The gst-launch description of a run after its source, minus the sink: enhancers are
-    named enh0.., the detector det: their times are the pipeline's."""
+# Enhancers whose output depends on the detector behind them: they steer by the detector's
+# upstream "uw-marker-quads" event (docs/metadata.md), so one such chain can feed one detector
+# only. tests/python/test_score_groups.py checks this list against the plugins' sources.
+FEEDBACK_ELEMENTS = ("uwmbwb", "uwauto")
+
+
+def chain_and_detector(exp, enh, det):
+    """A run's pipeline after its source in two parts: the chain (videoconvert, the enhancers
+    named enh0.., videoconverts) and the detector named det: their times are the pipeline's."""
     parts = ["videoconvert"]
     for i, step in enumerate(enhancer_launch(exp.enhancers[enh])):
         words = step.split(" ", 1)
         parts += [" ".join([words[0], f"name=enh{i}"] + words[1:]), "videoconvert"]
     dwords = shlex.split(exp.detectors[det])
-    parts.append(" ".join([dwords[0], "name=det"] + [shlex.quote(w) for w in dwords[1:]]))
-    return " ! ".join(parts)
+    return " ! ".join(parts), " ".join([dwords[0], "name=det"] + [shlex.quote(w) for w in dwords[1:]])
+
+
+def pipeline(exp, enh, det):
+    """The gst-launch description of a run after its source, minus the sink."""
+    return " ! ".join(chain_and_detector(exp, enh, det))
+
+
+def chain_is_shareable(exp, enh):
+    """True when the enhancer chain's frames do not depend on the detector behind it (no
+    FEEDBACK_ELEMENTS in it): one chain may then feed several detectors through a tee."""
+    return not any(step.split()[0] in FEEDBACK_ELEMENTS for step in enhancer_launch(exp.enhancers[enh]))
 
 
 def element_steps(exp, enh, det):
@@ -297,13 +313,15 @@ def run_specs(exp, build, element_props=None, timing=False, **common):
     out = []
     for i, e, d in combinations(exp):
         inp = exp.inputs[i]
-        middle = pipeline(exp, e, d)
+        chain, detect = chain_and_detector(exp, e, d)
+        middle = f"{chain} ! {detect}"
         described = {"kind": inp.kind, "path": inp.path, "launch": inp.launch,
                      "synth": dataclasses.asdict(inp.synth) if inp.synth else None, "identity": inp.identity}
         key = digest({"input": described, "middle": middle, "match_distance": exp.match_distance,
                       "elements": [element_props.get(st) for st in element_steps(exp, e, d)],
-                      "build": build, "timing": timing})
-        out.append(RunSpec(key=key, input=i, enhancer=e, detector=d, middle=middle,
+                      "build": build, "timing": timing, "env": common.get("env") or {}})
+        out.append(RunSpec(key=key, input=i, enhancer=e, detector=d, middle=middle, chain=chain, detect=detect,
+                           shares_chain=chain_is_shareable(exp, e),
                            match_distance=exp.match_distance, needs=needs(exp, i, e, d),
                            source_launch=inp.launch, synth=inp.synth, expected_frames=inp.expected_frames,
                            frame_tolerance=1 if inp.kind == "file" else 0, timing=timing, **common))

@@ -385,8 +385,22 @@ def run_page(r):
              f"- key: `{r['key']}`", f"- outcome: {'ok' if r.get('ok') else 'FAILED: ' + str(r.get('error'))}",
              f"- host {r.get('host')}, pid {r.get('pid')}, {r.get('seconds')} s running"
              f" (+{r.get('render_seconds', 0)} s rendering its input), load average at start {r.get('loadavg')}, "
-             f"runs at once {r.get('concurrency')}", "", "Launch line:", "", "```", str(r.get("launch")), "```", "",
-             "Log (gst-launch-1.0's stdout and stderr):", "", "```", (r.get("log") or "").rstrip(), "```", ""]
+             f"runs at once {r.get('concurrency')}"]
+    g = r.get("group")
+    if g:
+        lines.append(f"- one of {g['runs']} runs of this input in one gst-launch process (the input decoded once, a "
+                     f"tee): this run is branch `{g['branch']}` (its elements named `{g['branch']}_det`, `c<N>_enh0`.. "
+                     f"there, and back to `det`, `enh0`.. in its times); the process took {g['seconds']} s, "
+                     f"{g['cpu_seconds']} s CPU")
+    elif r.get("cpu_seconds") is not None:
+        lines.append(f"- {r['cpu_seconds']} s CPU (gst-launch-1.0, user + system)")
+    if r.get("after_group"):
+        lines.append(f"- ran alone after its group did not finish it: {r['after_group']}")
+    lines += ["", "Launch line (this run's pipeline, as it runs alone):", "", "```", str(r.get("launch")), "```", ""]
+    if r.get("group_launch"):
+        lines += ["The process that ran it with the other runs of its group (its branch is "
+                  f"`{g['branch']}`):", "", "```", str(r["group_launch"]), "```", ""]
+    lines += ["Log (gst-launch-1.0's stdout and stderr):", "", "```", (r.get("log") or "").rstrip(), "```", ""]
     return "\n".join(lines)
 
 

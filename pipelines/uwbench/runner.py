@@ -6,6 +6,7 @@ import ctypes
 import fcntl
 import json
 import os
+import re
 import shlex
 import signal
 import subprocess
@@ -21,6 +22,12 @@ from uwbench.match import load_truth, match_frame
 
 LAUNCH = "gst-launch-1.0"
 LOG_LIMIT = 20000  # characters of a run's log kept
+# The runs' glibc malloc: keep freed memory instead of returning it to the kernel. With glibc's
+# defaults arucodetect (OpenCV's detectMarkers) gets its large per-frame temporaries from the
+# kernel again every frame: 56 instead of 10.5 ms thread CPU per 1080p frame on this 2-core VM,
+# depending on which thread runs it (behind a queue: 10 ms), so a run's times would depend on
+# the pipeline's shape. Fixed thresholds make them the elements' work. docs/scoring.md.
+MALLOC_TUNABLES = "glibc.malloc.trim_threshold=268435456:glibc.malloc.mmap_threshold=33554432"
 RENDER_CPU = {}    # render key -> CPU seconds of the renders this process made
 
 
@@ -147,56 +154,74 @@ def score_truth(frames, truth, max_distance):
     return lost
 
 
-def run_one(spec):
-    """Runs one pipeline; returns the result as a dict (never raises), on the process that
-    runs it (a worker has only what the spec holds and the uwbench package shipped)."""
-    t0 = time.time()
-    result = {"key": spec.key, "ok": False, "input": spec.input, "enhancer": spec.enhancer,
-              "detector": spec.detector, "host": os.uname().nodename, "pid": os.getpid(),
-              "loadavg": [round(x, 2) for x in os.getloadavg()], "render_seconds": 0.0}
-    env = _gst_env(spec)
-    truth = None
-    source = spec.source_launch
-    if spec.synth is not None:
+class _Launched:
+    def __init__(self, returncode, stdout, stderr, cpu_seconds):
+        self.returncode, self.stdout, self.stderr, self.cpu_seconds = returncode, stdout, stderr, cpu_seconds
+
+
+def _launch(args, env, timeout, tmp):
+    """Runs args (gst-launch) with its stdout and stderr in files of tmp; returns its exit code,
+    output and CPU seconds (user + system of it and its threads, from wait4). Raises
+    subprocess.TimeoutExpired after timeout s (the process is killed)."""
+    out_path, err_path = os.path.join(tmp, "launch.stdout"), os.path.join(tmp, "launch.stderr")
+    with open(out_path, "w+b") as out, open(err_path, "w+b") as err:
+        proc = subprocess.Popen(args, env=env, stdout=out, stderr=err, preexec_fn=_die_with_parent)
+        expired = threading.Event()
+
+        def kill():
+            expired.set()
+            proc.kill()
+        timer = threading.Timer(timeout, kill)
+        timer.start()
         try:
-            video, truth_path, secs = ensure_rendered(spec.synth, spec.cache_dir or default_cache_dir(), env,
-                                                      spec.timeout)
-        except (RuntimeError, OSError) as e:
-            result["error"] = f"render: {e}"
-            return result
-        result["render_seconds"] = secs
-        source = f"filesrc location={shlex.quote(video)} ! decodebin"
-        truth = load_truth(truth_path)
-    t_run = time.time()
-    with tempfile.TemporaryDirectory(prefix="uwbench-") as tmp:
-        frames_path, summary_path = os.path.join(tmp, "frames.jsonl"), os.path.join(tmp, "summary.json")
-        desc = (f"{source} ! {spec.middle} ! uwcountsink location={shlex.quote(frames_path)} "
-                f"summary-location={shlex.quote(summary_path)} match-distance={spec.match_distance}")
-        result["launch"] = f"{LAUNCH} -q -e {desc}"
-        try:
-            proc = subprocess.run([LAUNCH, "-q", "-e"] + shlex.split(desc), env=env, capture_output=True,
-                                  text=True, errors="replace", timeout=spec.timeout, preexec_fn=_die_with_parent)
-        except subprocess.TimeoutExpired:
-            result["error"] = f"timed out after {spec.timeout} s"
-            return result
-        except OSError as e:
-            result["error"] = f"cannot run {LAUNCH}: {e}"
-            return result
-        result["seconds"] = round(time.time() - t_run, 3)
-        result["log"] = (proc.stderr + proc.stdout)[-LOG_LIMIT:]
-        result["exit_code"] = proc.returncode
-        errors = _errors(proc.stderr + proc.stdout)
-        if proc.returncode != 0 or errors:
-            result["error"] = "; ".join(errors[:3]) or (proc.stderr.strip()[-500:] or f"exit code {proc.returncode}")
-            return result
-        try:
-            with open(summary_path) as f:
-                summary = json.load(f)
-            with open(frames_path) as f:
-                frames = [json.loads(line) for line in f if line.strip()]
-        except (OSError, ValueError) as e:
-            result["error"] = f"no readable result: {e}"
-            return result
+            _, status, ru = os.wait4(proc.pid, 0)
+        except BaseException:
+            proc.kill()
+            proc.wait()
+            raise
+        finally:
+            timer.cancel()
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if expired.is_set():
+            raise subprocess.TimeoutExpired(args, timeout)
+        out.seek(0)
+        err.seek(0)
+        return _Launched(proc.returncode, out.read().decode(errors="replace"), err.read().decode(errors="replace"),
+                         round(ru.ru_utime + ru.ru_stime, 3))
+
+
+def _input_source(spec, result):
+    """The source part of spec's pipeline and its truth (rendering a synthetic input first);
+    None after recording the error in result."""
+    if spec.synth is None:
+        return spec.source_launch, None
+    try:
+        video, truth_path, secs = ensure_rendered(spec.synth, spec.cache_dir or default_cache_dir(), _gst_env(spec),
+                                                  spec.timeout)
+    except (RuntimeError, OSError) as e:
+        result["error"] = f"render: {e}"
+        return None
+    result["render_seconds"] = secs
+    return f"filesrc location={shlex.quote(video)} ! decodebin", load_truth(truth_path)
+
+
+def _new_result(spec):
+    return {"key": spec.key, "ok": False, "input": spec.input, "enhancer": spec.enhancer,
+            "detector": spec.detector, "host": os.uname().nodename, "pid": os.getpid(),
+            "loadavg": [round(x, 2) for x in os.getloadavg()], "render_seconds": 0.0}
+
+
+def _check_output(spec, result, summary_path, frames_path, truth):
+    """A run's (or a group branch's) result from its uwcountsink files: ok, or failed with why
+    (no readable result, stopped before the end, a frame count that is not the input's)."""
+    try:
+        with open(summary_path) as f:
+            summary = json.load(f)
+        with open(frames_path) as f:
+            frames = [json.loads(line) for line in f if line.strip()]
+    except (OSError, ValueError) as e:
+        result["error"] = f"no readable result: {e}"
+        return result
     if not summary.get("complete"):
         result["error"] = "the pipeline stopped before the end of the stream"
         return result
@@ -209,8 +234,187 @@ def run_one(spec):
         return result
     if truth is not None:
         result["lost_truth"] = score_truth(frames, truth, spec.match_distance)
-    result.update(ok=True, summary=summary, frames=frames, wall_seconds=round(time.time() - t0, 3))
+    result.update(ok=True, summary=summary, frames=frames)
     return result
+
+
+def run_one(spec):
+    """Runs one pipeline; returns the result as a dict (never raises), on the process that
+    runs it (a worker has only what the spec holds and the uwbench package shipped)."""
+    t0 = time.time()
+    result = _new_result(spec)
+    env = _gst_env(spec)
+    src = _input_source(spec, result)
+    if src is None:
+        return result
+    source, truth = src
+    t_run = time.time()
+    with tempfile.TemporaryDirectory(prefix="uwbench-") as tmp:
+        frames_path, summary_path = os.path.join(tmp, "frames.jsonl"), os.path.join(tmp, "summary.json")
+        desc = (f"{source} ! {spec.middle} ! uwcountsink location={shlex.quote(frames_path)} "
+                f"summary-location={shlex.quote(summary_path)} match-distance={spec.match_distance}")
+        result["launch"] = f"{LAUNCH} -q -e {desc}"
+        try:
+            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), env, spec.timeout, tmp)
+        except subprocess.TimeoutExpired:
+            result["error"] = f"timed out after {spec.timeout} s"
+            return result
+        except OSError as e:
+            result["error"] = f"cannot run {LAUNCH}: {e}"
+            return result
+        result["seconds"] = round(time.time() - t_run, 3)
+        result["cpu_seconds"] = proc.cpu_seconds
+        result["log"] = (proc.stderr + proc.stdout)[-LOG_LIMIT:]
+        result["exit_code"] = proc.returncode
+        errors = _errors(proc.stderr + proc.stdout)
+        if proc.returncode != 0 or errors:
+            result["error"] = "; ".join(errors[:3]) or (proc.stderr.strip()[-500:] or f"exit code {proc.returncode}")
+            return result
+        _check_output(spec, result, summary_path, frames_path, truth)
+    if result["ok"]:
+        result["wall_seconds"] = round(time.time() - t0, 3)
+    return result
+
+
+# ---- groups: the runs of one input in one gst-launch process, the input decoded once
+
+GROUP_RUNS = 8   # --group's default
+GROUP_QUEUE = "queue max-size-buffers=2 max-size-bytes=0 max-size-time=0"
+_OUR_NAME = re.compile(r"(?<!\S)name=(enh\d+|det)(?!\S)")
+_PREFIX = re.compile(r"^[cb]\d+_")
+
+
+def split_middle(spec):
+    """(chain, detector) of a run's middle: from the spec, or split at its last ' ! '."""
+    if spec.detect:
+        return spec.chain, spec.detect
+    chain, _, detect = spec.middle.rpartition(" ! ")
+    return chain, detect
+
+
+def plan_groups(specs, max_runs):
+    """The runs in groups that share one process: runs of the same input, up to max_runs of
+    them, the runs of one shareable chain (enhancers whose frames do not depend on the
+    detector) kept together where they fit. max_runs 1 (or --timing runs): one run each."""
+    by_input = {}
+    for s in specs:
+        by_input.setdefault(s.input, []).append(s)
+    groups = []
+    for runs in by_input.values():
+        if max_runs <= 1 or any(s.timing for s in runs):
+            groups += [[s] for s in runs]
+            continue
+        chains = {}
+        for n, s in enumerate(runs):
+            chains.setdefault(split_middle(s)[0] if s.shares_chain else n, []).append(s)
+        current = []
+        for members in chains.values():
+            while members:
+                if len(current) + len(members) > max_runs and current:
+                    groups.append(current)
+                    current = []
+                take, members = members[:max_runs - len(current)], members[max_runs - len(current):]
+                current += take
+        if current:
+            groups.append(current)
+    return groups
+
+
+def group_launch(specs, source, tmp):
+    """The gst-launch description of a group: the source once, a tee, per chain a queue and the
+    chain (renamed c<N>_enh0..), per detector (behind a second tee when a chain feeds several)
+    a queue, the detector (b<N>_det) and its own uwcountsink. Returns (description, [(frames
+    path, summary path)] per spec)."""
+    chains = {}
+    for n, s in enumerate(specs):
+        chain = split_middle(s)[0]
+        chains.setdefault((chain, None) if s.shares_chain else (chain, n), []).append(n)
+    parts, paths = [f"{source} ! tee name=src"], [None] * len(specs)
+
+    def tail(n):
+        s = specs[n]
+        paths[n] = (os.path.join(tmp, f"b{n}.frames.jsonl"), os.path.join(tmp, f"b{n}.summary.json"))
+        detect = _OUR_NAME.sub(lambda m: f"name=b{n}_{m.group(1)}", split_middle(s)[1])
+        return (f"{detect} ! uwcountsink name=b{n}_sink location={shlex.quote(paths[n][0])} "
+                f"summary-location={shlex.quote(paths[n][1])} match-distance={s.match_distance}")
+    for c, ((chain, _), members) in enumerate(chains.items()):
+        chain = _OUR_NAME.sub(lambda m: f"name=c{c}_{m.group(1)}", chain)
+        head = f"src. ! {GROUP_QUEUE} ! {chain}"
+        if len(members) == 1:
+            parts.append(f"{head} ! {tail(members[0])}")
+        else:
+            parts.append(f"{head} ! tee name=t{c}")
+            parts += [f"t{c}. ! {GROUP_QUEUE} ! {tail(n)}" for n in members]
+    return "  ".join(parts), paths
+
+
+def _strip_prefixes(result):
+    """Element names in a branch's times back to the run's own (enh0.., det)."""
+    for f in result.get("frames", []):
+        if "times_us" in f:
+            f["times_us"] = {_PREFIX.sub("", k): v for k, v in f["times_us"].items()}
+    summary = result.get("summary")
+    if summary and "mean_ms" in summary:
+        summary["mean_ms"] = {_PREFIX.sub("", k): v for k, v in summary["mean_ms"].items()}
+
+
+def run_group(specs):
+    """Runs a group of runs of one input (plan_groups) in one gst-launch, the input decoded
+    once; returns one result per spec (never raises). Every run still has its own detector
+    and uwcountsink and is checked on its own; a run that is not done in the group (the
+    pipeline failed, it stopped early, its frame count is wrong) runs again alone, so a
+    failure is its own run's and never another's."""
+    if len(specs) == 1:
+        return [run_one(specs[0])]
+    t0 = time.time()
+    results = [_new_result(s) for s in specs]
+    src = _input_source(specs[0], results[0])
+    if src is None:
+        for r in results[1:]:
+            r["error"] = results[0]["error"]
+        return results
+    source, truth = src
+    timeout = specs[0].timeout * len(specs)
+    group_error = None
+    with tempfile.TemporaryDirectory(prefix="uwbench-group-") as tmp:
+        desc, paths = group_launch(specs, source, tmp)
+        launch = f"{LAUNCH} -q -e {desc}"
+        t_run = time.time()
+        try:
+            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), _gst_env(specs[0]), timeout, tmp)
+        except subprocess.TimeoutExpired:
+            proc, group_error = None, f"the group timed out after {timeout} s"
+        except OSError as e:
+            proc, group_error = None, f"cannot run {LAUNCH}: {e}"
+        if proc is not None:
+            errors = _errors(proc.stderr + proc.stdout)
+            if proc.returncode != 0 or errors:
+                group_error = "; ".join(errors[:3]) or (proc.stderr.strip()[-500:] or f"exit code {proc.returncode}")
+        seconds = round(time.time() - t_run, 3)
+        for n, (s, r) in enumerate(zip(specs, results)):
+            frames_path, summary_path = paths[n]
+            alone = (f"{source} ! {s.middle} ! uwcountsink location={shlex.quote(frames_path)} "
+                     f"summary-location={shlex.quote(summary_path)} match-distance={s.match_distance}")
+            r.update(launch=f"{LAUNCH} -q -e {alone}", group_launch=launch,
+                     group={"runs": len(specs), "branch": f"b{n}", "seconds": seconds,
+                            "cpu_seconds": proc.cpu_seconds if proc else None},
+                     render_seconds=results[0]["render_seconds"] if n else r["render_seconds"])
+            if proc is None:
+                continue
+            r.update(seconds=seconds, log=(proc.stderr + proc.stdout)[-LOG_LIMIT:], exit_code=proc.returncode)
+            if group_error is None:
+                _check_output(s, r, summary_path, frames_path, truth)
+                _strip_prefixes(r)
+    out = []
+    for s, r in zip(specs, results):
+        if r["ok"]:
+            r["wall_seconds"] = round(time.time() - t0, 3)
+            out.append(r)
+        else:  # isolate it: alone, as if it had never been in the group
+            alone = run_one(s)
+            alone["after_group"] = group_error or r.get("error")
+            out.append(alone)
+    return out
 
 
 def load_done(runs_dir, keys):
@@ -245,19 +449,20 @@ class _Concurrency:
     def __init__(self):
         self.n, self.peak, self.lock = 0, 0, threading.Lock()
 
-    def __enter__(self):
+    def enter(self, k=1):
         with self.lock:
-            self.n += 1
+            self.n += k
             self.peak = max(self.peak, self.n)
             return self.n
 
-    def __exit__(self, *exc):
+    def leave(self, k=1):
         with self.lock:
-            self.n -= 1
+            self.n -= k
 
 
-def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run=None, first=()):
+def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run=None, first=(), group=1):
     """Runs what is not done yet; returns (results by key, failures by key, reused keys).
+    group: up to this many runs of one input in one process (plan_groups, run_group).
     first: (input name, callable) pairs (local only) that go into the same pool before the runs: the renders,
     so that runs of an input already rendered use a core while a slow input still renders
     (the runs of the inputs in `first`'s order come after them)."""
@@ -295,17 +500,18 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
         from distributed import Client, as_completed as dask_completed
         with Client(scheduler) as client, tempfile.TemporaryDirectory(prefix="uwbench-zip-") as ztmp:
             client.upload_file(package_zip(ztmp))
-            futures = {client.submit(run_one, s, key=f"uwbench-{s.key[:16]}-{time.time_ns()}", pure=False): s
-                       for s in todo}
+            futures = {client.submit(run_group, g, key=f"uwbench-{g[0].key[:16]}-{time.time_ns()}", pure=False): g
+                       for g in plan_groups(todo, group)}
             for fut in dask_completed(list(futures)):
-                s = futures[fut]
+                g = futures[fut]
                 try:
-                    r = fut.result()
+                    rs = fut.result()
                 except Exception as e:  # a worker died or could not import uwbench
-                    r = {"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
-                         "ok": False, "error": f"dask: {type(e).__name__}: {e}"}
-                r["concurrency"] = None
-                finish(r)
+                    rs = [{"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
+                           "ok": False, "error": f"dask: {type(e).__name__}: {e}"} for s in g]
+                for r in rs:
+                    r["concurrency"] = None
+                    finish(r)
     elif todo or first:
         conc = _Concurrency()
 
@@ -319,18 +525,24 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
             finally:
                 ready[name].set()
 
-        def counted(s):
-            if s.input in ready:  # its input's render job (ahead in the pool) renders it, not this run
-                ready[s.input].wait()
-            with conc as n:
-                r = run_one(s)
-                r["concurrency"] = max(n, conc.n)
-                return r
+        def counted(g):
+            if g[0].input in ready:  # its input's render job (ahead in the pool) renders it, not this run
+                ready[g[0].input].wait()
+            n = conc.enter(len(g))
+            try:
+                rs = run_group(g)
+                peak = max(n, conc.n)
+            finally:
+                conc.leave(len(g))
+            for r in rs:
+                r["concurrency"] = peak
+            return rs
         with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
             for name, f in first:
                 pool.submit(rendered_first, name, f)
-            for fut in as_completed([pool.submit(counted, s) for s in todo]):
-                finish(fut.result())
+            for fut in as_completed([pool.submit(counted, g) for g in plan_groups(todo, group)]):
+                for r in fut.result():
+                    finish(r)
     if bar:
         bar.close()
     return done, failures, reused

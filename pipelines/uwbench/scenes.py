@@ -23,7 +23,12 @@ MP4 = ("avenc_mpeg4 bitrate=12000000 max-bframes=0 ! appsink name=es sync=false 
 ENVS = {
     "env1": ((30000, 1001), 31.0, [("mp4", MP4, 1920, 1080)]),
     # mpegpsmux loses the last GOPs of mpeg2enc's output (39 of 60 frames); mpegtsmux keeps them all.
-    "env2": ((30, 1), 85.0, [("ts", "mpeg2enc format=3 constraints=false ! mpegvideoparse ! mpegtsmux", 1920, 1080)]),
+    # disable-encode-retries: no second pass per picture for the bit rate, 0.27 instead of 0.48 s CPU
+    # a 1080p frame, about the same size (1.44 MB for 3 s); avenc_mpeg2video cannot replace it
+    # (gst-libav 1.22.0 gives FFmpeg the time base 1/1000000000: "MPEG-1/2 does not support
+    # 1000000000/1 fps" whatever the caps' frame rate).
+    "env2": ((30, 1), 85.0, [("ts", "mpeg2enc format=3 constraints=false disable-encode-retries=true ! "
+                                    "mpegvideoparse ! mpegtsmux", 1920, 1080)]),
     "env3": ((24, 1), 160.0, [("mp4", MP4, 1920, 1440)]),
     "env4": ((30, 1), 81.0, [("mp4", MP4, 1920, 1080),
                              ("y4m", "y4menc", 1280, 720)]),
@@ -43,6 +48,7 @@ def pipeline(env, fps, frames, path_seconds, encode, width, height, video, truth
     return (f"uwscenesrc environment={env} num-buffers={frames}{seed_text} "
             f"path-duration={path_seconds}{extra} truth-location={shlex.quote(truth)} ! "
             f"video/x-raw,format=I420,width={width},height={height},framerate={fps[0]}/{fps[1]} ! "
+            f"queue max-size-buffers=4 max-size-bytes=0 max-size-time=0 ! "  # encode while the next frame renders
             f"{encode} ! filesink location={shlex.quote(video)}")
 
 

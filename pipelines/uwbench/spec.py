@@ -74,6 +74,9 @@ class RunSpec:
     detector: str
     middle: str                  # "videoconvert ! uwX name=enh0 ... ! DET name=det": after the source
     match_distance: float
+    chain: str = ""              # middle's part before the detector ("": split from middle)
+    detect: str = ""             # middle's detector part, "DET name=det ..."
+    shares_chain: bool = False   # the chain's frames do not depend on the detector: may feed several
     needs: tuple = ()            # element names
     source_launch: str = ""      # files and frames: the source part
     synth: SynthSource | None = None
