@@ -6,3 +6,4 @@ executable('bench_detectors', 'bench_detectors.cpp',
 executable('bench_alloc', 'bench_alloc.cpp',
   dependencies : [uwar_core_dep, uwar_meta_dep, gst_dep, dependency('gstreamer-app-1.0'), gstvideo_dep])
 executable('bench_scene', 'bench_scene.cpp', dependencies : [uwar_core_dep])
+executable('scene_frames', 'scene_frames.cpp', dependencies : [uwar_core_dep, opencv_dep])

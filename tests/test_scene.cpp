@@ -817,3 +817,43 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
                              "grain=0"})
     EXPECT_NE(frame(change), base) << change;
 }
+
+// The fast passes (the target ray-cast only within the sheet's and glove's image boxes, the
+// background only where an off-target pixel reads it, SIMD arithmetic) render what the plain
+// per-pixel passes render: every site, far to near, BGR and RGB, and a lens whose distortion
+// folds back (the boxes then fall back to the whole frame). Tolerance (docs/performance.md):
+// PSNR >= 45 dB and at most 0.01 % of the samples more than 8 levels off; the truth the same.
+TEST(SceneSpeed, FastPassesRenderTheSameFramesAsThePlainPasses) {
+  struct Case { std::string env; double k1, k2; bool rgb; };
+  const std::vector<Case> cases = {{"env1", 0, 0, false}, {"env2", 0, 0, true}, {"env3", 0, 0, false},
+                                   {"env4", 0, 0, false}, {"env1", -0.5, 0.0, false}};
+  for (const Case &c : cases) {
+    SceneParams p;
+    uwar::scene::apply_environment(c.env, p);
+    const int h = (int) std::lround(640.0 * p.height / p.width);
+    p.width = 640;
+    p.height = h;
+    uwar::scene::apply_environment(c.env, p);
+    p.width = 640;
+    p.height = h;
+    if (c.k1 != 0) { p.k1 = c.k1; p.k2 = c.k2; }
+    SceneRenderer fast(p), plain(p);
+    plain.set_reference_passes(true);
+    const uint64_t n = (uint64_t) (p.path_seconds * p.fps);
+    for (uint64_t i : {uint64_t(0), n / 4, n / 2, 3 * n / 4, n - 1}) {
+      cv::Mat a, b, diff;
+      FrameTruth ta, tb;
+      fast.render(i, a, ta, c.rgb);
+      plain.render(i, b, tb, c.rgb);
+      const std::string what = c.env + " k1 " + std::to_string(c.k1) + " frame " + std::to_string(i);
+      EXPECT_GE(cv::PSNR(a, b), 45.0) << what;
+      cv::absdiff(a, b, diff);
+      EXPECT_LE(cv::countNonZero(diff.reshape(1) > 8), (int) (a.total() * 3 / 10000)) << what;
+      ASSERT_EQ(ta.markers.size(), tb.markers.size()) << what;
+      for (size_t k = 0; k < ta.markers.size(); ++k) {
+        EXPECT_EQ(ta.markers[k].corners, tb.markers[k].corners) << what;
+        EXPECT_EQ(ta.markers[k].visible_fraction, tb.markers[k].visible_fraction) << what;
+      }
+    }
+  }
+}

@@ -11,12 +11,15 @@
 #include <mutex>
 #include <sstream>
 
+#include <time.h>
+
 #include <apriltag/apriltag.h>
 #include <apriltag/tag16h5.h>
 #include <apriltag/tag25h9.h>
 #include <apriltag/tag36h11.h>
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
+#include <opencv2/core/hal/intrin.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -454,6 +457,55 @@ inline float fast_exp_neg(float x) {
   return r;
 }
 
+// The water model's per-pixel arithmetic, four pixels at a time (the same operations in the
+// same order as the scalar code, so the same floats): for pixel k of a batch,
+//   T_c = fast_exp_neg(-beta_c d), out_c = pre (rho_c (E_c L + tor T_c) T_c + (B_c vl + tl)(1 - T_c)).
+// Inputs are gathered per row by the scalar pass (texture, caustics, torch), outputs scattered back.
+struct WaterBatch {
+  static constexpr int kMax = 256;
+  int n = 0;
+  int x[kMax];
+  alignas(16) float pre[kMax], rho[3][kMax], L[kMax], tor[kMax], vl[kMax], tl[kMax], d[kMax];
+  alignas(16) float out[3][kMax];
+};
+
+#if CV_SIMD128
+inline cv::v_float32x4 v_fast_exp_neg(const cv::v_float32x4 &x) {
+  const cv::v_float32x4 y = cv::v_max(x, cv::v_setall_f32(-80.f)) * cv::v_setall_f32(1.44269504f);
+  const cv::v_int32x4 fi = cv::v_floor(y);
+  const cv::v_float32x4 f = y - cv::v_cvt_f32(fi);
+  const cv::v_float32x4 p =
+      cv::v_setall_f32(1.f) +
+      f * (cv::v_setall_f32(0.69314718f) +
+           f * (cv::v_setall_f32(0.24022651f) +
+                f * (cv::v_setall_f32(0.05550411f) + f * (cv::v_setall_f32(0.00961813f) + f * cv::v_setall_f32(0.00133336f)))));
+  return cv::v_reinterpret_as_f32(cv::v_reinterpret_as_s32(p) + (fi << 23));
+}
+#endif
+
+void water_batch(WaterBatch &b, const float E[3], const float B[3], const float beta[3], bool simd) {
+  int k = 0;
+#if CV_SIMD128
+  for (; simd && k + 4 <= b.n; k += 4) {
+    const cv::v_float32x4 d = cv::v_load(b.d + k), L = cv::v_load(b.L + k), tor = cv::v_load(b.tor + k),
+                          vl = cv::v_load(b.vl + k), tl = cv::v_load(b.tl + k), pre = cv::v_load(b.pre + k),
+                          one = cv::v_setall_f32(1.f);
+    for (int c = 0; c < 3; ++c) {
+      const cv::v_float32x4 T = v_fast_exp_neg(cv::v_setall_f32(-beta[c]) * d);
+      const cv::v_float32x4 rho = cv::v_load(b.rho[c] + k);
+      const cv::v_float32x4 v = pre * (rho * (cv::v_setall_f32(E[c]) * L + tor * T) * T +
+                                       (cv::v_setall_f32(B[c]) * vl + tl) * (one - T));
+      cv::v_store(b.out[c] + k, v);
+    }
+  }
+#endif
+  for (; k < b.n; ++k)
+    for (int c = 0; c < 3; ++c) {
+      const float T = fast_exp_neg(-beta[c] * b.d[k]);
+      b.out[c][k] = b.pre[k] * (b.rho[c][k] * (E[c] * b.L[k] + b.tor[k] * T) * T + (B[c] * b.vl[k] + b.tl[k]) * (1 - T));
+    }
+}
+
 // Squared distance from p to segment ab (2D).
 inline float seg_dist2(float px, float py, float ax, float ay, float bx, float by) {
   const float vx = bx - ax, vy = by - ay, wx = px - ax, wy = py - ay;
@@ -462,7 +514,94 @@ inline float seg_dist2(float px, float py, float ax, float ay, float bx, float b
   return dx * dx + dy * dy;
 }
 
+// One row of the sensor: radiance s (3 floats a pixel, B, G, R) plus noise n (N(0,1) x 20 in
+// 8 bit) times lut[radiance x 1024] (none when n is null), x 255, rounded to nearest even and
+// saturated to 8 bit, in B, G, R or (rgb) R, G, B order: cv::saturate_cast's result, 16 pixels
+// at a time with OpenCV's universal intrinsics.
+void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, int W, bool rgb, bool simd) {
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 k1024 = cv::v_setall_f32(1024.f), k255 = cv::v_setall_f32(255.f),
+                        zero = cv::v_setzero_f32(), top = cv::v_setall_f32(2048.f);
+  for (; simd && x + 16 <= W; x += 16) {
+    cv::v_uint8x16 ch[3];
+    cv::v_int8x16 nb[3];
+    if (n) cv::v_load_deinterleave(n + 3 * x, nb[0], nb[1], nb[2]);
+    cv::v_float32x4 v[3][4];
+    for (int q = 0; q < 4; ++q) cv::v_load_deinterleave(s + 3 * (x + 4 * q), v[0][q], v[1][q], v[2][q]);
+    for (int c = 0; c < 3; ++c) {
+      cv::v_int32x4 iv[4];
+      cv::v_float32x4 nf[4];
+      if (n) {
+        cv::v_int16x8 lo, hi;
+        cv::v_expand(nb[c], lo, hi);
+        cv::v_int32x4 a, b, d, e;
+        cv::v_expand(lo, a, b);
+        cv::v_expand(hi, d, e);
+        nf[0] = cv::v_cvt_f32(a); nf[1] = cv::v_cvt_f32(b); nf[2] = cv::v_cvt_f32(d); nf[3] = cv::v_cvt_f32(e);
+      }
+      for (int q = 0; q < 4; ++q) {
+        cv::v_float32x4 val = v[c][q];
+        if (n) {
+          const cv::v_int32x4 idx = cv::v_trunc(cv::v_min(cv::v_max(val * k1024, zero), top));
+          int ii[4];
+          cv::v_store(ii, idx);
+          const cv::v_float32x4 sg(lut[ii[0]], lut[ii[1]], lut[ii[2]], lut[ii[3]]);
+          val = val + sg * nf[q];
+        }
+        iv[q] = cv::v_round(val * k255);
+      }
+      ch[c] = cv::v_pack_u(cv::v_pack(iv[0], iv[1]), cv::v_pack(iv[2], iv[3]));
+    }
+    if (rgb) cv::v_store_interleave(o + 3 * x, ch[2], ch[1], ch[0]);
+    else cv::v_store_interleave(o + 3 * x, ch[0], ch[1], ch[2]);
+  }
+#endif
+  const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
+  for (; x < W; ++x)
+    for (int c = 0; c < 3; ++c) {
+      float v = s[3 * x + c];
+      if (n) {
+        const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
+        v += lut[i] * (float) n[3 * x + c];
+      }
+      o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
+    }
+}
+
+// Marks the end of a render stage on the calling thread's CPU clock (when timing is on).
+class StageClock {
+ public:
+  explicit StageClock(RenderStageTimes *t) : t_(t) {
+    if (t_) last_ = now();
+  }
+  void mark(RenderStageTimes::Stage s) {
+    if (!t_) return;
+    const double n = now();
+    t_->ms[s] += n - last_;
+    last_ = n;
+  }
+  ~StageClock() {
+    if (t_) ++t_->frames;
+  }
+
+ private:
+  static double now() {
+    timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+  }
+  RenderStageTimes *t_;
+  double last_ = 0;
+};
+
 }  // namespace
+
+const char *RenderStageTimes::name(int stage) {
+  static const char *const names[kCount] = {"background", "target", "water", "motion blur",
+                                            "scatter", "particles+fish", "sensor", "truth"};
+  return stage >= 0 && stage < kCount ? names[stage] : "?";
+}
 
 struct SceneRenderer::Impl {
   MarkerArt art;
@@ -496,7 +635,45 @@ struct SceneRenderer::Impl {
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
   cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, blurred, small, small_blur,
-      bg, bg_full, occluded, poly_mask, hidden, mb_src, scatter_w;
+      bg, occluded, poly_mask, hidden, mb_src, scatter_w;
+  // Bilinear upsampling of the half-resolution background to the frame, as cv::resize
+  // INTER_LINEAR does it (same taps and weights), per column and per row; and the full-resolution
+  // pixels (first, last) each half-resolution column and row is read by.
+  struct UpTap { int i0, i1; float w0, w1; };
+  std::vector<UpTap> up_x, up_y;
+  std::vector<std::array<int, 2>> up_support_x, up_support_y;
+  bool lens_monotonic = true;      // radial distortion strictly increasing with the radius
+  bool reference = false;          // set_reference_passes
+  // The pixels that can see a convex polygon on the target plane: the bounding box of its
+  // outline's projection, 2 px wider, within the frame; the whole frame when a corner is
+  // (nearly) behind the camera or the distortion is not monotonic (the projected outline
+  // would then not bound the polygon's pixels).
+  cv::Rect image_box(const std::vector<cv::Point3f> &corners, const cv::Vec3d &rvec, const cv::Vec3d &tvec,
+                     const cv::Matx33d &Rcw, const cv::Matx33d &K, int W, int H) const {
+    const cv::Rect frame(0, 0, W, H);
+    if (reference) return frame;
+    for (const auto &q : corners)
+      if ((Rcw * cv::Vec3d(q.x, q.y, q.z) + tvec)[2] <= 0.05) return frame;
+    const bool distorted = dist[0] != 0 || dist[1] != 0;
+    if (distorted && !lens_monotonic) return frame;
+    std::vector<cv::Point3f> outline;
+    const int per_edge = distorted ? 64 : 1;  // distortion bends the edges
+    for (size_t k = 0; k < corners.size(); ++k) {
+      const cv::Point3f &a = corners[k], &b = corners[(k + 1) % corners.size()];
+      for (int i = 0; i < per_edge; ++i) outline.push_back(a + (b - a) * ((float) i / per_edge));
+    }
+    std::vector<cv::Point2f> img;
+    cv::projectPoints(outline, rvec, tvec, K, dist, img);
+    float x0 = 1e30f, y0 = 1e30f, x1 = -1e30f, y1 = -1e30f;
+    for (const auto &q : img) {
+      x0 = std::min(x0, q.x); y0 = std::min(y0, q.y); x1 = std::max(x1, q.x); y1 = std::max(y1, q.y);
+    }
+    // Far outside the frame (or not finite): nothing to clip against but the frame.
+    if (!(x0 > -1e6f && y0 > -1e6f && x1 < 1e6f && y1 < 1e6f)) return frame;
+    const int ix0 = (int) std::floor(x0) - 2, iy0 = (int) std::floor(y0) - 2;
+    const int ix1 = (int) std::ceil(x1) + 3, iy1 = (int) std::ceil(y1) + 3;
+    return cv::Rect(ix0, iy0, ix1 - ix0, iy1 - iy0) & frame;
+  }
   // Thumb tip x at time t.
   float thumb_x(double t) const {
     // Out from t = 2 s for ~3 s of every 6.5 s, over the marker for about one of them.
@@ -693,6 +870,30 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       cv::resize(m.ray_y, m.ray2_y, half, 0, 0, cv::INTER_AREA);
       cv::resize(m.ray_len, m.ray2_len, half, 0, 0, cv::INTER_AREA);
       cv::resize(m.lens_cone, m.lens2, half, 0, 0, cv::INTER_AREA);
+      // cv::resize INTER_LINEAR's taps from the half-resolution background to the frame.
+      auto taps = [](int dsize, int ssize, std::vector<Impl::UpTap> &up, std::vector<std::array<int, 2>> &support) {
+        const double scale = (double) ssize / dsize;
+        up.resize(dsize);
+        support.assign(ssize, {INT32_MAX, -1});
+        for (int d = 0; d < dsize; ++d) {
+          float f = (float) ((d + 0.5) * scale - 0.5);
+          int sx = (int) std::floor(f);
+          f -= sx;
+          if (sx < 0) { f = 0; sx = 0; }
+          if (sx >= ssize - 1) { f = 0; sx = ssize - 1; }
+          up[d] = {sx, std::min(sx + 1, ssize - 1), 1.f - f, f};
+          for (int i : {up[d].i0, up[d].i1}) {
+            support[i][0] = std::min(support[i][0], d);
+            support[i][1] = std::max(support[i][1], d);
+          }
+        }
+        for (auto &sp : support)
+          if (sp[1] < 0) sp = {0, -1};  // read by no pixel
+      };
+      taps(W, half.width, m.up_x, m.up_support_x);
+      taps(H, half.height, m.up_y, m.up_support_y);
+      // 1 + 3 k1 r^2 + 5 k2 r^4 > 0 for every r: d(r (1 + k1 r^2 + k2 r^4))/dr.
+      m.lens_monotonic = (p.k1 >= 0 && p.k2 >= 0) || (p.k2 > 0 && 9 * p.k1 * p.k1 < 20 * p.k2);
     }
 
     // Seabed (procedural sand and rock; for the Baiae board its mosaic floor) and caustics:
@@ -808,6 +1009,8 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
 
 SceneRenderer::~SceneRenderer() { delete impl_; }
 
+void SceneRenderer::set_reference_passes(bool on) { impl_->reference = on; }
+
 size_t SceneRenderer::texture_bytes() const {
   size_t n = 0;
   for (const cv::Mat &l : impl_->mips) n += l.total() * l.elemSize();
@@ -922,6 +1125,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const SceneParams &p = p_;
   const int W = p.width, H = p.height;
   const double t = index / p.fps;
+  StageClock clock(stage_times_);
   cv::Vec3d rvec, tvec;
   pose_at(t, rvec, tvec);
   cv::Matx33d Rcw;
@@ -984,10 +1188,87 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   };
   const float tip = p.hand ? m.thumb_x(t) : 0.f;
 
-  // 1. Background at half resolution: the seabed (sand and rock, or the mosaic floor the
-  // board lies on) through the water, or open water brighter towards the surface.
+  // 1. The target plane at full resolution: which pixels see the sheet (or the glove),
+  // their texture coordinates and distance; only within the image box of the sheet and of the
+  // glove (image_box), the rest of the frame sees neither.
+  m.map_x.create(H, W, CV_32F);
+  m.map_y.create(H, W, CV_32F);
+  m.dist_m.create(H, W, CV_32F);
+  m.on_target.create(H, W, CV_8U);
+  m.refl.create(H, W, CV_8U);
+  const float inv_tx = (float) (1.0 / tx), ox = (float) m.x0, oy = (float) m.y0;
+  const float sw = (float) m.sheet_w, sh = (float) m.sheet_h;
+  const cv::Rect frame(0, 0, W, H);
+  const cv::Rect sheet_box = m.image_box({{(float) m.x0, (float) m.y0, 0}, {(float) -m.x0, (float) m.y0, 0},
+                                          {(float) -m.x0, (float) -m.y0, 0}, {(float) m.x0, (float) -m.y0, 0}},
+                                         rvec, tvec, Rcw, K_, W, H);
+  // The glove's pixels: within the image box of its target-plane box.
+  bool hand = p.hand;
+  cv::Rect hand_box = frame;
+  if (hand) {
+    hand_box = m.image_box({{m.hand_x - 0.72f, m.hand_y - 0.05f, 0}, {tip + 0.02f, m.hand_y - 0.05f, 0},
+                            {tip + 0.02f, m.hand_y + 0.38f, 0}, {m.hand_x - 0.72f, m.hand_y + 0.38f, 0}},
+                           rvec, tvec, Rcw, K_, W, H);
+    hand = !hand_box.empty();
+  }
+  for_stripes(H, [&](int, int ya, int yb) {
+  const int bx0 = sheet_box.x, bx1 = sheet_box.br().x;
+  for (int y = ya; y < yb; ++y) {
+    const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
+    float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
+    uint8_t *on = m.on_target.ptr<uint8_t>(y);
+    if (y < sheet_box.y || y >= sheet_box.br().y) {
+      std::memset(on, 0, W);
+    } else {
+      std::memset(on, 0, bx0);
+      std::memset(on + bx1, 0, W - bx1);
+      for (int x = bx0; x < bx1; ++x) {
+        const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
+        const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
+        const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
+        const float s = (dz != 0.f) ? -Cz / dz : -1.f;
+        const float X = Cx + s * dx - ox, Y = Cy + s * dy - oy;
+        const bool hit = s > 0.f && X >= 0.f && Y >= 0.f && X < sw && Y < sh;
+        on[x] = hit ? 255 : 0;
+        // Texel i covers [i, i+1) x tx, so its centre is at (i + 0.5) tx.
+        mx[x] = hit ? X * inv_tx - 0.5f : -1.f;
+        my[x] = hit ? Y * inv_tx - 0.5f : -1.f;
+        dd[x] = hit ? s * rl[x] : 0.f;
+      }
+    }
+    if (hand && y >= hand_box.y && y < hand_box.br().y)
+      for (int x = hand_box.x; x < hand_box.br().x; ++x) {
+        const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
+        const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
+        const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
+        const float s = (dz != 0.f) ? -Cz / dz : -1.f;
+        if (s <= 0.f) continue;
+        const float X = Cx + s * dx, Y = Cy + s * dy;
+        if (m.in_hand(X, Y, tip)) {
+          on[x] = 128;
+          dd[x] = s * rl[x];
+          mx[x] = X;  // target-frame position for the glove's shading
+          my[x] = Y;
+        }
+      }
+  }
+  });
+  if (!sheet_box.empty()) {
+    cv::Mat refl_box = m.refl(sheet_box);
+    cv::remap(tex, refl_box, m.map_x(sheet_box), m.map_y(sheet_box), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  }
+  clock.mark(RenderStageTimes::Target);
+
+  // 2. Background at half resolution: the seabed (sand and rock, or the mosaic floor the
+  // board lies on) through the water, or open water brighter towards the surface. Only where
+  // a pixel off the target is interpolated from it (within the sheet's box the 4 x 4 pixels
+  // each half-resolution pixel reaches are checked).
   const int W2 = m.ray2_x.cols, H2 = m.ray2_x.rows;
-  m.bg.create(H2, W2, CV_32FC3);
+  if (m.bg.rows != H2 || m.bg.cols != W2) {
+    // Pixels no off-target pixel reads are left as they were: defined once.
+    m.bg.create(H2, W2, CV_32FC3);
+    m.bg.setTo(0);
+  }
   const bool photo = !m.backdrop.empty();
   const float f2 = (float) (K_(0, 0) / 2);
   // Up (towards the surface) in the target frame: -y for a sheet held upright, -z for the
@@ -995,12 +1276,32 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const bool flat = m.floor_on_target_plane;
   const float floor_y = (float) p.floor_depth;
   for_stripes(H2, [&](int, int ya, int yb) {
+  thread_local WaterBatch wb;
+  auto flush = [&](cv::Vec3f *o) {
+    water_batch(wb, E, B, beta, !m.reference);
+    for (int k = 0; k < wb.n; ++k)
+      for (int c = 0; c < 3; ++c) o[wb.x[k]][c] = wb.out[c][k];
+    wb.n = 0;
+  };
   for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray2_x.ptr<float>(y), *ry = m.ray2_y.ptr<float>(y), *rl = m.ray2_len.ptr<float>(y);
     const float *cone = m.lens2.ptr<float>(y);
     cv::Vec3f *o = m.bg.ptr<cv::Vec3f>(y);
     const cv::Vec3f *ph = photo ? m.backdrop.ptr<cv::Vec3f>(y) : nullptr;
+    const int sy0 = m.up_support_y[y][0], sy1 = m.up_support_y[y][1];
+    const bool rows_in_box = !m.reference && sy0 >= sheet_box.y && sy1 < sheet_box.br().y;
     for (int x = 0; x < W2; ++x) {
+      if (rows_in_box) {
+        const int sx0 = m.up_support_x[x][0], sx1 = m.up_support_x[x][1];
+        if (sx0 >= sheet_box.x && sx1 < sheet_box.br().x) {
+          bool needed = false;
+          for (int yy = sy0; yy <= sy1 && !needed; ++yy) {
+            const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
+            for (int xx = sx0; xx <= sx1; ++xx) needed |= on[xx] == 0;
+          }
+          if (!needed) continue;
+        }
+      }
       const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
       const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
       const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
@@ -1030,94 +1331,82 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       const float cosi = std::max(0.08f, std::abs(flat ? dz : dy) * inv);
       float rho[3];
       m.floor_tex.sample(X, Y, d / (f2 * cosi), rho);
-      const float L = caustics ? caustic(X, Y) : 1.f;
-      const float tor = torch > 0 ? torch * cone[x] / std::max(d * d, 0.04f) : 0.f;
-      for (int c = 0; c < 3; ++c) {
-        const float T = fast_exp_neg(-beta[c] * d);
-        o[x][c] = g * (rho[c] * (E[c] * L + tor * T) * T + (B[c] * vl + tl) * (1 - T));
-      }
+      const int k = wb.n++;
+      wb.x[k] = x;
+      wb.pre[k] = g;
+      for (int c = 0; c < 3; ++c) wb.rho[c][k] = rho[c];
+      wb.L[k] = caustics ? caustic(X, Y) : 1.f;
+      wb.tor[k] = torch > 0 ? torch * cone[x] / std::max(d * d, 0.04f) : 0.f;
+      wb.vl[k] = vl;
+      wb.tl[k] = tl;
+      wb.d[k] = d;
+      if (wb.n == WaterBatch::kMax) flush(o);
     }
+    flush(o);
   }
   });
-  m.bg_full.create(H, W, CV_32FC3);
-  cv::resize(m.bg, m.bg_full, cv::Size(W, H), 0, 0, cv::INTER_LINEAR);
-
-  // 2. The target plane at full resolution: which pixels see the sheet (or the glove),
-  // their texture coordinates and distance.
-  m.map_x.create(H, W, CV_32F);
-  m.map_y.create(H, W, CV_32F);
-  m.dist_m.create(H, W, CV_32F);
-  m.on_target.create(H, W, CV_8U);
-  const float inv_tx = (float) (1.0 / tx), ox = (float) m.x0, oy = (float) m.y0;
-  const float sw = (float) m.sheet_w, sh = (float) m.sheet_h;
-  // The glove's pixels: within the image box of its target-plane box (all of the frame
-  // when that box is partly behind the camera).
-  bool hand = p.hand;
-  cv::Rect hand_box(0, 0, W, H);
-  if (hand) {
-    std::vector<cv::Point3f> hb = {{m.hand_x - 0.72f, m.hand_y - 0.05f, 0}, {tip + 0.02f, m.hand_y - 0.05f, 0},
-                                   {tip + 0.02f, m.hand_y + 0.38f, 0}, {m.hand_x - 0.72f, m.hand_y + 0.38f, 0}};
-    bool front = true;
-    for (const auto &q : hb) front &= (Rcw * cv::Vec3d(q.x, q.y, q.z) + tvec)[2] > 0.05;
-    if (front && p.k1 == 0 && p.k2 == 0) {
-      std::vector<cv::Point2f> hp;
-      cv::projectPoints(hb, rvec, tvec, K_, m.dist, hp);
-      hand_box = (cv::boundingRect(hp) + cv::Size(2, 2) - cv::Point(1, 1)) & cv::Rect(0, 0, W, H);
-      hand = !hand_box.empty();
-    }
-  }
-  for_stripes(H, [&](int, int ya, int yb) {
-  for (int y = ya; y < yb; ++y) {
-    const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
-    float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
-    uint8_t *on = m.on_target.ptr<uint8_t>(y);
-    for (int x = 0; x < W; ++x) {
-      const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
-      const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
-      const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
-      const float s = (dz != 0.f) ? -Cz / dz : -1.f;
-      const float X = Cx + s * dx - ox, Y = Cy + s * dy - oy;
-      const bool hit = s > 0.f && X >= 0.f && Y >= 0.f && X < sw && Y < sh;
-      on[x] = hit ? 255 : 0;
-      // Texel i covers [i, i+1) x tx, so its centre is at (i + 0.5) tx.
-      mx[x] = hit ? X * inv_tx - 0.5f : -1.f;
-      my[x] = hit ? Y * inv_tx - 0.5f : -1.f;
-      dd[x] = hit ? s * rl[x] : 0.f;
-    }
-    if (hand && y >= hand_box.y && y < hand_box.br().y)
-      for (int x = hand_box.x; x < hand_box.br().x; ++x) {
-        const float dx = c0x * rx[x] + c1x * ry[x] + c2x;
-        const float dy = c0y * rx[x] + c1y * ry[x] + c2y;
-        const float dz = c0z * rx[x] + c1z * ry[x] + c2z;
-        const float s = (dz != 0.f) ? -Cz / dz : -1.f;
-        if (s <= 0.f) continue;
-        const float X = Cx + s * dx, Y = Cy + s * dy;
-        if (m.in_hand(X, Y, tip)) {
-          on[x] = 128;
-          dd[x] = s * rl[x];
-          mx[x] = X;  // target-frame position for the glove's shading
-          my[x] = Y;
-        }
-      }
-  }
-  });
-  cv::remap(tex, m.refl, m.map_x, m.map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  clock.mark(RenderStageTimes::Background);
 
   // 3. Water on the target: direct signal attenuated exp(-beta d) (twice for the torch's
-  // light, which travels there and back), plus backscatter B (1 - exp(-beta d)); lens vignetting.
+  // light, which travels there and back), plus backscatter B (1 - exp(-beta d)); lens
+  // vignetting. Off the target: the background, bilinearly upsampled as cv::resize does.
   m.radiance.create(H, W, CV_32FC3);
   for_stripes(H, [&](int, int ya, int yb) {
+  thread_local WaterBatch wb;
+  auto flush = [&](cv::Vec3f *o) {
+    water_batch(wb, E, B, beta, !m.reference);
+    for (int k = 0; k < wb.n; ++k)
+      for (int c = 0; c < 3; ++c) o[wb.x[k]][c] = wb.out[c][k];
+    wb.n = 0;
+  };
+  // The background's rows resampled horizontally (cv::resize's first step), each once per
+  // stripe: two output rows share a source row.
+  thread_local std::vector<float> hrow[2];
+  int hrow_of[2] = {-1, -1};
+  const Impl::UpTap *ux = m.up_x.data();
+  auto horizontal = [&](int j, int keep) -> const float * {
+    for (int k = 0; k < 2; ++k)
+      if (hrow_of[k] == j) return hrow[k].data();
+    // Replace the row not kept, else the one further up (rows come top to bottom).
+    const int k = hrow_of[0] == keep ? 1 : hrow_of[1] == keep ? 0 : hrow_of[0] < hrow_of[1] ? 0 : 1;
+    hrow[k].resize(3 * (size_t) W);
+    float *h = hrow[k].data();
+    const float *b = m.bg.ptr<float>(j);
+    for (int x = 0; x < W; ++x) {
+      const int i0 = 3 * ux[x].i0, i1 = 3 * ux[x].i1;
+      const float w0 = ux[x].w0, w1 = ux[x].w1;
+      for (int c = 0; c < 3; ++c) h[3 * x + c] = b[i0 + c] * w0 + b[i1 + c] * w1;
+    }
+    hrow_of[k] = j;
+    return h;
+  };
   for (int y = ya; y < yb; ++y) {
     const uint8_t *on = m.on_target.ptr<uint8_t>(y), *J = m.refl.ptr<uint8_t>(y);
     const float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
     const float *lens = m.lens.ptr<float>(y), *cone = m.lens_cone.ptr<float>(y);
-    const cv::Vec3f *bg = m.bg_full.ptr<cv::Vec3f>(y);
+    const float *h0 = horizontal(m.up_y[y].i0, -2), *h1 = horizontal(m.up_y[y].i1, m.up_y[y].i0);
+    const float wy0 = m.up_y[y].w0, wy1 = m.up_y[y].w1;
     cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < W; ++x) {
-      if (!on[x]) {
-        o[x] = bg[x] * lens[x];
-        continue;
+    // Every pixel the background (then the target's pixels overwritten below).
+    float *of = m.radiance.ptr<float>(y);
+    int x = 0;
+#if CV_SIMD128
+    if (!m.reference) {
+      const cv::v_float32x4 vw0 = cv::v_setall_f32(wy0), vw1 = cv::v_setall_f32(wy1);
+      for (; x + 4 <= W; x += 4) {
+        cv::v_float32x4 a0, a1, a2, b0, b1, b2;
+        cv::v_load_deinterleave(h0 + 3 * x, a0, a1, a2);
+        cv::v_load_deinterleave(h1 + 3 * x, b0, b1, b2);
+        const cv::v_float32x4 l = cv::v_load(lens + x);
+        cv::v_store_interleave(of + 3 * x, (a0 * vw0 + b0 * vw1) * l, (a1 * vw0 + b1 * vw1) * l,
+                               (a2 * vw0 + b2 * vw1) * l);
       }
+    }
+#endif
+    for (; x < W; ++x)
+      for (int c = 0; c < 3; ++c) of[3 * x + c] = (h0[3 * x + c] * wy0 + h1[3 * x + c] * wy1) * lens[x];
+    for (int x = 0; x < W; ++x) {
+      if (!on[x]) continue;
       float rho, X, Y;
       if (on[x] == 255) {
         rho = (float) (kInkBlack + (kPaperWhite - kInkBlack) * J[x] * (1.0 / 255.0));
@@ -1128,16 +1417,21 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
         Y = my[x];
         rho = 0.035f + 0.03f * std::max(0.f, std::sin(90.f * X + 40.f * Y));
       }
-      const float L = caustics ? caustic(X, Y) : 1.f;
-      const float tor = torch > 0 ? torch * cone[x] / std::max(dd[x] * dd[x], 0.04f) : 0.f;
-      const float tl = Bt * cone[x];
-      const float T[3] = {fast_exp_neg(-beta[0] * dd[x]), fast_exp_neg(-beta[1] * dd[x]),
-                          fast_exp_neg(-beta[2] * dd[x])};
-      for (int c = 0; c < 3; ++c)
-        o[x][c] = lens[x] * g * (rho * (E[c] * L + tor * T[c]) * T[c] + (B[c] + tl) * (1 - T[c]));
+      const int k = wb.n++;
+      wb.x[k] = x;
+      wb.pre[k] = lens[x] * g;
+      for (int c = 0; c < 3; ++c) wb.rho[c][k] = rho;
+      wb.L[k] = caustics ? caustic(X, Y) : 1.f;
+      wb.tor[k] = torch > 0 ? torch * cone[x] / std::max(dd[x] * dd[x], 0.04f) : 0.f;
+      wb.vl[k] = 1.f;  // B * 1 = B: the same floats as without the veil's slope
+      wb.tl[k] = Bt * cone[x];
+      wb.d[k] = dd[x];
+      if (wb.n == WaterBatch::kMax) flush(o);
     }
+    flush(o);
   }
   });
+  clock.mark(RenderStageTimes::Water);
 
   // 4. Motion blur: the image moves by `motion` px during the exposure (the target centre's
   // motion between t -/+ half the exposure); the target's box is averaged along that line,
@@ -1193,6 +1487,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     }
   }
 
+  clock.mark(RenderStageTimes::MotionBlur);
   // 5. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
   // with a spread that grows with the distance travelled (small-angle scattering). The
   // blur is smooth: it is made at a quarter of the resolution.
@@ -1222,6 +1517,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     }
   }
 
+  clock.mark(RenderStageTimes::Scatter);
   // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
   // hide the target where opaque and nearer than it.
   m.occluded.create(H, W, CV_8U);
@@ -1311,33 +1607,28 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     }
   }
 
+  clock.mark(RenderStageTimes::Particles);
   // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
   // bank at a per-stripe offset, quantised.
   const bool noisy = p.noise > 0;
   out.create(H, W, CV_8UC3);
-  const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
   const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
   const float *lut = noisy ? m.sigma_lut.data() : nullptr;
+  const float *const radiance0 = m.radiance.ptr<float>(0);
+  const size_t rad_step = m.radiance.step / sizeof(float);
+  const int8_t *const bank0 = noisy ? m.noise_bank.ptr<int8_t>(0) : nullptr;
+  const size_t bank_step = noisy ? m.noise_bank.step : 0;
+  uint8_t *const out0 = out.ptr<uint8_t>(0);
+  const size_t out_step = out.step;
   for_stripes(H, [&](int stripe, int ya, int yb) {
-  const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
-  const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31);
-  for (int y = ya; y < yb; ++y) {
-    const cv::Vec3f *s = m.radiance.ptr<cv::Vec3f>(y);
-    const int8_t *n = noisy ? m.noise_bank.ptr<int8_t>(y + offy + 32 * ((r >> 16) & 1)) + 3 * offx : nullptr;
-    uint8_t *o = out.ptr<uint8_t>(y);
-    for (int x = 0; x < W; ++x) {
-      for (int c = 0; c < 3; ++c) {
-        float v = s[x][c];
-        if (noisy) {
-          const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
-          v += lut[i] * (float) n[3 * x + c];
-        }
-        o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
-      }
-    }
-  }
+    const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
+    const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
+    for (int y = ya; y < yb; ++y)
+      sensor_row(radiance0 + y * rad_step, noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr, lut,
+                 out0 + y * out_step, W, rgb, !m.reference);
   });
 
+  clock.mark(RenderStageTimes::Sensor);
   // 6. Truth: projected corners (with the distortion), distance, visible fraction.
   std::vector<cv::Point3f> obj(4);
   std::vector<cv::Point2f> img;
@@ -1403,6 +1694,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     tm.occluded = occluded;
     truth.markers.push_back(tm);
   }
+  clock.mark(RenderStageTimes::Truth);
 }
 
 }  // namespace scene

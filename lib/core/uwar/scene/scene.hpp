@@ -125,6 +125,15 @@ std::string truth_json(const FrameTruth &truth, int64_t pts_ns);
 // markers 5 m apart would otherwise need gigabytes.
 constexpr double kMaxTextureTexels = 32.0 * (1 << 20);
 
+// Calling-thread CPU time per stage of SceneRenderer::render, accumulated over frames (for
+// bench_scene: with one OpenCV thread every stage's whole cost lands on the calling thread).
+struct RenderStageTimes {
+  enum Stage { Background, Target, Water, MotionBlur, Scatter, Particles, Sensor, Truth, kCount };
+  double ms[kCount] = {};
+  uint64_t frames = 0;
+  static const char *name(int stage);
+};
+
 class SceneRenderer {
  public:
   // Validates everything (dictionary, ids, backdrop file, trajectory file, ranges) and
@@ -142,6 +151,11 @@ class SceneRenderer {
   // The truth alone (camera pose, corners, distance), no pixels, no occlusion.
   void pose_at(double t, cv::Vec3d &rvec, cv::Vec3d &tvec) const;
   const SceneParams &params() const { return p_; }
+  // Adds each later render's stage times to *t (nullptr: off, the default).
+  void set_stage_times(RenderStageTimes *t) { stage_times_ = t; }
+  // For tests: render with the plain passes the fast ones must reproduce (the target ray-cast
+  // over the whole frame, the background at every pixel, scalar arithmetic instead of SIMD).
+  void set_reference_passes(bool on);
   cv::Matx33d camera_matrix() const { return K_; }
   // Marker corners in the target frame, TL, TR, BR, BL (z = 0), by marker index.
   const std::vector<std::array<cv::Point3f, 4>> &marker_corners() const { return obj_corners_; }
@@ -160,6 +174,7 @@ class SceneRenderer {
   std::vector<std::array<cv::Point3f, 4>> obj_corners_;
   std::vector<int> ids_;
   Impl *impl_;
+  RenderStageTimes *stage_times_ = nullptr;
 };
 
 }  // namespace scene
