@@ -507,6 +507,33 @@ void water_batch(WaterBatch &b, const float E[3], const float B[3], const float 
     }
 }
 
+// Bilinear upsampling as cv::resize INTER_LINEAR does it: source taps i0, i1 and weights
+// w0 = 1 - f, w1 = f of one output column or row.
+struct UpTap { int i0, i1; float w0, w1; };
+
+// Source rows (3 floats a pixel) resampled to the output width, cv::resize's horizontal step,
+// each once while two output rows read it (rows come top to bottom within a stripe).
+struct HRowCache {
+  std::vector<float> row[2];
+  int of[2] = {-1, -1};
+  const float *get(const cv::Mat &src, int j, int keep, const UpTap *ux, int W) {
+    for (int k = 0; k < 2; ++k)
+      if (of[k] == j) return row[k].data();
+    // Replace the row not kept, else the one further up.
+    const int k = of[0] == keep ? 1 : of[1] == keep ? 0 : of[0] < of[1] ? 0 : 1;
+    row[k].resize(3 * (size_t) W);
+    float *h = row[k].data();
+    const float *b = src.ptr<float>(j);
+    for (int x = 0; x < W; ++x) {
+      const int i0 = 3 * ux[x].i0, i1 = 3 * ux[x].i1;
+      const float w0 = ux[x].w0, w1 = ux[x].w1;
+      for (int c = 0; c < 3; ++c) h[3 * x + c] = b[i0 + c] * w0 + b[i1 + c] * w1;
+    }
+    of[k] = j;
+    return h;
+  }
+};
+
 // Squared distance from p to segment ab (2D).
 inline float seg_dist2(float px, float py, float ax, float ay, float bx, float by) {
   const float vx = bx - ax, vy = by - ay, wx = px - ax, wy = py - ay;
@@ -635,13 +662,13 @@ struct SceneRenderer::Impl {
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
-  cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, blurred, small, small_blur,
+  cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, small, small_blur,
       bg, occluded, poly_mask, hidden, mb_src, scatter_w;
   // Bilinear upsampling of the half-resolution background to the frame, as cv::resize
   // INTER_LINEAR does it (same taps and weights), per column and per row; and the full-resolution
   // pixels (first, last) each half-resolution column and row is read by.
-  struct UpTap { int i0, i1; float w0, w1; };
   std::vector<UpTap> up_x, up_y;
+  std::vector<UpTap> up4_x, up4_y;  // the same from the quarter-resolution scattering blur
   std::vector<std::array<int, 2>> up_support_x, up_support_y;
   bool lens_monotonic = true;      // radial distortion strictly increasing with the radius
   bool reference = false;          // set_reference_passes
@@ -872,7 +899,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       cv::resize(m.ray_len, m.ray2_len, half, 0, 0, cv::INTER_AREA);
       cv::resize(m.lens_cone, m.lens2, half, 0, 0, cv::INTER_AREA);
       // cv::resize INTER_LINEAR's taps from the half-resolution background to the frame.
-      auto taps = [](int dsize, int ssize, std::vector<Impl::UpTap> &up, std::vector<std::array<int, 2>> &support) {
+      auto taps = [](int dsize, int ssize, std::vector<UpTap> &up, std::vector<std::array<int, 2>> &support) {
         const double scale = (double) ssize / dsize;
         up.resize(dsize);
         support.assign(ssize, {INT32_MAX, -1});
@@ -893,6 +920,9 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       };
       taps(W, half.width, m.up_x, m.up_support_x);
       taps(H, half.height, m.up_y, m.up_support_y);
+      std::vector<std::array<int, 2>> unused;
+      taps(W, std::max(1, W / 4), m.up4_x, unused);
+      taps(H, std::max(1, H / 4), m.up4_y, unused);
       // 1 + 3 k1 r^2 + 5 k2 r^4 > 0 for every r: d(r (1 + k1 r^2 + k2 r^4))/dr.
       m.lens_monotonic = (p.k1 >= 0 && p.k2 >= 0) || (p.k2 > 0 && 9 * p.k1 * p.k1 < 20 * p.k2);
     }
@@ -1360,32 +1390,14 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       for (int c = 0; c < 3; ++c) o[wb.x[k]][c] = wb.out[c][k];
     wb.n = 0;
   };
-  // The background's rows resampled horizontally (cv::resize's first step), each once per
-  // stripe: two output rows share a source row.
-  thread_local std::vector<float> hrow[2];
-  int hrow_of[2] = {-1, -1};
-  const Impl::UpTap *ux = m.up_x.data();
-  auto horizontal = [&](int j, int keep) -> const float * {
-    for (int k = 0; k < 2; ++k)
-      if (hrow_of[k] == j) return hrow[k].data();
-    // Replace the row not kept, else the one further up (rows come top to bottom).
-    const int k = hrow_of[0] == keep ? 1 : hrow_of[1] == keep ? 0 : hrow_of[0] < hrow_of[1] ? 0 : 1;
-    hrow[k].resize(3 * (size_t) W);
-    float *h = hrow[k].data();
-    const float *b = m.bg.ptr<float>(j);
-    for (int x = 0; x < W; ++x) {
-      const int i0 = 3 * ux[x].i0, i1 = 3 * ux[x].i1;
-      const float w0 = ux[x].w0, w1 = ux[x].w1;
-      for (int c = 0; c < 3; ++c) h[3 * x + c] = b[i0 + c] * w0 + b[i1 + c] * w1;
-    }
-    hrow_of[k] = j;
-    return h;
-  };
+  thread_local HRowCache hrows;
+  hrows.of[0] = hrows.of[1] = -1;
+  const UpTap *ux = m.up_x.data();
   for (int y = ya; y < yb; ++y) {
     const uint8_t *on = m.on_target.ptr<uint8_t>(y), *J = m.refl.ptr<uint8_t>(y);
     const float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
     const float *lens = m.lens.ptr<float>(y), *cone = m.lens_cone.ptr<float>(y);
-    const float *h0 = horizontal(m.up_y[y].i0, -2), *h1 = horizontal(m.up_y[y].i1, m.up_y[y].i0);
+    const float *h0 = hrows.get(m.bg, m.up_y[y].i0, -2, ux, W), *h1 = hrows.get(m.bg, m.up_y[y].i1, m.up_y[y].i0, ux, W);
     const float wy0 = m.up_y[y].w0, wy1 = m.up_y[y].w1;
     cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(y);
     // Every pixel the background (then the target's pixels overwritten below).
@@ -1502,17 +1514,42 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
       const double s4 = std::sqrt(std::max(0.0, sigma * sigma / 16.0 - 0.25));
       if (s4 > 0.1) cv::GaussianBlur(m.small, m.small_blur, cv::Size(), s4);
       else m.small.copyTo(m.small_blur);
-      cv::resize(m.small_blur, m.blurred, cv::Size(W, H), 0, 0, cv::INTER_LINEAR);
+      // Blended with the blur upsampled inline (cv::resize INTER_LINEAR's taps; no full-size copy).
       for_stripes(H, [&](int, int ya, int yb) {
+      thread_local HRowCache hrows;
+      hrows.of[0] = hrows.of[1] = -1;
+      thread_local std::vector<float> wrow;
+      wrow.resize(W);
+      const UpTap *ux = m.up4_x.data();
       for (int y = ya; y < yb; ++y) {
         const uint8_t *on = m.on_target.ptr<uint8_t>(y);
         const float *dd = m.dist_m.ptr<float>(y);
-        const cv::Vec3f *bl = m.blurred.ptr<cv::Vec3f>(y);
-        cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(y);
-        for (int x = 0; x < W; ++x) {
-          const float w = on[x] ? 1.f - fast_exp_neg(-half_b * dd[x]) : 0.6f;
-          o[x] += w * (bl[x] - o[x]);
+        const float *h0 = hrows.get(m.small_blur, m.up4_y[y].i0, -2, ux, W);
+        const float *h1 = hrows.get(m.small_blur, m.up4_y[y].i1, m.up4_y[y].i0, ux, W);
+        const float wy0 = m.up4_y[y].w0, wy1 = m.up4_y[y].w1;
+        float *w = wrow.data();
+        for (int x = 0; x < W; ++x) w[x] = on[x] ? 1.f - fast_exp_neg(-half_b * dd[x]) : 0.6f;
+        float *o = m.radiance.ptr<float>(y);
+        int x = 0;
+#if CV_SIMD128
+        if (!m.reference) {
+          const cv::v_float32x4 vw0 = cv::v_setall_f32(wy0), vw1 = cv::v_setall_f32(wy1);
+          for (; x + 4 <= W; x += 4) {
+            cv::v_float32x4 a[3], b[3], r[3];
+            cv::v_load_deinterleave(h0 + 3 * x, a[0], a[1], a[2]);
+            cv::v_load_deinterleave(h1 + 3 * x, b[0], b[1], b[2]);
+            cv::v_load_deinterleave(o + 3 * x, r[0], r[1], r[2]);
+            const cv::v_float32x4 wv = cv::v_load(w + x);
+            for (int c = 0; c < 3; ++c) r[c] = r[c] + wv * ((a[c] * vw0 + b[c] * vw1) - r[c]);
+            cv::v_store_interleave(o + 3 * x, r[0], r[1], r[2]);
+          }
         }
+#endif
+        for (; x < W; ++x)
+          for (int c = 0; c < 3; ++c) {
+            const float bl = h0[3 * x + c] * wy0 + h1[3 * x + c] * wy1;
+            o[3 * x + c] = o[3 * x + c] + w[x] * (bl - o[3 * x + c]);
+          }
       }
       });
     }
