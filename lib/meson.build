@@ -14,6 +14,7 @@ uwar_core_sources = files(
   'core/uwar/pose/calibration.cpp',
   'core/uwar/pose/board.cpp',
   'core/uwar/pose/pose_estimator.cpp',
+  'core/uwar/pose/pose_filter.cpp',
   'core/uwar/pose/model.cpp',
   'core/uwar/pose/canvas.cpp',
   'core/uwar/dictionary.cpp',

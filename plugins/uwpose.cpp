@@ -34,6 +34,7 @@ enum {
   PROP_MARKER_LENGTH, PROP_MARKER_LENGTHS, PROP_BOARD, PROP_BOARD_COLUMNS, PROP_BOARD_ROWS,
   PROP_BOARD_MARKER_LENGTH, PROP_BOARD_SEPARATION, PROP_BOARD_FIRST_ID, PROP_BOARD_DICTIONARY,
   PROP_BOARD_FILE, PROP_SMOOTHING, PROP_TEMPORAL_CONSISTENCY, PROP_POST_MESSAGES,
+  PROP_FILTER, PROP_FILTER_MIN_CUTOFF, PROP_FILTER_BETA,
 };
 
 struct Settings {
@@ -52,7 +53,23 @@ struct Settings {
   double smoothing = 0;
   bool temporal_consistency = true;
   bool post_messages = false;
+  int filter = 0;  /* UwPoseFilter */
+  double filter_min_cutoff = uwar::PoseFilterParams().min_cutoff;
+  double filter_beta = uwar::PoseFilterParams().beta;
 };
+
+enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1 };
+
+static GType uw_pose_filter_get_type(void) {
+  static GType type = 0;
+  static const GEnumValue values[] = {
+      {UW_POSE_FILTER_NONE, "No temporal filter", "none"},
+      {UW_POSE_FILTER_ONE_EURO, "One-Euro filter on rotation and translation", "one-euro"},
+      {0, NULL, NULL},
+  };
+  if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static("UwPoseFilter", values));
+  return type;
+}
 
 /* Where the intrinsics come from, decided at start. */
 struct CameraSource {
@@ -159,6 +176,9 @@ static void uw_pose_set_property(GObject *object, guint prop_id, const GValue *v
     case PROP_SMOOTHING: s.smoothing = g_value_get_double(value); break;
     case PROP_TEMPORAL_CONSISTENCY: s.temporal_consistency = g_value_get_boolean(value); break;
     case PROP_POST_MESSAGES: s.post_messages = g_value_get_boolean(value); break;
+    case PROP_FILTER: s.filter = g_value_get_enum(value); break;
+    case PROP_FILTER_MIN_CUTOFF: s.filter_min_cutoff = g_value_get_double(value); break;
+    case PROP_FILTER_BETA: s.filter_beta = g_value_get_double(value); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -189,6 +209,9 @@ static void uw_pose_get_property(GObject *object, guint prop_id, GValue *value, 
     case PROP_SMOOTHING: g_value_set_double(value, s.smoothing); break;
     case PROP_TEMPORAL_CONSISTENCY: g_value_set_boolean(value, s.temporal_consistency); break;
     case PROP_POST_MESSAGES: g_value_set_boolean(value, s.post_messages); break;
+    case PROP_FILTER: g_value_set_enum(value, s.filter); break;
+    case PROP_FILTER_MIN_CUTOFF: g_value_set_double(value, s.filter_min_cutoff); break;
+    case PROP_FILTER_BETA: g_value_set_double(value, s.filter_beta); break;
     default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
   }
   GST_OBJECT_UNLOCK(self);
@@ -260,6 +283,9 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
+    ps.filter = s.filter == UW_POSE_FILTER_ONE_EURO;
+    ps.filter_params.min_cutoff = s.filter_min_cutoff;
+    ps.filter_params.beta = s.filter_beta;
     st.estimator = std::make_unique<uwar::PoseEstimator>(ps);
     for (const uwar::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));
@@ -387,7 +413,11 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
       for (int k = 0; k < 4; ++k) in.corners[k] = cv::Point2f(m->corners[2 * k], m->corners[2 * k + 1]);
     }
     try {
-      st.estimator->estimate(st.inputs, camera, st.poses, st.boards);
+      /* The filter's clock: the buffer's running time (frame count / 30 fps without PTS). */
+      const GstClockTime rt = GST_BUFFER_PTS_IS_VALID(buf)
+          ? gst_segment_to_running_time(&trans->segment, GST_FORMAT_TIME, GST_BUFFER_PTS(buf)) : GST_CLOCK_TIME_NONE;
+      st.estimator->estimate(st.inputs, camera, st.poses, st.boards,
+                             GST_CLOCK_TIME_IS_VALID(rt) ? (double) rt / GST_SECOND : -1.0);
     } catch (const std::exception &e) {
       GST_ELEMENT_ERROR(self, STREAM, FAILED, ("pose estimation failed: %s", e.what()), (NULL));
       return GST_FLOW_ERROR;
@@ -522,6 +552,16 @@ static void uw_pose_class_init(UwPoseClass *klass) {
           "When both solutions of a marker's planar ambiguity fit, take the one nearer the previous "
           "frame's rotation (otherwise the lower reprojection error always wins)",
           d.temporal_consistency, rw));
+  g_object_class_install_property(gobject_class, PROP_FILTER,
+      g_param_spec_enum("filter", "Filter",
+          "Temporal filter on every pose: none, or one-euro (smooths a still view, follows motion within a "
+          "frame; see docs/uwpose.md)", uw_pose_filter_get_type(), d.filter, rw));
+  g_object_class_install_property(gobject_class, PROP_FILTER_MIN_CUTOFF,
+      g_param_spec_double("filter-min-cutoff", "Filter minimum cutoff",
+          "One-Euro cutoff frequency at rest, Hz (lower: smoother when still)", 0.01, 100, d.filter_min_cutoff, rw));
+  g_object_class_install_property(gobject_class, PROP_FILTER_BETA,
+      g_param_spec_double("filter-beta", "Filter beta",
+          "One-Euro speed coefficient, Hz per rad/s (higher: less lag in motion)", 0, 1000, d.filter_beta, rw));
   g_object_class_install_property(gobject_class, PROP_POST_MESSAGES,
       g_param_spec_boolean("post-messages", "Post messages",
           "Post a 'uw-markers' element message per frame with poses and a 'boards' list",

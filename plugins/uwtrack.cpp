@@ -17,6 +17,7 @@
 
 #include "plugin.h"
 #include "uwar/board_recovery.hpp"
+#include "uwar/gray.hpp"
 #include "uwar/tracker.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
@@ -47,7 +48,7 @@ struct State {
   std::optional<uwar::Board> board;
   std::map<GQuark, std::unique_ptr<uwar::MarkerTracker>> trackers;  /* per family */
   GstVideoInfo info;
-  cv::Mat gray_scratch;
+  uwar::LazyLuma luma; /* the Y plane, or packed RGB converted where the tracker looks */
   uwar::Markers markers;
   std::vector<uwar::Quad> predicted, family_predicted, no_rejected;
   std::vector<GQuark> families;
@@ -208,7 +209,18 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("could not map the video frame"), (NULL));
     return GST_FLOW_ERROR;
   }
-  const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
+  if (uw_format_has_luma_plane(GST_VIDEO_FRAME_FORMAT(&frame))) {
+    st.luma.set_plane(uw_plane_view(&frame, 0));
+  } else {
+    uwar::PackedLayout layout;
+    if (!uw_packed_layout(&frame.info, &layout)) {
+      gst_video_frame_unmap(&frame);
+      GST_ELEMENT_ERROR(self, STREAM, FORMAT, ("unsupported format"), (NULL));
+      return GST_FLOW_ERROR;
+    }
+    st.luma.set_packed(uw_plane_view(&frame, 0), layout);
+  }
+  const cv::Mat &gray = st.luma.mat();
   /* (The meta is added after unmapping: a mapped buffer is not writable.) */
   const gint in_width = in->width, in_height = in->height;
   const guint64 in_frame = in->frame;
@@ -237,7 +249,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
         GST_WARNING_OBJECT(self, "meta of %dx%d on a %dx%d frame: passed on untracked", in_width, in_height,
                            gray.cols, gray.rows);
       } else {
-        tr->update(gray, st.no_rejected, st.markers, &predicted);
+        tr->update(st.luma, st.no_rejected, st.markers, &predicted);
         st.predicted.insert(st.predicted.end(), predicted.begin(), predicted.end());
         rejected += tr->stats().rejected;
         tracked += tr->stats().flowed;

@@ -2,6 +2,7 @@
 // exact homography), through real pipelines with arucodetect: pose accuracy, boards with
 // hidden markers, the planar ambiguity over time, calibration files, the overlay's
 // drawing, formats, bit-exact passthrough, and an MP4 written and decoded back.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -23,6 +24,7 @@
 #include "uwar/pose/canvas.hpp"
 #include "uwar/pose/model.hpp"
 #include "uwar/pose/pose_estimator.hpp"
+#include "uwar/pose/pose_filter.hpp"
 #include "uwar/uwarmeta.h"
 
 namespace {
@@ -857,4 +859,150 @@ TEST(PoseCalibration, DevicesAndFifosAreRefusedAtStartNotReadForever) {
     EXPECT_NE(model.error.find("not a regular file"), std::string::npos) << p << ": " << model.error;
   }
   std::remove(fifo.c_str());
+}
+
+// ---------------------------------------------------------------- temporal filter
+
+namespace {
+
+double angle_between(const cv::Vec3d &a, const cv::Vec3d &b) {
+  cv::Matx33d ra, rb;
+  cv::Rodrigues(a, ra);
+  cv::Rodrigues(b, rb);
+  return std::acos(std::clamp((cv::trace(ra.t() * rb) - 1) / 2, -1.0, 1.0));
+}
+
+cv::Vec3d compose(const cv::Vec3d &a, const cv::Vec3d &b) {
+  cv::Matx33d ra, rb;
+  cv::Rodrigues(a, ra);
+  cv::Rodrigues(b, rb);
+  cv::Vec3d r;
+  cv::Rodrigues(ra * rb, r);
+  return r;
+}
+
+// A trajectory of camera poses of a board (rvec, tvec per frame at 30 fps) measured with
+// noise (rotation sigma_deg per axis, translation sigma_rel of the distance), run through
+// the filter (or not). Returns the outputs.
+struct Traj {
+  std::vector<cv::Vec3d> r, t;
+};
+
+Traj run_filter(const Traj &truth, double sigma_deg, double sigma_rel, bool filtered, unsigned seed,
+                const uwar::PoseFilterParams &p = {}) {
+  cv::RNG rng(seed);
+  uwar::PoseFilter f(p);
+  Traj out;
+  for (size_t i = 0; i < truth.r.size(); ++i) {
+    const double s = sigma_deg * CV_PI / 180;
+    cv::Vec3d r = compose(truth.r[i], cv::Vec3d(rng.gaussian(s), rng.gaussian(s), rng.gaussian(s)));
+    const double d = cv::norm(truth.t[i]) * sigma_rel;
+    cv::Vec3d t = truth.t[i] + cv::Vec3d(rng.gaussian(d), rng.gaussian(d), rng.gaussian(d));
+    if (filtered) f.filter(i / 30.0, r, t);
+    out.r.push_back(r);
+    out.t.push_back(t);
+  }
+  return out;
+}
+
+// The jitter as uwcountsink measures it: RMS of the frame-to-frame rotation of the estimate
+// against the truth's (degrees); and the same of the translation relative to the distance.
+void jitter(const Traj &est, const Traj &truth, double *rot_deg, double *trans_rel) {
+  double sr = 0, st = 0;
+  for (size_t i = 1; i < est.r.size(); ++i) {
+    cv::Matx33d e0, e1, t0, t1;
+    cv::Rodrigues(est.r[i - 1], e0);
+    cv::Rodrigues(est.r[i], e1);
+    cv::Rodrigues(truth.r[i - 1], t0);
+    cv::Rodrigues(truth.r[i], t1);
+    const cv::Matx33d d = (e1 * e0.t()).t() * (t1 * t0.t());
+    const double a = std::acos(std::clamp((cv::trace(d) - 1) / 2, -1.0, 1.0)) * 180 / CV_PI;
+    sr += a * a;
+    const double dt = cv::norm((est.t[i] - est.t[i - 1]) - (truth.t[i] - truth.t[i - 1])) / cv::norm(truth.t[i]);
+    st += dt * dt;
+  }
+  *rot_deg = std::sqrt(sr / (est.r.size() - 1));
+  *trans_rel = std::sqrt(st / (est.r.size() - 1));
+}
+
+// The delay (frames, in steps of 0.05) that best aligns the estimate with the truth from
+// frame `from` on: the truth interpolated at frame i - lag. Rotation and translation apart.
+void lag_frames(const Traj &est, const Traj &truth, size_t from, double *rot_lag, double *trans_lag) {
+  double best_r = 1e300, best_t = 1e300;
+  for (double lag = 0; lag <= 4.0001; lag += 0.05) {
+    double er = 0, et = 0;
+    for (size_t i = from; i < est.r.size(); ++i) {
+      const double x = i - lag;
+      const size_t i0 = (size_t) std::floor(x);
+      const double w = x - i0;
+      // (A constant-rate motion: interpolating rvec and tvec linearly is exact enough.)
+      const cv::Vec3d r = truth.r[i0] * (1 - w) + truth.r[i0 + 1] * w;
+      const cv::Vec3d t = truth.t[i0] * (1 - w) + truth.t[i0 + 1] * w;
+      const double a = angle_between(est.r[i], r);
+      er += a * a;
+      et += cv::norm(est.t[i] - t) * cv::norm(est.t[i] - t);
+    }
+    if (er < best_r) best_r = er, *rot_lag = lag;
+    if (et < best_t) best_t = et, *trans_lag = lag;
+  }
+}
+
+// The board 2 m ahead, facing the camera at an angle.
+const cv::Vec3d kR0(2.6, 0.2, -0.3), kT0(0.1, -0.05, 2.0);
+
+}  // namespace
+
+TEST(PoseFilter, AtLeastHalvesTheJitterOfAStillView) {
+  Traj still;
+  for (int i = 0; i < 300; ++i) still.r.push_back(kR0), still.t.push_back(kT0);
+  double raw_r, raw_t, f_r, f_t;
+  jitter(run_filter(still, 0.5, 0.003, false, 7), still, &raw_r, &raw_t);
+  jitter(run_filter(still, 0.5, 0.003, true, 7), still, &f_r, &f_t);
+  std::printf("still view: rotation jitter %.3f -> %.3f deg, translation jitter %.5f -> %.5f of the distance\n",
+              raw_r, f_r, raw_t, f_t);
+  RecordProperty("jitter_raw_deg", std::to_string(raw_r));
+  RecordProperty("jitter_filtered_deg", std::to_string(f_r));
+  EXPECT_LE(f_r, 0.5 * raw_r);
+  EXPECT_LE(f_t, 0.5 * raw_t);
+}
+
+TEST(PoseFilter, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
+  // 30 deg/s about the vertical while approaching at 0.5 m/s from 3 m (a diver's speed).
+  Traj ramp;
+  for (int i = 0; i < 120; ++i) {
+    ramp.r.push_back(compose(cv::Vec3d(0, CV_PI / 6 * i / 30.0, 0), kR0));
+    ramp.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 0.5 * i / 30.0));
+  }
+  for (double sigma : {0.0, 0.5}) {
+    double lag_r = 9, lag_t = 9, lag_rr = 9, lag_rt = 9;
+    lag_frames(run_filter(ramp, sigma, sigma * 0.006, true, 3), ramp, 15, &lag_r, &lag_t);
+    lag_frames(run_filter(ramp, sigma, sigma * 0.006, false, 3), ramp, 15, &lag_rr, &lag_rt);
+    std::printf("ramp, noise %.1f deg: lag %.2f frames (rotation), %.2f (translation); unfiltered %.2f, %.2f\n",
+                sigma, lag_r, lag_t, lag_rr, lag_rt);
+    EXPECT_LE(lag_r, 1.0) << "noise " << sigma;
+    EXPECT_LE(lag_t, 1.0) << "noise " << sigma;
+  }
+}
+
+TEST(PoseFilter, FollowsAStepWithinOneFrame) {
+  // A real motion of 10 degrees and 5 cm at frame 30 (below the jump thresholds, which
+  // restart the filter): the delay of the response, sum over frames of the share of the
+  // step not yet made, is at most one frame.
+  Traj step;
+  for (int i = 0; i < 60; ++i) {
+    const bool after = i >= 30;
+    step.r.push_back(compose(cv::Vec3d(0, after ? 10 * CV_PI / 180 : 0, 0), kR0));
+    step.t.push_back(kT0 + cv::Vec3d(after ? 0.05 : 0, 0, 0));
+  }
+  const Traj out = run_filter(step, 0, 0, true, 1);
+  double delay_r = 0, delay_t = 0;
+  for (int i = 30; i < 60; ++i) {
+    delay_r += angle_between(out.r[i], step.r[i]) / (10 * CV_PI / 180);
+    delay_t += cv::norm(out.t[i] - step.t[i]) / 0.05;
+  }
+  std::printf("step: delay %.2f frames (rotation), %.2f (translation)\n", delay_r, delay_t);
+  EXPECT_LE(delay_r, 1.0);
+  EXPECT_LE(delay_t, 1.0);
+  // Still after the step: nothing left over.
+  EXPECT_LT(angle_between(out.r[59], step.r[59]), 1e-3);
 }

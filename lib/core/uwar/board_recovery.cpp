@@ -119,6 +119,27 @@ bool BoardRecovery::predict(const cv::Matx33d &h, int id, Quad &quad) const {
   return finite_quad(quad) && convex_clockwise(quad);
 }
 
+bool refine_decoded_corners(const cv::Mat &gray, QuadDecoder &decoder, int id, double window_rate, Marker &m,
+                            std::vector<cv::Point2f> &scratch) {
+  const double cell = mean_side(m.corners) / decoder.codebook()->grid();
+  const int win = std::max(2, (int) std::lround(window_rate * cell));
+  scratch.assign(m.corners.begin(), m.corners.end());
+  for (const auto &p : scratch)
+    if (!(p.x >= win + 1 && p.y >= win + 1 && p.x < gray.cols - win - 1 && p.y < gray.rows - win - 1)) return false;
+  cv::cornerSubPix(gray, scratch, cv::Size(win, win), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS, 20, 0.05));
+  Quad q;
+  for (int k = 0; k < 4; ++k) {
+    q[k] = scratch[k];
+    if (!(cv::norm(q[k] - m.corners[k]) <= win)) return false;
+  }
+  Marker refined;
+  if (!convex_clockwise(q) || !decoder.decode_id(gray, q, id, true, refined) || refined.hamming > m.hamming)
+    return false;
+  m = refined;
+  return true;
+}
+
 bool BoardRecovery::decode_at(const cv::Mat &gray, int id, const Quad &predicted,
                               const std::vector<Quad> &rejected, Marker &out) {
   const double side = mean_side(predicted);
@@ -141,28 +162,7 @@ bool BoardRecovery::decode_at(const cv::Mat &gray, int id, const Quad &predicted
   }
   if (!params_.sample_predicted) return false;
   if (!decoder_.decode_id(gray, predicted, id, true, out)) return false;
-  if (params_.refine_corners) {
-    const double cell = side / decoder_.codebook()->grid();
-    const int win = std::max(2, (int) std::lround(params_.refine_window_rate * cell));
-    refine_.assign(out.corners.begin(), out.corners.end());
-    bool inside = true;
-    for (const auto &p : refine_)
-      inside = inside && p.x >= win + 1 && p.y >= win + 1 && p.x < gray.cols - win - 1 && p.y < gray.rows - win - 1;
-    if (inside) {
-      cv::cornerSubPix(gray, refine_, cv::Size(win, win), cv::Size(-1, -1),
-                       cv::TermCriteria(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS, 20, 0.05));
-      Quad q;
-      bool near = true;
-      for (int k = 0; k < 4; ++k) {
-        q[k] = refine_[k];
-        near = near && cv::norm(q[k] - out.corners[k]) <= win;
-      }
-      Marker refined;
-      if (near && convex_clockwise(q) && decoder_.decode_id(gray, q, id, true, refined) &&
-          refined.hamming <= out.hamming)
-        out = refined;
-    }
-  }
+  if (params_.refine_corners) refine_decoded_corners(gray, decoder_, id, params_.refine_window_rate, out, refine_);
   return true;
 }
 

@@ -74,6 +74,13 @@ class BoardRecovery {
   std::vector<cv::Point2f> refine_;
 };
 
+// Snaps the corners of marker m (decoded as `id` on them) to the image with cv::cornerSubPix,
+// half-window window_rate of a cell (at least 2 px); m takes the refined corners only when
+// each moved at most the half-window and the marker still decodes on them no worse. True
+// when refined. scratch: reused storage.
+bool refine_decoded_corners(const cv::Mat &gray, QuadDecoder &decoder, int id, double window_rate, Marker &m,
+                            std::vector<cv::Point2f> &scratch);
+
 // The board a detector's or uwtrack's `board` setting names: "none" or "" (no board),
 // "baiae", "sheet" (uwar::preset_board), or "file" (the one board of `file`, a uwpose board
 // file). Throws uwar::Error naming the bad value or file.

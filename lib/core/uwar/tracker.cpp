@@ -81,8 +81,23 @@ Quad MarkerTracker::predict(const Track &t) const {
   return q;
 }
 
-void MarkerTracker::store_patch(const cv::Mat &gray, Track &t) {
+void MarkerTracker::ensure_quad(LazyLuma &luma, const Quad &q) const {
+  float x0 = q[0].x, x1 = x0, y0 = q[0].y, y1 = y0;
+  for (const auto &p : q) {
+    if (!std::isfinite(p.x) || !std::isfinite(p.y)) return;
+    x0 = std::min(x0, p.x), x1 = std::max(x1, p.x);
+    y0 = std::min(y0, p.y), y1 = std::max(y1, p.y);
+  }
+  const float m = (float) (0.2 * mean_side(q) + 4);
+  const cv::Rect frame(0, 0, luma.mat().cols, luma.mat().rows);
+  if (x1 + m < 0 || y1 + m < 0 || x0 - m > frame.width || y0 - m > frame.height) return;
+  luma.ensure(cv::Rect(cv::Point((int) std::floor(x0 - m), (int) std::floor(y0 - m)),
+                       cv::Point((int) std::ceil(x1 + m) + 1, (int) std::ceil(y1 + m) + 1)) & frame);
+}
+
+void MarkerTracker::store_patch(LazyLuma &luma, Track &t) {
   if (!params_.optical_flow) return;
+  const cv::Mat &gray = luma.mat();
   float x0 = t.corners[0].x, x1 = x0, y0 = t.corners[0].y, y1 = y0;
   for (const auto &p : t.corners) {
     x0 = std::min(x0, p.x), x1 = std::max(x1, p.x);
@@ -96,14 +111,17 @@ void MarkerTracker::store_patch(const cv::Mat &gray, Track &t) {
     t.patch.release();
     return;
   }
+  luma.ensure(r);
   gray(r).copyTo(t.patch);  // reallocates only when the size changes
   t.patch_origin = r.tl();
 }
 
-bool MarkerTracker::follow(const cv::Mat &gray, Track &t, const Quad &guess, Quad &out) {
+bool MarkerTracker::follow(LazyLuma &luma, Track &t, const Quad &guess, Quad &out) {
   if (t.patch.empty()) return false;
+  const cv::Mat &gray = luma.mat();
   const cv::Rect r(t.patch_origin, t.patch.size());
   if ((r & cv::Rect(0, 0, gray.cols, gray.rows)) != r) return false;
+  luma.ensure(r);
   const cv::Mat cur = gray(r);  // a view
   const cv::Point2f o((float) r.x, (float) r.y);
   p0_.resize(4);
@@ -132,6 +150,13 @@ bool MarkerTracker::follow(const cv::Mat &gray, Track &t, const Quad &guess, Qua
 
 void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
                            std::vector<Quad> *predicted) {
+  plane_.set_plane(gray);
+  update(plane_, rejected, markers, predicted);
+}
+
+void MarkerTracker::update(LazyLuma &luma, const std::vector<Quad> &rejected, Markers &markers,
+                           std::vector<Quad> *predicted) {
+  const cv::Mat &gray = luma.mat();
   CV_Assert(gray.type() == CV_8UC1);
   stats_ = {};
   if (predicted) predicted->clear();
@@ -219,9 +244,15 @@ void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejecte
     }
     // Board markers not detected: decoded at their predicted places.
     if (have_h_ && decoder_) {
-      const size_t before = accepted_.size();
+      // (The luma where the missing markers must be, and the detector's rejected quads.)
+      for (const auto &bm : board_->board().markers) {
+        bool present = false;
+        for (const auto &m : accepted_) present = present || m.id == bm.first;
+        Quad q;
+        if (!present && board_->predict(h_, bm.first, q)) ensure_quad(luma, q);
+      }
+      for (const Quad &q : rejected) ensure_quad(luma, q);
       stats_.recovered = board_->recover(gray, accepted_, rejected);
-      (void) before;
     }
   }
   stats_.detected = (int) accepted_.size() - stats_.recovered;
@@ -240,26 +271,39 @@ void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejecte
       t.age = params_.max_age + 1;  // expires below
       continue;
     }
+    // Its corners followed by optical flow first (they follow scale and motion); a followed
+    // board marker must still fit the board where the board is seen.
+    Quad flowed;
+    bool flow_ok = params_.optical_flow && follow(luma, t, guess, flowed);
+    if (flow_ok && board_says &&
+        max_corner_distance(flowed, on_board) > params_.recovery.fit_tolerance * mean_side(on_board) * 2)
+      flow_ok = false;
+    // Decoded again where this frame places it: the flow's quad, the board's, or (no flow)
+    // the constant-velocity prediction of a marker seen in the last frame. An older
+    // prediction is no place: a marker decoded there would have stale corners.
+    const bool placed = flow_ok || board_says || (!params_.optical_flow && t.age == 0);
     Marker m;
     bool ok = false;
-    if (params_.redetect && decoder_ && inside(guess, gray, 1.f) && convex_clockwise(guess) &&
-        decoder_->decode_id(gray, guess, t.id, true, m)) {
-      m.flags |= kMarkerRecovered;
-      ++stats_.redetected;
-      ok = true;
-    }
-    Quad flowed;
-    if (!ok && params_.optical_flow && follow(gray, t, guess, flowed)) {
-      // A followed board marker must still fit the board where the board is seen.
-      if (!board_says || max_corner_distance(flowed, on_board) <= params_.recovery.fit_tolerance * mean_side(on_board) * 2) {
-        m.id = t.id;
-        m.corners = flowed;
-        m.hamming = t.hamming;
-        m.confidence = (float) (t.confidence * std::pow(params_.confidence_decay, t.age + 1));
-        m.flags = kMarkerTracked;
-        ++stats_.flowed;
+    const Quad &at = flow_ok ? flowed : guess;
+    if (params_.redetect && decoder_ && placed && inside(at, gray, 1.f) && convex_clockwise(at)) {
+      ensure_quad(luma, at);
+      if (decoder_->decode_id(gray, at, t.id, true, m)) {
+        if (params_.recovery.refine_corners)
+          refine_decoded_corners(gray, *decoder_, t.id, params_.recovery.refine_window_rate, m, refine_);
+        m.flags |= kMarkerRecovered;
+        ++stats_.redetected;
         ok = true;
       }
+    }
+    if (!ok && flow_ok) {
+      m = Marker();
+      m.id = t.id;
+      m.corners = flowed;
+      m.hamming = t.hamming;
+      m.confidence = (float) (t.confidence * std::pow(params_.confidence_decay, t.age + 1));
+      m.flags = kMarkerTracked;
+      ++stats_.flowed;
+      ok = true;
     }
     if (ok) {
       accepted_.push_back(m);
@@ -292,7 +336,7 @@ void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejecte
     } else {
       ++t->age;
     }
-    store_patch(gray, *t);
+    store_patch(luma, *t);
   }
   // Tracks neither found nor followed age; old ones go.
   for (Track &t : tracks_) {

@@ -17,6 +17,7 @@
 #include <opencv2/core.hpp>
 
 #include "uwar/board_recovery.hpp"
+#include "uwar/gray.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/board.hpp"
 #include "uwar/quad_decoder.hpp"
@@ -62,6 +63,10 @@ class MarkerTracker {
   // tracks alive but not found in this frame.
   void update(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
               std::vector<Quad> *predicted = nullptr);
+  // The same on a frame's luma converted on demand (a packed RGB frame): only the regions
+  // around the markers, their predictions and the patches are converted.
+  void update(LazyLuma &luma, const std::vector<Quad> &rejected, Markers &markers,
+              std::vector<Quad> *predicted = nullptr);
 
   const TrackerStats &stats() const { return stats_; }
   const TrackerParams &params() const { return params_; }
@@ -82,8 +87,10 @@ class MarkerTracker {
 
   Track *find(int id);
   Quad predict(const Track &t) const;
-  bool follow(const cv::Mat &gray, Track &t, const Quad &guess, Quad &out);
-  void store_patch(const cv::Mat &gray, Track &t);
+  bool follow(LazyLuma &luma, Track &t, const Quad &guess, Quad &out);
+  void store_patch(LazyLuma &luma, Track &t);
+  // Converts the luma around a quad (its bounding box, widened by a fifth of its side).
+  void ensure_quad(LazyLuma &luma, const Quad &q) const;
 
   TrackerParams params_;
   std::shared_ptr<const Codebook> book_;
@@ -100,6 +107,8 @@ class MarkerTracker {
   std::vector<uchar> status_, status_b_;
   std::vector<float> err_;
   Markers accepted_;
+  std::vector<cv::Point2f> refine_;
+  LazyLuma plane_;
 };
 
 }  // namespace uwar

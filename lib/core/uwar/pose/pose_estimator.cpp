@@ -97,6 +97,10 @@ void PoseEstimator::smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec) const
       tvec = a * track.out_tvec + (1 - a) * tvec;
     }
   }
+  if (settings_.filter) {
+    if (fresh) track.filter.reset();
+    track.filter.filter(time_, rvec, tvec);
+  }
   track.out_rvec = rvec;
   track.out_tvec = tvec;
 }
@@ -114,7 +118,7 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
                                 const Calibration &camera, BoardPose &pose, std::vector<int> &inliers) {
   const Board &board = settings_.boards[b];
   inliers = members;
-  Track &track = board_tracks_[b];
+  Track &track = board_tracks_.try_emplace(b, settings_.filter_params).first->second;
   cv::Vec3d rvec, tvec;
   for (;;) {
     obj_.clear();
@@ -195,7 +199,8 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
 }
 
 void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibration &camera,
-                             std::vector<MarkerPose> &out, std::vector<BoardPose> &boards) {
+                             std::vector<MarkerPose> &out, std::vector<BoardPose> &boards, double time_s) {
+  time_ = time_s >= 0 ? time_s : frame_ / 30.0;
   out.assign(markers.size(), MarkerPose());
   boards.clear();
   std::vector<int> board_index(markers.size(), -1);
@@ -243,7 +248,7 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
       std::swap(tv[0], tv[1]);
       std::swap(err[0], err[1]);
     }
-    Track &track = marker_tracks_[{m.family, m.id}];
+    Track &track = marker_tracks_.try_emplace({m.family, m.id}, settings_.filter_params).first->second;
     MarkerPose &p = out[i];
     const int pick = choose(rv, err, &track, &p.ambiguous);
     p.rvec = rv[pick];

@@ -12,6 +12,7 @@
 
 #include "uwar/pose/board.hpp"
 #include "uwar/pose/calibration.hpp"
+#include "uwar/pose/pose_filter.hpp"
 
 namespace uwar {
 
@@ -28,6 +29,9 @@ struct PoseSettings {
   // Exponential smoothing weight of the previous pose, 0 = off, in [0, 1).
   double smoothing = 0.0;
   int forget_after_frames = 15;           // temporal state of an unseen marker expires
+  // One-Euro filter on every reported pose (marker and board), off by default.
+  bool filter = false;
+  PoseFilterParams filter_params;
 };
 
 struct PoseInput {
@@ -57,14 +61,17 @@ class PoseEstimator {
   const PoseSettings &settings() const { return settings_; }
   void reset();
   // One frame. out[i] belongs to markers[i]; boards gets one entry per board seen.
+  // time_s: the frame's time in seconds (for the filter); negative: frame count / 30 fps.
   void estimate(const std::vector<PoseInput> &markers, const Calibration &camera,
-                std::vector<MarkerPose> &out, std::vector<BoardPose> &boards);
+                std::vector<MarkerPose> &out, std::vector<BoardPose> &boards, double time_s = -1);
 
  private:
   struct Track {
+    explicit Track(const PoseFilterParams &p = {}) : filter(p) {}
     cv::Vec3d raw_rvec, raw_tvec;    // last chosen solution, for the ambiguity
     cv::Vec3d out_rvec, out_tvec;    // last reported (smoothed) pose
     long long last_frame = -1;
+    PoseFilter filter;
   };
   // Picks among candidate solutions (sorted by RMS) using the track; updates it.
   int choose(const std::vector<cv::Vec3d> &rvecs, const std::vector<double> &errors, Track *track,
@@ -76,6 +83,7 @@ class PoseEstimator {
 
   PoseSettings settings_;
   long long frame_ = 0;
+  double time_ = 0;  // this frame's, seconds
   std::map<std::pair<std::string, int>, Track> marker_tracks_;
   std::map<int, Track> board_tracks_;
   // scratch, reused across frames
