@@ -14,7 +14,7 @@
 #include "uwar/pose/calibration.hpp"
 #include "uwar/pose/pose_filter.hpp"
 
-namespace uwar {
+namespace uwar::pose {
 
 struct PoseSettings {
   double marker_length = 0.19;            // metres, markers not on a board
@@ -99,4 +99,4 @@ double reprojection_rms(const std::vector<cv::Point3f> &obj, const std::vector<c
 // Angle in radians between two rotations given as Rodrigues vectors.
 double rotation_angle_between(const cv::Vec3d &a, const cv::Vec3d &b);
 
-}  // namespace uwar
+}  // namespace uwar::pose

@@ -5,7 +5,7 @@
 
 #include <opencv2/calib3d.hpp>
 
-namespace uwar {
+namespace uwar::pose {
 
 namespace {
 
@@ -52,4 +52,4 @@ void PoseFilter::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec) {
   dr_ = dt_ = cv::Vec3d(0, 0, 0);
 }
 
-}  // namespace uwar
+}  // namespace uwar::pose

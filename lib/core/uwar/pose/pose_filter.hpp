@@ -7,7 +7,7 @@
 
 #include <opencv2/core.hpp>
 
-namespace uwar {
+namespace uwar::pose {
 
 struct PoseFilterParams {
   double min_cutoff = 0.5;  // Hz, cutoff at rest
@@ -37,4 +37,4 @@ class PoseFilter {
   cv::Vec3d dr_, dt_;         // filtered speeds (rad/s; 1/s relative to the distance)
 };
 
-}  // namespace uwar
+}  // namespace uwar::pose
