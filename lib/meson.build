@@ -10,6 +10,7 @@ uwar_core_sources = files(
   'core/uwar/pose/calibration.cpp',
   'core/uwar/pose/board.cpp',
   'core/uwar/pose/pose_estimator.cpp',
+  'core/uwar/pose/pose_filter.cpp',
   'core/uwar/render/model.cpp',
   'core/uwar/render/canvas.cpp',
   'core/uwar/detect/dictionary.cpp',
