@@ -7,6 +7,10 @@ enhancers  every enhancer, element against its lib/ function (bench/bench_enhanc
 pipelines  whole pipelines from files: decode -> uwmbwb -> uwaruco -> uwpose -> uwcountsink
            on env1 (MPEG-4) and env2 (MPEG-2), and with uwoverlay and an MPEG-4 encoder;
            frames per second, CPU use, peak RSS, on 1 and 2 cores
+track      uwtrack's cost per 1080p frame (thread-CPU time, its timing meta) on one uwscenesrc
+           render of env4 (the sheet, every marker found by uwaruco) teed to four branches:
+           RGB and I420 input, all markers found, and recovering (uwaruco ids=0-2: the other
+           three of the six are recovered by uwtrack every frame)
 live       uwscenesrc is-live=true at 30 fps through enhance -> detect -> pose -> overlay:
            the latency query, the measured PTS-to-sink delay, frames dropped
 Prints the tables and writes them as JSON (--json, default build/bench/bench.json).
@@ -115,6 +119,39 @@ def bench_pipelines(args):
                              "peak_rss_mb": max(r[2] for r in runs), "frames": runs[0][3],
                              "ok": all(r[4] == 0 for r in runs), "launch": "gst-launch-1.0 " + desc})
                 log(f"bench: {env} {label} on {cores}: {statistics.median(fps):.1f} fps")
+    return rows
+
+
+def bench_track(args):
+    tmp = tempfile.mkdtemp(prefix="uwar-bench-track-")
+    frames = args.track_frames
+    branches = [("RGB", "all found", ""), ("RGB", "recovering", " ids=0-2"),
+                ("I420", "all found", ""), ("I420", "recovering", " ids=0-2")]
+    desc = (f"uwscenesrc environment=env4 num-buffers={frames} path-duration=10 ! "
+            "video/x-raw,format=RGB,width=1920,height=1080 ! tee name=t ")
+    for i, (fmt, case, ids) in enumerate(branches):
+        conv = "" if fmt == "RGB" else "videoconvert ! video/x-raw,format=I420 ! "
+        desc += (f"t. ! queue max-size-buffers=0 max-size-bytes=0 max-size-time=0 ! {conv}uwaruco{ids} ! "
+                 f"uwtrack name=track{i} board=sheet ! uwcountsink summary-location={tmp}/{i}.json ")
+    env = dict(os.environ, UWAR_TIMING_CLOCK="thread-cpu")
+    log(f"bench: uwtrack on {frames} frames of env4 at 1920x1080 (thread-CPU time)")
+    r = subprocess.run(["nice", "-n", "10", "gst-launch-1.0", "-q"] + desc.split(), env=env,
+                       capture_output=True, text=True)
+    rows = []
+    for i, (fmt, case, ids) in enumerate(branches):
+        try:
+            d = json.load(open(f"{tmp}/{i}.json"))
+        except (OSError, ValueError):
+            log(f"bench: track {fmt} {case} failed: {r.stderr.strip()[-300:]}")
+            continue
+        rows.append({"format": fmt, "case": case, "frames": d.get("frames", 0),
+                     "ms_per_frame": d["mean_ms"].get(f"track{i}", float("nan")),
+                     "detector_ms": d["mean_ms"].get(f"uwaruco{i}", float("nan")),
+                     "recall": d.get("recall"), "precision": d.get("precision"),
+                     "recovered_tp": d.get("recovered_tp"), "recovered_fp": d.get("recovered_fp"),
+                     "tracked_tp": d.get("tracked_tp"), "tracked_fp": d.get("tracked_fp"),
+                     "target_ms": 2.0 if case == "all found" else 5.0,
+                     "launch": "UWAR_TIMING_CLOCK=thread-cpu gst-launch-1.0 " + desc})
     return rows
 
 
@@ -234,6 +271,12 @@ def print_tables(res):
         for r in res["pipelines"]:
             print(f"| {r['env']} | {r['pipeline']} | {r['cores']} | {r['fps_median']:.1f} | {r['cpu_percent']:.0f} | "
                   f"{r['peak_rss_mb']:.0f} | {r['frames']} |")
+    if "track" in res:
+        print("\n| uwtrack 1080p | case | frames | ms/frame (thread CPU) | target | recall | precision | recovered TP/FP |"
+              "\n|---|---|---|---|---|---|---|---|")
+        for r in res["track"]:
+            print(f"| {r['format']} | {r['case']} | {r['frames']} | {r['ms_per_frame']:.2f} | <= {r['target_ms']:.0f} | "
+                  f"{r['recall']:.3f} | {r['precision']:.4f} | {r['recovered_tp']}/{r['recovered_fp']} |")
     if "live" in res:
         print("\n| source | frames pushed / at sink / rendered | skipped by source | dropped late | latency query ms | "
               "in pipeline ms (median, p95, max) | element work ms | source render ms |\n|---|---|---|---|---|---|---|---|")
@@ -247,11 +290,12 @@ def print_tables(res):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", nargs="?", default="all", choices=["all", "detectors", "enhancers", "pipelines", "live"])
+    ap.add_argument("what", nargs="?", default="all", choices=["all", "detectors", "enhancers", "pipelines", "track", "live"])
     ap.add_argument("--frames", type=int, default=300, help="frames per environment (detectors)")
     ap.add_argument("--seconds", type=int, default=10, help="length of the synthetic clips")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--live-frames", type=int, default=300)
+    ap.add_argument("--track-frames", type=int, default=30, help="frames of the uwtrack benchmark")
     ap.add_argument("--json", default=os.path.join(BUILD, "bench", "bench.json"))
     args = ap.parse_args()
     res = {"machine": machine(), "command": "./uwar bench " + " ".join(sys.argv[1:])}
@@ -261,6 +305,8 @@ def main():
         res["enhancers"] = bench_enhancers(args)
     if args.what in ("all", "pipelines"):
         res["pipelines"] = bench_pipelines(args)
+    if args.what in ("all", "track"):
+        res["track"] = bench_track(args)
     if args.what in ("all", "live"):
         res["live"] = bench_live(args)
     os.makedirs(os.path.dirname(args.json), exist_ok=True)

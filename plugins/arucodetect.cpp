@@ -18,9 +18,13 @@ using Params = cv::aruco::DetectorParameters;
 
 namespace {
 
+/* Off: arucodetect and aruco3detect are OpenCV's detectors as the chapter ran them. */
+#define DEFAULT_RETRY_REJECTED false
+
 struct Settings {
   Params params;  /* OpenCV's defaults */
   std::string params_file;
+  bool retry_rejected = DEFAULT_RETRY_REJECTED;
 };
 
 struct Private {
@@ -74,6 +78,7 @@ static const uw::Table<Settings> &table() {
           return uw::number(a.property, a.property, a.blurb, &Settings::params, field, a.min, a.max, rw);
       }, a.field));
     }
+    rows.push_back(uw_detector_retry_rejected_row(&Settings::retry_rejected));
     return uw::Table<Settings>(std::move(rows));
   }());
   return t;
@@ -97,6 +102,7 @@ static uwar::detect::MarkerDetector *uw_aruco_detect_create_detector(UwDetector 
   priv_of(self)->settings.copy_locked(s);
   if (klass->adjust_parameters) klass->adjust_parameters(self, &s.params);
   GST_OBJECT_UNLOCK(self);
+  uw_detector_set_retry_rejected(base, s.retry_rejected);
   try {
     auto dict = uwar::detect::resolve_aruco_dictionary(common.dictionary, common.dictionary_file, family);
     if (!s.params_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "params-file", s.params_file))

@@ -17,6 +17,9 @@ struct Settings {
   int window_small = Params().threshold_windows[0], window_medium = Params().threshold_windows[1],
       window_large = Params().threshold_windows[2];
   Params params;
+  /* On: uwaruco is uwar's own underwater detector, and the retry costs nothing measurable
+   * (docs/uwaruco.md). */
+  bool retry_rejected = true;
 };
 
 const uw::Table<Settings> &table() {
@@ -67,6 +70,7 @@ const uw::Table<Settings> &table() {
           "Frames whose longer side exceeds this are searched for contours in a copy shrunk to it "
           "(area average; bits and corners are read in the full frame); windows and blocks scale "
           "with it; 0 never shrinks", &Settings::params, &Params::max_search_side, 0, 65536, rw),
+      uw_detector_retry_rejected_row(&Settings::retry_rejected),
   };
   return t;
 }
@@ -97,6 +101,7 @@ static uwar::detect::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base
   UwUwAruco *self = UW_UWARUCO(base);
   Settings s;
   self->p->settings.copy(self, s);
+  uw_detector_set_retry_rejected(base, s.retry_rejected);
   uwar::detect::UwArucoParams p = s.params;
   /* A window of 0 switches its pass off. */
   std::vector<int> windows;

@@ -9,6 +9,7 @@
 #include "uwar/detect/detector.hpp"
 #include "uwar/detect/id_set.hpp"
 #include "uwar/error.hpp"
+#include "uwar/detect/quad_decoder.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
 #include "uwsettings.h"
@@ -26,10 +27,14 @@ enum : unsigned { kBuild = 1, kIds = 2 };
 struct State {
   std::unique_ptr<uwar::detect::MarkerDetector> detector;
   std::unique_ptr<uwar::detect::BoardRecovery> recovery; /* when a board is set */
+  std::unique_ptr<uwar::detect::RejectedRetry> retry;    /* when retry-rejected is on */
+  std::vector<uwar::Quad> still_rejected;                /* the rejected quads the retry left */
   std::string family;
   GQuark family_quark = 0;
   UwDetectorSettings built;  /* the common settings the detector was built with */
   std::string built_board, built_board_file;  /* and the board its recovery was built for */
+  UwDetectorSettings retry_built;             /* the dictionary the retry reads */
+  bool retry_wanted = false;  /* retry-rejected as the subclass last built with it */
   GstVideoInfo info;
   cv::Mat gray_scratch;
   uwar::Markers markers;
@@ -180,10 +185,34 @@ uwar::detect::MarkerDetector *uw_detector_get_algorithm(UwDetector *self) {
   return priv_of(self)->state.detector.get();
 }
 
+void uw_detector_set_retry_rejected(UwDetector *self, bool on) { priv_of(self)->state.retry_wanted = on; }
+
 /* The error domain a detector's settings failure belongs to (docs/errors.md). */
 static void post_settings_error(UwDetector *self, const std::string &error) {
   GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()),
                     ("%s cannot build its detector", GST_OBJECT_NAME(self)));
+}
+
+/* The retry of rejected candidates (uwar::RejectedRetry), on when wanted, for the dictionary
+ * the detector was built with; the detector itself is left as it is. */
+static gboolean ensure_retry(UwDetector *self, bool wanted) {
+  State &st = priv_of(self)->state;
+  if (!wanted) {
+    st.retry.reset();
+    return TRUE;
+  }
+  if (st.retry && st.retry_built.dictionary == st.built.dictionary &&
+      st.retry_built.dictionary_file == st.built.dictionary_file)
+    return TRUE;
+  try {
+    st.retry = std::make_unique<uwar::detect::RejectedRetry>(
+        uwar::detect::Codebook::resolve(st.built.dictionary, st.built.dictionary_file));
+    st.retry_built = st.built;
+  } catch (const std::exception &e) {
+    post_settings_error(self, std::string("retry-rejected: ") + e.what());
+    return FALSE;
+  }
+  return TRUE;
 }
 
 /* Rebuilds the algorithm from this frame's settings (p->frame). Posts the error and returns
@@ -198,7 +227,7 @@ static gboolean ensure_detector(UwDetector *self) {
       common.dictionary_file == p->state.built.dictionary_file && board == p->state.built_board &&
       board_file == p->state.built_board_file &&
       klass->update_detector(self, p->state.detector.get()))
-    return TRUE;
+    return ensure_retry(self, p->state.retry_wanted);
   std::string family, error;
   uwar::detect::MarkerDetector *d = nullptr;
   std::unique_ptr<uwar::detect::BoardRecovery> recovery;
@@ -244,7 +273,7 @@ static gboolean ensure_detector(UwDetector *self) {
   p->state.family = family;
   p->state.family_quark = g_quark_from_string(family.c_str());
   GST_INFO_OBJECT(self, "detector ready, family %s", family.c_str());
-  return TRUE;
+  return ensure_retry(self, p->state.retry_wanted);
 }
 
 /* Parses this frame's id filter. Posts the error and returns FALSE when the text is
@@ -380,9 +409,17 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
     return GST_FLOW_ERROR;
   }
   const cv::Mat gray = uw_gray_of(&frame, st.gray_scratch);
+  const std::vector<uwar::Quad> *rejected = nullptr;
   try {
     st.detector->detect(gray, st.markers);
-    if (st.recovery) st.recovery->recover(gray, st.markers, st.detector->rejected());
+    rejected = &st.detector->rejected();
+    /* The second look at the rejected candidates, on locally normalised patches: what it
+     * decodes is no longer a rejected candidate for board recovery or uwauto. */
+    if (st.retry && !rejected->empty()) {
+      st.retry->retry(gray, *rejected, st.markers, &st.still_rejected);
+      rejected = &st.still_rejected;
+    }
+    if (st.recovery) st.recovery->recover(gray, st.markers, *rejected);
   } catch (const std::exception &e) {  /* cv::Exception, uwar::Error, bad_alloc: never past a GStreamer callback */
     gst_video_frame_unmap(&frame);
     GST_ELEMENT_ERROR(self, STREAM, FAILED, ("detection failed: %s", e.what()), (NULL));
@@ -418,12 +455,11 @@ static GstFlowReturn uw_detector_transform_ip(GstBaseTransform *trans, GstBuffer
 
   /* Marker-based enhancers upstream (uwmbwb) steer by these. */
   /* ... and uwauto by the ids, confidences and rejected candidates. */
-  const std::vector<uwar::Quad> &rejected = st.detector->rejected();
   static_assert(sizeof(uwar::Quad) == 8 * sizeof(float), "a Quad is 8 packed floats");
   gst_pad_push_event(GST_BASE_TRANSFORM_SINK_PAD(trans),
-      uw_marker_quads_event_new_full(meta, rejected.empty() ? nullptr
-                                     : reinterpret_cast<const gfloat *>(rejected.data()),
-                                     (guint) rejected.size()));
+      uw_marker_quads_event_new_full(meta, rejected->empty() ? nullptr
+                                     : reinterpret_cast<const gfloat *>(rejected->data()),
+                                     (guint) rejected->size()));
   if (post_messages)
     gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self),
         uw_marker_meta_to_structure(meta, buf, &trans->segment)));

@@ -17,6 +17,7 @@
 
 #include "uwar/detect/detector.hpp"
 #include "uwar/marker.hpp"
+#include "uwsettings.h"
 
 G_BEGIN_DECLS
 
@@ -61,3 +62,19 @@ void uw_detector_subclass_settings_changed(GObject *object, unsigned group);
 uwar::detect::MarkerDetector *uw_detector_get_algorithm(UwDetector *self);
 
 G_END_DECLS
+
+/* retry-rejected (uwar::RejectedRetry after detect(), before board recovery and the quads
+ * event): a row of the subclasses whose detector fills rejected(), over a bool of their
+ * settings whose initialiser is their default; in their table with
+ * uw_detector_subclass_settings_changed as the hook, so a change rebuilds (or updates) the
+ * detector. Their create_detector (and update_detector) pass the value they copied to
+ * uw_detector_set_retry_rejected (streaming thread); the base then builds the retry for the
+ * detector's dictionary, or drops it. */
+template <typename S>
+uw::Row uw_detector_retry_rejected_row(bool S::*field) {
+  return uw::boolean("retry-rejected", "Retry rejected",
+      "Decode the candidates the detector rejected a second time, each on a patch of its region stretched by "
+      "the region's own histogram (1st/99th percentiles to 0..255): low-contrast markers (flagged recovered)",
+      field, (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS | GST_PARAM_MUTABLE_PLAYING));
+}
+void uw_detector_set_retry_rejected(UwDetector *self, bool on);

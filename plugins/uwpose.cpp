@@ -47,7 +47,23 @@ struct Settings {
   double smoothing = 0;
   bool temporal_consistency = true;
   bool post_messages = false;
+  int filter = 0;  /* UwPoseFilter */
+  double filter_min_cutoff = uwar::pose::PoseFilterParams().min_cutoff;
+  double filter_beta = uwar::pose::PoseFilterParams().beta;
 };
+
+enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1 };
+
+static GType uw_pose_filter_get_type(void) {
+  static GType type = 0;
+  static const GEnumValue values[] = {
+      {UW_POSE_FILTER_NONE, "No temporal filter", "none"},
+      {UW_POSE_FILTER_ONE_EURO, "One-Euro filter on rotation and translation", "one-euro"},
+      {0, NULL, NULL},
+  };
+  if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static("UwPoseFilter", values));
+  return type;
+}
 
 /* Where the intrinsics come from, decided at start. */
 struct CameraSource {
@@ -144,6 +160,15 @@ const uw::Table<Settings> &table() {
           "When both solutions of a marker's planar ambiguity fit, take the one nearer the previous "
           "frame's rotation (otherwise the lower reprojection error always wins)",
           &Settings::temporal_consistency, rw),
+      uw::enumeration("filter", "Filter",
+          "Temporal filter on every pose: none, or one-euro (smooths a still view, follows motion within a "
+          "frame; see docs/uwpose.md)", &Settings::filter, uw_pose_filter_get_type, rw),
+      uw::number("filter-min-cutoff", "Filter minimum cutoff",
+          "One-Euro cutoff frequency at rest, Hz (lower: smoother when still)", &Settings::filter_min_cutoff,
+          0.01, 100, rw),
+      uw::number("filter-beta", "Filter beta",
+          "One-Euro speed coefficient, Hz per rad/s (higher: less lag in motion)", &Settings::filter_beta, 0, 1000,
+          rw),
       uw::boolean("post-messages", "Post messages",
           "Post a 'uw-markers' element message per frame with poses and a 'boards' list",
           &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
@@ -248,6 +273,9 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
+    ps.filter = s.filter == UW_POSE_FILTER_ONE_EURO;
+    ps.filter_params.min_cutoff = s.filter_min_cutoff;
+    ps.filter_params.beta = s.filter_beta;
     st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);
     for (const uwar::pose::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));
@@ -374,7 +402,11 @@ static GstFlowReturn uw_pose_transform_ip(GstBaseTransform *trans, GstBuffer *bu
       for (int k = 0; k < 4; ++k) in.corners[k] = cv::Point2f(m->corners[2 * k], m->corners[2 * k + 1]);
     }
     try {
-      st.estimator->estimate(st.inputs, camera, st.poses, st.boards);
+      /* The filter's clock: the buffer's running time (frame count / 30 fps without PTS). */
+      const GstClockTime rt = GST_BUFFER_PTS_IS_VALID(buf)
+          ? gst_segment_to_running_time(&trans->segment, GST_FORMAT_TIME, GST_BUFFER_PTS(buf)) : GST_CLOCK_TIME_NONE;
+      st.estimator->estimate(st.inputs, camera, st.poses, st.boards,
+                             GST_CLOCK_TIME_IS_VALID(rt) ? (double) rt / GST_SECOND : -1.0);
     } catch (const std::exception &e) {
       GST_ELEMENT_ERROR(self, STREAM, FAILED, ("pose estimation failed: %s", e.what()), (NULL));
       return GST_FLOW_ERROR;

@@ -10,7 +10,6 @@
 
 #include <gst/app/gstappsink.h>
 #include <gst/video/video.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -18,6 +17,7 @@
 #include "uwar/detect/apriltag_detector.hpp"
 #include "uwar/detect/aruco_detector.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/error.hpp"
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"
@@ -399,6 +399,89 @@ TEST(SceneNoise, SeedMakesFramesReproducible) {
   EXPECT_GT(cv::countNonZero(gray_diff > 20), 50) << "particles must move with the seed";
   // Geometry does not depend on the noise seed for approach paths' truth layout.
   ASSERT_EQ(ta.markers.size(), tb.markers.size());
+}
+
+// The noise setting scales the sensor noise: against the same frame without noise, the
+// difference's spread halves at noise=0.5 (the environments' value, the cameras' processed
+// video), and noise=0 gives the noiseless frame.
+TEST(SceneNoise, NoiseSettingScalesTheNoiseInTheFrame) {
+  SceneParams p;
+  uwar::scene::apply_environment("env2", p);
+  p.width = 640;
+  p.height = 360;
+  p.particles = 0;
+  p.fish = 0;
+  p.grain = 0;
+  auto spread = [&p](double noise) {
+    SceneParams q = p;
+    SceneParams z = p;
+    q.noise = noise;
+    z.noise = 0;
+    SceneRenderer a(q), b(z);
+    cv::Mat fa, fb, d;
+    FrameTruth t;
+    a.render(40, fa, t);
+    b.render(40, fb, t);
+    fa.convertTo(fa, CV_32F);
+    fb.convertTo(fb, CV_32F);
+    cv::Scalar mean, sd;
+    cv::subtract(fa, fb, d);
+    cv::meanStdDev(d.reshape(1), mean, sd);
+    return sd[0];
+  };
+  EXPECT_DOUBLE_EQ(p.noise, 0.5) << "env2's camera";
+  const double full = spread(1.0), half = spread(0.5), none = spread(0.0);
+  EXPECT_EQ(none, 0.0);
+  EXPECT_GT(full, 1.0) << "noise=1 must show in 8 bits";
+  EXPECT_NEAR(half / full, 0.5, 0.08) << "noise=1 " << full << " DN, noise=0.5 " << half << " DN";
+}
+
+// The sites' settings from the calibration (docs/uwscenesrc.md): the cameras' noise, env3's
+// sheet of six markers, where each path starts and ends (marker widths in pixels), env1's
+// and env2's turbidity; custom keeps the plain defaults.
+TEST(SceneSites, EnvironmentsSetTheCalibratedCameraTargetAndDistances) {
+  auto site = [](const char *env) {
+    SceneParams p;
+    uwar::scene::apply_environment(env, p);
+    return p;
+  };
+  auto width_px = [](const SceneParams &p, double d) {
+    const double f = p.width / (2.0 * std::tan(p.hfov_deg * CV_PI / 360.0));
+    return p.marker_size * f / d;
+  };
+  for (const char *env : {"env1", "env2", "env3", "env4"}) EXPECT_DOUBLE_EQ(site(env).noise, 0.5) << env;
+  EXPECT_DOUBLE_EQ(site("custom").noise, 1.0);
+  const SceneParams e1 = site("env1"), e2 = site("env2"), e3 = site("env3"), e4 = site("env4");
+  EXPECT_NEAR(width_px(e1, e1.far_distance), 40, 1e-6);   // the approach starts where thresholds fail
+  EXPECT_NEAR(width_px(e2, e2.far_distance), 60, 1e-6);   // the board from ~6 m
+  EXPECT_NEAR(width_px(e2, e2.near_distance), 0.2 * e2.height, 1e-6);
+  EXPECT_EQ(e3.target, "sheet");
+  EXPECT_EQ(e3.columns * e3.rows, 6);
+  // env4's hand holds the sheet at twice the near distance: markers ~54 px wide.
+  EXPECT_NEAR(width_px(e4, 2 * e4.near_distance), 0.05 * e4.height, 1e-6);
+  EXPECT_DOUBLE_EQ(e1.turbidity, 1.3);
+  EXPECT_DOUBLE_EQ(e2.turbidity, 0.6);
+  // A changed site changes the frames: env1's turbidity lowers the far markers' contrast.
+  auto far_contrast = [](double turbidity) {
+    SceneParams p;
+    uwar::scene::apply_environment("env1", p);
+    p.width = 960;
+    p.height = 540;
+    p.noise = 0;
+    p.particles = 0;
+    p.fish = 0;
+    p.hand = false;
+    p.k1 = p.k2 = 0;
+    p.turbidity = turbidity;
+    SceneRenderer r(p);
+    cv::Mat img;
+    FrameTruth t;
+    r.render(0, img, t);
+    double c = 0;
+    for (const auto &m : t.markers) c += marker_contrast(img, m) / t.markers.size();
+    return c;
+  };
+  EXPECT_LT(far_contrast(1.3), 0.85 * far_contrast(1.0));
 }
 
 // Marine snow in front of a marker lowers its visible fraction.
@@ -817,4 +900,44 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   for (const char *change : {"floor-depth=0.4", "hand=false", "fish=20", "torch=2", "vignetting=1",
                              "grain=0"})
     EXPECT_NE(frame(change), base) << change;
+}
+
+// The fast passes (the target ray-cast only within the sheet's and glove's image boxes, the
+// background only where an off-target pixel reads it, SIMD arithmetic) render what the plain
+// per-pixel passes render: every site, far to near, BGR and RGB, and a lens whose distortion
+// folds back (the boxes then fall back to the whole frame). Tolerance (docs/performance.md):
+// PSNR >= 45 dB and at most 0.01 % of the samples more than 8 levels off; the truth the same.
+TEST(SceneSpeed, FastPassesRenderTheSameFramesAsThePlainPasses) {
+  struct Case { std::string env; double k1, k2; bool rgb; };
+  const std::vector<Case> cases = {{"env1", 0, 0, false}, {"env2", 0, 0, true}, {"env3", 0, 0, false},
+                                   {"env4", 0, 0, false}, {"env1", -0.5, 0.0, false}};
+  for (const Case &c : cases) {
+    SceneParams p;
+    uwar::scene::apply_environment(c.env, p);
+    const int h = (int) std::lround(640.0 * p.height / p.width);
+    p.width = 640;
+    p.height = h;
+    uwar::scene::apply_environment(c.env, p);
+    p.width = 640;
+    p.height = h;
+    if (c.k1 != 0) { p.k1 = c.k1; p.k2 = c.k2; }
+    SceneRenderer fast(p), plain(p);
+    plain.set_reference_passes(true);
+    const uint64_t n = (uint64_t) (p.path_seconds * p.fps);
+    for (uint64_t i : {uint64_t(0), n / 4, n / 2, 3 * n / 4, n - 1}) {
+      cv::Mat a, b, diff;
+      FrameTruth ta, tb;
+      fast.render(i, a, ta, c.rgb);
+      plain.render(i, b, tb, c.rgb);
+      const std::string what = c.env + " k1 " + std::to_string(c.k1) + " frame " + std::to_string(i);
+      EXPECT_GE(cv::PSNR(a, b), 45.0) << what;
+      cv::absdiff(a, b, diff);
+      EXPECT_LE(cv::countNonZero(diff.reshape(1) > 8), (int) (a.total() * 3 / 10000)) << what;
+      ASSERT_EQ(ta.markers.size(), tb.markers.size()) << what;
+      for (size_t k = 0; k < ta.markers.size(); ++k) {
+        EXPECT_EQ(ta.markers[k].corners, tb.markers[k].corners) << what;
+        EXPECT_EQ(ta.markers[k].visible_fraction, tb.markers[k].visible_fraction) << what;
+      }
+    }
+  }
 }

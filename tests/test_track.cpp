@@ -10,7 +10,6 @@
 
 #include <apriltag/apriltag.h>
 #include <apriltag/tag36h11.h>
-#include <opencv2/aruco.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "testutil.h"
@@ -20,6 +19,7 @@
 #include "uwar/detect/detector.hpp"
 #include "uwar/detect/marker_bits.hpp"
 #include "uwar/detect/dictionary.hpp"
+#include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/detect/quad_decoder.hpp"
 #include "uwar/detect/tracker.hpp"
 #include "uwar/uwarmeta.h"
@@ -43,7 +43,7 @@ cv::Mat paste(cv::Mat canvas, const cv::Mat &marker, const uwar::Quad &at) {
 
 cv::Mat aruco_marker(const std::string &dict, int id, int side) {
   cv::Mat m;
-  cv::aruco::drawMarker(uwar::detect::aruco_dictionary(dict), id, side, m, 1);
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::aruco_dictionary(dict), id, side, m, 1);
   return m;
 }
 
@@ -190,7 +190,7 @@ TEST(Rejected, EveryDetectorReportsAnUndecodedSquareAndNotItsMarkers) {
   paste(g, fake, square(380, 140, 160));
   auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   std::vector<std::unique_ptr<uwar::detect::MarkerDetector>> dets;
-  dets.emplace_back(new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  dets.emplace_back(new uwar::detect::ArucoDetector(dict, cv::aruco::DetectorParameters()));
   dets.emplace_back(new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
   for (auto &d : dets) {
     uwar::Markers out;
@@ -246,7 +246,7 @@ BoardScene board_scene(const std::set<int> &cut) {
 std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> four_detectors() {
   auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
   std::vector<std::pair<std::string, std::unique_ptr<uwar::detect::MarkerDetector>>> d;
-  d.emplace_back("arucodetect", new uwar::detect::ArucoDetector(dict, *cv::aruco::DetectorParameters::create()));
+  d.emplace_back("arucodetect", new uwar::detect::ArucoDetector(dict, cv::aruco::DetectorParameters()));
   d.emplace_back("aruco3detect", new uwar::detect::ArucoDetector(dict, uwar::detect::aruco3_parameters()));
   d.emplace_back("uwaruco", new uwar::detect::UwArucoDetector(dict, uwar::detect::UwArucoParams{}));
   d.emplace_back("apriltagdetect", new uwar::detect::AprilTagDetector(uwar::detect::AprilTagFamily::resolve("DICT_6X6_50", "", nullptr),
@@ -466,4 +466,53 @@ TEST(Uwtrack, AnUnknownBoardFailsAtStartNamingIt) {
   EXPECT_NE(res.error.find("villa"), std::string::npos) << res.error;
   auto res2 = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco board=villa ! fakesink");
   EXPECT_NE(res2.error.find("villa"), std::string::npos) << res2.error;
+}
+
+// The cause of uwtrack's false markers in env3 (precision 0.918): a marker the detector missed
+// while the camera closed in was decoded again at its constant-velocity or stale prediction,
+// and reported with those lagging corners (off by more than the scorer's 5 px). Now its corners
+// are followed by optical flow first and decoded on the flowed quad.
+TEST(MarkerTracker, AMarkerMissedWhileTheCameraClosesInKeepsCornersWithinTwoPixels) {
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 std::nullopt);
+  const cv::Mat m = aruco_marker("DICT_6X6_50", 3, 240);
+  cv::Mat bg(480, 640, CV_8UC1);
+  cv::RNG rng(11);
+  rng.fill(bg, cv::RNG::UNIFORM, 150, 230);
+  cv::GaussianBlur(bg, bg, cv::Size(9, 9), 3);
+  for (int k = 0; k < 12; ++k) {
+    const float side = 80.f * std::pow(1.1f, (float) k);  // 10 % nearer per frame
+    const uwar::Quad truth = square(320.f - side / 2 + 2.f * k, 240.f - side / 2, side);
+    const cv::Mat g = paste(bg.clone(), m, truth);
+    uwar::Markers found;
+    det.detect(g, found);
+    const bool missed = k >= 4 && k < 10;
+    if (missed) found.clear();  // the detector misses it (as in turbid water)
+    ASSERT_TRUE(missed || found.size() == 1u) << "frame " << k;
+    tr.update(g, det.rejected(), found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k << ": the track carries the marker";
+    double mean = 0;
+    for (int c = 0; c < 4; ++c) mean += cv::norm(found[0].corners[c] - truth[c]) / 4;
+    EXPECT_LT(mean, 2.0) << "frame " << k << " (side " << side << " px)";
+    if (missed) EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
+  }
+}
+
+TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes) {
+  cv::Mat rgb(200, 300, CV_8UC3);
+  cv::RNG(5).fill(rgb, cv::RNG::UNIFORM, 0, 256);
+  uwar::imgproc::PackedLayout layout;  // RGB
+  cv::Mat whole;
+  uwar::imgproc::packed_to_gray(rgb, layout, whole);
+  uwar::imgproc::LazyLuma luma;
+  luma.set_packed(rgb, layout);
+  const cv::Rect r(70, 30, 100, 50);
+  luma.ensure(r);
+  luma.ensure(r);  // twice: converted once
+  EXPECT_EQ(luma.converted_pixels(), 4L * 64 * 64) << "the four 64-px tiles r touches (x 64..191, y 0..127)";
+  EXPECT_EQ(cv::norm(luma.mat()(r), whole(r), cv::NORM_INF), 0.0);
+  luma.ensure(cv::Rect(0, 0, 300, 200));
+  EXPECT_EQ(cv::norm(luma.mat(), whole, cv::NORM_INF), 0.0);
+  EXPECT_EQ(luma.converted_pixels(), 300L * 200);
 }
