@@ -1,3 +1,5 @@
+
+
 // The decode -> enhance -> detect -> pose -> overlay chain as users launch it: every element
 // takes every format the detectors take (no videoconvert needed), uwpose says when it has
 // nothing to pose, the detectors' id filter and ROI params, the messages' detection time,
@@ -196,8 +198,11 @@ TEST(Chain, OverlayTextGrowsWithTheFrameHeight) {
 // Y42B chroma is half width, full height: the outline's colour lands on the outline, not
 // stretched (the chroma pixels changed lie where the luma changed).
 TEST(Chain, OverlayOn422PutsColourWhereTheLumaChanged) {
-  uwtest::RunResult plain = uwtest::run_launch(std::string(kScene) + " ! videoconvert ! video/x-raw,format=Y42B ! uwaruco ! appsink name=sink");
-  uwtest::RunResult drawn = uwtest::run_launch(std::string(kScene) +
+  // env4 holds the board at ~2.2 m, where the drawn outlines, not large marker interiors whose
+  // antialiased chroma spreads past untouched luma, make the change (env1 now starts at 1.6 m).
+  const std::string scene = std::string(kScene).replace(std::string(kScene).find("environment=env1"), 16, "environment=env4");
+  uwtest::RunResult plain = uwtest::run_launch(scene + " ! videoconvert ! video/x-raw,format=Y42B ! uwaruco ! appsink name=sink");
+  uwtest::RunResult drawn = uwtest::run_launch(scene +
       " ! videoconvert ! video/x-raw,format=Y42B ! uwaruco ! uwoverlay show-axes=false show-model=false ! appsink name=sink");
   ASSERT_EQ(drawn.error, "");
   ASSERT_EQ(drawn.buffers.size(), 2u);
