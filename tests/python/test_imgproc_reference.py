@@ -108,7 +108,7 @@ def test_fast_imgproc_finds_the_same_markers_as_reference_on_the_shared_photos(c
 @pytest.mark.parametrize("target", ["sheet", "baiae"])
 def test_fast_imgproc_finds_the_same_markers_as_reference_on_uwscenesrc_frames(target):
     needs_both_builds()
-    descs = [f"uwscenesrc target={target} num-buffers=20 ! videoconvert ! {CHAINS[c]}uwaruco "
+    descs = [f"uwscenesrc target={target} num-buffers=20 path-duration=1 ! videoconvert ! {CHAINS[c]}uwaruco "
              f"post-messages=true ! fakesink" for c in ("uwaruco", "uwclahe", "uwbilateral")]
     markers, worst = compare(descs)
     assert markers > 0
