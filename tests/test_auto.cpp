@@ -319,7 +319,7 @@ namespace {
 cv::Mat faint_marker(int ink, int paper, double noise, double blur, int id = 7, double ramp = 0) {
   cv::Mat f(480, 640, CV_32FC1, cv::Scalar(paper));
   cv::Mat bits;
-  cv::aruco::drawMarker(cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50), id, 150, bits, 1);
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), id, 150, bits, 1);
   cv::Mat m;
   bits.convertTo(m, CV_32FC1, (paper - ink) / 255.0, ink);
   m.copyTo(f(cv::Rect(245, 165, 150, 150)));
@@ -358,7 +358,7 @@ double max_corner_error(const uwar::Quad &a, const uwar::Quad &b) {
 // quad cannot read its cells; on the patch stretched by its region's histogram with the gradient
 // removed it decodes. Both detectors that report rejected candidates.
 TEST(RejectedRetry, AMarkerInALightGradientIsDecodedOnlyOnTheNormalisedPatch) {
-  auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_50);
+  auto dict = uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50);
   const cv::Mat g = faint_marker(110, 160, 1.0, 1.0, 7, 0.5);
   ud::UwArucoDetector uw(dict, ud::UwArucoParams{});
   ud::ArucoDetector cvd(dict, cv::aruco::DetectorParameters());
