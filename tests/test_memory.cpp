@@ -17,7 +17,14 @@ namespace {
 
 // GLib 2.74's slice allocator hands out pieces of pages it keeps: a leaked GstBuffer or
 // GList node would show only once a page fills. Every slice its own malloc, so each counts.
-__attribute__((constructor)) void every_slice_a_malloc() { setenv("G_SLICE", "always-malloc", 1); }
+// OpenCV's parallel loops on the calling element's thread: TBB's workers join lazily under load
+// and each brings its own per-thread state (seen: +29 allocations between frames 300 and 450 of
+// arucodetect on a loaded machine, −2 on a rerun), which is OpenCV's pool, not per-frame growth.
+// The plugin applies the variable when it loads (plugins/plugin.cpp); a value set by the caller wins.
+__attribute__((constructor)) void every_slice_a_malloc() {
+  setenv("G_SLICE", "always-malloc", 1);
+  setenv("OPENCV_FOR_THREADS_NUM", "1", 0);
+}
 
 struct Live {
   long allocations = 0, bytes = 0;
