@@ -522,6 +522,15 @@ void water_batch(WaterBatch &b, const float E[3], const float B[3], const float 
     }
 }
 
+// The batch's pixels computed and written back to their columns of the row; the batch emptied.
+void flush_water_batch(WaterBatch &b, cv::Vec3f *row, const float E[3], const float B[3], const float beta[3],
+                       bool simd) {
+  water_batch(b, E, B, beta, simd);
+  for (int k = 0; k < b.n; ++k)
+    for (int c = 0; c < 3; ++c) row[b.x[k]][c] = b.out[c][k];
+  b.n = 0;
+}
+
 // Bilinear upsampling as cv::resize INTER_LINEAR does it: source taps i0, i1 and weights
 // w0 = 1 - f, w1 = f of one output column or row.
 struct UpTap { int i0, i1; float w0, w1; };
@@ -1323,12 +1332,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   const float floor_y = (float) p.floor_depth;
   for_stripes(H2, [&](int, int ya, int yb) {
   thread_local WaterBatch wb;
-  auto flush = [&](cv::Vec3f *o) {
-    water_batch(wb, E, B, beta, !m.reference);
-    for (int k = 0; k < wb.n; ++k)
-      for (int c = 0; c < 3; ++c) o[wb.x[k]][c] = wb.out[c][k];
-    wb.n = 0;
-  };
+  auto flush = [&](cv::Vec3f *o) { flush_water_batch(wb, o, E, B, beta, !m.reference); };
   for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray2_x.ptr<float>(y), *ry = m.ray2_y.ptr<float>(y), *rl = m.ray2_len.ptr<float>(y);
     const float *cone = m.lens2.ptr<float>(y);
@@ -1399,12 +1403,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   m.radiance.create(H, W, CV_32FC3);
   for_stripes(H, [&](int, int ya, int yb) {
   thread_local WaterBatch wb;
-  auto flush = [&](cv::Vec3f *o) {
-    water_batch(wb, E, B, beta, !m.reference);
-    for (int k = 0; k < wb.n; ++k)
-      for (int c = 0; c < 3; ++c) o[wb.x[k]][c] = wb.out[c][k];
-    wb.n = 0;
-  };
+  auto flush = [&](cv::Vec3f *o) { flush_water_batch(wb, o, E, B, beta, !m.reference); };
   thread_local HRowCache hrows;
   hrows.of[0] = hrows.of[1] = -1;
   const UpTap *ux = m.up_x.data();
