@@ -16,7 +16,7 @@ import subprocess
 import sys
 
 # environment -> (board for uwpose and uwtrack, single-marker length)
-TARGET = {"env1": "sheet", "env2": "baiae", "env3": "none", "env4": "sheet"}
+TARGET = {"env1": "sheet", "env2": "baiae", "env3": "sheet", "env4": "sheet"}
 FPS = {"env1": 30000 / 1001, "env2": 30, "env3": 24, "env4": 30}
 
 

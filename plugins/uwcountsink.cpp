@@ -268,6 +268,8 @@ static void append_marker(std::string &l, const UwMarker *m) {
   l += std::to_string(m->hamming);
   l += ",\"confidence\":";
   json_number(l, m->confidence);
+  if (m->flags & UW_MARKER_FLAG_TRACKED) l += ",\"tracked\":true";
+  if (m->flags & UW_MARKER_FLAG_RECOVERED) l += ",\"recovered\":true";
   l += ",\"has_pose\":";
   l += m->has_pose ? "true" : "false";
   if (m->has_pose) {
@@ -285,7 +287,9 @@ static void append_marker(std::string &l, const UwMarker *m) {
  * the pose of the detected marker of the truth's only id. Board and marker frames are X
  * right, Y up, Z out of the print; the truth's target frame is X right, Y down, Z into it:
  * R_target = R_board * diag(1, -1, -1). */
-static bool target_pose(UwMarkerMeta *det, UwMarkerMeta *truth, cv::Matx33d &r, cv::Vec3d &t) {
+static bool target_pose(UwMarkerMeta *det, UwMarkerMeta *truth, cv::Matx33d &r, cv::Vec3d &t,
+                        int *n_markers) {
+  *n_markers = 1;
   if (!det) return false;
   const double *rv = nullptr, *tv = nullptr;
   int best = -1;
@@ -303,6 +307,7 @@ static bool target_pose(UwMarkerMeta *det, UwMarkerMeta *truth, cv::Matx33d &r, 
       }
     }
   }
+  if (rv && best >= 0) *n_markers = best;
   if (!rv) return false;
   cv::Rodrigues(cv::Vec3d(rv[0], rv[1], rv[2]), r);
   r = r * cv::Matx33d(1, 0, 0, 0, -1, 0, 0, 0, -1);
@@ -319,7 +324,8 @@ static void score_ar(State &st, UwMarkerMeta *det, UwMarkerMeta *truth, std::str
   if (visible) a.frames++;
   cv::Matx33d r_est, r_true;
   cv::Vec3d t_est;
-  const bool posed = truth->has_camera && target_pose(det, truth, r_est, t_est);
+  int n_markers = 0;
+  const bool posed = truth->has_camera && target_pose(det, truth, r_est, t_est, &n_markers);
   if (!posed) {
     a.have_prev = false;
     return;
@@ -349,6 +355,8 @@ static void score_ar(State &st, UwMarkerMeta *det, UwMarkerMeta *truth, std::str
   json_number(l, rot);
   l += ",\"distance_error\":";
   json_number(l, dist);
+  l += ",\"pose_markers\":";
+  l += std::to_string(n_markers);
   l += ",\"available\":";
   l += ok && visible ? "true" : "false";
   l += ",\"false_pose\":";

@@ -317,6 +317,71 @@ TEST(BoardRecovery, AFoundMarkerOffTheBoardsHomographyIsAnOutlier) {
   EXPECT_LT(max_error(q, s.truth.at(8)), 1.0);
 }
 
+namespace {
+
+// board_scene at env2's contrast: the print's 210 / black spread over 40..65 grey levels,
+// noise (sigma 2) on it.
+cv::Mat turbid(const cv::Mat &gray) {
+  cv::Mat g;
+  gray.convertTo(g, CV_32F, 25.0 / 210.0, 40.0);
+  cv::Mat noise(g.size(), CV_32F);
+  cv::RNG rng(5);
+  rng.fill(noise, cv::RNG::NORMAL, 0, 2);
+  g += noise;
+  g.convertTo(g, CV_8U);
+  return g;
+}
+
+// The markers `ids` of the scene as found, their corners spread by `scale` about the
+// board's centre (a homography of a few small, noisy markers predicts the others a cell off).
+uwar::Markers found_spread(const BoardScene &s, const std::set<int> &ids, float scale) {
+  cv::Point2f c(0, 0);
+  for (const auto &[id, q] : s.truth)
+    for (const auto &p : q) c += p * (1.f / 36);
+  uwar::Markers found;
+  for (int id : ids) {
+    uwar::Marker m;
+    m.id = id;
+    for (int k = 0; k < 4; ++k) m.corners[k] = c + (s.truth.at(id)[k] - c) * scale;
+    found.push_back(m);
+  }
+  return found;
+}
+
+}  // namespace
+
+TEST(BoardRecovery, AMarkerPredictedACellOffIsReportedOnItsOwnEdgesOrNotAtAll) {
+  // env2's far board: the ids decode a cell off their place, the corners must not come from
+  // there (they were 5-12 px off on 80 px markers: 10 false recovered markers in 10 s).
+  const BoardScene s = board_scene({1, 3, 5, 7, 8});
+  const cv::Mat g = turbid(s.gray);
+  uwar::detect::BoardRecovery rec(uwar::pose::preset_board("baiae"),
+                                  uwar::detect::Codebook::resolve("DICT_6X6_50", ""));
+  uwar::Markers found = found_spread(s, {0, 2, 4, 6}, 1.04f);
+  const int n = rec.recover(g, found, {});
+  EXPECT_GE(n, 4) << "the markers are readable: most are recovered";
+  for (const auto &m : found) {
+    if (!(m.flags & uwar::kMarkerRecovered)) continue;
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.5) << "id " << m.id;
+  }
+}
+
+TEST(FitQuadEdges, SnapsAQuadACellOffOntoTheMarkersBorderAndRefusesABlankPlace) {
+  const BoardScene s = board_scene({});
+  const cv::Mat g = turbid(s.gray);
+  for (int id : {1, 4, 8}) {
+    uwar::Quad q = s.truth.at(id), out;
+    const float cell = (float) cv::norm(q[1] - q[0]) / 8;
+    for (auto &p : q) p += cv::Point2f(0.5f * cell, -0.4f * cell);
+    q[2] += cv::Point2f(0.2f * cell, 0.3f * cell);
+    ASSERT_TRUE(uwar::detect::fit_quad_edges(g, q, 8, 1.0, out)) << "id " << id;
+    EXPECT_LT(max_error(out, s.truth.at(id)), 1.0) << "id " << id;
+  }
+  cv::Mat blank = turbid(cv::Mat(480, 640, CV_8UC1, cv::Scalar(210)));
+  uwar::Quad out;
+  EXPECT_FALSE(uwar::detect::fit_quad_edges(blank, s.truth.at(4), 8, 1.0, out));
+}
+
 // ---- tracking (uwar::MarkerTracker, uwtrack) ----
 
 namespace {
@@ -497,6 +562,29 @@ TEST(MarkerTracker, AMarkerMissedWhileTheCameraClosesInKeepsCornersWithinTwoPixe
     EXPECT_LT(mean, 2.0) << "frame " << k << " (side " << side << " px)";
     if (missed) EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
   }
+}
+
+TEST(MarkerTracker, DetectionsFoundSmallerThanTheirBorderOrWithACornerOffAreReportedOnTheirEdges) {
+  // A thresholded blurred square is found smaller than it is (1 px of the half-diagonal at
+  // 40 px in env1/env3/env4: the pose 3 % too far); a glove moves one corner (env3).
+  const BoardScene s = board_scene({});
+  cv::Mat g = turbid(s.gray);
+  cv::GaussianBlur(g, g, cv::Size(5, 5), 1.2);
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  uwar::Markers found;
+  for (const auto &[id, q] : s.truth) {
+    uwar::Marker m;
+    m.id = id;
+    m.hamming = 2;
+    const cv::Point2f c = (q[0] + q[1] + q[2] + q[3]) * 0.25f;
+    for (int k = 0; k < 4; ++k) m.corners[k] = c + (q[k] - c) * 0.97f;  // 3 % small
+    if (id == 4) m.corners[2] += cv::Point2f(7, 5);                     // one corner off
+    found.push_back(m);
+  }
+  tr.update(g, {}, found);
+  ASSERT_EQ(found.size(), 9u);
+  for (const auto &m : found) EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
 }
 
 TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes) {

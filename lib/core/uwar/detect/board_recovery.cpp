@@ -141,6 +141,128 @@ bool refine_decoded_corners(const cv::Mat &gray, QuadDecoder &decoder, int id, d
   return true;
 }
 
+namespace {
+
+// Bilinear grey level at p; false outside the image.
+inline bool sample(const cv::Mat &g, cv::Point2f p, float &v) {
+  const float x = p.x, y = p.y;
+  if (!(x >= 0 && y >= 0 && x < g.cols - 1 && y < g.rows - 1)) return false;
+  const int x0 = (int) x, y0 = (int) y;
+  const float fx = x - x0, fy = y - y0;
+  const uchar *r0 = g.ptr<uchar>(y0) + x0, *r1 = g.ptr<uchar>(y0 + 1) + x0;
+  v = (1 - fy) * ((1 - fx) * r0[0] + fx * r0[1]) + fy * ((1 - fx) * r1[0] + fx * r1[1]);
+  return true;
+}
+
+struct Line {
+  cv::Point2f p, d;  // a point and the unit direction
+};
+
+bool intersect(const Line &a, const Line &b, cv::Point2f &out) {
+  const float den = a.d.x * b.d.y - a.d.y * b.d.x;
+  if (std::abs(den) < 1e-6f) return false;
+  const cv::Point2f w = b.p - a.p;
+  const float t = (w.x * b.d.y - w.y * b.d.x) / den;
+  out = a.p + t * a.d;
+  return std::isfinite(out.x) && std::isfinite(out.y);
+}
+
+}  // namespace
+
+bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_cells, Quad &out,
+                    double min_step, int samples) {
+  CV_Assert(gray.type() == CV_8UC1);
+  if (!finite_quad(q) || !convex_clockwise(q) || grid < 3 || samples < 5) return false;
+  const double cell = mean_side(q) / grid;
+  const float reach = (float) std::min(120.0, std::max(2.0, search_cells * cell));
+  const float step = 0.5f;
+  const int n_steps = (int) std::ceil(2 * reach / step) + 1;
+  Line lines[4];
+  std::vector<cv::Point2f> pts;
+  pts.reserve(samples);
+  float prof[512];
+  if (n_steps + 4 > 512) return false;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2f a = q[k], b = q[(k + 1) % 4];
+    const float len = (float) cv::norm(b - a);
+    const cv::Point2f d = (b - a) * (1.f / len);
+    const cv::Point2f out_n(d.y, -d.x);  // clockwise quad (y down): the outside is on the left
+    pts.clear();
+    for (int i = 0; i < samples; ++i) {
+      const float t = 0.15f + 0.7f * (i + 0.5f) / samples;
+      const cv::Point2f base = a + t * (b - a);
+      // Profile from inside (-reach - 1) to outside (+reach + 1), 3 samples across averaged.
+      bool ok = true;
+      for (int j = 0; j < n_steps + 4 && ok; ++j) {
+        const float s = -reach - 1.f + j * step;
+        float v0 = 0, v1 = 0, v2 = 0;
+        const cv::Point2f c = base + s * out_n;
+        ok = sample(gray, c - d, v0) && sample(gray, c, v1) && sample(gray, c + d, v2);
+        prof[j] = (v0 + v1 + v2) / 3;
+      }
+      if (!ok) continue;
+      // Step over 2 px (4 samples) centred at s; the strongest dark-to-bright one outward.
+      int best = -1;
+      float best_v = (float) min_step;
+      for (int j = 2; j < n_steps + 2; ++j) {
+        const float dv = prof[j + 2] - prof[j - 2];
+        if (dv > best_v) best_v = dv, best = j;
+      }
+      if (best < 0) continue;
+      float off = 0;
+      if (best > 2 && best < n_steps + 1) {
+        const float l = prof[best + 1] - prof[best - 3], r = prof[best + 3] - prof[best - 1];
+        const float den = l - 2 * best_v + r;
+        if (den < 0) off = std::clamp(0.5f * (l - r) / den, -0.5f, 0.5f);
+      }
+      const float s = -reach - 1.f + (best + off) * step;
+      pts.push_back(base + s * out_n);
+    }
+    if ((int) pts.size() * 8 < samples * 5) return false;
+    cv::Vec4f lf;
+    cv::fitLine(pts, lf, cv::DIST_HUBER, 0, 0.01, 0.01);
+    Line ln{{lf[2], lf[3]}, {lf[0], lf[1]}};
+    // Off-line steps (a bit's edge, a speck) out, then the line again.
+    double sq = 0;
+    int kept = 0;
+    const double tol = 1.0 + 0.1 * cell;
+    for (size_t i = 0; i < pts.size(); ++i) {
+      const cv::Point2f w = pts[i] - ln.p;
+      const float dist = std::abs(w.x * ln.d.y - w.y * ln.d.x);
+      if (dist <= 2 * tol) pts[kept++] = pts[i], sq += dist * dist;
+    }
+    pts.resize(kept);
+    if (kept * 8 < samples * 5 || std::sqrt(sq / kept) > tol) return false;
+    cv::fitLine(pts, lf, cv::DIST_L2, 0, 0.01, 0.01);
+    lines[k] = Line{{lf[2], lf[3]}, {lf[0], lf[1]}};
+  }
+  Quad r;
+  for (int k = 0; k < 4; ++k) {
+    if (!intersect(lines[(k + 3) % 4], lines[k], r[k])) return false;
+    if (cv::norm(r[k] - q[k]) > reach + 1.0) return false;
+  }
+  if (!convex_clockwise(r)) return false;
+  out = r;
+  return true;
+}
+
+bool snap_to_edges(const cv::Mat &gray, QuadDecoder &decoder, int id, double search_cells, Marker &m) {
+  const int grid = decoder.codebook()->grid();
+  Quad fitted;
+  Marker on;
+  if (!fit_quad_edges(gray, m.corners, grid, search_cells, fitted) ||
+      !fit_quad_edges(gray, fitted, grid, 0.3, fitted) || !decoder.decode_id(gray, fitted, id, true, on) ||
+      on.hamming > m.hamming)
+    return false;
+  on.flags = m.flags;
+  m = on;
+  return true;
+}
+
+bool BoardRecovery::on_edges(const cv::Mat &gray, int id, Marker &m) {
+  return snap_to_edges(gray, decoder_, id, params_.edge_search_cells, m);
+}
+
 bool BoardRecovery::decode_at(const cv::Mat &gray, int id, const Quad &predicted,
                               const std::vector<Quad> &rejected, Marker &out) {
   const double side = mean_side(predicted);
@@ -159,10 +281,17 @@ bool BoardRecovery::decode_at(const cv::Mat &gray, int id, const Quad &predicted
     if (best_rot < 0) continue;
     Quad q;
     for (int k = 0; k < 4; ++k) q[k] = r[(k + best_rot) % 4];
-    if (decoder_.decode_id(gray, q, id, true, out)) return true;
+    if (!decoder_.decode_id(gray, q, id, true, out)) continue;
+    // A rejected quad's corner may be a glove's or a fish's (env3: 20-40 px off on one
+    // corner): reported on the marker's edges only.
+    if (!params_.fit_edges || on_edges(gray, id, out)) return true;
   }
   if (!params_.sample_predicted) return false;
   if (!decoder_.decode_id(gray, predicted, id, true, out)) return false;
+  // The prediction of a homography of a few small markers is off by up to a cell: the id
+  // decodes there, its corners do not belong to it. Only a quad on the marker's own edges,
+  // decoding as well, is reported.
+  if (params_.fit_edges && !on_edges(gray, id, out)) return false;
   if (params_.refine_corners) refine_decoded_corners(gray, decoder_, id, params_.refine_window_rate, out, refine_);
   return true;
 }

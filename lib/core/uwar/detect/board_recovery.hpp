@@ -35,6 +35,10 @@ struct RecoveryParams {
   // a cell, at least 2 px); kept only when the marker still decodes on them.
   bool refine_corners = true;
   double refine_window_rate = 0.5;
+  // A sampled predicted quad is reported only on its own border edges (fit_quad_edges,
+  // searched this many cells either way, then 0.3 cells around the first fit).
+  bool fit_edges = true;
+  double edge_search_cells = 1.0;
   // Predicted markers with a side below this many pixels per cell are not tried.
   double min_cell_px = 2.0;
   // Second-look thresholds (uwar::relaxed_decode_params()).
@@ -63,6 +67,7 @@ class BoardRecovery {
  private:
   bool decode_at(const cv::Mat &gray, int id, const Quad &predicted, const std::vector<Quad> &rejected,
                  Marker &out);
+  bool on_edges(const cv::Mat &gray, int id, Marker &m);
 
   pose::Board board_;
   RecoveryParams params_;
@@ -80,6 +85,20 @@ class BoardRecovery {
 // when refined. scratch: reused storage.
 bool refine_decoded_corners(const cv::Mat &gray, QuadDecoder &decoder, int id, double window_rate, Marker &m,
                             std::vector<cv::Point2f> &scratch);
+
+// Snaps a marker's quad to its four border edges: each side is searched along its normal,
+// within search_cells cells either way, at `samples` places for the strongest dark-inside to
+// bright-outside step (at least min_step grey levels over two pixels); a line is fitted to
+// each side's steps and the corners are the lines' intersections. `grid` is the marker's
+// side in cells (border included). False when a side has too few steps (fewer than 5 of 8),
+// its steps do not lie on a line (RMS above 1 px + 0.1 cell), or a corner would move more
+// than search_cells cells: the quad is not where a marker's edges are. out may alias q.
+bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_cells, Quad &out,
+                    double min_step = 4.0, int samples = 8);
+
+// Marker m (decoded as `id` on its corners) moved onto its border edges (fit_quad_edges,
+// search_cells then 0.3 cells) when it decodes there no worse; false (m unchanged) otherwise.
+bool snap_to_edges(const cv::Mat &gray, QuadDecoder &decoder, int id, double search_cells, Marker &m);
 
 // The board a detector's or uwtrack's `board` setting names: "none" or "" (no board),
 // "baiae", "sheet" (uwar::preset_board), or "file" (the one board of `file`, a uwpose board

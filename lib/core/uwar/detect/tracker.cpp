@@ -211,6 +211,18 @@ void MarkerTracker::update(imgproc::LazyLuma &luma, const std::vector<Quad> &rej
   for (size_t i = 0; i < markers.size(); ++i)
     if (keep_[i]) accepted_.push_back(markers[i]);
   stats_.rejected = (int) (markers.size() - accepted_.size());
+  // The detections' corners on their border edges: a thresholded blurred square is found
+  // smaller than it is (1 px of its half-diagonal at 40 px in env1/env3/env4: the pose 3 %
+  // too far), and a corner under a glove or a fish is off. Kept as detected when the edges
+  // do not fit or the marker does not decode on them.
+  if (params_.snap_detections && decoder_) {
+    for (Marker &m : accepted_) {
+      ensure_quad(luma, m.corners);
+      if (inside(m.corners, gray, 2.f) && convex_clockwise(m.corners) &&
+          snap_to_edges(gray, *decoder_, m.id, params_.recovery.edge_search_cells, m))
+        ++stats_.snapped;
+    }
+  }
   have_prev_h_ = have_h_;
   prev_h_ = h_;
   have_h_ = false;
@@ -288,7 +300,11 @@ void MarkerTracker::update(imgproc::LazyLuma &luma, const std::vector<Quad> &rej
     const Quad &at = flow_ok ? flowed : guess;
     if (params_.redetect && decoder_ && placed && inside(at, gray, 1.f) && convex_clockwise(at)) {
       ensure_quad(luma, at);
-      if (decoder_->decode_id(gray, at, t.id, true, m)) {
+      // Decoded where the flow or the board says, reported on its own edges only (a corner
+      // the flow dragged along a glove or a fish is not the marker's).
+      if (decoder_->decode_id(gray, at, t.id, true, m) &&
+          (!params_.recovery.fit_edges ||
+           snap_to_edges(gray, *decoder_, t.id, params_.recovery.edge_search_cells, m))) {
         if (params_.recovery.refine_corners)
           refine_decoded_corners(gray, *decoder_, t.id, params_.recovery.refine_window_rate, m, refine_);
         m.flags |= kMarkerRecovered;

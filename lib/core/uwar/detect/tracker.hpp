@@ -35,6 +35,8 @@ struct TrackerParams {
   // A detection whose motion since the last frame differs from the median motion of the
   // others by more than this fraction of its side is rejected (needs 3 detections followed).
   double jump_tolerance = 0.5;
+  // Move each detection's corners onto its border edges (uwar::detect::snap_to_edges).
+  bool snap_detections = true;
   // With a board: reject detections of ids not on it.
   bool reject_off_board = true;
   // Board recovery, fit tolerance and second-look decoding.
@@ -48,6 +50,7 @@ struct TrackerStats {
   int redetected = 0;   // tracked markers decoded again at their predicted places
   int flowed = 0;       // carried by optical flow (kMarkerTracked)
   int predicted = 0;    // tracks alive but not seen: only their predicted quads
+  int snapped = 0;      // detections moved onto their border edges
 };
 
 class MarkerTracker {
