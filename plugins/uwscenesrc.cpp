@@ -14,52 +14,12 @@
 #include "uwar/scene/scene.hpp"
 #include "uwar/uwarmeta.h"
 #include "uwcommon.h"
+#include "uwsettings.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_scene_src_debug);
 #define GST_CAT_DEFAULT uw_scene_src_debug
 
 using uwar::scene::SceneParams;
-
-#define DEFAULT_ENVIRONMENT "env1"
-
-/* Properties that override the environment preset once set (bit = prop id). */
-enum {
-  PROP_0,
-  PROP_ENVIRONMENT,
-  PROP_TARGET,
-  PROP_DICTIONARY,
-  PROP_MARKER_SIZE,
-  PROP_COLUMNS,
-  PROP_ROWS,
-  PROP_GAP,
-  PROP_FIRST_ID,
-  PROP_PATH,
-  PROP_PATH_DURATION,
-  PROP_TRAJECTORY_LOCATION,
-  PROP_FOV,
-  PROP_FOCAL_LENGTH,
-  PROP_K1,
-  PROP_K2,
-  PROP_WATER_TYPE,
-  PROP_TURBIDITY,
-  PROP_DEPTH,
-  PROP_NOISE,
-  PROP_PARTICLES,
-  PROP_CAUSTICS,
-  PROP_SEED,
-  PROP_BACKDROP_LOCATION,
-  PROP_TRUTH_LOCATION,
-  PROP_IS_LIVE,
-  PROP_FLOOR_DEPTH,
-  PROP_HAND,
-  PROP_FISH,
-  PROP_TORCH,
-  PROP_VIGNETTING,
-  PROP_MOTION_BLUR,
-  PROP_GRAIN,
-  N_PROPS
-};
-G_STATIC_ASSERT(N_PROPS <= 64);  /* one bit each in SceneSettings::set */
 
 /* The closed choices, kept by name (the nick) as lib/core/uwar/scene takes them. */
 static const GEnumValue kEnvironments[] = {
@@ -97,15 +57,95 @@ UW_DEFINE_ENUM(target_get_type, "UwSceneTarget", kTargets)
 UW_DEFINE_ENUM(path_get_type, "UwScenePath", kPaths)
 UW_DEFINE_ENUM(water_type_get_type, "UwSceneWaterType", kWaterTypes)
 
-/* Settings as the user set them; under the object lock. */
+/* The properties as the user set them (under the object lock). The environment and the
+ * target are presets: uwsettings resolves them (environment, then target, then every
+ * property set explicitly, in whatever order they were set), for get_property and copy(). */
 struct SceneSettings {
-  std::string environment = DEFAULT_ENVIRONMENT;
-  SceneParams values;          /* explicit values, used where `set` has the bit */
-  std::string path = "approach";
-  guint64 set = 0;             /* bit per PROP_* given explicitly */
+  std::string environment = "env1";
+  SceneParams params;  /* its defaults are the properties' documented fallbacks */
   std::string truth_location;
-  gboolean is_live = FALSE;
+  bool is_live = false;
 };
+
+/* The presets: the recording site (all of SceneParams it stands for, the target included),
+ * then the target (the grid and sheet). */
+static void apply_environment(SceneSettings &s) { uwar::scene::apply_environment(s.environment, s.params); }
+static void apply_target(SceneSettings &s) { uwar::scene::apply_target_preset(s.params); }
+
+enum : unsigned { kLiveGroup = 1u };  /* is-live: the base class is told at once */
+
+/* Changes take effect at the next start (READY -> PAUSED). Nicks are the names. */
+static const uw::Table<SceneSettings> &table() {
+  using S = SceneSettings;
+  using P = SceneParams;
+  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
+  static const auto &t = *new uw::Table<S>{
+      uw::preset<apply_environment>(uw::enumeration("environment", "environment",
+          "Recording site preset after the chapter's Table 2: env1, env2, env3, env4, or custom "
+          "(water, depth, camera, frame size and rate, target and path; other properties override it)",
+          &S::environment, environment_get_type, rw)),
+      uw::preset<apply_target>(uw::enumeration("target", "target",
+          "Marker target preset: sheet (A4, 2x3 markers of 7 cm), baiae (3x3 of 19 cm), "
+          "single (one 15 cm marker); default: the environment's", &S::params, &P::target, target_get_type, rw)),
+      uw::string("dictionary", "dictionary", "ArUco dictionary name (DICT_6X6_50, ...) or AprilTag family "
+          "(tag36h11, tag25h9, tag16h5)", &S::params, &P::dictionary, rw),
+      uw::number("marker-size", "marker-size", "Marker side including its black border (m)", &S::params,
+          &P::marker_size, 0.005, 5, rw),
+      uw::number("columns", "columns", "Markers per row of the grid", &S::params, &P::columns, 1, 20, rw),
+      uw::number("rows", "rows", "Rows of markers", &S::params, &P::rows, 1, 20, rw),
+      uw::number("gap", "gap", "Distance between neighbouring markers (m)", &S::params, &P::gap, 0, 5, rw),
+      uw::number("first-id", "first-id", "Id of the top-left marker; ids run row by row", &S::params,
+          &P::first_id, 0, 100000, rw),
+      uw::enumeration("path", "path", "Camera path: approach (far to near), orbit, handheld (shake and drift), "
+          "or file (trajectory-location); default: the environment's", &S::params, &P::path, path_get_type, rw),
+      uw::number("path-duration", "path-duration", "Seconds the path takes (default: the environment's video "
+          "length)", &S::params, &P::path_seconds, 0.1, 100000, rw),
+      uw::string("trajectory-location", "trajectory-location", "CSV trajectory for path=file: lines "
+          "'t, x, y, z, rx, ry, rz' (seconds; camera centre in the target frame, m; camera-to-target "
+          "Rodrigues rotation)", &S::params, &P::trajectory_location, rw),
+      uw::number("fov", "fov", "Horizontal field of view in degrees (unless focal-length is set)", &S::params,
+          &P::hfov_deg, 5, 170, rw),
+      uw::number("focal-length", "focal-length", "Focal length in pixels (0: from fov)", &S::params, &P::focal_px,
+          0, 100000, rw),
+      uw::number("k1", "k1", "Radial distortion k1 (OpenCV model)", &S::params, &P::k1, -1, 1, rw),
+      uw::number("k2", "k2", "Radial distortion k2 (OpenCV model)", &S::params, &P::k2, -1, 1, rw),
+      uw::enumeration("water-type", "water-type", "Jerlov water type: I, IA, IB, II, III, 1C, 3C, 5C, 7C, 9C; "
+          "default: the environment's", &S::params, &P::water_type, water_type_get_type, rw),
+      uw::number("turbidity", "turbidity", "Scale of the water's attenuation and scattering (0: clear)",
+          &S::params, &P::turbidity, 0, 10, rw),
+      uw::number("depth", "depth", "Depth below the surface (m): sunlight loses red first", &S::params,
+          &P::depth, 0, 200, rw),
+      uw::number("noise", "noise", "Sensor noise scale (shot + read noise, 0: none)", &S::params, &P::noise,
+          0, 10, rw),
+      uw::number("particles", "particles", "Marine snow density scale (0: none)", &S::params, &P::particles,
+          0, 20, rw),
+      uw::number("caustics", "caustics", "Strength of sunlight caustics on the target (0: none)", &S::params,
+          &P::caustics, 0, 1, rw),
+      uw::number("seed", "seed", "Seed of noise, particles and shake: the same seed renders identical frames",
+          &S::params, &P::seed, 0, G_MAXUINT64, rw),
+      uw::string("backdrop-location", "backdrop-location", "Photo behind the target (resized to the frame); "
+          "empty: a procedural sea floor", &S::params, &P::backdrop_location, rw),
+      uw::string("truth-location", "truth-location", "JSON-lines file receiving the truth of every frame "
+          "(empty: none)", &S::truth_location, rw),
+      uw::in_group(kLiveGroup, uw::boolean("is-live", "is-live",
+          "Behave as a live source (frames at the clock's pace)", &S::is_live, rw)),
+      uw::number("floor-depth", "floor-depth", "Seabed this far below the sheet's centre (m); the baiae board "
+          "lies on its mosaic floor", &S::params, &P::floor_depth, 0, 100, rw),
+      uw::boolean("hand", "hand", "A diver's gloved hand holds the sheet's left edge, the thumb now and then "
+          "over the first marker column", &S::params, &P::hand, rw),
+      uw::number("fish", "fish", "Fish passing in front of the target (0 = none; 4 per unit)", &S::params,
+          &P::fish, 0, 20, rw),
+      uw::number("torch", "torch", "Torch cone from the camera (0 = none; 1: its light at 1 m equals the "
+          "brightest sunlight)", &S::params, &P::torch, 0, 10, rw),
+      uw::number("vignetting", "vignetting", "Lens vignetting (0 = none, 1: corners at 40 %)", &S::params,
+          &P::vignetting, 0, 1, rw),
+      uw::number("motion-blur", "motion-blur", "Exposure time in frame periods over which the camera's motion "
+          "smears the image (0 = none)", &S::params, &P::motion_blur, 0, 1, rw),
+      uw::number("grain", "grain", "Spatial correlation of the camera's noise after its processing and "
+          "compression (0 = independent pixels, 1 = blotches of ~3 px)", &S::params, &P::grain, 0, 1, rw),
+  };
+  return t;
+}
 
 /* Streaming state: only the streaming thread touches it between start and stop. */
 struct SceneState {
@@ -122,10 +162,14 @@ struct SceneState {
   gboolean flushing = FALSE;     /* object lock */
 };
 
+struct Private {
+  uw::Settings<SceneSettings> settings;
+  SceneState state;
+};
+
 struct _UwSceneSrc {
   GstPushSrc parent;
-  SceneSettings *settings;
-  SceneState *state;
+  Private *p;
 };
 
 #define UW_TYPE_SCENE_SRC (uw_scene_src_get_type())
@@ -135,189 +179,43 @@ G_DEFINE_TYPE(UwSceneSrc, uw_scene_src, GST_TYPE_PUSH_SRC);
 static GstStaticPadTemplate src_template = GST_STATIC_PAD_TEMPLATE("src", GST_PAD_SRC, GST_PAD_ALWAYS,
     GST_STATIC_CAPS(GST_VIDEO_CAPS_MAKE("{ RGB, BGR, BGRx, I420, NV12 }")));
 
-/* The parameters the settings describe: environment preset, then target preset, then
- * every explicit property. Throws uwar::Error for unknown names. Object lock held. */
-static SceneParams resolve_params(const SceneSettings &s) {
-  SceneParams p;
-  uwar::scene::apply_environment(s.environment, p);
-  const SceneParams &v = s.values;
-  auto is = [&s](int prop) { return (s.set >> prop) & 1u; };
-  if (is(PROP_TARGET)) {
-    p.target = v.target;
-    uwar::scene::apply_target_preset(p);
-  } else if (s.environment == "custom") {
-    uwar::scene::apply_target_preset(p);
-  }
-  if (is(PROP_DICTIONARY)) p.dictionary = v.dictionary;
-  if (is(PROP_MARKER_SIZE)) p.marker_size = v.marker_size;
-  if (is(PROP_COLUMNS)) p.columns = v.columns;
-  if (is(PROP_ROWS)) p.rows = v.rows;
-  if (is(PROP_GAP)) p.gap = v.gap;
-  if (is(PROP_FIRST_ID)) p.first_id = v.first_id;
-  if (is(PROP_PATH)) p.path = uwar::scene::path_from_name(s.path);
-  if (is(PROP_PATH_DURATION)) p.path_seconds = v.path_seconds;
-  if (is(PROP_TRAJECTORY_LOCATION)) p.trajectory_location = v.trajectory_location;
-  if (is(PROP_FOV)) p.hfov_deg = v.hfov_deg;
-  if (is(PROP_FOCAL_LENGTH)) p.focal_px = v.focal_px;
-  if (is(PROP_K1)) p.k1 = v.k1;
-  if (is(PROP_K2)) p.k2 = v.k2;
-  if (is(PROP_WATER_TYPE)) p.water_type = v.water_type;
-  if (is(PROP_TURBIDITY)) p.turbidity = v.turbidity;
-  if (is(PROP_DEPTH)) p.depth = v.depth;
-  if (is(PROP_NOISE)) p.noise = v.noise;
-  if (is(PROP_PARTICLES)) p.particles = v.particles;
-  if (is(PROP_CAUSTICS)) p.caustics = v.caustics;
-  if (is(PROP_SEED)) p.seed = v.seed;
-  if (is(PROP_BACKDROP_LOCATION)) p.backdrop_location = v.backdrop_location;
-  if (is(PROP_FLOOR_DEPTH)) p.floor_depth = v.floor_depth;
-  if (is(PROP_HAND)) p.hand = v.hand;
-  if (is(PROP_FISH)) p.fish = v.fish;
-  if (is(PROP_TORCH)) p.torch = v.torch;
-  if (is(PROP_VIGNETTING)) p.vignetting = v.vignetting;
-  if (is(PROP_MOTION_BLUR)) p.motion_blur = v.motion_blur;
-  if (is(PROP_GRAIN)) p.grain = v.grain;
-  return p;
-}
-
 static void uw_scene_src_init(UwSceneSrc *self) {
-  self->settings = new SceneSettings();
-  self->state = new SceneState();
+  self->p = new Private();
   gst_base_src_set_format(GST_BASE_SRC(self), GST_FORMAT_TIME);
   gst_base_src_set_live(GST_BASE_SRC(self), FALSE);
 }
 
 static void uw_scene_src_finalize(GObject *object) {
   UwSceneSrc *self = UW_SCENE_SRC(object);
-  delete self->state->renderer;
-  delete self->state;
-  delete self->settings;
+  delete self->p->state.renderer;
+  delete self->p;
   G_OBJECT_CLASS(uw_scene_src_parent_class)->finalize(object);
 }
 
-static std::string str_or_empty(const GValue *v) {
-  const gchar *s = g_value_get_string(v);
-  return s ? s : "";
-}
-
-static void uw_scene_src_set_property(GObject *object, guint prop_id, const GValue *value,
-                                      GParamSpec *pspec) {
+/* After a set: is-live goes to the base class at once. */
+static void uw_scene_src_on_set(GObject *object, unsigned group) {
+  if (!(group & kLiveGroup)) return;
   UwSceneSrc *self = UW_SCENE_SRC(object);
   GST_OBJECT_LOCK(self);
-  SceneSettings &s = *self->settings;
-  SceneParams &v = s.values;
-  switch (prop_id) {
-    case PROP_ENVIRONMENT: s.environment = uw_enum_nick(environment_get_type(), g_value_get_enum(value)); break;
-    case PROP_TARGET: v.target = uw_enum_nick(target_get_type(), g_value_get_enum(value)); break;
-    case PROP_DICTIONARY: v.dictionary = str_or_empty(value); break;
-    case PROP_MARKER_SIZE: v.marker_size = g_value_get_double(value); break;
-    case PROP_COLUMNS: v.columns = g_value_get_int(value); break;
-    case PROP_ROWS: v.rows = g_value_get_int(value); break;
-    case PROP_GAP: v.gap = g_value_get_double(value); break;
-    case PROP_FIRST_ID: v.first_id = g_value_get_int(value); break;
-    case PROP_PATH: s.path = uw_enum_nick(path_get_type(), g_value_get_enum(value)); break;
-    case PROP_PATH_DURATION: v.path_seconds = g_value_get_double(value); break;
-    case PROP_TRAJECTORY_LOCATION: v.trajectory_location = str_or_empty(value); break;
-    case PROP_FOV: v.hfov_deg = g_value_get_double(value); break;
-    case PROP_FOCAL_LENGTH: v.focal_px = g_value_get_double(value); break;
-    case PROP_K1: v.k1 = g_value_get_double(value); break;
-    case PROP_K2: v.k2 = g_value_get_double(value); break;
-    case PROP_WATER_TYPE: v.water_type = uw_enum_nick(water_type_get_type(), g_value_get_enum(value)); break;
-    case PROP_TURBIDITY: v.turbidity = g_value_get_double(value); break;
-    case PROP_DEPTH: v.depth = g_value_get_double(value); break;
-    case PROP_NOISE: v.noise = g_value_get_double(value); break;
-    case PROP_PARTICLES: v.particles = g_value_get_double(value); break;
-    case PROP_CAUSTICS: v.caustics = g_value_get_double(value); break;
-    case PROP_SEED: v.seed = g_value_get_uint64(value); break;
-    case PROP_BACKDROP_LOCATION: v.backdrop_location = str_or_empty(value); break;
-    case PROP_TRUTH_LOCATION: s.truth_location = str_or_empty(value); break;
-    case PROP_IS_LIVE: s.is_live = g_value_get_boolean(value); break;
-    case PROP_FLOOR_DEPTH: v.floor_depth = g_value_get_double(value); break;
-    case PROP_HAND: v.hand = g_value_get_boolean(value); break;
-    case PROP_FISH: v.fish = g_value_get_double(value); break;
-    case PROP_TORCH: v.torch = g_value_get_double(value); break;
-    case PROP_VIGNETTING: v.vignetting = g_value_get_double(value); break;
-    case PROP_MOTION_BLUR: v.motion_blur = g_value_get_double(value); break;
-    case PROP_GRAIN: v.grain = g_value_get_double(value); break;
-    default:
-      GST_OBJECT_UNLOCK(self);
-      G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec);
-      return;
-  }
-  s.set |= G_GUINT64_CONSTANT(1) << prop_id;
-  const gboolean live = s.is_live;
+  const gboolean live = self->p->settings.value.is_live;
   GST_OBJECT_UNLOCK(self);
-  if (prop_id == PROP_IS_LIVE) gst_base_src_set_live(GST_BASE_SRC(self), live);
-}
-
-static void uw_scene_src_get_property(GObject *object, guint prop_id, GValue *value, GParamSpec *pspec) {
-  UwSceneSrc *self = UW_SCENE_SRC(object);
-  GST_OBJECT_LOCK(self);
-  const SceneSettings &s = *self->settings;
-  /* Unset properties report the environment's value. */
-  SceneParams p;
-  bool resolved = true;
-  try {
-    p = resolve_params(s);
-  } catch (const std::exception &) {
-    resolved = false;
-  }
-  const SceneParams &v = resolved ? p : s.values;
-  switch (prop_id) {
-    case PROP_ENVIRONMENT: g_value_set_enum(value, uw_enum_value(environment_get_type(), s.environment, 0)); break;
-    case PROP_TARGET: g_value_set_enum(value, uw_enum_value(target_get_type(), v.target, 0)); break;
-    case PROP_DICTIONARY: g_value_set_string(value, v.dictionary.c_str()); break;
-    case PROP_MARKER_SIZE: g_value_set_double(value, v.marker_size); break;
-    case PROP_COLUMNS: g_value_set_int(value, v.columns); break;
-    case PROP_ROWS: g_value_set_int(value, v.rows); break;
-    case PROP_GAP: g_value_set_double(value, v.gap); break;
-    case PROP_FIRST_ID: g_value_set_int(value, v.first_id); break;
-    case PROP_PATH:
-      g_value_set_enum(value, uw_enum_value(path_get_type(), resolved ? uwar::scene::path_name(p.path) : s.path, 0));
-      break;
-    case PROP_PATH_DURATION: g_value_set_double(value, v.path_seconds); break;
-    case PROP_TRAJECTORY_LOCATION: g_value_set_string(value, v.trajectory_location.c_str()); break;
-    case PROP_FOV: g_value_set_double(value, v.hfov_deg); break;
-    case PROP_FOCAL_LENGTH: g_value_set_double(value, v.focal_px); break;
-    case PROP_K1: g_value_set_double(value, v.k1); break;
-    case PROP_K2: g_value_set_double(value, v.k2); break;
-    case PROP_WATER_TYPE: g_value_set_enum(value, uw_enum_value(water_type_get_type(), v.water_type, 0)); break;
-    case PROP_TURBIDITY: g_value_set_double(value, v.turbidity); break;
-    case PROP_DEPTH: g_value_set_double(value, v.depth); break;
-    case PROP_NOISE: g_value_set_double(value, v.noise); break;
-    case PROP_PARTICLES: g_value_set_double(value, v.particles); break;
-    case PROP_CAUSTICS: g_value_set_double(value, v.caustics); break;
-    case PROP_SEED: g_value_set_uint64(value, v.seed); break;
-    case PROP_BACKDROP_LOCATION: g_value_set_string(value, v.backdrop_location.c_str()); break;
-    case PROP_TRUTH_LOCATION: g_value_set_string(value, s.truth_location.c_str()); break;
-    case PROP_IS_LIVE: g_value_set_boolean(value, s.is_live); break;
-    case PROP_FLOOR_DEPTH: g_value_set_double(value, v.floor_depth); break;
-    case PROP_HAND: g_value_set_boolean(value, v.hand); break;
-    case PROP_FISH: g_value_set_double(value, v.fish); break;
-    case PROP_TORCH: g_value_set_double(value, v.torch); break;
-    case PROP_VIGNETTING: g_value_set_double(value, v.vignetting); break;
-    case PROP_MOTION_BLUR: g_value_set_double(value, v.motion_blur); break;
-    case PROP_GRAIN: g_value_set_double(value, v.grain); break;
-    default: G_OBJECT_WARN_INVALID_PROPERTY_ID(object, prop_id, pspec); break;
-  }
-  GST_OBJECT_UNLOCK(self);
+  gst_base_src_set_live(GST_BASE_SRC(self), live);
 }
 
 /* Validates every setting (names, files, ranges) before anything flows: a bad value
  * fails the state change with an error naming it. */
 static gboolean uw_scene_src_start(GstBaseSrc *base) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
-  SceneState &st = *self->state;
-  std::string truth_location;
-  GST_OBJECT_LOCK(self);
+  SceneState &st = self->p->state;
+  SceneSettings s;
   try {
-    st.params = resolve_params(*self->settings);
+    self->p->settings.copy(self, s);
   } catch (const std::exception &e) {
-    GST_OBJECT_UNLOCK(self);
     GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (nullptr));
     return FALSE;
   }
-  truth_location = self->settings->truth_location;
-  GST_OBJECT_UNLOCK(self);
+  st.params = s.params;
+  const std::string &truth_location = s.truth_location;
   if (st.params.path == uwar::scene::Path::File && !st.params.trajectory_location.empty() &&
       !uw_check_input_file(GST_ELEMENT(self), "trajectory-location", st.params.trajectory_location))
     return FALSE;
@@ -349,7 +247,7 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
 
 static gboolean uw_scene_src_stop(GstBaseSrc *base) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
-  SceneState &st = *self->state;
+  SceneState &st = self->p->state;
   delete st.renderer;
   st.renderer = nullptr;
   if (st.truth_file.is_open()) {
@@ -366,14 +264,13 @@ static gboolean uw_scene_src_stop(GstBaseSrc *base) {
 /* Unfixed width, height and rate become the environment's. */
 static GstCaps *uw_scene_src_fixate(GstBaseSrc *base, GstCaps *caps) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
-  SceneParams p;
-  GST_OBJECT_LOCK(self);
+  SceneSettings settings;
   try {
-    p = resolve_params(*self->settings);
+    self->p->settings.copy(self, settings);
   } catch (const std::exception &) {
     /* start() has reported it already. */
   }
-  GST_OBJECT_UNLOCK(self);
+  const SceneParams &p = settings.params;
   caps = gst_caps_make_writable(caps);
   caps = gst_caps_truncate(caps);
   GstStructure *s = gst_caps_get_structure(caps, 0);
@@ -390,7 +287,7 @@ static GstCaps *uw_scene_src_fixate(GstBaseSrc *base, GstCaps *caps) {
 
 static gboolean uw_scene_src_set_caps(GstBaseSrc *base, GstCaps *caps) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
-  SceneState &st = *self->state;
+  SceneState &st = self->p->state;
   GstVideoInfo info;
   if (!gst_video_info_from_caps(&info, caps)) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, ("invalid caps %" GST_PTR_FORMAT, caps), (nullptr));
@@ -430,7 +327,7 @@ static gboolean uw_scene_src_set_caps(GstBaseSrc *base, GstCaps *caps) {
 static gboolean uw_scene_src_query(GstBaseSrc *base, GstQuery *query) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
   if (GST_QUERY_TYPE(query) == GST_QUERY_LATENCY) {
-    const GstVideoInfo &info = self->state->info;
+    const GstVideoInfo &info = self->p->state.info;
     if (info.fps_n <= 0) return FALSE;  /* not negotiated yet */
     const GstClockTime frame = gst_util_uint64_scale(GST_SECOND, info.fps_d, info.fps_n);
     const gboolean live = gst_base_src_is_live(base);
@@ -462,16 +359,16 @@ static gboolean wait_until(UwSceneSrc *self, GstClockTime when) {
   GstClockID id = gst_clock_new_single_shot_id(clock, gst_element_get_base_time(GST_ELEMENT(self)) + when);
   gst_object_unref(clock);
   GST_OBJECT_LOCK(self);
-  if (self->state->flushing) {
+  if (self->p->state.flushing) {
     GST_OBJECT_UNLOCK(self);
     gst_clock_id_unref(id);
     return FALSE;
   }
-  self->state->wait_id = id;
+  self->p->state.wait_id = id;
   GST_OBJECT_UNLOCK(self);
   const GstClockReturn r = gst_clock_id_wait(id, nullptr);
   GST_OBJECT_LOCK(self);
-  self->state->wait_id = nullptr;
+  self->p->state.wait_id = nullptr;
   GST_OBJECT_UNLOCK(self);
   gst_clock_id_unref(id);
   return r != GST_CLOCK_UNSCHEDULED;
@@ -480,8 +377,8 @@ static gboolean wait_until(UwSceneSrc *self, GstClockTime when) {
 static gboolean uw_scene_src_unlock(GstBaseSrc *base) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
   GST_OBJECT_LOCK(self);
-  self->state->flushing = TRUE;
-  if (self->state->wait_id) gst_clock_id_unschedule(self->state->wait_id);
+  self->p->state.flushing = TRUE;
+  if (self->p->state.wait_id) gst_clock_id_unschedule(self->p->state.wait_id);
   GST_OBJECT_UNLOCK(self);
   return TRUE;
 }
@@ -489,7 +386,7 @@ static gboolean uw_scene_src_unlock(GstBaseSrc *base) {
 static gboolean uw_scene_src_unlock_stop(GstBaseSrc *base) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
   GST_OBJECT_LOCK(self);
-  self->state->flushing = FALSE;
+  self->p->state.flushing = FALSE;
   GST_OBJECT_UNLOCK(self);
   return TRUE;
 }
@@ -524,7 +421,7 @@ static void write_yuv(const cv::Mat &bgr, cv::Mat &yuv, GstVideoFrame *frame) {
 }
 
 static void attach_truth(UwSceneSrc *self, GstBuffer *buf, const uwar::scene::FrameTruth &t) {
-  SceneState &st = *self->state;
+  SceneState &st = self->p->state;
   UwMarkerMeta *meta = uw_buffer_add_marker_meta(buf, "uwscenesrc", st.info.width, st.info.height);
   meta->flags = UW_MARKER_META_FLAG_TRUTH;
   meta->frame = t.frame;
@@ -552,7 +449,7 @@ static void attach_truth(UwSceneSrc *self, GstBuffer *buf, const uwar::scene::Fr
 
 static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   UwSceneSrc *self = UW_SCENE_SRC(src);
-  SceneState &st = *self->state;
+  SceneState &st = self->p->state;
   if (!st.renderer) {
     GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, ("uwscenesrc was not negotiated"), (nullptr));
     return GST_FLOW_NOT_NEGOTIATED;
@@ -641,8 +538,6 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   GObjectClass *gobject_class = G_OBJECT_CLASS(klass);
   GstElementClass *element_class = GST_ELEMENT_CLASS(klass);
   GstBaseSrcClass *base_class = GST_BASE_SRC_CLASS(klass);
-  gobject_class->set_property = uw_scene_src_set_property;
-  gobject_class->get_property = uw_scene_src_get_property;
   gobject_class->finalize = uw_scene_src_finalize;
   base_class->start = uw_scene_src_start;
   base_class->stop = uw_scene_src_stop;
@@ -653,77 +548,8 @@ static void uw_scene_src_class_init(UwSceneSrcClass *klass) {
   base_class->query = uw_scene_src_query;
   GST_PUSH_SRC_CLASS(klass)->fill = uw_scene_src_fill;
 
-  /* Changes take effect at the next start (READY -> PAUSED). */
-  const GParamFlags rw = (GParamFlags) (G_PARAM_READWRITE | G_PARAM_STATIC_STRINGS);
-  const SceneParams d;  /* documented fallbacks; the environment decides unset values */
-  auto str = [&](int id, const char *name, const char *blurb, const char *def) {
-    g_object_class_install_property(gobject_class, id, g_param_spec_string(name, name, blurb, def, rw));
-  };
-  auto dbl = [&](int id, const char *name, const char *blurb, double lo, double hi, double def) {
-    g_object_class_install_property(gobject_class, id, g_param_spec_double(name, name, blurb, lo, hi, def, rw));
-  };
-  auto enm = [&](int id, const char *name, const char *blurb, GType type, const std::string &def) {
-    g_object_class_install_property(gobject_class, id,
-        g_param_spec_enum(name, name, blurb, type, uw_enum_value(type, def, 0), rw));
-  };
-  auto intp = [&](int id, const char *name, const char *blurb, int lo, int hi, int def) {
-    g_object_class_install_property(gobject_class, id, g_param_spec_int(name, name, blurb, lo, hi, def, rw));
-  };
-  enm(PROP_ENVIRONMENT, "environment",
-      "Recording site preset after the chapter's Table 2: env1, env2, env3, env4, or custom "
-      "(water, depth, camera, frame size and rate, target and path; other properties override it)",
-      environment_get_type(), DEFAULT_ENVIRONMENT);
-  enm(PROP_TARGET, "target", "Marker target preset: sheet (A4, 2x3 markers of 7 cm), baiae (3x3 of 19 cm), "
-      "single (one 15 cm marker); default: the environment's", target_get_type(), "sheet");
-  str(PROP_DICTIONARY, "dictionary", "ArUco dictionary name (DICT_6X6_50, ...) or AprilTag family "
-      "(tag36h11, tag25h9, tag16h5)", d.dictionary.c_str());
-  dbl(PROP_MARKER_SIZE, "marker-size", "Marker side including its black border (m)", 0.005, 5, d.marker_size);
-  intp(PROP_COLUMNS, "columns", "Markers per row of the grid", 1, 20, d.columns);
-  intp(PROP_ROWS, "rows", "Rows of markers", 1, 20, d.rows);
-  dbl(PROP_GAP, "gap", "Distance between neighbouring markers (m)", 0, 5, d.gap);
-  intp(PROP_FIRST_ID, "first-id", "Id of the top-left marker; ids run row by row", 0, 100000, d.first_id);
-  enm(PROP_PATH, "path", "Camera path: approach (far to near), orbit, handheld (shake and drift), "
-      "or file (trajectory-location); default: the environment's", path_get_type(), "approach");
-  dbl(PROP_PATH_DURATION, "path-duration", "Seconds the path takes (default: the environment's video length)",
-      0.1, 100000, d.path_seconds);
-  str(PROP_TRAJECTORY_LOCATION, "trajectory-location", "CSV trajectory for path=file: lines "
-      "'t, x, y, z, rx, ry, rz' (seconds; camera centre in the target frame, m; camera-to-target "
-      "Rodrigues rotation)", "");
-  dbl(PROP_FOV, "fov", "Horizontal field of view in degrees (unless focal-length is set)", 5, 170, d.hfov_deg);
-  dbl(PROP_FOCAL_LENGTH, "focal-length", "Focal length in pixels (0: from fov)", 0, 100000, d.focal_px);
-  dbl(PROP_K1, "k1", "Radial distortion k1 (OpenCV model)", -1, 1, d.k1);
-  dbl(PROP_K2, "k2", "Radial distortion k2 (OpenCV model)", -1, 1, d.k2);
-  enm(PROP_WATER_TYPE, "water-type", "Jerlov water type: I, IA, IB, II, III, 1C, 3C, 5C, 7C, 9C; "
-      "default: the environment's", water_type_get_type(), d.water_type);
-  dbl(PROP_TURBIDITY, "turbidity", "Scale of the water's attenuation and scattering (0: clear)", 0, 10, d.turbidity);
-  dbl(PROP_DEPTH, "depth", "Depth below the surface (m): sunlight loses red first", 0, 200, d.depth);
-  dbl(PROP_NOISE, "noise", "Sensor noise scale (shot + read noise, 0: none)", 0, 10, d.noise);
-  dbl(PROP_PARTICLES, "particles", "Marine snow density scale (0: none)", 0, 20, d.particles);
-  dbl(PROP_CAUSTICS, "caustics", "Strength of sunlight caustics on the target (0: none)", 0, 1, d.caustics);
-  g_object_class_install_property(gobject_class, PROP_SEED,
-      g_param_spec_uint64("seed", "seed", "Seed of noise, particles and shake: the same seed renders "
-          "identical frames", 0, G_MAXUINT64, 0, rw));
-  str(PROP_BACKDROP_LOCATION, "backdrop-location", "Photo behind the target (resized to the frame); "
-      "empty: a procedural sea floor", "");
-  str(PROP_TRUTH_LOCATION, "truth-location", "JSON-lines file receiving the truth of every frame "
-      "(empty: none)", "");
-  g_object_class_install_property(gobject_class, PROP_IS_LIVE,
-      g_param_spec_boolean("is-live", "is-live", "Behave as a live source (frames at the clock's pace)",
-          FALSE, rw));
-
-  dbl(PROP_FLOOR_DEPTH, "floor-depth", "Seabed this far below the sheet's centre (m); the baiae board "
-      "lies on its mosaic floor", 0, 100, d.floor_depth);
-  g_object_class_install_property(gobject_class, PROP_HAND,
-      g_param_spec_boolean("hand", "hand", "A diver's gloved hand holds the sheet's left edge, the thumb "
-          "now and then over the first marker column", d.hand, rw));
-  dbl(PROP_FISH, "fish", "Fish passing in front of the target (0 = none; 4 per unit)", 0, 20, d.fish);
-  dbl(PROP_TORCH, "torch", "Torch cone from the camera (0 = none; 1: its light at 1 m equals the "
-      "brightest sunlight)", 0, 10, d.torch);
-  dbl(PROP_VIGNETTING, "vignetting", "Lens vignetting (0 = none, 1: corners at 40 %)", 0, 1, d.vignetting);
-  dbl(PROP_MOTION_BLUR, "motion-blur", "Exposure time in frame periods over which the camera's motion "
-      "smears the image (0 = none)", 0, 1, d.motion_blur);
-  dbl(PROP_GRAIN, "grain", "Spatial correlation of the camera's noise after its processing and "
-      "compression (0 = independent pixels, 1 = blotches of ~3 px)", 0, 1, d.grain);
+  uw::install(gobject_class, table(), [](GObject *o) { return &UW_SCENE_SRC(o)->p->settings; },
+              uw_scene_src_on_set);
 
   gst_element_class_add_static_pad_template(element_class, &src_template);
   gst_element_class_set_static_metadata(element_class, "Synthetic underwater marker scene",

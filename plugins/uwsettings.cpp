@@ -62,6 +62,9 @@ GParamSpec *make_spec(const Row &r, const void *defaults) {
       return g_param_spec_enum(r.name, r.nick, r.blurb, r.type(), (gint) read_int(d, r.size, r.is_signed), r.flags);
     case Kind::Flags:
       return g_param_spec_flags(r.name, r.nick, r.blurb, r.type(), (guint) read_int(d, r.size, false), r.flags);
+    case Kind::Choice:
+      return g_param_spec_enum(r.name, r.nick, r.blurb, r.type(),
+                               uw_enum_value(r.type(), *static_cast<const std::string *>(d), 0), r.flags);
     case Kind::Doubles:
       return gst_param_spec_array(r.name, r.nick, r.blurb,
           g_param_spec_double(r.item_name, r.item_nick, r.item_blurb, -G_MAXDOUBLE, G_MAXDOUBLE, 0, G_PARAM_READWRITE),
@@ -87,10 +90,27 @@ void set_field(const Row &r, void *f, const GValue *v) {
     case Kind::Enum: write_int(f, r.size, g_value_get_enum(v)); break;
     case Kind::Flags: write_int(f, r.size, g_value_get_flags(v)); break;
     case Kind::Doubles: *static_cast<std::vector<double> *>(f) = uw_value_array_doubles(v); break;
+    case Kind::Choice: {
+      const char *nick = uw_enum_nick(r.type(), g_value_get_enum(v));
+      *static_cast<std::string *>(f) = nick ? nick : "";
+      break;
+    }
   }
 }
 
-void get_field(const Row &r, const void *f, GValue *v) {
+/* @r's field from the settings @from to @to. */
+void copy_field(const Row &r, const void *from, void *to) {
+  const void *a = static_cast<const char *>(from) + r.offset;
+  void *b = static_cast<char *>(to) + r.offset;
+  switch (r.kind) {
+    case Kind::String:
+    case Kind::Choice: *static_cast<std::string *>(b) = *static_cast<const std::string *>(a); break;
+    case Kind::Doubles: *static_cast<std::vector<double> *>(b) = *static_cast<const std::vector<double> *>(a); break;
+    default: std::memcpy(b, a, r.size); break;  /* numbers, booleans, enums, flags */
+  }
+}
+
+void get_value(const Row &r, const void *f, GValue *v) {
   switch (r.kind) {
     case Kind::Int: g_value_set_int(v, (gint) read_int(f, r.size, r.is_signed)); break;
     case Kind::UInt: g_value_set_uint(v, (guint) read_int(f, r.size, false)); break;
@@ -103,6 +123,7 @@ void get_field(const Row &r, const void *f, GValue *v) {
     case Kind::Enum: g_value_set_enum(v, (gint) read_int(f, r.size, r.is_signed)); break;
     case Kind::Flags: g_value_set_flags(v, (guint) read_int(f, r.size, false)); break;
     case Kind::Doubles: uw_value_array_set_doubles(v, *static_cast<const std::vector<double> *>(f)); break;
+    case Kind::Choice: g_value_set_enum(v, uw_enum_value(r.type(), *static_cast<const std::string *>(f), 0)); break;
   }
 }
 
@@ -134,6 +155,7 @@ void set_property(GObject *object, guint id, const GValue *value, GParamSpec *ps
   }
   set_field(r, static_cast<char *>(t->value_of(object)) + r.offset, value);
   *t->changed_of(object) |= r.group;
+  *t->given_of(object) |= G_GUINT64_CONSTANT(1) << (id - 1);
   GST_OBJECT_UNLOCK(object);
   if (t->on_set) t->on_set(object, r.group);
 }
@@ -146,11 +168,35 @@ void get_property(GObject *object, guint id, GValue *value, GParamSpec *pspec) {
   }
   const Row &r = (*t->rows)[id - 1];
   GST_OBJECT_LOCK(object);
-  get_field(r, static_cast<const char *>(t->value_of(object)) + r.offset, value);
+  if (t->get_resolved)
+    t->get_resolved(object, r, value);
+  else
+    get_field(r, t->value_of(object), value);
   GST_OBJECT_UNLOCK(object);
 }
 
 }  // namespace
+
+void get_field(const Row &r, const void *s, GValue *v) {
+  get_value(r, static_cast<const char *>(s) + r.offset, v);
+}
+
+bool has_presets(const std::vector<Row> &rows) {
+  for (const Row &r : rows)
+    if (r.apply) return true;
+  return false;
+}
+
+void resolve(const std::vector<Row> &rows, const void *given, guint64 given_rows, void *out) {
+  auto was_given = [given_rows](std::size_t i) { return (given_rows >> i) & 1u; };
+  for (std::size_t i = 0; i < rows.size(); i++) {
+    if (!rows[i].apply) continue;
+    if (was_given(i)) copy_field(rows[i], given, out);  /* an earlier preset may have chosen another */
+    rows[i].apply(out);
+  }
+  for (std::size_t i = 0; i < rows.size(); i++)
+    if (was_given(i)) copy_field(rows[i], given, out);
+}
 
 void install(GObjectClass *klass, ClassTable *table) {
   g_type_set_qdata(G_TYPE_FROM_CLASS(klass), table_quark(), table);

@@ -18,8 +18,18 @@
  * disagree) and the class's get_property/set_property: under the object lock, nothing else.
  * Rows: number (int, unsigned, gint64, guint64, double, float; float fields are double
  * properties), boolean, string (std::string; NULL is ""), enumeration and flag_set (a
- * GEnum/GFlags type over an integer or enum field), doubles (std::vector<double> as a
- * GstValueArray, `<1.0, 2.0>` in gst-launch), read_only (any of these, not writable).
+ * GEnum/GFlags type over an integer or enum field, or an enum over a std::string field that
+ * holds the value's nick), doubles (std::vector<double> as a GstValueArray, `<1.0, 2.0>` in
+ * gst-launch), read_only (any of these, not writable).
+ *
+ * Presets: a row made with preset<apply>(row) is a preset (a recording site, a target) whose
+ * value stands for other settings' values: apply(s) overlays them on s from its field. What a
+ * user set explicitly wins over every preset, whatever the order of the sets: the table
+ * tracks which rows were set (Settings::given), and the settings in force are resolved as
+ * the given values, then each preset row in table order (its own field first put back to its
+ * given value when it was set, so an earlier preset may choose a later one), then every row
+ * that was set, put back to its given value. get_property returns the resolved value (the
+ * preset's until the property is set) and copy() hands the element the resolved settings.
  *
  * The element reads its settings only through uw::Settings<S>::copy(): one copy per frame (or
  * per start), taken under the object lock, so a frame never sees half of a change. A row may
@@ -56,24 +66,27 @@ namespace uw {
  * read and write, under the object lock. */
 template <typename S>
 struct Settings {
-  S value{};
+  S value{};              /* as given: each row's field holds the value last set, or its default */
   unsigned changed = ~0u; /* groups changed since the last copy */
+  guint64 given = 0;      /* rows set explicitly (bit i: row i of the table) */
 
-  /* The settings for this frame (or run), under the object lock; returns the groups that
-   * changed since the last copy. */
+  /* The settings for this frame (or run), under the object lock, presets resolved; returns
+   * the groups that changed since the last copy. Throws what a preset's apply throws (the
+   * lock released, nothing marked copied). */
   unsigned copy(gpointer object, S &out) {
     GST_OBJECT_LOCK(object);
-    const unsigned c = copy_locked(out);
+    unsigned c;
+    try {
+      c = copy_locked(out);
+    } catch (...) {
+      GST_OBJECT_UNLOCK(object);
+      throw;
+    }
     GST_OBJECT_UNLOCK(object);
     return c;
   }
   /* The same, when the caller holds the object lock. */
-  unsigned copy_locked(S &out) {
-    out = value;
-    const unsigned c = changed;
-    changed = 0;
-    return c;
-  }
+  unsigned copy_locked(S &out);
   /* Marks @groups as changed (e.g. at start, so that everything is rebuilt). */
   void touch(gpointer object, unsigned groups = ~0u) {
     GST_OBJECT_LOCK(object);
@@ -89,7 +102,7 @@ void reset(T &x) {
   new (&x) T();
 }
 
-enum class Kind { Int, UInt, Int64, UInt64, Double, Float, Bool, String, Enum, Flags, Doubles };
+enum class Kind { Int, UInt, Int64, UInt64, Double, Float, Bool, String, Enum, Flags, Doubles, Choice };
 
 /* One property: a row of an element's table. Made by the functions below, which check the
  * field's type against the property's at compile time. */
@@ -104,6 +117,7 @@ struct Row {
   GType (*type)() = nullptr;                     /* enums and flags */
   const char *item_name = nullptr, *item_nick = nullptr, *item_blurb = nullptr; /* doubles' items */
   unsigned group = 0;
+  void (*apply)(void *settings) = nullptr;       /* a preset: overlays other fields from this one */
 };
 
 /* An element's properties, in installation order; S is its settings struct. */
@@ -113,6 +127,9 @@ struct Table {
   Table(std::initializer_list<Row> r) : rows(r) {}
   explicit Table(std::vector<Row> r) : rows(std::move(r)) {}
 };
+
+/* At most this many rows a table (one bit each in Settings::given). */
+constexpr std::size_t kMaxRows = 64;
 
 template <typename T>
 struct Identity {
@@ -163,10 +180,34 @@ struct ClassTable {
   const void *defaults;                   /* a default-constructed S */
   void *(*value_of)(GObject *);           /* the instance's S (its Settings<S>::value) */
   unsigned *(*changed_of)(GObject *);     /* its Settings<S>::changed */
+  guint64 *(*given_of)(GObject *);        /* its Settings<S>::given */
   void (*on_set)(GObject *, unsigned group);
+  /* Tables with presets: @row's resolved value into @v (object lock held). */
+  void (*get_resolved)(GObject *, const Row &row, GValue *v);
 };
 
 void install(GObjectClass *klass, ClassTable *table);
+
+/* Whether @rows hold a preset. */
+bool has_presets(const std::vector<Row> &rows);
+/* Presets and given values over @out, which holds a copy of the given values @given (see
+ * "Presets" above); throws what an apply throws. */
+void resolve(const std::vector<Row> &rows, const void *given, guint64 given_rows, void *out);
+/* @row's field of the settings @s into @v. */
+void get_field(const Row &row, const void *s, GValue *v);
+
+/* The table installed for S, when it has presets (resolved by copy() and get_property). */
+template <typename S>
+struct Presets {
+  static inline const std::vector<Row> *rows = nullptr;
+};
+
+template <typename F>
+struct PresetArg;
+template <typename S>
+struct PresetArg<void (*)(S &)> {
+  using type = S;
+};
 
 }  // namespace detail
 
@@ -202,6 +243,11 @@ template <typename S>
 Row string(const char *name, const char *nick, const char *blurb, std::string S::*field, GParamFlags flags) {
   return detail::row(name, nick, blurb, flags, Kind::String, detail::offset_of(field), sizeof(std::string));
 }
+template <typename S, typename O>
+Row string(const char *name, const char *nick, const char *blurb, O S::*outer, std::string O::*field,
+           GParamFlags flags) {
+  return detail::row(name, nick, blurb, flags, Kind::String, detail::offset_of(outer, field), sizeof(std::string));
+}
 
 /* An enum (or flags, flag_set) property over an integer or C enum field. */
 template <typename S, typename T>
@@ -217,6 +263,23 @@ Row enumeration(const char *name, const char *nick, const char *blurb, O S::*out
                 GType (*type)(), GParamFlags flags) {
   static_assert(std::is_integral_v<T> || std::is_enum_v<T>, "enumeration(): an integer or enum field");
   Row r = detail::row(name, nick, blurb, flags, Kind::Enum, detail::offset_of(outer, field), sizeof(T));
+  r.type = type;
+  return r;
+}
+/* An enum property over a std::string field holding the value's nick (a choice kept by name,
+ * as the library takes it); the default is the default's value (the type's first value when
+ * the default names none). */
+template <typename S>
+Row enumeration(const char *name, const char *nick, const char *blurb, std::string S::*field, GType (*type)(),
+                GParamFlags flags) {
+  Row r = detail::row(name, nick, blurb, flags, Kind::Choice, detail::offset_of(field), sizeof(std::string));
+  r.type = type;
+  return r;
+}
+template <typename S, typename O>
+Row enumeration(const char *name, const char *nick, const char *blurb, O S::*outer, std::string O::*field,
+                GType (*type)(), GParamFlags flags) {
+  Row r = detail::row(name, nick, blurb, flags, Kind::Choice, detail::offset_of(outer, field), sizeof(std::string));
   r.type = type;
   return r;
 }
@@ -251,6 +314,29 @@ inline Row in_group(unsigned group, Row r) {
   r.group = group;
   return r;
 }
+/* Any row, as a preset: @Apply, a `void (S &)` function, overlays the settings the row's
+ * value stands for (see "Presets" above); it may throw (uwar::Error for a bad name), which
+ * copy() passes on and get_property answers with the given values. */
+template <auto Apply>
+Row preset(Row r) {
+  using S = typename detail::PresetArg<decltype(Apply)>::type;
+  r.apply = [](void *s) { Apply(*static_cast<S *>(s)); };
+  return r;
+}
+
+template <typename S>
+unsigned Settings<S>::copy_locked(S &out) {
+  if (const std::vector<Row> *rows = detail::Presets<S>::rows) {
+    S r = value;
+    detail::resolve(*rows, &value, given, &r);
+    out = std::move(r);
+  } else {
+    out = value;
+  }
+  const unsigned c = changed;
+  changed = 0;
+  return c;
+}
 
 /* Installs @rows as @klass's properties (ids 1..N in table order) and sets its get_property
  * and set_property. @settings_of gives an instance's Settings<S>; @on_set, when given, runs
@@ -263,10 +349,25 @@ void install(GObjectClass *klass, const Table<S> &table,
   /* One per class, never freed (classes are never finalised). */
   static Settings<S> *(*accessor)(GObject *) = nullptr;
   g_assert(!accessor || accessor == settings_of);  /* one accessor per settings type */
+  g_assert(table.rows.size() <= kMaxRows);
   accessor = settings_of;
   auto *t = new detail::ClassTable{
       &table.rows, new S(), [](GObject *o) -> void * { return &accessor(o)->value; },
-      [](GObject *o) -> unsigned * { return &accessor(o)->changed; }, on_set};
+      [](GObject *o) -> unsigned * { return &accessor(o)->changed; },
+      [](GObject *o) -> guint64 * { return &accessor(o)->given; }, on_set, nullptr};
+  if (detail::has_presets(table.rows)) {
+    detail::Presets<S>::rows = &table.rows;
+    t->get_resolved = [](GObject *o, const Row &row, GValue *v) {
+      const Settings<S> &s = *accessor(o);
+      S r = s.value;
+      try {
+        detail::resolve(*detail::Presets<S>::rows, &s.value, s.given, &r);
+      } catch (...) {  /* a preset refused its value: what was given (start says why) */
+        r = s.value;
+      }
+      detail::get_field(row, &r, v);
+    };
+  }
   detail::install(klass, t);
 }
 
