@@ -902,6 +902,191 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
     EXPECT_NE(frame(change), base) << change;
 }
 
+// ---------------------------------------------------------------- presets and explicit settings
+// environment and target are presets: what they stand for is what get_property reads until
+// the property is set; a property set explicitly wins over them in whatever order the two
+// are set, and the frames follow the resolved settings.
+
+namespace {
+
+struct Props {
+  GstElement *e;
+  explicit Props(const std::vector<std::pair<const char *, const char *>> &sets = {})
+      : e(gst_element_factory_make("uwscenesrc", nullptr)) {
+    for (const auto &kv : sets) set(kv.first, kv.second);
+  }
+  ~Props() { gst_object_unref(e); }
+  Props(const Props &) = delete;
+  Props &operator=(const Props &) = delete;
+  void set(const char *name, const char *text) const { gst_util_set_object_arg(G_OBJECT(e), name, text); }
+  int integer(const char *name) const {
+    int v = -1;
+    g_object_get(e, name, &v, nullptr);
+    return v;
+  }
+  double real(const char *name) const {
+    double v = -1;
+    g_object_get(e, name, &v, nullptr);
+    return v;
+  }
+  bool boolean(const char *name) const {
+    gboolean v = FALSE;
+    g_object_get(e, name, &v, nullptr);
+    return v;
+  }
+  std::string text(const char *name) const {  // strings, and enums by their nick
+    GParamSpec *ps = g_object_class_find_property(G_OBJECT_GET_CLASS(e), name);
+    EXPECT_NE(ps, nullptr) << name;
+    if (!ps) return "";
+    GValue v = G_VALUE_INIT;
+    g_value_init(&v, G_PARAM_SPEC_VALUE_TYPE(ps));
+    g_object_get_property(G_OBJECT(e), name, &v);
+    std::string s;
+    if (G_VALUE_HOLDS_ENUM(&v)) {
+      GEnumClass *k = G_ENUM_CLASS(g_type_class_ref(G_VALUE_TYPE(&v)));
+      GEnumValue *ev = g_enum_get_value(k, g_value_get_enum(&v));
+      s = ev ? ev->value_nick : "?";
+      g_type_class_unref(k);
+    } else {
+      const gchar *c = g_value_get_string(&v);
+      s = c ? c : "(null)";
+    }
+    g_value_unset(&v);
+    return s;
+  }
+};
+
+// The explicit values below differ from env2's and env3's presets and from the defaults.
+void expect_the_explicit_values(const Props &p, const std::string &when) {
+  EXPECT_EQ(p.integer("columns"), 5) << when;                   // int
+  EXPECT_DOUBLE_EQ(p.real("marker-size"), 0.11) << when;        // double
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 2.5) << when;           // double
+  EXPECT_EQ(p.text("water-type"), "9C") << when;                // enum kept by name
+  EXPECT_EQ(p.text("path"), "handheld") << when;                // enum over the library's enum
+  EXPECT_FALSE(p.boolean("hand")) << when;                      // boolean (env3's preset: true)
+  EXPECT_EQ(p.text("dictionary"), "DICT_4X4_50") << when;       // string (baiae's preset: 6X6)
+}
+
+const std::vector<std::pair<const char *, const char *>> kExplicit = {
+    {"columns", "5"}, {"marker-size", "0.11"}, {"turbidity", "2.5"}, {"water-type", "9C"},
+    {"path", "handheld"}, {"hand", "false"}, {"dictionary", "DICT_4X4_50"}};
+
+// The first frame (BGR, 320x180) and its truth line of a launch with @props.
+std::pair<std::vector<uint8_t>, std::string> first_frame(const std::string &props) {
+  const std::string truth = temp_file("preset-truth.jsonl", "");
+  uwtest::RunResult r = uwtest::run_launch("uwscenesrc num-buffers=1 seed=5 truth-location=" + truth + " " + props +
+                                           " ! video/x-raw,format=BGR,width=320,height=180 ! appsink name=sink");
+  EXPECT_EQ(r.error, "") << props;
+  std::vector<uint8_t> bytes;
+  if (!r.buffers.empty()) {
+    GstMapInfo mi;
+    gst_buffer_map(r.buffers[0], &mi, GST_MAP_READ);
+    bytes.assign(mi.data, mi.data + mi.size);
+    gst_buffer_unmap(r.buffers[0], &mi);
+  }
+  std::ifstream in(truth);
+  std::string line;
+  std::getline(in, line);
+  std::remove(truth.c_str());
+  return {bytes, line};
+}
+
+}  // namespace
+
+TEST(SceneSrcPresets, AnExplicitlySetPropertyWinsOverAnEnvironmentSetAfterIt) {
+  Props p(kExplicit);
+  expect_the_explicit_values(p, "before any environment");
+  p.set("environment", "env2");
+  expect_the_explicit_values(p, "after environment=env2");
+  p.set("environment", "env3");
+  expect_the_explicit_values(p, "after environment=env3");
+  p.set("target", "baiae");
+  expect_the_explicit_values(p, "after target=baiae");
+  EXPECT_EQ(p.integer("rows"), 3) << "what was not set follows the presets";
+}
+
+TEST(SceneSrcPresets, AnExplicitlySetPropertyWinsOverAnEnvironmentSetBeforeIt) {
+  Props p({{"environment", "env3"}, {"target", "baiae"}});
+  for (const auto &kv : kExplicit) p.set(kv.first, kv.second);
+  expect_the_explicit_values(p, "set after environment=env3 target=baiae");
+}
+
+TEST(SceneSrcPresets, GetPropertyReturnsTheEnvironmentsValueUntilThePropertyIsSet) {
+  Props p;  // env1, the default environment
+  EXPECT_EQ(p.text("environment"), "env1");
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 1.3);  // env1's, not the property's default 1.0
+  EXPECT_EQ(p.text("water-type"), "3C");
+  EXPECT_TRUE(p.boolean("hand"));
+  EXPECT_EQ(p.text("path"), "approach");
+  EXPECT_DOUBLE_EQ(p.real("path-duration"), 31.0);
+  p.set("environment", "env2");
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 0.6);
+  EXPECT_EQ(p.text("water-type"), "5C");
+  EXPECT_FALSE(p.boolean("hand"));
+  EXPECT_EQ(p.text("target"), "baiae");
+  EXPECT_EQ(p.integer("rows"), 3);  // the target preset of the environment's target
+  EXPECT_DOUBLE_EQ(p.real("marker-size"), 0.19);
+  p.set("environment", "env3");
+  EXPECT_EQ(p.text("water-type"), "1C");
+  EXPECT_EQ(p.text("path"), "orbit");
+  EXPECT_TRUE(p.boolean("hand"));
+  EXPECT_EQ(p.integer("rows"), 2);
+  // One property set: it stops following, the others go on following.
+  p.set("water-type", "IB");
+  p.set("environment", "env4");
+  EXPECT_EQ(p.text("water-type"), "IB");
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 0.7);
+  EXPECT_EQ(p.text("path"), "handheld");
+  p.set("environment", "custom");  // no preset: the properties' defaults, the sheet target
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 1.0);
+  EXPECT_EQ(p.text("path"), "approach");
+  EXPECT_FALSE(p.boolean("hand"));
+  EXPECT_EQ(p.text("water-type"), "IB");
+}
+
+TEST(SceneSrcPresets, SettingAPropertyToThePresetsOwnValueStillMakesItExplicit) {
+  Props p({{"environment", "env2"}, {"water-type", "5C"}, {"hand", "false"}, {"columns", "3"}});
+  p.set("environment", "env3");  // env3: 1C, a hand, the 3x2 sheet
+  EXPECT_EQ(p.text("water-type"), "5C");
+  EXPECT_FALSE(p.boolean("hand"));
+  EXPECT_EQ(p.integer("columns"), 3);
+  EXPECT_EQ(p.integer("rows"), 2) << "not set: the sheet's";
+}
+
+TEST(SceneSrcPresets, AnExplicitTargetWinsOverTheEnvironmentAndExplicitNumbersOverTheTarget) {
+  for (bool numbers_first : {true, false}) {
+    Props p;
+    if (numbers_first) p.set("marker-size", "0.1");
+    p.set("target", "baiae");
+    if (!numbers_first) p.set("marker-size", "0.1");
+    p.set("environment", "env4");  // env4's target is the sheet
+    const std::string when = numbers_first ? "marker-size before target" : "marker-size after target";
+    EXPECT_EQ(p.text("target"), "baiae") << when;
+    EXPECT_DOUBLE_EQ(p.real("marker-size"), 0.1) << when;
+    EXPECT_EQ(p.integer("rows"), 3) << when;       // baiae's, not the sheet's 2
+    EXPECT_DOUBLE_EQ(p.real("gap"), 0.05) << when;  // baiae's
+    EXPECT_EQ(p.text("path"), "handheld") << when;  // env4's
+  }
+  Props single({{"environment", "env2"}, {"target", "single"}});
+  EXPECT_EQ(single.integer("columns"), 1);
+  EXPECT_EQ(single.integer("rows"), 1);
+  EXPECT_DOUBLE_EQ(single.real("turbidity"), 0.6);
+}
+
+TEST(SceneSrcPresets, ThePropertiesInEitherOrderRenderTheSameFrameAndTruth) {
+  const std::string props = "columns=2 marker-size=0.12 water-type=1C hand=true dictionary=DICT_5X5_50";
+  const auto before = first_frame(props + " environment=env2");
+  const auto after = first_frame("environment=env2 " + props);
+  ASSERT_FALSE(before.first.empty());
+  ASSERT_FALSE(before.second.empty());
+  EXPECT_TRUE(before.first == after.first) << "the frames differ with the order of the properties";
+  EXPECT_EQ(before.second, after.second);
+  const auto env2 = first_frame("environment=env2");
+  EXPECT_FALSE(env2.first == before.first) << "the explicit properties changed nothing";
+  EXPECT_NE(env2.second, before.second);
+  EXPECT_NE(before.second.find("DICT_5X5_50"), std::string::npos) << before.second;
+}
+
 // The fast passes (the target ray-cast only within the sheet's and glove's image boxes, the
 // background only where an off-target pixel reads it, SIMD arithmetic) render what the plain
 // per-pixel passes render: every site, far to near, BGR and RGB, and a lens whose distortion
