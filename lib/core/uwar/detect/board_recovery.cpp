@@ -172,14 +172,16 @@ bool intersect(const Line &a, const Line &b, cv::Point2f &out) {
 bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_cells, Quad &out,
                     double min_step, int samples) {
   CV_Assert(gray.type() == CV_8UC1);
-  if (!finite_quad(q) || !convex_clockwise(q) || grid < 3 || samples < 5) return false;
+  constexpr int kMaxSamples = 32;
+  if (!finite_quad(q) || !convex_clockwise(q) || grid < 3 || samples < 5 || samples > kMaxSamples) return false;
   const double cell = mean_side(q) / grid;
   const float reach = (float) std::min(120.0, std::max(2.0, search_cells * cell));
   const float step = 0.5f;
   const int n_steps = (int) std::ceil(2 * reach / step) + 1;
   Line lines[4];
-  std::vector<cv::Point2f> pts;
-  pts.reserve(samples);
+  // On the stack: no allocation per marker (cv::fitLine takes a Mat header over it).
+  cv::Point2f pts[kMaxSamples];
+  int n_pts = 0;
   float prof[512];
   if (n_steps + 4 > 512) return false;
   for (int k = 0; k < 4; ++k) {
@@ -187,7 +189,7 @@ bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_
     const float len = (float) cv::norm(b - a);
     const cv::Point2f d = (b - a) * (1.f / len);
     const cv::Point2f out_n(d.y, -d.x);  // clockwise quad (y down): the outside is on the left
-    pts.clear();
+    n_pts = 0;
     for (int i = 0; i < samples; ++i) {
       const float t = 0.15f + 0.7f * (i + 0.5f) / samples;
       const cv::Point2f base = a + t * (b - a);
@@ -216,24 +218,23 @@ bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_
         if (den < 0) off = std::clamp(0.5f * (l - r) / den, -0.5f, 0.5f);
       }
       const float s = -reach - 1.f + (best + off) * step;
-      pts.push_back(base + s * out_n);
+      pts[n_pts++] = base + s * out_n;
     }
-    if ((int) pts.size() * 8 < samples * 5) return false;
+    if (n_pts * 8 < samples * 5) return false;
     cv::Vec4f lf;
-    cv::fitLine(pts, lf, cv::DIST_HUBER, 0, 0.01, 0.01);
+    cv::fitLine(cv::Mat(n_pts, 1, CV_32FC2, pts), lf, cv::DIST_HUBER, 0, 0.01, 0.01);
     Line ln{{lf[2], lf[3]}, {lf[0], lf[1]}};
     // Off-line steps (a bit's edge, a speck) out, then the line again.
     double sq = 0;
     int kept = 0;
     const double tol = 1.0 + 0.1 * cell;
-    for (size_t i = 0; i < pts.size(); ++i) {
+    for (int i = 0; i < n_pts; ++i) {
       const cv::Point2f w = pts[i] - ln.p;
       const float dist = std::abs(w.x * ln.d.y - w.y * ln.d.x);
       if (dist <= 2 * tol) pts[kept++] = pts[i], sq += dist * dist;
     }
-    pts.resize(kept);
     if (kept * 8 < samples * 5 || std::sqrt(sq / kept) > tol) return false;
-    cv::fitLine(pts, lf, cv::DIST_L2, 0, 0.01, 0.01);
+    cv::fitLine(cv::Mat(kept, 1, CV_32FC2, pts), lf, cv::DIST_L2, 0, 0.01, 0.01);
     lines[k] = Line{{lf[2], lf[3]}, {lf[0], lf[1]}};
   }
   Quad r;

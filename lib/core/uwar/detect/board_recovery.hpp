@@ -93,6 +93,7 @@ bool refine_decoded_corners(const cv::Mat &gray, QuadDecoder &decoder, int id, d
 // side in cells (border included). False when a side has too few steps (fewer than 5 of 8),
 // its steps do not lie on a line (RMS above 1 px + 0.1 cell), or a corner would move more
 // than search_cells cells: the quad is not where a marker's edges are. out may alias q.
+// samples: 5 to 32. Allocates nothing.
 bool fit_quad_edges(const cv::Mat &gray, const Quad &q, int grid, double search_cells, Quad &out,
                     double min_step = 4.0, int samples = 8);
 
