@@ -359,14 +359,8 @@ def test_in_range_values_that_opencv_refuses_are_out_of_range_now():
 # -- arucodetect / aruco3detect: integer and boolean properties (issue 14) --------------------
 
 def board_png(path):
-    import cv2
-    import numpy as np
-    img = np.full((480, 640), 100, np.uint8)
-    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_50)
-    for i, (x, y) in enumerate([(80, 60), (380, 60), (80, 280), (380, 280)]):
-        img[y - 30:y + 150, x - 30:x + 150] = 255
-        img[y:y + 120, x:x + 120] = cv2.aruco.drawMarker(d, i + 10, 120)
-    cv2.imwrite(str(path), img)
+    from aruco_markers import board_png as draw
+    draw(path)
 
 
 @pytest.mark.parametrize("name", ["arucodetect", "aruco3detect"])

@@ -6,19 +6,10 @@ import pytest
 
 ROOT = os.environ.get("UWAR_ROOT", os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "pipelines"))
+sys.path.insert(0, os.path.dirname(__file__))
 
-import cv2  # noqa: E402
-import numpy as np  # noqa: E402
 import uwmessages  # noqa: E402
-
-
-def board_png(path):
-    img = np.full((480, 640), 100, np.uint8)
-    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_50)
-    for i, (x, y) in enumerate([(80, 60), (380, 60), (80, 280), (380, 280)]):
-        img[y - 30:y + 150, x - 30:x + 150] = 255
-        img[y:y + 120, x:x + 120] = cv2.aruco.drawMarker(d, i + 10, 120)
-    cv2.imwrite(str(path), img)
+from aruco_markers import board_png  # noqa: E402
 
 
 @pytest.mark.parametrize("detector", ["arucodetect", "aruco3detect"])

@@ -19,6 +19,8 @@ BUILD = os.environ.get("UWAR_BUILD", os.path.join(ROOT, "build"))
 
 from uwbench import experiment, report
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
 ENV = dict(os.environ, GST_PLUGIN_PATH=os.path.join(BUILD, "plugins"),
            GST_REGISTRY=os.path.join(BUILD, "registry-test-uwbench.bin"),
            PYTHONPATH=os.path.join(ROOT, "pipelines"), UWAR_BUILD=BUILD)
@@ -154,14 +156,15 @@ def render_frames(folder, n=8):
     """PNG frames with DICT_6X6_50 ids 1 (moving) and 2 (shrinking), and their truth."""
     import cv2
     import numpy as np
-    d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_6X6_50)
+    from aruco_markers import dictionary, marker_image
+    d = dictionary()
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / "truth.jsonl", "w") as truth:
         for i in range(n):
             img = np.full((240, 320, 3), 255, np.uint8)
             markers = []
             for mid, x, y, side in ((1, 20 + 8 * (i % 20), 30, 64), (2, 200, 100, 80 - 6 * (i % 10))):
-                img[y:y + side, x:x + side] = cv2.aruco.drawMarker(d, mid, side)[:, :, None]
+                img[y:y + side, x:x + side] = marker_image(d, mid, side)[:, :, None]
                 e = side - 1
                 markers.append({"family": "DICT_6X6_50", "id": mid,
                                 "corners": [x, y, x + e, y, x + e, y + e, x, y + e]})
