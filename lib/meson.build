@@ -44,9 +44,7 @@ uwar_core_whole = []
 exact_sources = ['core/uwar/enhance/fusion.cpp']
 if get_option('imgproc') == 'fast'
   uwar_core_sources += files(
-    'core/uwar/imgproc/polygon.cpp',
     'core/uwar/imgproc/contours.cpp',
-    'core/uwar/imgproc/morphology.cpp',
     'core/uwar/imgproc/laplacian.cpp',
   )
   exact_sources += [
@@ -55,7 +53,6 @@ if get_option('imgproc') == 'fast'
     'core/uwar/imgproc/gaussian_blur.cpp',
     'core/uwar/imgproc/resize.cpp',
     'core/uwar/imgproc/box_filter.cpp',
-    'core/uwar/imgproc/corner_subpix.cpp',
   ]
   # The bilateral filter (bilateral.hpp) in its own libraries, for their flags: the AVX2 and
   # AVX-512 row kernels are built for those (called only on CPUs that have them), and neither file

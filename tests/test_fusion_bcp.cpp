@@ -15,9 +15,7 @@
 
 #include "testutil.h"
 #include "uwar/imgproc/box_filter.hpp"
-#include "uwar/imgproc/morphology.hpp"
 #include "uwar/imgproc/laplacian.hpp"
-#include "uwar/imgproc/gaussian_blur.hpp"
 #include <opencv2/ximgproc.hpp>
 
 #include "uwar/enhance/bcp.hpp"
@@ -201,9 +199,9 @@ TEST(FusionLib, PyramidBlendFollowsTheWeights) {
   EXPECT_LT(cv::norm(out, a, cv::NORM_INF), 1e-4);
 }
 
-// fusion's filters are ours (no per-call allocation): the same floats / bytes as the OpenCV
-// calls they replace, on every size class (odd, tiny, a strided view, 1080p), with one and
-// with several threads (the stripes of rows must not change a value).
+// fusion's own filters (no per-call allocation): the rows of cv::pyrUp (PyrUpRows) and the
+// Laplacian, the same floats / values as the OpenCV calls, on every size class (odd, tiny, a
+// strided view, 1080p), with one and with several threads.
 TEST(FusionLib, PyramidFiltersMatchOpenCV) {
   std::vector<cv::Size> sizes = {cv::Size(1, 1),   cv::Size(2, 1),    cv::Size(1, 2),     cv::Size(3, 5),
                                  cv::Size(5, 3),   cv::Size(8, 8),    cv::Size(17, 19),   cv::Size(47, 31),
@@ -211,8 +209,6 @@ TEST(FusionLib, PyramidFiltersMatchOpenCV) {
   for (int w = 1; w <= 24; ++w)
     for (int h : {1, 2, 3, 7}) sizes.emplace_back(w, h);
   const int threads = cv::getNumThreads();
-  PyramidScratch pyr;
-  std::vector<uint16_t> colsum;
   cv::RNG rng(31);
   for (int t : {1, threads}) {
     cv::setNumThreads(t);
@@ -223,19 +219,13 @@ TEST(FusionLib, PyramidFiltersMatchOpenCV) {
         cv::Mat padded(size.height + 2, size.width + 3, type), mine, theirs;
         rng.fill(padded, cv::RNG::UNIFORM, -1.0, 1.0);
         const cv::Mat f = padded(cv::Rect(1, 1, size.width, size.height));
-        pyr_down(f, mine, pyr);
-        cv::pyrDown(f, theirs);
-        ASSERT_EQ(mine.size(), theirs.size()) << size;
-        ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "pyrDown " << size << " type " << type << " threads " << t;
         for (int dy = -1; dy <= 1; ++dy)
           for (int dx = -1; dx <= 1; ++dx) {
             const cv::Size up(2 * size.width + dx, 2 * size.height + dy);
             if (up.width < 1 || up.height < 1 || (big && (dx != -1 || dy != 0))) continue;
             // OpenCV 4.6 leaves this column to an unset buffer (see pyramid.hpp).
             if (dx == 1 && (size.width == 1 || type == CV_32FC3)) continue;
-            pyr_up(f, up, mine, pyr);
             cv::pyrUp(f, theirs, up);
-            ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "pyrUp " << size << " -> " << up << " type " << type;
             // Row by row from a third of the way down (a stripe), as blend_pair uses it.
             std::vector<float> ring(PyrUpRows::buffer_size(f));
             PyrUpRows rows(f, up, ring.data());
@@ -251,11 +241,6 @@ TEST(FusionLib, PyramidFiltersMatchOpenCV) {
         if (fill == 1) padded = cv::Scalar::all(255);
         else rng.fill(padded, cv::RNG::UNIFORM, 0, fill == 0 ? 256 : 2);
         if (fill == 2) padded *= 255;
-        const cv::Mat lab8 = padded(cv::Rect(1, 1, size.width, size.height));
-        uwar::imgproc::gaussian5x5(lab8, mine, colsum);
-        // (On the view itself OpenCV would read the pixels around it: ours never does.)
-        cv::GaussianBlur(lab8.clone(), theirs, cv::Size(5, 5), 0, 0, cv::BORDER_REPLICATE);
-        ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "GaussianBlur " << size << " fill " << fill;
         cv::extractChannel(padded, gray, 1);
         const cv::Mat luma = gray(cv::Rect(1, 1, size.width, size.height));
         uwar::imgproc::laplacian4(luma, mine);
@@ -423,12 +408,12 @@ TEST(BcpLib, GuidedFilterIsXimgprocs) {
   }
 }
 
-// The dehazer's window filters are ours (no allocation per frame): the float box mean
-// agrees with cv::boxFilter to float rounding, the rectangle maximum with cv::dilate exactly,
-// on odd and even sizes, radii larger than the image, and strided views.
+// The dehazer's float box mean is ours (no allocation per frame): it agrees with
+// cv::boxFilter to float rounding on odd and even sizes, radii larger than the image, and
+// strided views.
 TEST(BcpLib, WindowFiltersMatchOpenCV) {
   uwar::imgproc::BoxMeanF32Scratch box;
-  cv::Mat mine, theirs, tmp;
+  cv::Mat mine, theirs;
   for (cv::Size size : {cv::Size(1, 1), cv::Size(5, 3), cv::Size(47, 31), cv::Size(64, 9), cv::Size(200, 150),
                         cv::Size(1920, 1080)}) {
     cv::Mat f(size, CV_32FC1);
@@ -440,13 +425,6 @@ TEST(BcpLib, WindowFiltersMatchOpenCV) {
         cv::boxFilter(f, theirs, CV_32F, cv::Size(2 * r + 1, 2 * r + 1), cv::Point(-1, -1), true, border);
         ASSERT_LT(cv::norm(mine, theirs, cv::NORM_INF), 2e-6) << size << " r " << r << " border " << border;
       }
-    }
-    cv::Mat u8(size, CV_8UC1);
-    cv::randu(u8, 0, 256);
-    for (cv::Size k : {cv::Size(1, 1), cv::Size(3, 3), cv::Size(15, 15), cv::Size(4, 6), cv::Size(1, 9), cv::Size(31, 2)}) {
-      uwar::imgproc::rect_max(u8, k.width, k.height, mine, tmp);
-      cv::dilate(u8, theirs, cv::getStructuringElement(cv::MORPH_RECT, k), cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
-      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << size << " window " << k;
     }
   }
   // A view whose rows are padded (a GStreamer plane's stride).
@@ -767,96 +745,4 @@ TEST(FusionBcpBenchmark, DISABLED_Milliseconds1080p) {
     std::printf("%s 1920x1080: %.1f ms/frame (%d threads)\n", which ? "bcp" : "fusion", total / n,
                 cv::getNumThreads());
   }
-}
-
-// ---------------------------------------------------------------- BGR bilateral (lib) against OpenCV
-
-namespace {
-
-// A 3-channel image: uniform noise (kind 0) or smooth areas with edges and a little noise
-// (kind 1, like a photo: most colour differences small, some large).
-cv::Mat bgr_bilateral_input(cv::Size size, int kind, cv::RNG &rng) {
-  cv::Mat m(size, CV_8UC3);
-  rng.fill(m, cv::RNG::UNIFORM, 0, 256);
-  if (kind == 1) {
-    cv::Mat noise(size, CV_8UC3);
-    rng.fill(noise, cv::RNG::UNIFORM, 0, 12);
-    for (int y = 0; y < m.rows; ++y)
-      for (int x = 0; x < m.cols; ++x)
-        m.at<cv::Vec3b>(y, x) = cv::Vec3b((uint8_t) (x * 5 % 200), (uint8_t) ((x / 9 + y / 7) % 2 ? 180 : 60),
-                                          (uint8_t) (y * 3 % 230));
-    m += noise;
-  }
-  return m;
-}
-
-}  // namespace
-
-// cv::bilateralFilter on CV_8UC3 with an explicit diameter (uwfusion's call), both borders:
-// the same bytes, on widths around OpenCV's vector blocks (16 and 32 pixels) and with tails.
-TEST(FusionLib, BgrBilateralMatchesOpenCV) {
-  const cv::Size sizes[] = {{1, 1},  {2, 3},   {3, 5},   {7, 9},   {15, 4},  {16, 6},  {17, 13},
-                            {31, 8}, {32, 11}, {33, 20}, {47, 9},  {64, 7},  {95, 30}, {130, 9}};
-  const int borders[] = {cv::BORDER_REPLICATE, cv::BORDER_REFLECT_101};
-  BilateralFilter filter;
-  cv::RNG rng(2024);
-  int compared = 0;
-  for (int d = 3; d <= 9; ++d)
-    for (double sc : {5.0, 20.0, 80.0})
-      for (double ss : {1.0, 2.0, 8.0})
-        for (int border : borders)
-          for (const cv::Size &size : sizes) {
-            const cv::Mat img = bgr_bilateral_input(size, compared % 2, rng);
-            cv::Mat expected, got;
-            cv::bilateralFilter(img, expected, d, sc, ss, border);
-            filter.apply(img, got, d, sc, ss, border);
-            ASSERT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0)
-                << "d " << d << " sigma-color " << sc << " sigma-space " << ss << " border " << border << ", " << size;
-            ++compared;
-          }
-  EXPECT_EQ(compared, 7 * 3 * 3 * 2 * 14);
-  // Diameter <= 0 (from sigma-space, as OpenCV) and sigmas OpenCV takes as 1.
-  for (int d : {0, -1})
-    for (double sc : {0.0, 13.0})
-      for (double ss : {-1.0, 3.0}) {
-        const cv::Mat img = bgr_bilateral_input({41, 19}, 1, rng);
-        cv::Mat expected, got;
-        cv::bilateralFilter(img, expected, d, sc, ss, cv::BORDER_REFLECT_101);
-        filter.apply(img, got, d, sc, ss, cv::BORDER_REFLECT_101);
-        EXPECT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << "d " << d << " sc " << sc << " ss " << ss;
-      }
-}
-
-// uwfusion's parameters on 1080p frames and on the real photos: the same bytes; a view is
-// filtered as an image of its own; in place gives the same bytes as into another image.
-TEST(FusionLib, BgrBilateralMatchesOpenCVOnPhotosAndFrames) {
-  UW_REQUIRE_DATA();
-  const FusionParams p;  // the element's defaults
-  const int d = 2 * FusionEnhancer::bilateral_radius_of(p) + 1;
-  BilateralFilter filter;
-  int photos = 0;
-  for (const std::string &name : underwater_images()) {
-    const cv::Mat img = uwtest::load_bgr(name);
-    for (const cv::Size size : {img.size(), cv::Size(1920, 1080)}) {
-      cv::Mat frame, expected, got;
-      cv::resize(img, frame, size);
-      for (double sc : {p.bilateral_sigma_color, 5.0, 80.0}) {
-        cv::bilateralFilter(frame, expected, d, sc, p.bilateral_sigma_space, cv::BORDER_REPLICATE);
-        filter.apply(frame, got, d, sc, p.bilateral_sigma_space, cv::BORDER_REPLICATE);
-        ASSERT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << name << " " << size << " sigma-color " << sc;
-      }
-    }
-    if (++photos == 4) break;
-  }
-  ASSERT_GT(photos, 0);
-  cv::RNG rng(5);
-  cv::Mat big = bgr_bilateral_input({120, 90}, 1, rng);
-  const cv::Rect roi(17, 11, 61, 43);
-  cv::Mat expected, got;
-  cv::bilateralFilter(big(roi).clone(), expected, 7, 20, 3, cv::BORDER_REPLICATE);
-  filter.apply(big(roi), got, 7, 20, 3, cv::BORDER_REPLICATE);
-  EXPECT_EQ(cv::norm(got, expected, cv::NORM_INF), 0.0) << "a view";
-  cv::Mat in_place = big(roi).clone();
-  filter.apply(in_place, in_place, 7, 20, 3, cv::BORDER_REPLICATE);
-  EXPECT_EQ(cv::norm(in_place, expected, cv::NORM_INF), 0.0) << "in place";
 }

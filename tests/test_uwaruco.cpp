@@ -13,13 +13,10 @@
 #include "uwar/error.hpp"
 #include "uwar/imgproc/box_filter.hpp"
 #include "uwar/imgproc/resize.hpp"
-#include "uwar/imgproc/morphology.hpp"
-#include "uwar/imgproc/corner_subpix.hpp"
 #include "uwar/detect/aruco_detector.hpp"
 #include "uwar/imgproc/contours.hpp"
 #include "uwar/detect/dictionary.hpp"
 #include "uwar/detect/marker_bits.hpp"
-#include "uwar/imgproc/polygon.hpp"
 #include "uwar/detect/opencv_aruco.hpp"
 #include "uwar/detect/uwaruco_detector.hpp"
 
@@ -468,73 +465,31 @@ TEST(ContourFinder, SameAsOpenCV) {
   EXPECT_GT(compared, 5000u);
 }
 
-// uwaruco's polygon simplification gives cv::approxPolyDP's polygons point for point, on
-// every contour of thresholded noise and of rendered markers, at several accuracies.
-TEST(ApproxClosedPolygon, SameAsOpenCV) {
-  cv::RNG rng(3);
-  std::vector<cv::Point> mine, theirs;
-  std::vector<std::pair<int, int>> stack;
-  size_t compared = 0, long_ones = 0;
-  for (int k = 0; k < 60; ++k) {
-    cv::Mat img(120 + k, 160, CV_8UC1);
-    rng.fill(img, cv::RNG::UNIFORM, 0, 256);
-    cv::GaussianBlur(img, img, cv::Size(0, 0), 1 + k % 7);
-    if (k % 3 == 0) {  // markers too: straight edges, right angles
-      cv::Mat marker;
-      uwar::detect::cvaruco::draw_marker(*uwar::detect::aruco_dictionary("DICT_6X6_50"), k % 50, 48 + k, marker, 1);
-      marker.copyTo(img(cv::Rect(10, 10, marker.cols, marker.rows)));
-    }
-    cv::Mat binary;
-    cv::adaptiveThreshold(img, binary, 255, cv::ADAPTIVE_THRESH_MEAN_C, cv::THRESH_BINARY_INV, 7 + 2 * (k % 9), 2);
-    std::vector<std::vector<cv::Point>> contours;
-    cv::findContours(binary, contours, cv::RETR_LIST, cv::CHAIN_APPROX_NONE);
-    for (const auto &c : contours) {
-      for (double eps : {0.5, 1.0, 0.03 * c.size(), 0.1 * c.size()}) {
-        cv::approxPolyDP(c, theirs, eps, true);
-        uwar::imgproc::approx_closed_polygon(c, eps, mine, stack);
-        ASSERT_EQ(mine, theirs) << "image " << k << ", contour of " << c.size() << " points, eps " << eps;
-        ++compared;
-      }
-      long_ones += c.size() > 136;
-    }
-  }
-  EXPECT_GT(compared, 10000u);
-  EXPECT_GT(long_ones, 100u);  // the lengths at which OpenCV allocates are covered
-}
-
-// uwaruco's per-frame image operations, re-done without heap allocation
-// (uwar/imgproc/: box_filter, resize, morphology, corner_subpix), against the OpenCV calls they replace, on noise and marker images
-// of odd and even sizes.
-TEST(AllocFree, SameAsOpenCV) {
+// uwaruco's box mean (uwar/imgproc/box_filter.hpp) gives cv::blur's pixels on noise and
+// smooth images of odd and even sizes, windows 1 to 99.
+TEST(BoxMean, SameAsOpenCV) {
   cv::RNG rng(9);
   std::vector<int> colsum;
-  std::vector<float> patch;
-  cv::Mat mine, theirs, tmp;
+  cv::Mat mine, theirs;
   for (int k = 0; k < 12; ++k) {
-    cv::Mat img(37 + 2 * k, 64 + 2 * k, CV_8UC1);  // even sizes, for halve_area
+    cv::Mat img(37 + 2 * k, 64 + 2 * k, CV_8UC1);
     rng.fill(img, cv::RNG::UNIFORM, 0, 256);
     if (k % 2) cv::GaussianBlur(img, img, cv::Size(0, 0), 2);
-    if (img.rows % 2) img = img.rowRange(0, img.rows - 1).clone();  // (OpenCV reads beyond a ROI)
     for (int w : {1, 3, 5, 9, 15, 17, 19, 35, 39, 69, 99}) {
       uwar::imgproc::box_mean(img, w, mine, colsum);
       cv::blur(img, theirs, cv::Size(w, w), cv::Point(-1, -1), cv::BORDER_REPLICATE);
       ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "box " << w << " on image " << k;
     }
-    uwar::imgproc::halve_area(img, mine);
-    cv::resize(img, theirs, cv::Size(img.cols / 2, img.rows / 2), 0, 0, cv::INTER_AREA);
-    ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "halve on image " << k;
-    for (int r : {1, 2, 3}) {
-      uwar::imgproc::square_min(img, r, mine, tmp);
-      cv::erode(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
-      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "min " << r;
-      uwar::imgproc::square_max(img, r, mine, tmp);
-      cv::dilate(img, theirs, cv::Mat(), cv::Point(-1, -1), r, cv::BORDER_REPLICATE);
-      ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "max " << r;
-    }
   }
-  // Area shrinking by factors that are not whole: 1280x720 -> 960x540 (uwaruco at 720p) and
-  // others; and by whole ones (1080p -> 640x360, aruco3detect's search), where OpenCV rounds
-  // differently (integer sums; half to even except at 2x2).
+}
+
+// uwaruco's area shrinking (uwar/imgproc/resize.hpp) gives cv::resize INTER_AREA's pixels: by
+// whole factors (1080p -> 640x360), where OpenCV rounds its integer block sums (half to even),
+// and through OpenCV's own call by 2 and by factors that are not whole (1280x720 -> 960x540,
+// uwaruco at 720p).
+TEST(AreaResize, SameAsOpenCV) {
+  cv::RNG rng(9);
+  cv::Mat mine, theirs;
   uwar::imgproc::AreaResizeScratch area;
   for (const auto &sizes : std::vector<std::pair<cv::Size, cv::Size>>{{{1280, 720}, {960, 540}}, {{1366, 768}, {960, 540}},
                                                                         {{100, 77}, {61, 50}}, {{33, 17}, {10, 9}},
@@ -550,35 +505,6 @@ TEST(AllocFree, SameAsOpenCV) {
     cv::resize(img, theirs, sizes.second, 0, 0, cv::INTER_AREA);
     ASSERT_EQ(cv::norm(mine, theirs, cv::NORM_INF), 0) << "area " << sizes.first << " -> " << sizes.second;
   }
-  // Corners: a rendered marker, blurred and noisy, its corners moved up to 2 px; also some
-  // within the window of the image edge.
-  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
-  double worst = 0;
-  int moved = 0;
-  for (int k = 0; k < 40; ++k) {
-    cv::Mat marker, frame(160, 200, CV_8UC1, cv::Scalar(200));
-    uwar::detect::cvaruco::draw_marker(*dict, k, 80 + k, marker, 1);
-    const int x0 = k % 4 == 0 ? 1 : 40, y0 = k % 4 == 0 ? 2 : 30;
-    marker.copyTo(frame(cv::Rect(x0, y0, marker.cols, marker.rows)));
-    cv::GaussianBlur(frame, frame, cv::Size(0, 0), 0.8 + 0.05 * k);
-    const float s = (float) marker.cols;
-    std::vector<cv::Point2f> start = {{x0 - 0.5f, y0 - 0.5f}, {x0 + s - 0.5f, y0 - 0.5f}, {x0 + s - 0.5f, y0 + s - 0.5f},
-                                      {x0 - 0.5f, y0 + s - 0.5f}};
-    for (auto &p : start) p += cv::Point2f(rng.uniform(-2.f, 2.f), rng.uniform(-2.f, 2.f));
-    for (int half : {2, 3, 5}) {
-      const cv::TermCriteria crit(cv::TermCriteria::MAX_ITER | cv::TermCriteria::EPS, 30, 0.01);
-      std::vector<cv::Point2f> a = start, b = start;
-      uwar::imgproc::corner_subpix(frame, a, half, crit, patch);
-      cv::cornerSubPix(frame, b, cv::Size(half, half), cv::Size(-1, -1), crit);
-      for (int c = 0; c < 4; ++c) {
-        worst = std::max(worst, (double) cv::norm(a[c] - b[c]));
-        moved += cv::norm(b[c] - start[c]) > 0.1;
-      }
-    }
-  }
-  RecordProperty("corner_subpix_worst_px", std::to_string(worst));
-  EXPECT_LT(worst, 1e-3) << "largest distance from cv::cornerSubPix's corner";
-  EXPECT_GT(moved, 200);  // the refinement did move the corners
 }
 
 // The allocation-free matcher gives what cv::aruco::Dictionary::identify and

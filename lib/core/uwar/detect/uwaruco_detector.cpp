@@ -10,11 +10,8 @@
 
 #include "uwar/error.hpp"
 #include "uwar/imgproc/box_filter.hpp"
-#include "uwar/imgproc/resize.hpp"
-#include "uwar/imgproc/morphology.hpp"
-#include "uwar/imgproc/corner_subpix.hpp"
 #include "uwar/imgproc/contours.hpp"
-#include "uwar/imgproc/polygon.hpp"
+#include "uwar/imgproc/resize.hpp"
 
 namespace uwar::detect {
 
@@ -128,8 +125,8 @@ void UwArucoDetector::build_mask(const cv::Mat &gray, const UwArucoFeedback &fb,
   }
   if (params_.mask_radius > 0) {
     // Default 3x3 kernel applied mask_radius times: a (2r+1)^2 square of blocks.
-    imgproc::square_min(block_min_, params_.mask_radius, block_min_e_, block_tmp_);
-    imgproc::square_max(block_max_, params_.mask_radius, block_max_d_, block_tmp_);
+    cv::erode(block_min_, block_min_e_, cv::Mat(), {-1, -1}, params_.mask_radius, cv::BORDER_REPLICATE);
+    cv::dilate(block_max_, block_max_d_, cv::Mat(), {-1, -1}, params_.mask_radius, cv::BORDER_REPLICATE);
   } else {
     block_min_.copyTo(block_min_e_);
     block_max_.copyTo(block_max_d_);
@@ -203,7 +200,8 @@ void UwArucoDetector::collect_candidates(const cv::Mat &gray, cv::Point2f to_ful
     const int count = contours_.length(k);
     const double n = static_cast<double>(count);
     if (n < min_perimeter || n > max_perimeter) continue;
-    imgproc::approx_closed_polygon(c, count, n * params_.polygonal_approx_accuracy_rate, approx_, approx_stack_);
+    cv::approxPolyDP(cv::Mat(count, 1, CV_32SC2, const_cast<cv::Point *>(c)), approx_,
+                     n * params_.polygonal_approx_accuracy_rate, true);
     if (approx_.size() != 4 || !cv::isContourConvex(approx_)) continue;
     const double min_side = n * params_.min_corner_distance_rate;
     bool ok = true;
@@ -324,7 +322,7 @@ void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, cv::
     if (cell < params_.subpix_min_cell) continue;
     const int half = std::max(2, static_cast<int>(std::lround(params_.subpix_window_rate * cell)));
     refine_.assign(m.corners.begin(), m.corners.end());
-    imgproc::corner_subpix(gray, refine_, half, criteria, subpix_patch_);
+    cv::cornerSubPix(gray, refine_, {half, half}, {-1, -1}, criteria);
     // A corner that moved further than the contour's own error slid along an edge or onto
     // the next cell's corner (small markers, blur, JPEG blocks): keep the contour's.
     const double max_shift = params_.subpix_max_shift * std::max(to_full.x, to_full.y);

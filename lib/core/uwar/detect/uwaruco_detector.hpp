@@ -128,11 +128,10 @@ class UwArucoDetector final : public MarkerDetector {
 
   // Scratch reused across frames (reallocated only when the frame size changes).
   cv::Mat block_min_, block_max_, block_min_e_, block_max_d_, block_mask_, mask_;
-  cv::Mat row_min_, row_max_, block_tmp_;
+  cv::Mat row_min_, row_max_;
   cv::Mat threshold_lut_;  // v -> v - threshold_constant, saturated, as cv::subtract does
   std::vector<int> colsum_;
   imgproc::AreaResizeScratch area_scratch_;
-  std::vector<float> subpix_patch_;
   cv::Mat search_, mean_;
   // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
   // interior, which the passes write.
@@ -141,7 +140,6 @@ class UwArucoDetector final : public MarkerDetector {
   // across frames (OpenCV's allocated 281 times per 1080p frame).
   imgproc::ContourFinder contours_;
   std::vector<cv::Point> approx_;
-  std::vector<std::pair<int, int>> approx_stack_;
   std::vector<Candidate> candidates_;
   std::vector<Found> found_;
   std::vector<Quad> rejected_;

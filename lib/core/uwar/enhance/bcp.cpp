@@ -6,7 +6,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include "uwar/imgproc/box_filter.hpp"
-#include "uwar/imgproc/morphology.hpp"
 #include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::enhance {
@@ -25,9 +24,9 @@ void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelS
       }
     }
   });
-  // The window maximum: cv::dilate with a rectangle, in reused scratch (OpenCV's builds a
-  // filter engine per call).
-  imgproc::rect_max(channel, window, window, out, scratch.ring);
+  // The window maximum.
+  cv::dilate(channel, out, cv::getStructuringElement(cv::MORPH_RECT, {window, window}), {-1, -1}, 1,
+             cv::BORDER_REPLICATE);
 }
 
 cv::Vec3f estimate_background_light(const cv::Mat &bgr, const cv::Mat &gray, const cv::Mat &bright,

@@ -36,7 +36,7 @@ struct BcpParams {
 // Bright channel of an 8-bit BGR image, 8-bit (exact: max and 255-x commute with the
 // scaling), window x window. out: CV_8U, same size. scratch is reused.
 struct BrightChannelScratch {
-  cv::Mat channel, ring;
+  cv::Mat channel;
 };
 void bright_channel(const cv::Mat &bgr, int window, cv::Mat &out, BrightChannelScratch &scratch);
 

@@ -7,7 +7,6 @@
 #include <opencv2/core/hal/intrin.hpp>
 
 #include "uwar/imgproc/laplacian.hpp"
-#include "uwar/imgproc/gaussian_blur.hpp"
 #include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::enhance {
@@ -68,9 +67,8 @@ void fusion_weight(const cv::Mat &lab8, double exposedness_sigma, cv::Mat &weigh
   // cv::Laplacian(luma, CV_16S, ksize 1, BORDER_REPLICATE): the 4-neighbour Laplacian
   // [0 1 0; 1 -4 1; 0 1 0], without OpenCV's per-call filter engine.
   uwar::imgproc::laplacian4(s.luma, s.laplacian);
-  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency: cv::GaussianBlur(lab8,
-  // {5, 5}, 0, 0, BORDER_REPLICATE), the same bytes.
-  uwar::imgproc::gaussian5x5(lab8, s.blurred, s.blur_colsum);
+  // 5x5 binomial blur, as in Achanta et al.'s frequency-tuned saliency.
+  cv::GaussianBlur(lab8, s.blurred, {5, 5}, 0, 0, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
   const cv::Scalar mean = cv::mean(lab8);
   const float m0 = (float) mean[0], m1 = (float) mean[1], m2 = (float) mean[2];
   weight.create(lab8.size(), CV_32F);
@@ -193,7 +191,7 @@ void PyramidBlender::reserve(cv::Size size, int levels) {
   weight_pyr_.resize(levels);
   result_.resize(levels);
   for (int l = 1; l < levels; ++l) {
-    size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);  // pyr_down's size
+    size = cv::Size((size.width + 1) / 2, (size.height + 1) / 2);  // cv::pyrDown's size
     gauss_[l].create(size, CV_32FC3);
     weight_pyr_[l].create(size, CV_32F);
     result_[l].create(size, CV_32FC3);
@@ -230,8 +228,8 @@ void PyramidBlender::blend_pair(const cv::Mat &in0, const cv::Mat &in1, const cv
   gauss_[0] = diff_;
   weight_pyr_[0] = w0;
   for (int l = 1; l < levels; ++l) {
-    imgproc::pyr_down(gauss_[l - 1], gauss_[l], pyr_);
-    imgproc::pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
+    cv::pyrDown(gauss_[l - 1], gauss_[l]);
+    cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
   }
   // Coarsest level first, each in one pass over its rows: the band and the collapse,
   //   R_l = G_l{W0} (G_l{D} - expand(G_{l+1}{D})) + expand(R_{l+1}),  R_{L-1} = G{W0} G{D},
@@ -310,15 +308,15 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     gauss_[0] = inputs[k];
     weight_pyr_[0] = weights[k];
     for (int l = 1; l < levels; ++l) {
-      imgproc::pyr_down(gauss_[l - 1], gauss_[l], pyr_);
-      imgproc::pyr_down(weight_pyr_[l - 1], weight_pyr_[l], pyr_);
+      cv::pyrDown(gauss_[l - 1], gauss_[l]);
+      cv::pyrDown(weight_pyr_[l - 1], weight_pyr_[l]);
     }
     const bool first = k == 0;
     for (int l = 0; l < levels; ++l) {
       result_[l].create(gauss_[l].size(), CV_32FC3);
       if (l + 1 < levels) {
         // Laplacian band l = G_l - expand(G_{l+1}), blended without storing it.
-        imgproc::pyr_up(gauss_[l + 1], gauss_[l].size(), up_[l], pyr_);
+        cv::pyrUp(gauss_[l + 1], up_[l], gauss_[l].size());
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], &up_[l], first);
       } else {
         accumulate_band(result_[l], weight_pyr_[l], gauss_[l], nullptr, first);
@@ -331,10 +329,10 @@ void PyramidBlender::blend(const std::vector<cv::Mat> &inputs, const std::vector
     return;
   }
   for (int l = levels - 2; l >= 1; --l) {
-    imgproc::pyr_up(result_[l + 1], result_[l].size(), up_[l], pyr_);
+    cv::pyrUp(result_[l + 1], up_[l], result_[l].size());
     result_[l] += up_[l];
   }
-  imgproc::pyr_up(result_[1], result_[0].size(), up_[0], pyr_);
+  cv::pyrUp(result_[1], up_[0], result_[0].size());
   cv::add(result_[0], up_[0], out);
 }
 
@@ -358,9 +356,9 @@ void FusionEnhancer::set_params(const FusionParams &params) {
 void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   CV_Assert(bgr.type() == CV_8UC3 && !bgr.empty());
   CV_Assert(out.empty() || out.data != bgr.data);
-  // A new size: every frame-sized image first (a habit from when cv::bilateralFilter's 6.3 MB
-  // bordered copy, freed mid-frame, made glibc give it a new heap every frame: 1528 page
-  // faults per 1080p frame). Our bilateral filter allocates nothing per frame.
+  // A new size: every frame-sized image first, so that cv::bilateralFilter's 6.3 MB bordered
+  // copy, allocated and freed in mid-frame, does not sit between them (it made glibc give it a
+  // new heap every frame: 1528 page faults per 1080p frame).
   const int levels = fusion_levels(bgr.size(), params_.levels);
   if (bgr.size() != reserved_size_ || levels != reserved_levels_) {
     for (int k = 0; k < 2; ++k) {
@@ -378,9 +376,8 @@ void FusionEnhancer::apply(const cv::Mat &bgr, cv::Mat &out) {
   // Input 1: colour corrected.
   gray_world(bgr, inputs8_[0]);
   // Input 2: denoised, then local contrast on the luminance only (keeps the colours).
-  // cv::bilateralFilter(..., BORDER_REPLICATE)'s bytes, without its per-frame allocations.
-  bilateral_filter_.apply(inputs8_[0], bilateral_, 2 * bilateral_radius_of(params_) + 1, params_.bilateral_sigma_color,
-                          params_.bilateral_sigma_space, cv::BORDER_REPLICATE);
+  cv::bilateralFilter(inputs8_[0], bilateral_, 2 * bilateral_radius_of(params_) + 1, params_.bilateral_sigma_color,
+                      params_.bilateral_sigma_space, cv::BORDER_REPLICATE);
   cv::cvtColor(bilateral_, lab8_[1], cv::COLOR_BGR2Lab);
   cv::extractChannel(lab8_[1], lab_l_, 0);
   clahe_.apply(lab_l_, params_.clahe_clip_limit, params_.clahe_tiles, params_.clahe_tiles);

@@ -18,7 +18,6 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/imgproc/bilateral.hpp"
 #include "uwar/imgproc/clahe.hpp"
 #include "uwar/imgproc/pyramid.hpp"
 
@@ -57,7 +56,6 @@ int fusion_levels(cv::Size size, int requested);
 // Scratch of fusion_weight, reused across frames.
 struct WeightScratch {
   cv::Mat luma, laplacian, blurred;
-  std::vector<uint16_t> blur_colsum;
   // Sizes the images for lab8 images of this size (fusion_weight does it too).
   void reserve(cv::Size size) {
     luma.create(size, CV_8UC1);
@@ -100,7 +98,6 @@ class PyramidBlender {
   std::vector<cv::Mat> up_;  // blend()'s upsampled images, one per level (one Mat would be
                              // reallocated at every size)
   cv::Mat diff_;
-  imgproc::PyramidScratch pyr_;
   std::vector<float> band_rows_;  // blend_pair's rows, per parallel stripe
 };
 
@@ -124,7 +121,6 @@ class FusionEnhancer {
  private:
   FusionParams params_;
   imgproc::Clahe clahe_;  // ours: OpenCV's result without its per-call allocations
-  imgproc::BilateralFilter bilateral_filter_;  // likewise: cv::bilateralFilter's BGR result
   cv::Mat inputs8_[2], lab8_[2], bilateral_, lab_l_;
   std::vector<cv::Mat> weights_;
   WeightScratch weight_scratch_;

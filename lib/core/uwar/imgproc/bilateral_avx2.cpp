@@ -94,11 +94,6 @@ void filter_row_avx2(const Row &row) {
     filter_row_impl(row, MixedLut(row.color_weight));
   _mm256_zeroupper();
 }
-
-void filter_row3_avx2(const Row &row) {
-  filter_row3_impl(row, MixedLut(row.color_weight));
-  _mm256_zeroupper();
-}
 }  // namespace uwar::imgproc::bilateral_detail
 #else
 #include <opencv2/core.hpp>
@@ -107,6 +102,5 @@ void filter_row3_avx2(const Row &row) {
 namespace uwar::imgproc::bilateral_detail {
 bool have_avx2_kernel() { return false; }
 void filter_row_avx2(const Row &) { CV_Error(cv::Error::StsNotImplemented, "built without AVX2"); }
-void filter_row3_avx2(const Row &) { CV_Error(cv::Error::StsNotImplemented, "built without AVX2"); }
 }  // namespace uwar::imgproc::bilateral_detail
 #endif

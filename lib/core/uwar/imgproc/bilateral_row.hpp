@@ -19,9 +19,6 @@ struct Row {
 // cv::checkHardwareSupport says AVX2 and FMA3 (the test OpenCV's dispatch makes).
 void filter_row_baseline(const Row &row);
 void filter_row_avx2(const Row &row);
-// Three channels (BGR): neighbour, centre and out address pixel 0 of interleaved rows.
-void filter_row3_baseline(const Row &row);
-void filter_row3_avx2(const Row &row);
 // The AVX2 order on 16 lanes, for CPUs that also have AVX-512 (F, CD, BW, DQ, VL).
 void filter_row_avx512(const Row &row);
 // Whether filter_row_avx2 / filter_row_avx512 were built (x86-64).

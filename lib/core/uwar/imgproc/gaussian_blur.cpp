@@ -8,7 +8,6 @@
 #include <opencv2/core/softfloat.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "uwar/imgproc/parallel_rows.hpp"
 
 namespace uwar::imgproc {
 
@@ -247,64 +246,6 @@ void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
     horizontal_(row_.data(), hcoef_.data(), (int) hcoef_.size() / 8, kx_.data(), (int) kx_.size(),
                 dst.ptr<uint8_t>(y), cols);
   }
-}
-
-namespace {
-inline int clamp_index(int i, int n) { return i < 0 ? 0 : i >= n ? n - 1 : i; }
-}  // namespace
-
-void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &colsum) {
-  CV_Assert(src.type() == CV_8UC3 && !src.empty() && dst.data != src.data);
-  const int W = src.cols, H = src.rows, n = 3 * W;
-  dst.create(H, W, CV_8UC3);
-  // Rows in stripes, each with its own row of column sums (2 pixels of padding each side).
-  const int stripes = std::max(1, std::min(cv::getNumThreads(), H / 16));
-  const size_t step = (size_t) n + 12;
-  if (colsum.size() < stripes * step) colsum.resize(stripes * step);
-  parallel_rows(cv::Range(0, stripes), [&](const cv::Range &range) {
-    for (int i = range.start; i < range.end; ++i) {
-      uint16_t *v = colsum.data() + i * step + 6;
-      for (int y = H * i / stripes; y < H * (i + 1) / stripes; ++y) {
-        const uint8_t *r0 = src.ptr<uint8_t>(clamp_index(y - 2, H)), *r1 = src.ptr<uint8_t>(clamp_index(y - 1, H)),
-                      *r2 = src.ptr<uint8_t>(y), *r3 = src.ptr<uint8_t>(clamp_index(y + 1, H)),
-                      *r4 = src.ptr<uint8_t>(clamp_index(y + 2, H));
-        // Down the columns: r0 + 4 (r1 + r3) + 6 r2 + r4 <= 4080.
-        int x = 0;
-#if CV_SIMD128
-        for (; x + 16 <= n; x += 16) {
-          cv::v_uint16x8 a[5][2];
-          const uint8_t *rows[5] = {r0, r1, r2, r3, r4};
-          for (int k = 0; k < 5; ++k) cv::v_expand(cv::v_load(rows[k] + x), a[k][0], a[k][1]);
-          for (int h = 0; h < 2; ++h) {
-            const cv::v_uint16x8 c = a[2][h];
-            cv::v_store(v + x + 8 * h, a[0][h] + a[4][h] + ((a[1][h] + a[3][h] + c) << 2) + (c << 1));
-          }
-        }
-#endif
-        for (; x < n; ++x) v[x] = (uint16_t) (r0[x] + r4[x] + 4 * (r1[x] + r3[x]) + 6 * r2[x]);
-        for (int c = 0; c < 3; ++c) {
-          v[c - 6] = v[c - 3] = v[c];
-          v[n + c] = v[n + 3 + c] = v[n - 3 + c];
-        }
-        // Along the row, same weights 3 elements apart; the sum <= 65280 stays in 16 bits.
-        uint8_t *out = dst.ptr<uint8_t>(y);
-        x = 0;
-#if CV_SIMD128
-        for (; x + 16 <= n; x += 16) {
-          cv::v_uint16x8 q[2];
-          for (int h = 0; h < 2; ++h) {
-            const uint16_t *p = v + x + 8 * h;
-            const cv::v_uint16x8 c = cv::v_load(p);
-            q[h] = cv::v_load(p - 6) + cv::v_load(p + 6) + ((cv::v_load(p - 3) + cv::v_load(p + 3) + c) << 2) + (c << 1);
-          }
-          cv::v_store(out + x, cv::v_rshr_pack<8>(q[0], q[1]));  // (sum + 128) >> 8
-        }
-#endif
-        for (; x < n; ++x)
-          out[x] = (uint8_t) ((v[x - 6] + v[x + 6] + 4 * (v[x - 3] + v[x + 3]) + 6 * v[x] + 128) >> 8);
-      }
-    }
-  }, stripes);
 }
 
 }  // namespace uwar::imgproc

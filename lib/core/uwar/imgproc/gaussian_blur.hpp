@@ -57,11 +57,4 @@ class GaussianBlur {
   std::vector<const uint8_t *> rows_in_;
 };
 
-// cv::GaussianBlur(src, dst, {5, 5}, 0, 0, BORDER_REPLICATE) for CV_8UC3: OpenCV's 8-bit
-// fixed-point path, whose kernel for 5 taps and sigma 0 is exactly [1 4 6 4 1] / 16, so each
-// pixel is (sum of the 5x5 binomial weights times the pixels + 128) >> 8, per channel, edges
-// clamped. Exact; unlike OpenCV on a ROI, it never reads outside src. Summed down the
-// columns first, in 16 bits; colsum is scratch (one row per parallel stripe).
-void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &colsum);
-
 }  // namespace uwar::imgproc

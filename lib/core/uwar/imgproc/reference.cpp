@@ -1,8 +1,8 @@
 // The image operations of uwar-core as plain OpenCV calls: the `reference` build
 // (meson setup -Dimgproc=reference) compiles this file in place of uwar's own versions
-// (box_filter, resize, morphology, corner_subpix, laplacian, gaussian_blur, pyramid, clahe,
-// bilateral, contours, polygon). Each function is the OpenCV call its header names; a view is
-// filtered as an isolated image, as the fast versions do. These allocate on every call.
+// (box_filter, resize, laplacian, gaussian_blur, pyramid, clahe, bilateral, contours). Each
+// function is the OpenCV call its header names; a view is filtered as an isolated image, as the
+// fast versions do. These allocate on every call.
 #include <cmath>
 #include <string>
 
@@ -13,11 +13,8 @@
 #include "uwar/imgproc/box_filter.hpp"
 #include "uwar/imgproc/clahe.hpp"
 #include "uwar/imgproc/contours.hpp"
-#include "uwar/imgproc/corner_subpix.hpp"
 #include "uwar/imgproc/gaussian_blur.hpp"
 #include "uwar/imgproc/laplacian.hpp"
-#include "uwar/imgproc/morphology.hpp"
-#include "uwar/imgproc/polygon.hpp"
 #include "uwar/imgproc/pyramid.hpp"
 #include "uwar/imgproc/resize.hpp"
 
@@ -34,47 +31,14 @@ void box_mean_f32(const cv::Mat &src, int r, int border, cv::Mat &dst, BoxMeanF3
   cv::boxFilter(src, dst, CV_32F, {2 * r + 1, 2 * r + 1}, {-1, -1}, true, border | cv::BORDER_ISOLATED);
 }
 
-void halve_area(const cv::Mat &src, cv::Mat &dst) {
-  CV_Assert(src.type() == CV_8UC1 && src.cols % 2 == 0 && src.rows % 2 == 0);
-  cv::resize(src, dst, {src.cols / 2, src.rows / 2}, 0, 0, cv::INTER_AREA);
-}
-
 void area_resize(const cv::Mat &src, cv::Size size, cv::Mat &dst, AreaResizeScratch &) {
   CV_Assert(src.type() == CV_8UC1);
   cv::resize(src, dst, size, 0, 0, cv::INTER_AREA);
 }
 
-void rect_max(const cv::Mat &src, int w, int h, cv::Mat &dst, cv::Mat &) {
-  CV_Assert(src.type() == CV_8UC1 && w >= 1 && h >= 1 && dst.data != src.data);
-  cv::dilate(src, dst, cv::getStructuringElement(cv::MORPH_RECT, {w, h}), {-1, -1}, 1,
-             cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
-}
-
-void square_min(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &) {
-  CV_Assert(src.type() == CV_8UC1 && r >= 0);
-  cv::erode(src, dst, cv::Mat(), {-1, -1}, r, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
-}
-
-void square_max(const cv::Mat &src, int r, cv::Mat &dst, cv::Mat &) {
-  CV_Assert(src.type() == CV_8UC1 && r >= 0);
-  cv::dilate(src, dst, cv::Mat(), {-1, -1}, r, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
-}
-
-void corner_subpix(const cv::Mat &gray, std::vector<cv::Point2f> &corners, int half, const cv::TermCriteria &criteria,
-                   std::vector<float> &) {
-  CV_Assert(gray.type() == CV_8UC1 && half >= 1);
-  if (corners.empty()) return;
-  cv::cornerSubPix(gray, corners, {half, half}, {-1, -1}, criteria);
-}
-
 void laplacian4(const cv::Mat &src, cv::Mat &dst) {
   CV_Assert(src.type() == CV_8UC1 && !src.empty() && dst.data != src.data);
   cv::Laplacian(src, dst, CV_16S, 1, 1, 0, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
-}
-
-void gaussian5x5(const cv::Mat &src, cv::Mat &dst, std::vector<uint16_t> &) {
-  CV_Assert(src.type() == CV_8UC3 && !src.empty() && dst.data != src.data);
-  cv::GaussianBlur(src, dst, {5, 5}, 0, 0, cv::BORDER_REPLICATE | cv::BORDER_ISOLATED);
 }
 
 void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
@@ -86,16 +50,6 @@ void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
     return;
   }
   cv::GaussianBlur(src, dst, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
-}
-
-void pyr_down(const cv::Mat &src, cv::Mat &dst, PyramidScratch &) {
-  CV_Assert((src.type() == CV_32FC1 || src.type() == CV_32FC3) && !src.empty() && dst.data != src.data);
-  cv::pyrDown(src, dst);
-}
-
-void pyr_up(const cv::Mat &src, cv::Size size, cv::Mat &dst, PyramidScratch &) {
-  CV_Assert((src.type() == CV_32FC1 || src.type() == CV_32FC3) && !src.empty() && dst.data != src.data);
-  cv::pyrUp(src, dst, size);
 }
 
 PyrUpRows::PyrUpRows(const cv::Mat &src, cv::Size size, float *buf)
@@ -126,19 +80,6 @@ void BilateralFilter::apply(cv::Mat &y, double sigma_color, double sigma_space) 
   cv::bilateralFilter(y.clone(), y, 0, sigma_color, sigma_space, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
 }
 
-void BilateralFilter::apply(const cv::Mat &src, cv::Mat &dst, int diameter, double sigma_color, double sigma_space,
-                            int border) {
-  CV_Assert(src.type() == CV_8UC3);
-  border &= ~cv::BORDER_ISOLATED;
-  CV_Assert(border == cv::BORDER_REFLECT_101 || border == cv::BORDER_REPLICATE);
-  if (src.empty()) {
-    if (&dst != &src) dst.create(src.size(), CV_8UC3);
-    return;
-  }
-  const cv::Mat in = dst.data == src.data ? src.clone() : src;
-  cv::bilateralFilter(in, dst, diameter, sigma_color, sigma_space, border | cv::BORDER_ISOLATED);
-}
-
 void ContourFinder::find(cv::Mat &image) {
   CV_Assert(image.type() == CV_8UC1 && image.rows >= 3 && image.cols >= 3);
   points_.clear();
@@ -153,13 +94,6 @@ void ContourFinder::find(cv::Mat &image) {
     spans_.emplace_back((int) points_.size(), (int) c.size());
     points_.insert(points_.end(), c.begin(), c.end());
   }
-}
-
-void approx_closed_polygon(const cv::Point *contour, int count, double eps, std::vector<cv::Point> &out,
-                           std::vector<std::pair<int, int>> &) {
-  out.clear();
-  if (count <= 0) return;
-  cv::approxPolyDP(cv::Mat(count, 1, CV_32SC2, const_cast<cv::Point *>(contour)), out, eps, true);
 }
 
 }  // namespace uwar::imgproc
