@@ -200,8 +200,6 @@ def main():
         return
     print("\nfindings:")
     rows = scene_findings.findings(lambda e, x, d: R[(e, x, d)]["found"], lambda e, x, d: R[(e, x, d)]["per_frame"],
-                                   lambda e, x, d: (len(R[(e, x, d)]["per_frame"]),
-                                                    R[(e, x, d)]["ms_per_frame"] * len(R[(e, x, d)]["per_frame"])),
                                    envs)
     tim = scene_findings.timing(lambda e, x, d: (len(R[(e, x, d)]["per_frame"]),
                                                  R[(e, x, d)]["ms_per_frame"] * len(R[(e, x, d)]["per_frame"])), envs)

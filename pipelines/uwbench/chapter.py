@@ -38,6 +38,24 @@ class Unknown(Exception):
     """A finding needs a count that is missing or from a failed run."""
 
 
+# The site of the chapter's Table 5 (Baiae, FullHD): our env2 is the Baiae board on its mosaic floor.
+BAIAE = "env2"
+# Finding 10's enhancers: the first test's (Table 1, Figure 3) algorithms with their best parameters.
+FIGURE3 = ("gaussian", "median", "bilateral", "histeq", "clahe2", "wb3_97", "mbwb3_97", "deblur19", "fusion", "bcp")
+FINDINGS = (
+    (1, "env2: ARUco on the original < 15 % of AprilTag"),
+    (2, "env2: every enhancer at least triples ARUco's count"),
+    (3, "env2: MBUWWB 3/97 is ARUco's best enhancer"),
+    (4, "env1, env3, env4: every enhancer within -30 % .. +10 % of ARUco's original"),
+    (5, "CLAHE 2 raises ARUco's count in env1 and env2, lowers it in env3 and env4"),
+    (6, "MBUWWB 3/97 >= WB 3/97 for ARUco in every environment"),
+    (7, "AprilTag on the original within 5 % of its best enhanced result in every environment"),
+    (8, "CLAHE 6 lowers AprilTag's count in every environment"),
+    (9, "Baiae (Table 5): UWARUco >= 0.95 x AprilTag, ARUco + MBUWWB > ARUco > ARUco3"),
+    (10, "env1 over time (Figure 3): enhancers gain most in the far frames, the counts converge near"),
+)
+
+
 def ratio(a, b):
     return a / b if b else float("nan")
 
@@ -49,63 +67,96 @@ def times(a, b):
     return "n/a: 0 of 0" if not a else "∞: from 0"
 
 
-def findings(count, table5):
-    """[(finding, verdict, evidence)]: verdict 'held', 'not held' or 'cannot tell'.
-    count(input, enhancer, detector) -> markers found (raises Unknown);
-    table5(enhancer, detector) -> (markers, ms per frame) pooled over the inputs (raises Unknown)."""
-    out = []
+def findings(count, per_frame=None):
+    """The ten findings of issue 18, with its thresholds: [(n, text, verdict, evidence)], verdict
+    'held', 'not held' or 'cannot tell'. count(input, enhancer, detector) -> markers found, every
+    detection as the chapter counts them (raises Unknown); per_frame(input, enhancer, detector) ->
+    markers found per frame in frame order (raises Unknown; finding 10 only). Findings 2-4 and 7
+    take the enhancers of the chapter's Tables 3 and 4 (ROWS), finding 10 FIGURE3, finding 9 the
+    Baiae site (BAIAE)."""
+    enh = ROWS[1:]
+    a = lambda i, e: count(i, e, "aruco")
+    t = lambda i, e: count(i, e, "apriltag")
 
-    def check(text, fn):
+    def f1():
+        o, at = a("env2", "original"), t("env2", "original")
+        return o < 0.15 * at, f"ARUco {o}, AprilTag {at} ({ratio(o, at):.1%})"
+
+    def f2():
+        o = a("env2", "original")
+        got = {e: a("env2", e) for e in enh}
+        low = min(got, key=got.get)
+        return all(v >= 3 * o for v in got.values()), (
+            f"original {o}; lowest {low} {got[low]} ({times(got[low], o)}); " +
+            ", ".join(f"{e} {v}" for e, v in got.items()))
+
+    def f3():
+        got = {e: a("env2", e) for e in enh}
+        other = max((e for e in enh if e != "mbwb3_97"), key=got.get)
+        return got["mbwb3_97"] >= max(got.values()), f"mbwb3_97 {got['mbwb3_97']}; best other {other} {got[other]}"
+
+    def f4():
+        ok, ev = True, []
+        for i in ("env1", "env3", "env4"):
+            o = a(i, "original")
+            got = {e: a(i, e) for e in enh}
+            lo, hi = min(got, key=got.get), max(got, key=got.get)
+            ok &= all(0.7 * o <= v <= 1.1 * o for v in got.values())
+            ev.append(f"{i} original {o}, {ratio(got[lo], o) - 1:+.0%} ({lo}) .. {ratio(got[hi], o) - 1:+.0%} ({hi})")
+        return ok, "; ".join(ev)
+
+    def f5():
+        r = {i: (a(i, "original"), a(i, "clahe2")) for i in ENVS}
+        ok = all(r[i][1] > r[i][0] for i in ("env1", "env2")) and all(r[i][1] < r[i][0] for i in ("env3", "env4"))
+        return ok, ", ".join(f"{i} {o} -> {c}" for i, (o, c) in r.items())
+
+    def f6():
+        r = {i: (a(i, "mbwb3_97"), a(i, "wb3_97")) for i in ENVS}
+        return all(m >= w for m, w in r.values()), ", ".join(f"{i} {m} vs {w}" for i, (m, w) in r.items())
+
+    def f7():
+        ok, ev = True, []
+        for i in ENVS:
+            o = t(i, "original")
+            got = {e: t(i, e) for e in enh}
+            best = max(got, key=got.get)
+            ok &= o >= 0.95 * got[best]
+            ev.append(f"{i} {o} vs {best} {got[best]}")
+        return ok, ", ".join(ev)
+
+    def f8():
+        r = {i: (t(i, "original"), t(i, "clahe6")) for i in ENVS}
+        return all(c < o for o, c in r.values()), ", ".join(f"{i} {o} -> {c}" for i, (o, c) in r.items())
+
+    def f9():
+        i = BAIAE
+        uw, at = count(i, "original", "uwaruco"), t(i, "original")
+        am, ar, a3 = a(i, "mbwb3_97"), a(i, "original"), count(i, "original", "aruco3")
+        return uw >= 0.95 * at and am > ar > a3, (
+            f"{i}: UWARUco {uw}, AprilTag {at} ({ratio(uw, at):.2f}x), ARUco + MBUWWB {am}, ARUco {ar}, ARUco3 {a3}")
+
+    def f10():
+        if per_frame is None:
+            raise Unknown("no per-frame counts")
+        base = per_frame("env1", "original", "aruco")
+        if len(base) < 3:
+            raise Unknown(f"env1 has {len(base)} frames, fewer than three")
+        k = max(1, len(base) // 3)
+        far = near = 0.0
+        for e in FIGURE3:
+            pf = per_frame("env1", e, "aruco")
+            far += sum(pf[:k]) - sum(base[:k])
+            near += sum(pf[-k:]) - sum(base[-k:])
+        gf, gn, nb = far / len(FIGURE3), near / len(FIGURE3), sum(base[-k:])
+        return gf > gn and abs(gn) <= 0.1 * max(nb, 1), (
+            f"mean gain of the {len(FIGURE3)} enhancers: first third {gf:+.1f} markers, last third {gn:+.1f} "
+            f"(the original finds {sum(base[:k])} and {nb} there)")
+
+    out = []
+    for (n, text), fn in zip(FINDINGS, (f1, f2, f3, f4, f5, f6, f7, f8, f9, f10)):
         try:
             ok, evidence = fn()
-            out.append((text, "held" if ok else "not held", evidence))
+            out.append((n, text, "held" if ok else "not held", evidence))
         except Unknown as e:
-            out.append((text, "cannot tell", str(e)))
-
-    def env2_triples():
-        base = count("env2", "original", "aruco")
-        got = {e: count("env2", e, "aruco") for e in ROWS[1:]}
-        worst = min(got, key=got.get)
-        best = max(got, key=got.get)
-        ok = all(v >= 3 * base for v in got.values()) and got["mbwb3_97"] >= max(got.values())
-        return ok, (f"original {base}; lowest {worst} {got[worst]} ({times(got[worst], base)}); "
-                    f"best {best} {got[best]}; mbwb3_97 {got['mbwb3_97']}")
-    check("env2: every enhancer at least triples ARUco's count, and MBUWWB 3/97 is the best", env2_triples)
-
-    def env2_apriltag():
-        a, t = count("env2", "original", "aruco"), count("env2", "original", "apriltag")
-        return t > 5 * a, f"AprilTag {t}, ARUco {a} ({times(t, a)})"
-    check("env2: AprilTag on the original video finds more than 5x what ARUco finds", env2_apriltag)
-
-    def clahe2():
-        r = {e: (count(e, "clahe2", "aruco"), count(e, "original", "aruco")) for e in ENVS}
-        ok = r["env1"][0] > r["env1"][1] and r["env2"][0] > r["env2"][1] and \
-            r["env3"][0] < r["env3"][1] and r["env4"][0] < r["env4"][1]
-        return ok, "; ".join(f"{e} {c} vs {o}" for e, (c, o) in r.items())
-    check("CLAHE 2 raises ARUco's count in env1 and env2 and lowers it in env3 and env4", clahe2)
-
-    def mbwb():
-        r = {e: (count(e, "mbwb3_97", "aruco"), count(e, "wb3_97", "aruco")) for e in ENVS}
-        return all(m >= w for m, w in r.values()), "; ".join(f"{e} {m} vs {w}" for e, (m, w) in r.items())
-    check("MBUWWB 3/97 >= WB 3/97 (ARUco) in every environment", mbwb)
-
-    def clahe6():
-        r = {e: (count(e, "clahe6", "apriltag"), count(e, "original", "apriltag")) for e in ENVS}
-        return all(c < o for c, o in r.values()), "; ".join(f"{e} {c} vs {o}" for e, (c, o) in r.items())
-    check("CLAHE 6 lowers AprilTag's count in every environment", clahe6)
-
-    def order():
-        m = {k: table5(*k)[0] for k in TABLE5}
-        uw, at = m[("original", "uwaruco")], m[("original", "apriltag")]
-        close = abs(uw - at) <= 0.1 * max(uw, at)
-        lower = min(uw, at)
-        ok = close and lower > m[("mbwb3_97", "aruco")] > m[("original", "aruco")] > m[("original", "aruco3")]
-        return ok, ", ".join(f"{TABLE5_TITLES[k]} {v}" for k, v in m.items())
-    check("Table 5 markers: UWARUco ≈ AprilTag (within 10 %) > ARUco + MBUWWB > ARUco > ARUco3", order)
-
-    def speed():
-        ms = {k: table5(*k)[1] for k in TABLE5}
-        ok = min(ms, key=ms.get) == ("original", "aruco3") and max(ms, key=ms.get) == ("original", "apriltag")
-        return ok, ", ".join(f"{TABLE5_TITLES[k]} {v:.1f} ms" for k, v in ms.items())
-    check("Table 5 time: ARUco3 is the fastest, AprilTag the slowest", speed)
+            out.append((n, text, "cannot tell", str(e)))
     return out

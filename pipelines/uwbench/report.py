@@ -274,7 +274,8 @@ def auto_tables(exp, g, run):
 
 def chapter_tables(exp, results, failures):
     """The chapter's Tables 1, 3, 4, 5 beside ours as ratios to each environment's original
-    count, and its findings marked held / not held. Returns (tables, findings)."""
+    count, and issue 18's ten findings marked held / not held / cannot tell (chapter.findings).
+    Returns (tables, findings)."""
     res = Results(results, failures)
 
     def count(i, e, d):
@@ -287,9 +288,14 @@ def chapter_tables(exp, results, failures):
             raise chapter.Unknown(f"run {i}/{e}/{d} was not run")
         return r["summary"]["markers_found"]
 
+    def per_frame(i, e, d):
+        count(i, e, d)  # the same checks
+        return [len(f["markers"]) for f in sorted(res.get(i, e, d)["frames"], key=lambda f: f["frame"])]
+
     def table5(e, d):
+        # The chapter's Table 5 is one site's video (Baiae): ours is chapter.BAIAE's.
         rs = []
-        for i in chapter.ENVS:
+        for i in (chapter.BAIAE,):
             r = res.get(i, e, d)
             if r is FAILED or r is None:
                 raise chapter.Unknown(f"run {i}/{e}/{d} {'failed' if r is FAILED else 'was not run'}")
@@ -332,16 +338,16 @@ def chapter_tables(exp, results, failures):
             mr = m / base[0] if base and base[0] else float("nan")
             msr = ms / base[1] if base and base[1] else float("nan")
         except chapter.Unknown:
-            failed = any(res.get(i, *k) is FAILED for i in chapter.ENVS)
+            failed = res.get(chapter.BAIAE, *k) is FAILED
             m = ms = mr = msr = FAILED if failed else float("nan")
         rows.append([chapter.TABLE5_TITLES[k], mr, pm / base_pub[0], ms, pms, msr, pms / base_pub[1]])
-    tables.append(Table("chapter_table5", "The chapter's Table 5 (Baiae, FullHD) beside ours (all four "
-                        "environments pooled): markers as a ratio to ARUco's, ms per frame and its ratio to ARUco's",
+    tables.append(Table("chapter_table5", f"The chapter's Table 5 (Baiae, FullHD) beside ours ({chapter.BAIAE}, the "
+                        "Baiae board): markers as a ratio to ARUco's, ms per frame and its ratio to ARUco's",
                         ["pipeline", "markers ours", "markers chapter", "ms ours", "ms chapter", "ms ratio ours",
                          "ms ratio chapter"], rows,
                         "Our ms are the elements' thread CPU time per frame on this machine (see Table 5); the "
                         "chapter's were measured on its own hardware."))
-    return tables, chapter.findings(count, table5)
+    return tables, chapter.findings(count, per_frame)
 
 
 def _figure():
@@ -448,7 +454,9 @@ def write(exp, results, failures, out, head=None, reused=(), truths=None, conten
         md += ["## Runs reused from an earlier invocation", "", ", ".join(names), ""]
     if chapter_part:
         md += ["## Findings of the chapter, on these runs", ""]
-        md += [f"- **{verdict}**: {text} — {ev}" for text, verdict, ev in chapter_part[1]] + [""]
+        md += [f"{n}. **{verdict}**: {text} — {ev}" for n, text, verdict, ev in chapter_part[1]]
+        md += ["", f"Held: {sum(v == 'held' for _, _, v, _ in chapter_part[1])} of {len(chapter_part[1])} "
+               "(issue 18's thresholds, pipelines/uwbench/chapter.py).", ""]
     for t in all_tables:
         md += [f"## {t.title}", ""]
         if t.note:
@@ -472,8 +480,8 @@ def write(exp, results, failures, out, head=None, reused=(), truths=None, conten
             f"{html.escape(str(f.get('error')))}</li>" for k, f in sorted(failures.items())) + "</ul>")
     if chapter_part:
         h.append("<h2>Findings of the chapter, on these runs</h2><ul>" + "".join(
-            f"<li><b>{html.escape(v)}</b>: {html.escape(t)} — {html.escape(ev)}</li>" for t, v, ev in chapter_part[1])
-            + "</ul>")
+            f"<li>{n}. <b>{html.escape(v)}</b>: {html.escape(t)} — {html.escape(ev)}</li>"
+            for n, t, v, ev in chapter_part[1]) + "</ul>")
     for t in all_tables:
         h.append(f"<h2>{html.escape(t.title)}</h2>" + (f"<p>{html.escape(t.note)}</p>" if t.note else ""))
         body = []

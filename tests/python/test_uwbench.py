@@ -823,6 +823,9 @@ def chapter_results(change=None, fail=None):
     for i in chapter.ENVS:
         add(i, "original", "uwaruco", 5000, 62.9)
         add(i, "original", "aruco3", 3000, 2.4)
+    # The Baiae site: its Table 5 ratios to AprilTag and ARUco on its Table 3/4 counts.
+    add(chapter.BAIAE, "original", "uwaruco", round(6884 * 20145 / 20082), 62.9)
+    add(chapter.BAIAE, "original", "aruco3", round(512 * 12589 / 14457), 2.4)
     if change:
         change(res)
     out = keyed(res)
@@ -849,8 +852,60 @@ def test_the_chapter_side_by_side_and_its_findings_on_its_own_numbers():
         for k in range(4):
             assert row[1 + 2 * k] == pytest.approx(row[2 + 2 * k]), row
     assert t3.rows[1][3] == pytest.approx(3904 / 512)
-    verdicts = [v for _, v, _ in finds]
-    assert verdicts[:5] == ["held"] * 5, finds
+    verdicts = [v for _, _, v, _ in finds]
+    assert [n for n, _, _, _ in finds] == list(range(1, 11))
+    # One frame a run: finding 10 (over time) cannot be told; the other nine hold on the chapter's numbers.
+    assert verdicts == ["held"] * 9 + ["cannot tell"], finds
+
+
+def env1_over_time(gain_far, gain_near, frames=9):
+    """env1 runs of `frames` frames: the original finds 2 markers a frame in the first third and 6 in
+    the rest; every Figure 3 enhancer adds gain_far markers a frame in the first third, gain_near in the last."""
+    from uwbench import chapter
+    marker = {"family": "D", "id": 0, "corners": [0] * 8}
+    k = frames // 3
+
+    def run(extra_far, extra_near):
+        fr = []
+        for n in range(frames):
+            m = (2 + extra_far) if n < k else (6 + extra_near) if n >= frames - k else 6
+            fr.append({"frame": n, "markers": [marker] * m, "times_us": {}})
+        return result(fr)
+    res = {"env1/original/aruco": run(0, 0)}
+    for e in chapter.FIGURE3:
+        res[f"env1/{e}/aruco"] = run(gain_far, gain_near)
+    return keyed(res)
+
+
+def test_finding_ten_holds_when_enhancers_gain_far_and_converge_near_and_not_otherwise():
+    from uwbench import chapter
+    exp = chapter_experiment(None)
+    verdict = lambda results: {n: v for n, _, v, _ in report.chapter_tables(exp, results, {})[1]}[10]
+    assert verdict(env1_over_time(2, 0)) == "held"
+    assert verdict(env1_over_time(0, 2)) == "not held"       # gains near, not far
+    assert verdict(env1_over_time(3, 1)) == "not held"       # +1 of 6 a frame near: not converged (> 10 %)
+    assert len(chapter.FIGURE3) == 10
+
+
+def test_scene_findings_and_the_report_mark_the_findings_with_the_same_code(tmp_path):
+    """pipelines/scene_findings.py (the calibration's table) and the scorer's report agree, finding by
+    finding, on the same runs: one implementation (uwbench.chapter.findings)."""
+    import scene_findings
+    exp = chapter_experiment(None)
+    results, failures = chapter_results()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for k, r in results.items():
+        (runs / f"{k}.json").write_text(json.dumps(r))
+    found, per_frame, _ = scene_findings.from_scorer(str(tmp_path))
+    ours = scene_findings.findings(found, per_frame)
+    assert ours == report.chapter_tables(exp, results, failures)[1]
+    # Thresholds exactly as issue 18 states them: ARUco at 15 % of AprilTag in env2 is not < 15 %.
+    def at_15_percent(res):
+        res["env2/original/aruco"] = result([{"frame": 0, "markers": [{"family": "D", "id": 0, "corners": [0] * 8}]
+                                              * round(0.15 * 6884 + 1), "times_us": {}}])
+    results, failures = chapter_results(change=at_15_percent)
+    assert report.chapter_tables(exp, results, failures)[1][0][2] == "not held"
 
 
 def test_a_finding_not_held_and_one_that_cannot_be_told():
@@ -860,9 +915,9 @@ def test_a_finding_not_held_and_one_that_cannot_be_told():
         res["env3/mbwb3_97/aruco"] = result([{"frame": 0, "markers": [], "times_us": {}}])
     results, failures = chapter_results(change=worse_mbwb, fail="env2/clahe6/apriltag")
     tables, finds = report.chapter_tables(exp, results, failures)
-    v = {text: verdict for text, verdict, _ in finds}
-    assert v["MBUWWB 3/97 >= WB 3/97 (ARUco) in every environment"] == "not held"
-    assert v["CLAHE 6 lowers AprilTag's count in every environment"] == "cannot tell"
+    v = {n: verdict for n, _, verdict, _ in finds}
+    assert v[6] == "not held"      # MBUWWB 3/97 >= WB 3/97 (ARUco) in every environment
+    assert v[8] == "cannot tell"   # CLAHE 6 lowers AprilTag's count in every environment
     t4 = {t.name: t for t in tables}["chapter_apriltag"]
     assert t4.rows[3][3] is report.FAILED   # CLAHE 6, env2 ours
 
