@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """Renders docs/img/uwscenesrc-envN-{far,middle,near}.jpg: for each environment, its whole
 camera path at one frame per second and, by the truth's mean distance of the markers in view,
-the farthest frame, the median one and the nearest. Run as ./uwar pictures [OUTDIR]."""
+the farthest frame, the median one and the nearest. Run as ./uwar pictures [OUTDIR [ENV ...]]
+(ENV: only these environments, e.g. env3 env4 after changing those sites)."""
 import json
 import os
 import shutil
@@ -14,10 +15,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 def main():
     out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(ROOT, "docs", "img")
+    only = set(sys.argv[2:])
     os.makedirs(out, exist_ok=True)
     # The chapter's video lengths (Table 2), which are the presets' path durations.
     # 480 px wide at the frame's aspect (1920x1440 for env3): videoscale alone keeps the height.
     for env, seconds, height in (("env1", 31, 270), ("env2", 85, 270), ("env3", 160, 360), ("env4", 81, 270)):
+        if only and env not in only:
+            continue
         with tempfile.TemporaryDirectory() as tmp:
             truth = os.path.join(tmp, "truth.jsonl")
             subprocess.run(["gst-launch-1.0", "-q", "uwscenesrc", f"environment={env}", f"num-buffers={seconds}",
