@@ -391,6 +391,30 @@ TEST(RejectedRetry, AMarkerInALightGradientIsDecodedOnlyOnTheNormalisedPatch) {
   }
 }
 
+// A rejected candidate's corners are its contour's (uwaruco's from its half-size search, 2 px a
+// step at 1080p): the retried marker's corners are snapped to the image, not kept as they came
+// (on the still underwater scenes its false detections were true ids more than 5 px off).
+TEST(RejectedRetry, ARetriedMarkersCornersAreSnappedToTheImage) {
+  const cv::Mat g = faint_marker(110, 160, 1.0, 1.0, 7, 0.5);
+  const uwar::Quad truth = faint_marker_corners();
+  // Each corner 3 px off, in a different direction (contour corners cut or overshoot).
+  const cv::Point2f off[4] = {{3.f, -1.f}, {-2.f, 2.5f}, {2.f, 2.f}, {-3.f, -2.f}};
+  uwar::Quad loose;
+  for (int k = 0; k < 4; k++) loose[k] = truth[k] + off[k];
+  ASSERT_GT(max_corner_error(loose, truth), 3.0);
+  ud::RejectedRetryParams unrefined;
+  unrefined.refine = false;
+  uwar::Markers as_given;
+  ud::RejectedRetry plain(ud::Codebook::resolve("DICT_6X6_50", ""), unrefined);
+  ASSERT_EQ(plain.retry(g, {loose}, as_given), 1) << "the loose quad does not decode: the frame tests nothing";
+  EXPECT_GT(max_corner_error(as_given[0].corners, truth), 3.0) << "unrefined corners are the quad's";
+  uwar::Markers m;
+  ud::RejectedRetry retry(ud::Codebook::resolve("DICT_6X6_50", ""));
+  ASSERT_EQ(retry.retry(g, {loose}, m), 1);
+  EXPECT_EQ(m[0].id, 7);
+  EXPECT_LT(max_corner_error(m[0].corners, truth), 1.0);
+}
+
 namespace {
 
 // Every marker the detector reports on the image, with and without the retry of its rejected

@@ -6,6 +6,7 @@
 #include <apriltag/apriltag.h>
 
 #include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/board_recovery.hpp"
 #include "uwar/detect/dictionary.hpp"
 #include "uwar/detect/marker_bits.hpp"
 #include "uwar/error.hpp"
@@ -400,6 +401,7 @@ int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected,
         if (a.x * b.y - a.y * b.x < 0.f) std::swap(q[1], q[3]);
         Marker m;
         if (decoder_.decode(patch_, q, m)) {
+          if (params_.refine) refine_decoded_corners(patch_, decoder_, m.id, params_.refine_window_rate, m, refine_);
           for (auto &p : m.corners) p += cv::Point2f((float) roi.x, (float) roi.y);
           m.confidence = (float) (m.confidence / gain);
           m.flags |= kMarkerRecovered;

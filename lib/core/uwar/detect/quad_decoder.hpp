@@ -133,6 +133,12 @@ struct RejectedRetryParams {
   double black = 1.0, white = 99.0;
   double min_range = 4.0;
   int max_quads = 64;  // retried per frame at most (the cost bound), in the order given
+  // A decoded quad's corners are the contour's (a rejected candidate is never refined by the
+  // detector; uwaruco's come from its half-size search): snap them to the patch with
+  // cv::cornerSubPix, half-window refine_window_rate of a cell (at least 2 px), kept only when
+  // the marker still decodes on them as the same id, no worse (refine_decoded_corners).
+  bool refine = true;
+  double refine_window_rate = 0.4;
   QuadDecodeParams decode = default_decode();
   static QuadDecodeParams default_decode() {
     QuadDecodeParams p;
@@ -160,6 +166,7 @@ class RejectedRetry {
   RejectedRetryParams params_;
   QuadDecoder decoder_;
   cv::Mat patch_;  // scratch, grown to the largest region seen
+  std::vector<cv::Point2f> refine_;
 };
 
 }  // namespace uwar::detect

@@ -329,11 +329,23 @@ void UwArucoDetector::refine_corners(const cv::Mat &gray, Markers &markers, cv::
     // the next cell's corner (small markers, blur, JPEG blocks): keep the contour's.
     const double max_shift = params_.subpix_max_shift * std::max(to_full.x, to_full.y);
     const double max_shift2 = max_shift * max_shift;
+    const double far_shift = params_.subpix_max_shift_cell * cell, far_shift2 = far_shift * far_shift;
+    std::array<cv::Point2f, 4> far = m.corners;
+    bool any_far = false;
     for (int i = 0; i < 4; ++i) {
       const cv::Point2f q = refine_[i];
       const cv::Point2f d = q - m.corners[i];
-      if (d.dot(d) <= max_shift2) m.corners[i] = q;
+      if (d.dot(d) <= max_shift2) {
+        m.corners[i] = far[i] = q;
+      } else if (d.dot(d) <= far_shift2) {
+        far[i] = q;
+        any_far = true;
+      }
     }
+    // The corners that moved further (more than the contour's own error, within the cell's
+    // bound) are taken only when the marker still reads as itself on them, no worse.
+    Decoded check;
+    if (any_far && decoder_.measure(gray, far, m.id, check) && check.hamming <= m.hamming) m.corners = far;
   }
 }
 

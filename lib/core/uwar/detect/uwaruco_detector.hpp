@@ -72,6 +72,11 @@ struct UwArucoParams {
   // A refined corner further than this from its contour corner is not trusted (pixels of
   // the searched image).
   double subpix_max_shift = 1.0;
+  // ... unless the marker is large: a corner may move up to this fraction of its cell (full
+  // frame pixels) when the marker still reads as its id on the refined corners, no worse. A
+  // large marker's contour corner from the half-size search is off by more than 2 px under
+  // motion blur (the still underwater scenes: 280-px markers 7-8 px off, no corner refined).
+  double subpix_max_shift_cell = 0.2;
   // Markers whose cells are smaller than this (pixels) keep their contour corners.
   double subpix_min_cell = 6.0;
 
