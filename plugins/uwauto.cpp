@@ -27,6 +27,10 @@ GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 #define DEFAULT_REGION_MARGIN 0.3
 #define DEFAULT_MAX_REGIONS 16
 #define DEFAULT_POST_MESSAGES FALSE
+/* On: a probe frame keeps the incumbent's enhancement around the markers it found, so that
+ * exploring costs (almost) no marker found (docs/uwauto.md). */
+#define DEFAULT_PROTECT_FOUND TRUE
+#define PROTECT_GROW 0.25
 
 namespace {
 struct Settings {
@@ -36,6 +40,7 @@ struct Settings {
   double region_margin = DEFAULT_REGION_MARGIN;
   int max_regions = DEFAULT_MAX_REGIONS;
   bool post_messages = DEFAULT_POST_MESSAGES;
+  bool protect_found = DEFAULT_PROTECT_FOUND;
   std::string choice = DEFAULT_INITIAL; /* read-only: the last frame's enhancement */
 };
 enum : unsigned { kChooser = 1 }; /* settings that rebuild the chooser */
@@ -66,6 +71,11 @@ const uw::Table<Settings> &table() {
       uw::number("max-regions", "Max regions",
           "Most regions stretched per frame (they also cover at most a quarter of the frame)",
           &Settings::max_regions, 0, 256, rw),
+      uw::boolean("protect-found", "Protect found",
+          "A frame that tries another enhancement keeps the current choice's around the markers "
+          "of the last report (their boxes grown by a quarter of their size): trying cannot lose "
+          "the markers already found",
+          &Settings::protect_found, rw),
       uw::boolean("post-messages", "Post messages",
           "Post a 'uw-auto' element message per frame: frame, timestamp, choice, incumbent, "
           "probe, retry-quads", &Settings::post_messages, rw),
@@ -80,16 +90,21 @@ struct Report {
   bool valid = false;
   std::vector<float> quads, rejected;
   int width = 0, height = 0;
+  /* The markers of the last report on a frame the incumbent enhanced (what a probe protects). */
+  guint64 kept_frame = 0;
+  bool kept_valid = false;
+  std::vector<float> kept;
+  int kept_width = 0, kept_height = 0;
 };
 /* This frame's decision (streaming thread). */
 struct Frame {
   guint64 frame = 0;
   int arm = uwar::enhance::kAutoNone, incumbent = uwar::enhance::kAutoNone;
-  bool probe = false, retry = false, post = false;
+  bool probe = false, retry = false, post = false, protect = false;
   double margin = DEFAULT_REGION_MARGIN;
   int max_regions = DEFAULT_MAX_REGIONS;
-  std::vector<float> quads, rejected;
-  int width = 0, height = 0;
+  std::vector<float> quads, rejected, kept;
+  int width = 0, height = 0, kept_width = 0, kept_height = 0;
   int regions = 0;
 };
 struct Private {
@@ -174,6 +189,7 @@ static gboolean configure_locked(Private *p, std::string *error) {
   p->chooser.configure(c);
   p->trust.reset();
   p->report.valid = false;
+  p->report.kept_valid = false;
   return TRUE;
 }
 
@@ -218,14 +234,23 @@ static gboolean uw_auto_snapshot(UwYEnhancer *base) {
   f.width = p->report.width;
   f.height = p->report.height;
   f.regions = 0;
+  /* The incumbent's last markers, unless older than a probe block and its settling allow. */
+  const bool kept_recent = p->report.kept_valid && p->report.kept_frame + 8 >= f.frame;
+  f.kept.assign(p->report.kept.begin(), kept_recent ? p->report.kept.end() : p->report.kept.begin());
+  f.kept_width = p->report.kept_width;
+  f.kept_height = p->report.kept_height;
+  f.protect = f.probe && p->cur.protect_found && !f.kept.empty();
   p->settings.value.choice = uwar::enhance::auto_arm_name(f.arm); /* short: no allocation */
-  return f.arm == uwar::enhance::kAutoNone && !f.retry;
+  return f.arm == uwar::enhance::kAutoNone && !f.retry && !(f.protect && f.incumbent != uwar::enhance::kAutoNone);
 }
 
 static gboolean uw_auto_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
   Private *p = UW_AUTO(base)->p;
   Frame &f = p->frame;
-  p->enhancer.apply(y, f.arm, f.quads, f.width, f.height);
+  if (f.protect)
+    p->enhancer.apply_protected(y, f.arm, f.incumbent, f.kept, f.kept_width, f.kept_height, PROTECT_GROW);
+  else
+    p->enhancer.apply(y, f.arm, f.quads, f.width, f.height);
   if (f.retry)
     f.regions = uwar::enhance::stretch_regions(y, f.rejected, f.width, f.height, f.margin, 1.0, 99.0,
                                                f.max_regions, 0.25);
@@ -282,6 +307,13 @@ static gboolean uw_auto_src_event(GstBaseTransform *trans, GstEvent *event) {
       rep.height = h;
       rep.quads.assign(q, q + p->quads->len);
       rep.rejected.assign(r, r + p->rejected->len);
+      if (p->chooser.by_incumbent(frame) && (!rep.kept_valid || frame >= rep.kept_frame)) {
+        rep.kept_frame = frame;
+        rep.kept_valid = true;
+        rep.kept.assign(q, q + p->quads->len);
+        rep.kept_width = w;
+        rep.kept_height = h;
+      }
       GST_OBJECT_UNLOCK(self);
       GST_LOG_OBJECT(self, "frame %" G_GUINT64_FORMAT ": %d markers (reward %.2f), %u rejected", frame, n,
                      reward, p->rejected->len / 8);

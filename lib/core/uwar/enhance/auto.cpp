@@ -116,6 +116,44 @@ void AutoEnhancer::apply(cv::Mat &y, int arm, const std::vector<float> &marker_q
   }
 }
 
+int AutoEnhancer::apply_protected(cv::Mat &y, int arm, int keep, const std::vector<float> &marker_quads,
+                                  int from_w, int from_h, double grow) {
+  boxes_.clear();
+  if (arm != keep && from_w > 0 && from_h > 0) {
+    const double sx = (double) y.cols / from_w, sy = (double) y.rows / from_h;
+    const cv::Rect all(0, 0, y.cols, y.rows);
+    for (size_t q = 0; q + 8 <= marker_quads.size(); q += 8) {
+      float x0 = marker_quads[q], x1 = x0, y0 = marker_quads[q + 1], y1 = y0;
+      for (int k = 1; k < 4; k++) {
+        x0 = std::min(x0, marker_quads[q + 2 * k]);
+        x1 = std::max(x1, marker_quads[q + 2 * k]);
+        y0 = std::min(y0, marker_quads[q + 2 * k + 1]);
+        y1 = std::max(y1, marker_quads[q + 2 * k + 1]);
+      }
+      if (!std::isfinite(x0) || !std::isfinite(x1) || !std::isfinite(y0) || !std::isfinite(y1)) continue;
+      const double g = grow * std::max((x1 - x0) * sx, (y1 - y0) * sy);
+      const cv::Rect box = cv::Rect(cv::Point((int) std::floor(x0 * sx - g), (int) std::floor(y0 * sy - g)),
+                                    cv::Point((int) std::ceil(x1 * sx + g) + 1, (int) std::ceil(y1 * sy + g) + 1)) &
+                           all;
+      if (!box.empty()) boxes_.push_back(box);
+    }
+  }
+  if (boxes_.empty()) {
+    apply(y, arm, marker_quads, from_w, from_h);
+    return 0;
+  }
+  kept_.create(y.size(), CV_8UC1);  // allocated once per frame size
+  if (keep == kAutoNone) {
+    for (const cv::Rect &b : boxes_) y(b).copyTo(kept_(b));
+  } else {
+    y.copyTo(kept_);
+    apply(kept_, keep, marker_quads, from_w, from_h);
+  }
+  apply(y, arm, marker_quads, from_w, from_h);
+  for (const cv::Rect &b : boxes_) kept_(b).copyTo(y(b));
+  return (int) boxes_.size();
+}
+
 int stretch_regions(cv::Mat &y, const std::vector<float> &quads, int from_w, int from_h, double margin,
                     double black, double white, int max_regions, double max_area_fraction) {
   if (y.type() != CV_8UC1 || from_w <= 0 || from_h <= 0 || quads.size() < 8) return 0;
@@ -343,15 +381,16 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
 double AutoChooser::stderr_of(int a) const {
   if (den_[a] <= 0) return 1e9;
   const double m = num_[a] / den_[a];
-  // Rewards are marker counts: at least a quarter marker squared of spread per probe.
-  const double var = std::max(sq_[a] / den_[a] - m * m, 0.25);
+  // Rewards are marker counts: at least a quarter marker squared of spread per probe, less when
+  // the incumbent finds less than a marker a frame (a count's spread shrinks with it).
+  const double var = std::max(sq_[a] / den_[a] - m * m, 0.25 * sparse_scale());
   return std::sqrt(var / den_[a]);
 }
 
 void AutoChooser::maybe_switch() {
   int best = -1;
   double best_mean = 0;
-  const double margin = std::max(cfg_.margin, cfg_.margin_rel * base_mean_);
+  const double margin = std::max(cfg_.margin * sparse_scale(), cfg_.margin_rel * base_mean_);
   for (int a = 0; a < kAutoArmCount; a++) {
     if (a == incumbent_ || den_[a] < cfg_.min_weight) continue;
     const double m = num_[a] / den_[a];

@@ -3,6 +3,7 @@
 // candidates it rejected. See docs/uwauto.md.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <string>
@@ -40,11 +41,19 @@ constexpr unsigned kAutoAllArms = (1u << kAutoArmCount) - 1;
 class AutoEnhancer {
  public:
   void apply(cv::Mat &y, int arm, const std::vector<float> &marker_quads, int from_w, int from_h);
+  // A protected probe: `arm` everywhere except around the markers of marker_quads (each one's
+  // bounding box grown by `grow` x its size), where the frame gets `keep` (the incumbent, which
+  // found them), so that trying another enhancement cannot lose the markers already found.
+  // Both are computed on the whole frame (CLAHE's tiles, the blur's reach) and the boxes copied
+  // over: the cost of two arms. Returns the number of boxes kept (0: `arm` on the whole frame).
+  int apply_protected(cv::Mat &y, int arm, int keep, const std::vector<float> &marker_quads, int from_w,
+                      int from_h, double grow);
 
  private:
   imgproc::Clahe clahe_;
   imgproc::GaussianBlur blur_;
-  cv::Mat blurred_, mask_;
+  cv::Mat blurred_, mask_, kept_;
+  std::vector<cv::Rect> boxes_;
   std::array<uint32_t, 256> hist_{};
   std::array<uint8_t, 256> lut_{};
 };
@@ -101,8 +110,13 @@ class AutoChooser {
     int warmup = 90;
     double decay = 0.75;           // weight of an arm's older differences per new probe
     double margin = 0.3;           // switch when an arm's mean difference exceeds
-                                   // max(margin, margin_rel x the incumbent's mean reward)
+                                   // max(margin x min(1, max(the incumbent's mean reward,
+                                   // sparse)), margin_rel x the incumbent's mean reward)
     double margin_rel = 0.03;
+    double sparse = 0.2;           // below one marker a frame the margin and the least spread
+                                   // of a difference shrink with the reward, down to this share:
+                                   // a gain of 0.25 markers a frame over an incumbent that finds
+                                   // none is all there is to gain (env4 with aruco3)
     double min_weight = 1.5;       // discounted probe count an arm needs before it can win
     double confidence = 2.0;       // and its mean must exceed this many standard errors
     int probe_frames = 3;          // a probe is this many consecutive frames of one arm
@@ -128,6 +142,12 @@ class AutoChooser {
   void feedback(uint64_t frame, double reward);
 
   int incumbent() const { return incumbent_; }
+  // Whether `frame` (one of the last 128) was enhanced by the incumbent of its time, neither a
+  // probe nor unknown: its markers are the incumbent's.
+  bool by_incumbent(uint64_t frame) const {
+    const Slot &s = ring_[frame % kRing];
+    return s.frame == frame && !s.probe && s.arm == s.base;
+  }
   // Discounted mean difference of arm against the incumbent (0 for the incumbent).
   double score(int arm) const { return arm == incumbent_ ? 0.0 : num_[arm] / std::max(den_[arm], 1e-9); }
   double weight(int arm) const { return den_[arm]; }
@@ -147,6 +167,8 @@ class AutoChooser {
   int next_probe_arm(uint64_t frame, double *priority) const;
   void maybe_switch();
   double stderr_of(int arm) const;
+  // 1 from one marker a frame up, the incumbent's mean reward below, at least cfg_.sparse.
+  double sparse_scale() const { return std::clamp(base_mean_, std::min(cfg_.sparse, 1.0), 1.0); }
 
   Config cfg_;
   std::array<Slot, kRing> ring_;
