@@ -104,6 +104,42 @@ TEST(AutoChooser, FindsTheBestArmAndAdaptsWithin200FramesWhenTheWaterChanges) {
   EXPECT_GE(got_murky, 0.90 * best_murky);  // includes the frames before it adapted
 }
 
+// An incumbent that finds nothing and one arm that finds a marker on a quarter of the frames
+// (env4 with aruco3 on session 6's scenes: only deblur 4 found any, 0.26 a frame): the chooser
+// switches to it within 200 frames and keeps at least half of what deblur 4 alone finds; arms
+// alike at that rate do not make it switch back and forth.
+TEST(AutoChooser, SwitchesFromAnArmThatFindsNothingToOneThatFindsAQuarterMarkerAFrame) {
+  auto run = [](double others, uint64_t frames, int &found, int &switched_at, double sparse_share = AutoChooser::Config().sparse) {
+    AutoChooser::Config cfg;
+    cfg.sparse = sparse_share;
+    AutoChooser c(cfg);
+    std::mt19937 rng(11);
+    std::bernoulli_distribution sparse(0.26), other(others);
+    found = 0;
+    switched_at = -1;
+    for (uint64_t f = 0; f < frames; f++) {
+      const int arm = c.choose(f);
+      const double r = arm == ue::kAutoDeblur4 ? sparse(rng) : (others > 0 ? other(rng) : 0);
+      found += (int) r;
+      c.feedback(f, r);
+      if (switched_at < 0 && c.incumbent() == ue::kAutoDeblur4) switched_at = (int) f;
+    }
+    return c.switches();
+  };
+  int found = 0, at = -1;
+  run(0.0, 300, found, at, 1.0);  // one margin and one least spread for all (session 6)
+  std::printf("  with one margin for all: switched at frame %d, %d markers\n", at, found);
+  run(0.0, 300, found, at);
+  std::printf("  switched to deblur4 at frame %d, %d markers of about 78\n", at, found);
+  ASSERT_GE(at, 0) << "never switched";
+  EXPECT_LE(at, 200);
+  EXPECT_GE(found, 39);
+  // All arms alike at that rate: switches are noise, and few.
+  const uint64_t noise = run(0.26, 2000, found, at);
+  std::printf("  equal sparse arms: %llu switches in 2000 frames\n", (unsigned long long) noise);
+  EXPECT_LE(noise, 10u);
+}
+
 TEST(AutoChooser, LateOrMissingReportsAreMatchedByFrameNumber) {
   AutoChooser c;
   std::mt19937 rng(3);
@@ -151,6 +187,41 @@ TEST(StretchRegions, StretchesOnlyAroundTheQuadsByTheirOwnHistogram) {
   // Garbage quads (non-finite, outside) are skipped, not a crash.
   const std::vector<float> bad = {NAN, 0, 1, 1, 2, 2, 3, 3, -500, -500, -400, -500, -400, -400, -500, -400};
   EXPECT_EQ(ue::stretch_regions(y2, bad, 150, 100, 0.3, 1.0, 99.0, 16, 0.25), 0);
+}
+
+// A protected probe: the probe's enhancement everywhere but around the incumbent's markers,
+// where the frame is the incumbent's (computed on the whole frame), pixel for pixel.
+TEST(AutoEnhancer, AProtectedProbeKeepsTheIncumbentsEnhancementAroundItsMarkers) {
+  cv::Mat src(240, 320, CV_8UC1);
+  cv::RNG rng(5);
+  rng.fill(src, cv::RNG::UNIFORM, 60, 140);
+  cv::GaussianBlur(src, src, cv::Size(), 2.0);
+  // One marker's quad, in a 640x480 report (twice the plane's size).
+  const std::vector<float> quad = {200, 160, 280, 160, 280, 240, 200, 240};
+  const cv::Rect box(90, 70, 61, 61);  // 100..140 grown by a quarter of 40 px, in plane pixels
+  for (int keep : {(int) ue::kAutoNone, (int) ue::kAutoDeblur1}) {
+    ue::AutoEnhancer e, ref;
+    cv::Mat probe = src.clone(), kept = src.clone(), got = src.clone();
+    ref.apply(probe, ue::kAutoClahe4, quad, 640, 480);
+    ref.apply(kept, keep, quad, 640, 480);
+    EXPECT_EQ(e.apply_protected(got, ue::kAutoClahe4, keep, quad, 640, 480, 0.25), 1);
+    cv::Mat inside = cv::Mat::zeros(src.size(), CV_8UC1);
+    inside(box).setTo(255);
+    cv::Mat diff_in, diff_out;
+    cv::absdiff(got, kept, diff_in);
+    cv::absdiff(got, probe, diff_out);
+    diff_in.setTo(0, ~inside);
+    diff_out.setTo(0, inside);
+    EXPECT_EQ(cv::countNonZero(diff_in), 0) << "keep " << keep << ": the box is not the incumbent's";
+    EXPECT_EQ(cv::countNonZero(diff_out), 0) << "keep " << keep << ": outside the box is not the probe's";
+    ASSERT_GT(cv::norm(probe, kept, cv::NORM_L1), 0.0);
+  }
+  // No marker to protect: the probe on the whole frame.
+  ue::AutoEnhancer e, ref;
+  cv::Mat a = src.clone(), b = src.clone();
+  ref.apply(a, ue::kAutoClahe4, {}, 640, 480);
+  EXPECT_EQ(e.apply_protected(b, ue::kAutoClahe4, ue::kAutoNone, {}, 640, 480, 0.25), 0);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0);
 }
 
 TEST(MarkerTrust, AnIdSeenInRecentFramesCountsMoreThanANewOne) {

@@ -292,6 +292,48 @@ TEST(UwArucoLib, LargeFrameSearchedShrunkCornersAtFullResolution) {
   }
 }
 
+// A large marker under motion blur (a hand-held camera close to the board): the contour's
+// corners from the half-size search are off by more than 2 px, the refinement's old bound; the
+// corners move further when the marker still reads on them, and land on the marker's corners.
+TEST(UwArucoLib, ALargeBlurredMarkersCornersAreRefinedBeyondTheContoursError) {
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  cv::Mat bits;
+  uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 3, 280, bits, 1);
+  cv::Mat f(1080, 1920, CV_32FC1, cv::Scalar(190));
+  cv::Mat m;
+  bits.convertTo(m, CV_32FC1, (190 - 40) / 255.0, 40);
+  m.copyTo(f(cv::Rect(800, 400, 280, 280)));
+  // Motion blur along a diagonal, then the optics.
+  cv::Mat k = cv::Mat::zeros(9, 9, CV_32FC1);
+  for (int i = 0; i < 9; i++) k.at<float>(i, i) = 1.f / 9;
+  cv::filter2D(f, f, -1, k);
+  cv::GaussianBlur(f, f, cv::Size(), 1.5);
+  cv::Mat noise(f.size(), CV_32FC1);
+  cv::RNG rng(3);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 1.5);
+  f += noise;
+  cv::Mat g;
+  f.convertTo(g, CV_8UC1);
+  const cv::Point2f truth[4] = {{799.5f, 399.5f}, {1079.5f, 399.5f}, {1079.5f, 679.5f}, {799.5f, 679.5f}};
+  auto worst = [&](const uwar::Marker &mk) {
+    double e = 0;
+    for (int i = 0; i < 4; i++) e = std::max(e, (double) cv::norm(mk.corners[i] - truth[i]));
+    return e;
+  };
+  uwar::detect::UwArucoParams old_bound;
+  old_bound.subpix_max_shift_cell = 0.0;
+  uwar::detect::UwArucoDetector before(dict, old_bound), after(dict, uwar::detect::UwArucoParams{});
+  uwar::Markers a, b;
+  before.detect(g, a);
+  after.detect(g, b);
+  ASSERT_EQ(a.size(), 1u);
+  ASSERT_EQ(b.size(), 1u);
+  ASSERT_EQ(b[0].id, 3);
+  std::printf("  worst corner error: %.2f px within 2 px of the contour, %.2f px now\n", worst(a[0]), worst(b[0]));
+  ASSERT_GT(worst(a[0]), 3.0) << "the contour's corners are good enough: the frame tests nothing";
+  EXPECT_LT(worst(b[0]), 1.5);
+}
+
 // The detector refuses params, naming the bad value in its message.
 static void expect_refused(const uwar::detect::UwArucoParams &p, const std::string &named) {
   try {
