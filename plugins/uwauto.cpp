@@ -29,7 +29,7 @@ GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 #define DEFAULT_POST_MESSAGES FALSE
 /* On: a probe frame keeps the incumbent's enhancement around the markers it found, so that
  * exploring costs (almost) no marker found (docs/uwauto.md). */
-#define DEFAULT_PROTECT_FOUND TRUE
+#define DEFAULT_PROTECT_FOUND FALSE
 #define PROTECT_GROW 0.25
 
 namespace {
