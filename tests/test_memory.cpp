@@ -66,8 +66,8 @@ bool have(const char *name) {
   return f != nullptr;
 }
 
-// Runs DESCRIPTION (its last element named "sink") for 3N frames, popping every bus
-// message as an application does; the live heap at frames N, 2N and 3N.
+// Runs DESCRIPTION (its last element named "sink") for 3N frames, dropping every bus message
+// but EOS and errors as it is posted; the live heap at frames N, 2N and 3N.
 Growth grow(const std::string &description, guint64 n, bool leak = false) {
   Growth g;
   GError *err = nullptr;
@@ -86,8 +86,21 @@ Growth grow(const std::string &description, guint64 n, bool leak = false) {
   if (leak) gst_pad_add_probe(pad, GST_PAD_PROBE_TYPE_BUFFER, leak_a_block, nullptr, nullptr);
   gst_object_unref(pad);
   gst_object_unref(sink);
-  gst_element_set_state(p, GST_STATE_PLAYING);
   GstBus *bus = gst_element_get_bus(p);
+  // Every message but EOS and errors is dropped where it is posted: the messages an
+  // application has not popped yet are not the elements' heap. Popping them from this thread
+  // left up to a window's worth alive at the probe when this thread was not scheduled (the
+  // reference build's uwaruco: +466 allocations, ~3 per post-messages message, in 1 of 4 runs).
+  gst_bus_set_sync_handler(
+      bus,
+      [](GstBus *, GstMessage *m, gpointer) {
+        const GstMessageType t = GST_MESSAGE_TYPE(m);
+        if (t == GST_MESSAGE_EOS || t == GST_MESSAGE_ERROR) return GST_BUS_PASS;
+        gst_message_unref(m);  // a handler that drops a message owns it
+        return GST_BUS_DROP;
+      },
+      nullptr, nullptr);
+  gst_element_set_state(p, GST_STATE_PLAYING);
   for (;;) {
     GstMessage *m = gst_bus_timed_pop(bus, 300 * GST_SECOND);
     if (!m) {
