@@ -37,6 +37,11 @@ const uw::Table<Settings> &table() {
       uw::number("threshold-constant", "Threshold constant",
           "Grey levels below the window's mean a pixel must be to count as dark", &Settings::params,
           &Params::threshold_constant, -255, 255, rw),
+      uw::boolean("dark-threshold", "Dark threshold",
+          "In dark water the threshold constant shrinks with the window's mean above the frame's black level "
+          "(min(threshold-constant, 1 + (mean - black) / 4)): outlines of 7-8 grey levels close; "
+          "more markers found and more of them with corners off (docs/uwaruco.md)", &Settings::params,
+          &Params::dark_threshold, rw),
       uw::number("block-size", "Block size",
           "Side of the mask's min/max blocks at 1080p (pixels, scaled with the image)", &Settings::params,
           &Params::block_size, 2, 256, rw),

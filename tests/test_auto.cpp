@@ -486,6 +486,52 @@ TEST(RejectedRetry, ARetriedMarkersCornersAreSnappedToTheImage) {
   EXPECT_LT(max_corner_error(m[0].corners, truth), 1.0);
 }
 
+// A marker on the dim side of a diver's torch spot (the still scenes' env3 board): the light
+// falls off as a Gaussian from the spot's centre beyond the marker's top-left corner, from
+// about 110 grey levels of paper there to 15 at the opposite corner, far from a linear ramp;
+// the ink is 6 % of the paper's light everywhere. Neither the plain nor the linear-gradient
+// decode reads it; the torch's shading model (multiplicative, quadratic in the log) does, and
+// the stretch's percentiles (the spot's bright pixels) do not matter to its relative margin.
+TEST(RejectedRetry, AMarkerOnATorchSpotsDimSideIsDecodedWithTheShadingModel) {
+  cv::Mat f(480, 640, CV_32FC1, cv::Scalar(1.0));
+  cv::Mat bits;
+  ud::cvaruco::draw_marker(*ud::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, 150, bits, 1);
+  cv::Mat m;
+  bits.convertTo(m, CV_32FC1, (1.0 - 0.06) / 255.0, 0.06);
+  m.copyTo(f(cv::Rect(245, 165, 150, 150)));
+  for (int y = 0; y < f.rows; y++)
+    for (int x = 0; x < f.cols; x++) {
+      const double dx = x - 215, dy = y - 135;
+      f.at<float>(y, x) = (float) (f.at<float>(y, x) * (8 + 160 * std::exp(-(dx * dx + dy * dy) / (2 * 60.0 * 60.0))));
+    }
+  cv::GaussianBlur(f, f, cv::Size(), 1.0);
+  cv::Mat n(f.size(), CV_32FC1);
+  cv::RNG rng(5);
+  rng.fill(n, cv::RNG::NORMAL, 0.0, 0.7);
+  f += n;
+  cv::Mat g;
+  f.convertTo(g, CV_8UC1);
+  const uwar::Quad truth = faint_marker_corners();
+  ud::RejectedRetryParams linear;
+  linear.shading_fallback = false;
+  uwar::Markers without;
+  ud::RejectedRetry old_retry(ud::Codebook::resolve("DICT_6X6_50", ""), linear);
+  EXPECT_EQ(old_retry.retry(g, {truth}, without), 0) << "the linear gradient reads it: the frame tests nothing";
+  uwar::Markers with;
+  ud::RejectedRetry retry(ud::Codebook::resolve("DICT_6X6_50", ""));
+  ASSERT_EQ(retry.retry(g, {truth}, with), 1);
+  EXPECT_EQ(with[0].id, 7);
+  EXPECT_EQ(with[0].hamming, 0);
+  EXPECT_LT(max_corner_error(with[0].corners, truth), 2.0);
+  // The shading model on a region with no marker reads nothing: the underwater photos' quads
+  // are in AddsNoFalseMarkerOnTheSharedPhotos; here the same quad on the lit paper alone.
+  cv::Mat blank = g.clone();
+  blank(cv::Rect(240, 160, 160, 160)).setTo(60);
+  cv::GaussianBlur(blank, blank, cv::Size(), 1.0);
+  uwar::Markers none;
+  EXPECT_EQ(retry.retry(blank, {truth}, none), 0);
+}
+
 namespace {
 
 // Every marker the detector reports on the image, with and without the retry of its rejected

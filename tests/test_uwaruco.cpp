@@ -18,6 +18,7 @@
 #include "uwar/detect/dictionary.hpp"
 #include "uwar/detect/marker_bits.hpp"
 #include "uwar/detect/opencv_aruco.hpp"
+#include "uwar/detect/quad_decoder.hpp"
 #include "uwar/detect/uwaruco_detector.hpp"
 
 namespace {
@@ -157,7 +158,9 @@ TEST(UwArucoLib, FeedbackFollowsMarkers) {
   auto dict = dictionary_of(p);
   cv::Mat gray = cv::imread(uwtest::data_path(std::string("markers/opencv/") + p.file), cv::IMREAD_GRAYSCALE);
   ASSERT_FALSE(gray.empty());
+  // The paper's feedback, uncapped (the caps: below).
   uwar::detect::UwArucoParams params;
+  params.brightness_cap = params.noise_cap = 255;
   uwar::detect::UwArucoDetector uw(dict, params);
   EXPECT_FALSE(uw.feedback().masking);
 
@@ -178,6 +181,15 @@ TEST(UwArucoLib, FeedbackFollowsMarkers) {
   EXPECT_NEAR(uw.feedback().brightness_threshold, params.brightness_factor * dimmest_max, 2.5);
   EXPECT_NEAR(uw.feedback().noise_threshold, params.noise_factor * lowest_contrast, 2.5);
   const double bright = uw.feedback().brightness_threshold, noise = uw.feedback().noise_threshold;
+  // At the defaults the thresholds are capped at what a marker needs to be found at all.
+  {
+    uwar::detect::UwArucoDetector capped(dict, uwar::detect::UwArucoParams{});
+    uwar::Markers f;
+    capped.detect(gray, f);
+    ASSERT_TRUE(capped.feedback().masking);
+    EXPECT_EQ(capped.feedback().brightness_threshold, std::min(bright, uwar::detect::UwArucoParams{}.brightness_cap));
+    EXPECT_EQ(capped.feedback().noise_threshold, std::min(noise, uwar::detect::UwArucoParams{}.noise_cap));
+  }
 
   // The light fades over a few frames (70 % contrast each step): the markers stay inside
   // the mask, and the thresholds come down with them.
@@ -329,6 +341,94 @@ TEST(UwArucoLib, ALargeBlurredMarkersCornersAreRefinedBeyondTheContoursError) {
   std::printf("  worst corner error: %.2f px within 2 px of the contour, %.2f px now\n", worst(a[0]), worst(b[0]));
   ASSERT_GT(worst(a[0]), 3.0) << "the contour's corners are good enough: the frame tests nothing";
   EXPECT_LT(worst(b[0]), 1.5);
+}
+
+namespace {
+
+// A 1920x1080 frame of `background` grey with DICT_6X6_50 markers (id, top-left, side, ink, and
+// paper around it: a quarter side above and left, three quarters below and right, so that the
+// card's outline is not centred on the marker's), blurred and with sensor noise (fixed seed).
+struct Card {
+  int id, x, y, side, ink, paper;
+};
+cv::Mat cards_frame(int background, const std::vector<Card> &cards, double noise, double blur) {
+  cv::Mat f(1080, 1920, CV_32FC1, cv::Scalar(background));
+  for (const Card &c : cards) {
+    const int q = c.side / 4;
+    f(cv::Rect(c.x - q, c.y - q, c.side + 4 * q, c.side + 4 * q)).setTo(c.paper);
+    cv::Mat bits, m;
+    uwar::detect::cvaruco::draw_marker(*uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), c.id,
+                                       c.side, bits, 1);
+    bits.convertTo(m, CV_32FC1, (c.paper - c.ink) / 255.0, c.ink);
+    m.copyTo(f(cv::Rect(c.x, c.y, c.side, c.side)));
+  }
+  if (blur > 0) cv::GaussianBlur(f, f, cv::Size(), blur);
+  cv::Mat n(f.size(), CV_32FC1);
+  cv::RNG rng(11);
+  rng.fill(n, cv::RNG::NORMAL, 0.0, noise);
+  f += n;
+  cv::Mat g;
+  f.convertTo(g, CV_8UC1);
+  return g;
+}
+
+bool has_id(const uwar::Markers &m, int id) {
+  return std::any_of(m.begin(), m.end(), [&](const uwar::Marker &k) { return k.id == id; });
+}
+
+}  // namespace
+
+// A diver's torch: the marker in its spot is ten times brighter than the one beside it. The
+// mask's thresholds from the bright one alone (0.5 x its maximum, 0.4 x its contrast) masked
+// the dim one off in every later frame (the still scenes' env3 board: the centre marker found,
+// the eight others never); they are capped at what a marker needs to be found at all.
+TEST(UwArucoLib, AMarkerInATorchsSpotDoesNotMaskTheDimMarkerBesideItInTheNextFrame) {
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  const Card bright{1, 200, 300, 300, 20, 200}, dim{2, 1200, 300, 300, 20, 44};
+  const cv::Mat alone = cards_frame(30, {bright}, 1.0, 1.0), both = cards_frame(30, {bright, dim}, 1.0, 1.0);
+  uwar::Markers found;
+  uwar::detect::UwArucoDetector fresh(dict, uwar::detect::UwArucoParams{});
+  fresh.detect(both, found);
+  ASSERT_TRUE(has_id(found, 1) && has_id(found, 2)) << "unmasked, the dim marker is not found: the frame tests nothing";
+  uwar::detect::UwArucoDetector uw(dict, uwar::detect::UwArucoParams{});
+  uw.detect(alone, found);
+  ASSERT_EQ(found.size(), 1u);
+  ASSERT_TRUE(uw.feedback().masking);
+  uw.detect(both, found);
+  EXPECT_TRUE(has_id(found, 1));
+  EXPECT_TRUE(has_id(found, 2)) << "the bright marker's mask hid the dim one";
+}
+
+// A marker on a torch's dim side in video: Y 17 ink on Y 24 paper (video's black is 16). With
+// a constant of 4 only the pixels whose window is more than half paper count as dark and its
+// outline never closes; with dark-threshold the constant near black is 1 + (mean - black) / 4
+// and the outline is a candidate, which the retry on the stretched patch decodes.
+TEST(UwArucoLib, TheDarkThresholdClosesTheOutlineOfAMarkerSevenGreyLevelsAboveBlack) {
+  auto dict = uwar::detect::aruco_dictionary("DICT_6X6_50");
+  const cv::Mat g = cards_frame(16, {{5, 800, 200, 320, 17, 24}}, 0.5, 1.0);
+  const uwar::Quad truth = {cv::Point2f(799.5f, 199.5f), cv::Point2f(1119.5f, 199.5f), cv::Point2f(1119.5f, 519.5f),
+                            cv::Point2f(799.5f, 519.5f)};
+  auto near_truth = [&](const uwar::Quad &q) {
+    for (int r = 0; r < 4; r++) {
+      double e = 0;
+      for (int k = 0; k < 4; k++) e = std::max(e, (double) cv::norm(q[(k + r) % 4] - truth[k]));
+      if (e < 4.0) return true;
+    }
+    return false;
+  };
+  for (bool dark : {false, true}) {
+    uwar::detect::UwArucoParams p;
+    p.dark_threshold = dark;
+    uwar::detect::UwArucoDetector uw(dict, p);
+    uwar::Markers found;
+    uw.detect(g, found);
+    bool candidate = std::any_of(found.begin(), found.end(), [&](const uwar::Marker &m) { return near_truth(m.corners); });
+    for (const uwar::Quad &q : uw.rejected()) candidate = candidate || near_truth(q);
+    EXPECT_EQ(candidate, dark) << "dark-threshold " << dark;
+    uwar::detect::RejectedRetry retry(uwar::detect::Codebook::resolve("DICT_6X6_50", ""));
+    retry.retry(g, uw.rejected(), found);
+    EXPECT_EQ(has_id(found, 5), dark) << "dark-threshold " << dark;
+  }
 }
 
 // The detector refuses params, naming the bad value in its message.

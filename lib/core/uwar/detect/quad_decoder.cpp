@@ -194,7 +194,60 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
   const int total = nslots * s * s;
   // A quad mostly outside the frame is not read.
   if (inside < total * 0.9) return false;
-  if (params_.normalize) {
+  if (params_.shading) {
+    // log(cell mean + 1) = quadratic surface + d * white, fitted with the pattern as below;
+    // the surface (without its constant) divided out of the samples.
+    const bool border_white = book_->reversed_border();
+    double mean_all = 0;
+    for (int k = 0; k < nslots; ++k) mean_all += cell_mean_[k];
+    mean_all /= nslots;
+    white_.resize(nslots);
+    for (int k = 0; k < nslots; ++k) white_[k] = slot_bit_[k] < 0 ? border_white : cell_mean_[k] > mean_all;
+    cv::Matx<double, 7, 1> coef = cv::Matx<double, 7, 1>::zeros();
+    auto feat = [&](int k, bool w) {
+      const double x = (slot_cells_[k].x + 0.5 - W * 0.5) / W, y = (slot_cells_[k].y + 0.5 - W * 0.5) / W;
+      return cv::Matx<double, 7, 1>(1.0, x, y, x * x, x * y, y * y, w ? 1.0 : 0.0);
+    };
+    auto surface = [&](int k) {
+      const auto f = feat(k, false);
+      double v = 0;
+      for (int i = 1; i < 6; ++i) v += coef(i) * f(i);
+      return v;
+    };
+    for (int round = 0; round < 4; ++round) {
+      cv::Matx<double, 7, 7> A = cv::Matx<double, 7, 7>::zeros();
+      cv::Matx<double, 7, 1> rhs = cv::Matx<double, 7, 1>::zeros();
+      for (int k = 0; k < nslots; ++k) {
+        const auto f = feat(k, white_[k]);
+        A += f * f.t();
+        rhs += f * std::log(std::max(0.f, cell_mean_[k]) + 1.0);
+      }
+      if (!cv::solve(A, rhs, coef, cv::DECOMP_SVD)) break;
+      const double mid = coef(0) + 0.5 * coef(6);
+      bool changed = false;
+      for (int k = 0; k < nslots; ++k) {
+        if (slot_bit_[k] < 0) continue;
+        const double flat = std::log(std::max(0.f, cell_mean_[k]) + 1.0) - surface(k);
+        const bool w = coef(6) >= 0 ? flat > mid : flat < mid;
+        changed = changed || w != (bool) white_[k];
+        white_[k] = w;
+      }
+      if (!changed && round > 0) break;
+    }
+    double mean_surface = 0;
+    for (int k = 0; k < nslots; ++k) mean_surface += surface(k);
+    mean_surface /= nslots;
+    for (int k = 0; k < nslots; ++k) {
+      const float gain = (float) std::exp(mean_surface - surface(k));
+      float cell_sum = 0;
+      for (int q = 0; q < s * s; ++q) {
+        float &v = values_[(size_t) k * s * s + q];
+        v = (v + 1.f) * gain - 1.f;
+        cell_sum += v;
+      }
+      cell_mean_[k] = cell_sum / (s * s);
+    }
+  } else if (params_.normalize) {
     // A linear illumination gradient a + b x + c y fitted together with the pattern: cell
     // mean = plane + d * white, the border ring taken as its known colour and the data
     // cells classified by the previous round (first: above the quad's mean). A plane
@@ -270,6 +323,10 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
   }
   if (border_errors > params_.max_border_error_rate * border_cells) return false;
   margin = (float) std::min(whites ? wsum / whites : 0.0, blacks ? bsum / blacks : 0.0);
+  if (params_.min_relative_margin > 0) {
+    const double separation = (whites ? wsum / whites : 0.0) + (blacks ? bsum / blacks : 0.0);
+    if (!(separation > 0) || margin < params_.min_relative_margin * separation) return false;
+  }
   return margin >= params_.min_margin;
 }
 
@@ -334,7 +391,13 @@ bool centre_inside(const Quad &m, cv::Point2f c) {
 }  // namespace
 
 RejectedRetry::RejectedRetry(std::shared_ptr<const Codebook> book, const RejectedRetryParams &params)
-    : params_(params), decoder_(std::move(book), params.decode) {}
+    : params_(params), decoder_(book, params.decode), shaded_(book, [&] {
+        QuadDecodeParams p = params.decode;
+        p.shading = true;
+        p.min_margin = params.shading_min_margin;
+        p.min_relative_margin = params.shading_min_relative_margin;
+        return p;
+      }()) {}
 
 int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
                          std::vector<Quad> *still_rejected) {
@@ -400,8 +463,11 @@ int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected,
         const cv::Point2f a = q[1] - q[0], b = q[2] - q[0];
         if (a.x * b.y - a.y * b.x < 0.f) std::swap(q[1], q[3]);
         Marker m;
-        if (decoder_.decode(patch_, q, m)) {
-          if (params_.refine) refine_decoded_corners(patch_, decoder_, m.id, params_.refine_window_rate, m, refine_);
+        QuadDecoder *used = &decoder_;
+        bool ok = decoder_.decode(patch_, q, m);
+        if (!ok && params_.shading_fallback) ok = (used = &shaded_)->decode(patch_, q, m);
+        if (ok) {
+          if (params_.refine) refine_decoded_corners(patch_, *used, m.id, params_.refine_window_rate, m, refine_);
           for (auto &p : m.corners) p += cv::Point2f((float) roi.x, (float) roi.y);
           m.confidence = (float) (m.confidence / gain);
           m.flags |= kMarkerRecovered;

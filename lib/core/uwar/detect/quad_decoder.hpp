@@ -75,8 +75,17 @@ struct QuadDecodeParams {
   // Remove a linear illumination gradient across the quad before thresholding (turbid
   // water lit from above; a quad half in a caustic).
   bool normalize = false;
+  // Instead (when set, normalize is ignored): a multiplicative light falloff, quadratic in
+  // the log of the grey level across the quad, divided out (a diver's torch: a spot whose
+  // light falls off over a marker by more than a linear gradient models; reflectance times
+  // light, so the black and white cells scale together). The values keep the quad's mean
+  // brightness.
+  bool shading = false;
   // Smallest decision margin accepted (grey levels).
   double min_margin = 0.0;
+  // ... and as a fraction of the distance between the white and the black cells' means
+  // (0.5 at most: every cell at its class's mean), which no stretch of the grey levels moves.
+  double min_relative_margin = 0.0;
 };
 
 // Thresholds for a second look at a quad whose id is already expected (a predicted or
@@ -140,6 +149,15 @@ struct RejectedRetryParams {
   bool refine = true;
   double refine_window_rate = 0.4;
   QuadDecodeParams decode = default_decode();
+  // A quad the decode above leaves undecoded is read once more with the torch's shading
+  // model (QuadDecodeParams::shading) instead of the linear gradient, with shading_decode's
+  // margins: the patch's stretch comes from the region's brightest pixels, which in a torch's
+  // spot are far brighter than the marker's dim side, so an absolute margin on the patch
+  // rejects a marker whose cells read cleanly; the margin relative to the cells' own
+  // separation does not depend on the stretch.
+  bool shading_fallback = true;
+  double shading_min_margin = 8.0;
+  double shading_min_relative_margin = 0.3;
   static QuadDecodeParams default_decode() {
     QuadDecodeParams p;
     p.normalize = true;   // and a linear illumination gradient removed (a caustic's edge)
@@ -164,7 +182,7 @@ class RejectedRetry {
 
  private:
   RejectedRetryParams params_;
-  QuadDecoder decoder_;
+  QuadDecoder decoder_, shaded_;
   cv::Mat patch_;  // scratch, grown to the largest region seen
   std::vector<cv::Point2f> refine_;
 };

@@ -80,6 +80,7 @@ UwArucoDetector::UwArucoDetector(cv::Ptr<cv::aruco::Dictionary> dict, const UwAr
   cv::Mat ramp(1, 256, CV_8UC1);
   for (int v = 0; v < 256; ++v) ramp.data[v] = (uint8_t) v;
   cv::subtract(ramp, cv::Scalar(params_.threshold_constant), threshold_lut_);
+  threshold_lut_.copyTo(frame_lut_);
   reset();
 }
 
@@ -165,7 +166,7 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
   const bool whole = c == std::floor(c) && std::fabs(c) <= 255;
   const int ci = static_cast<int>(c);
 #endif
-  const uint8_t *lut = threshold_lut_.ptr<uint8_t>();
+  const uint8_t *lut = frame_lut_.ptr<uint8_t>();
   for (int y = 0; y < gray.rows; ++y) {
     const uint8_t *g = gray.ptr<uint8_t>(y), *m = mean_.ptr<uint8_t>(y);
     const uint8_t *k = masked ? mask_.ptr<uint8_t>(y) : nullptr;
@@ -176,9 +177,17 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
     if (whole) {  // saturating 8-bit subtraction (or addition of a negative constant), compare, AND
       const cv::v_uint8x16 vc = cv::v_setall_u8((uint8_t) std::abs(ci));
       const cv::v_uint8x16 all = cv::v_setall_u8(255);
+      const cv::v_uint8x16 one = cv::v_setall_u8(1), low6 = cv::v_setall_u8(0x3f);
+      const cv::v_uint8x16 vblack = cv::v_setall_u8((uint8_t) black_);
+      const bool dark = params_.dark_threshold;
       for (; x + 16 <= n; x += 16) {
         const cv::v_uint8x16 mv = cv::v_load(m + x);
-        const cv::v_uint8x16 t = ci >= 0 ? mv - vc : mv + vc;
+        cv::v_uint8x16 t = ci >= 0 ? mv - vc : mv + vc;
+        if (dark) {  // max(m - c, m - 1 - (m - black) / 4), as the table
+          const cv::v_uint8x16 above = mv - vblack;
+          const cv::v_uint8x16 quarter = cv::v_reinterpret_as_u8(cv::v_reinterpret_as_u16(above) >> 2) & low6;
+          t = cv::v_max(t, (mv - quarter) - one);
+        }
         const cv::v_uint8x16 on = cv::v_load(g + x) <= t;
         cv::v_store(b + x, on & (k ? cv::v_load(k + x) : all));
       }
@@ -186,6 +195,20 @@ void UwArucoDetector::threshold_pass(const cv::Mat &gray, int window, bool maske
 #endif
     for (; x < n; ++x) b[x] = (g[x] <= lut[m[x]] && (!k || k[x])) ? 255 : 0;
   }
+}
+
+// The 0.5th percentile of a sparse sample of the image (every 4th pixel of every 4th row).
+int UwArucoDetector::black_level(const cv::Mat &search) const {
+  int hist[256] = {0}, n = 0;
+  for (int y = 0; y < search.rows; y += 4) {
+    const uint8_t *r = search.ptr<uint8_t>(y);
+    for (int x = 0; x < search.cols; x += 4) ++hist[r[x]], ++n;
+  }
+  const int want = n / 200;
+  int cum = 0;
+  for (int v = 0; v < 256; ++v)
+    if ((cum += hist[v]) > want) return v;
+  return 255;
 }
 
 void UwArucoDetector::collect_candidates(const cv::Mat &gray, cv::Point2f to_full) {
@@ -369,8 +392,8 @@ void UwArucoDetector::update_feedback(const cv::Mat &gray, const Markers &marker
     lowest_contrast = std::min(lowest_contrast, hi - lo);
   }
   next_.masking = true;
-  next_.brightness_threshold = params_.brightness_factor * dimmest_max;
-  next_.noise_threshold = params_.noise_factor * lowest_contrast;
+  next_.brightness_threshold = std::min(params_.brightness_factor * dimmest_max, params_.brightness_cap);
+  next_.noise_threshold = std::min(params_.noise_factor * lowest_contrast, params_.noise_cap);
 }
 
 void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
@@ -401,6 +424,13 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
   if (fb.masking) {
     const int block = std::max(2, static_cast<int>(std::lround(params_.block_size * scale)));
     build_mask(search, fb, block);
+  }
+  if (params_.dark_threshold) {
+    // m - min(c, 1 + (m - black) / 4) = max(m - c, m - 1 - (m - black) / 4), saturated.
+    black_ = black_level(search);
+    const uint8_t *base = threshold_lut_.ptr<uint8_t>();
+    uint8_t *lut = frame_lut_.ptr<uint8_t>();
+    for (int v = 0; v < 256; ++v) lut[v] = (uint8_t) std::max<int>(base[v], std::max(0, v - 1 - std::max(0, v - black_) / 4));
   }
   candidates_.clear();
   for (int w : params_.threshold_windows) {

@@ -36,6 +36,14 @@ struct UwArucoParams {
   // at 640x480. Scaled windows are odd and at least 3.
   std::vector<int> threshold_windows{9, 39, 69};
   double threshold_constant = 4.0;  // grey levels, not scaled (ArUco: 7)
+  // In dark water the constant shrinks with the local mean above the frame's black level:
+  // min(threshold_constant, 1 + floor((mean - black) / 4)), a contrast relative to the light
+  // (Weber's), below 4 x (constant - 1) grey levels above black. black: the 0.5th percentile
+  // of the searched image (video's black is 16, not 0). A marker on a torch's spot's dim side
+  // has 7-8 grey levels between its black border (Y 17) and the sheet (24): with a constant of
+  // 4 only the pixels whose window is more than half sheet count as dark, and its outline
+  // never closes.
+  bool dark_threshold = false;
 
   // Mask: the image is cut into blocks of block_size pixels; a block's minimum and maximum
   // are taken over itself and mask_radius blocks around it. A block is kept when
@@ -52,6 +60,13 @@ struct UwArucoParams {
   // approach have less than half the lowest contrast of those found, and 0.5 masked 20 %
   // of the markers found without a mask (98 against 124 of 2,687); 0.4 keeps 122.
   double noise_factor = 0.4;
+  // ... and at most these (grey levels): what a marker needs to be found at all (its outline
+  // closes from 8 grey levels between border and sheet, with dark_threshold). Under a diver's
+  // torch the markers found first are those in the spot, ten times brighter than the others:
+  // 0.5 x the dimmest one's maximum masked every marker outside the spot (the still scenes'
+  // env3 board: the centre marker found, the eight others masked in every later frame).
+  double brightness_cap = 8.0;
+  double noise_cap = 6.0;
   // Fixed thresholds used when feedback is off (0 and 0: no mask at all).
   double fixed_brightness_threshold = 0.0;
   double fixed_noise_threshold = 0.0;
@@ -121,6 +136,7 @@ class UwArucoDetector final : public MarkerDetector {
 
   void build_mask(const cv::Mat &gray, const UwArucoFeedback &fb, int block);
   void threshold_pass(const cv::Mat &gray, int window, bool masked);
+  int black_level(const cv::Mat &search) const;
   void collect_candidates(const cv::Mat &search, cv::Point2f to_full);
   void decode_and_merge(const cv::Mat &gray, Markers &out);
   void refine_corners(const cv::Mat &gray, Markers &markers, cv::Point2f to_full);
@@ -135,6 +151,8 @@ class UwArucoDetector final : public MarkerDetector {
   cv::Mat block_min_, block_max_, block_min_e_, block_max_d_, block_mask_, mask_;
   cv::Mat row_min_, row_max_;
   cv::Mat threshold_lut_;  // v -> v - threshold_constant, saturated, as cv::subtract does
+  cv::Mat frame_lut_;      // the same with the dark threshold of this frame's black level
+  int black_ = 0;          // this frame's black level (dark_threshold)
   std::vector<int> colsum_;
   imgproc::AreaResizeScratch area_scratch_;
   cv::Mat search_, mean_;
