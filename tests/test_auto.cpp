@@ -488,7 +488,7 @@ TEST(RejectedRetry, ARetriedMarkersCornersAreSnappedToTheImage) {
 
 // A marker on the dim side of a diver's torch spot (the still scenes' env3 board): the light
 // falls off as a Gaussian from the spot's centre beyond the marker's top-left corner, from
-// about 110 grey levels of paper there to 15 at the opposite corner, far from a linear ramp;
+// about 130 grey levels of paper there to 8 at the opposite corner, far from a linear ramp;
 // the ink is 6 % of the paper's light everywhere. Neither the plain nor the linear-gradient
 // decode reads it; the torch's shading model (multiplicative, quadratic in the log) does, and
 // the stretch's percentiles (the spot's bright pixels) do not matter to its relative margin.

@@ -60,13 +60,15 @@ struct UwArucoParams {
   // approach have less than half the lowest contrast of those found, and 0.5 masked 20 %
   // of the markers found without a mask (98 against 124 of 2,687); 0.4 keeps 122.
   double noise_factor = 0.4;
-  // ... and at most these (grey levels): what a marker needs to be found at all (its outline
-  // closes from 8 grey levels between border and sheet, with dark_threshold). Under a diver's
-  // torch the markers found first are those in the spot, ten times brighter than the others:
-  // 0.5 x the dimmest one's maximum masked every marker outside the spot (the still scenes'
-  // env3 board: the centre marker found, the eight others masked in every later frame).
-  double brightness_cap = 8.0;
-  double noise_cap = 6.0;
+  // ... and at most these (grey levels): about what a marker needs to be found at all (no
+  // outline closes below 12-14 grey levels of contrast with the constant of 4). Under a
+  // diver's torch the markers found first are those in the spot, ten times brighter than the
+  // others: 0.5 x the dimmest one's maximum masked every marker outside the spot in every later
+  // frame (the still scenes' env3 board: the centre marker found, the eight others never).
+  // 8 / 6 found the same on the still scenes and cost 1.4 ms more per 1080p frame (the mask
+  // then keeps the seabed's texture), 32 / 16 found 3 % fewer in env2 (docs/uwaruco.md).
+  double brightness_cap = 24.0;
+  double noise_cap = 12.0;
   // Fixed thresholds used when feedback is off (0 and 0: no mask at all).
   double fixed_brightness_threshold = 0.0;
   double fixed_noise_threshold = 0.0;
