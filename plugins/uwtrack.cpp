@@ -64,7 +64,8 @@ const uw::Table<Settings> &table() {
           "Reject a detection whose motion differs from the median motion of the other followed markers by "
           "more than this many marker sides (needs 3 followed)", &Settings::jump_tolerance, 0, 100, rw),
       uw::boolean("post-messages", "Post messages",
-          "Post a 'uw-markers' element message per frame with rejected, tracked, recovered and predicted counts",
+          "Post a 'uw-markers' element message per frame with rejected, tracked, recovered, predicted and "
+          "corrected counts",
           &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
   };
   return t;
@@ -213,7 +214,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
   const gint in_width = in->width, in_height = in->height;
   const guint64 in_frame = in->frame;
   st.output.clear();
-  int rejected = 0, tracked = 0, recovered = 0;
+  int rejected = 0, tracked = 0, recovered = 0, corrected = 0;
   st.predicted.clear();
   std::vector<uwar::Quad> &predicted = st.family_predicted;
   try {
@@ -242,6 +243,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
         rejected += tr->stats().rejected;
         tracked += tr->stats().flowed;
         recovered += tr->stats().recovered + tr->stats().redetected;
+        corrected += tr->stats().corrected;
       }
       for (const uwar::Marker &m : st.markers) {
         UwMarker um;
@@ -296,7 +298,8 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
   if (post_messages) {
     GstStructure *s = uw_marker_meta_to_structure(out, buf, &trans->segment);
     gst_structure_set(s, "rejected", G_TYPE_INT, rejected, "tracked", G_TYPE_INT, tracked, "recovered", G_TYPE_INT,
-                      recovered, "predicted", G_TYPE_INT, (int) st.predicted.size(), NULL);
+                      recovered, "predicted", G_TYPE_INT, (int) st.predicted.size(), "corrected", G_TYPE_INT,
+                      corrected, NULL);
     gst_element_post_message(GST_ELEMENT(self), gst_message_new_element(GST_OBJECT(self), s));
   }
   st.frame++;

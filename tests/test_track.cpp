@@ -587,6 +587,78 @@ TEST(MarkerTracker, DetectionsFoundSmallerThanTheirBorderOrWithACornerOffAreRepo
   for (const auto &m : found) EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
 }
 
+namespace {
+
+// The nine markers of the scene as a detector reports them, on their truth corners.
+uwar::Markers board_detections(const BoardScene &s) {
+  uwar::Markers found;
+  for (const auto &[id, q] : s.truth) {
+    uwar::Marker m;
+    m.id = id;
+    m.hamming = 1;
+    m.corners = q;
+    found.push_back(m);
+  }
+  return found;
+}
+
+}  // namespace
+
+// env3's false markers (precision 0.9938 with uwtrack): uwaruco's own quads with one corner a
+// cell off, whose edges do not fit from there, passed through unchanged. Where the board's
+// homography of the other markers puts the marker, its edges fit: it is reported there.
+TEST(MarkerTracker, ADetectionWithACornerACellOffIsReportedOnTheEdgesWhereTheBoardPutsIt) {
+  const BoardScene s = board_scene({});
+  const cv::Mat g = turbid(s.gray);
+  uwar::Markers found = board_detections(s);
+  const uwar::Quad &t4 = s.truth.at(4);
+  const float cell = (float) cv::norm(t4[1] - t4[0]) / 8;
+  const cv::Point2f c = (t4[0] + t4[1] + t4[2] + t4[3]) * 0.25f;
+  const cv::Point2f out = (t4[2] - c) * (float) (1.0 / cv::norm(t4[2] - c));
+  for (auto &m : found)
+    if (m.id == 4) m.corners[2] += out * (1.1f * cell);
+  {
+    // The precondition: from the detector's corners the edges do not fit.
+    uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                  uwar::detect::relaxed_decode_params());
+    uwar::Marker m = found[4];
+    ASSERT_EQ(m.id, 4);
+    ASSERT_FALSE(uwar::detect::snap_to_edges(g, dec, 4, 1.0, m)) << "the scene must defeat the plain snapping";
+  }
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.update(g, {}, found);
+  ASSERT_EQ(found.size(), 9u);
+  EXPECT_EQ(tr.stats().corrected, 1);
+  for (const auto &m : found) EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
+}
+
+// A detection more than half a cell from where the board of the others puts it, with no
+// marker edges there or on its own corners, is rejected; the board's fit alone (a corner
+// within 0.15 of a side) let it through.
+TEST(MarkerTracker, ADetectionOffTheBoardsPlaceWhereNoMarkerEdgesFitIsRejected) {
+  BoardScene s = board_scene({});
+  std::vector<cv::Point> poly;
+  for (const auto &p : s.truth.at(4)) poly.emplace_back(cvRound(p.x), cvRound(p.y));
+  cv::fillConvexPoly(s.gray, poly, cv::Scalar(210));
+  const cv::Mat g = turbid(s.gray);
+  uwar::Markers found = board_detections(s);
+  const uwar::Quad &t4 = s.truth.at(4);
+  const float cell = (float) cv::norm(t4[1] - t4[0]) / 8;
+  for (auto &m : found)
+    if (m.id == 4)
+      for (auto &p : m.corners) p += cv::Point2f(0.8f * cell, 0.f);
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.update(g, {}, found);
+  EXPECT_EQ(tr.stats().rejected, 1);
+  ASSERT_EQ(found.size(), 8u);
+  for (const auto &m : found) {
+    EXPECT_NE(m.id, 4);
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
+  }
+}
+
 TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes) {
   cv::Mat rgb(200, 300, CV_8UC3);
   cv::RNG(5).fill(rgb, cv::RNG::UNIFORM, 0, 256);

@@ -149,6 +149,58 @@ bool MarkerTracker::follow(imgproc::LazyLuma &luma, Track &t, const Quad &guess,
   return ratio > 0.5 && ratio < 2.0;
 }
 
+bool MarkerTracker::expected_place(imgproc::LazyLuma &luma, size_t i, Quad &place) {
+  const Marker &m = accepted_[i];
+  // The board's homography of the other detections: those on their edges when two or more
+  // are, else all of them (RANSAC drops the ones off the board).
+  if (board_ && board_->board().markers.count(m.id)) {
+    for (int pass = 0; pass < 2; ++pass) {
+      others_.clear();
+      for (size_t j = 0; j < accepted_.size(); ++j)
+        if (j != i && (pass == 1 || snapped_[j]) && board_->board().markers.count(accepted_[j].id))
+          others_.push_back(accepted_[j]);
+      if (others_.size() < 2) continue;
+      cv::Matx33d h;
+      if (board_->fit(others_, h, nullptr) && board_->predict(h, m.id, place)) return true;
+      break;
+    }
+  }
+  // Its track seen in the last frame, followed by optical flow.
+  Track *t = find(m.id);
+  return t && t->age == 0 && params_.optical_flow && follow(luma, *t, predict(*t), place);
+}
+
+void MarkerTracker::correct_unsnapped(imgproc::LazyLuma &luma) {
+  const cv::Mat &gray = luma.mat();
+  size_t n = 0;
+  for (size_t i = 0; i < accepted_.size(); ++i) {
+    Marker &m = accepted_[i];
+    bool keep = true;
+    Quad place;
+    if (!snapped_[i] && expected_place(luma, i, place) && inside(place, gray, 2.f) && convex_clockwise(place)) {
+      ensure_quad(luma, place);
+      Marker c = m;
+      c.corners = place;
+      if (snap_to_edges(gray, *decoder_, m.id, params_.recovery.edge_search_cells, c)) {
+        c.flags = m.flags;
+        m = c;
+        ++stats_.corrected;
+      } else if (params_.reject_off_cells > 0 &&
+                 max_corner_distance(m.corners, place) >
+                     params_.reject_off_cells * mean_side(place) / decoder_->codebook()->grid()) {
+        keep = false;
+        ++stats_.rejected;
+      }
+    }
+    if (keep) {
+      if (n != i) accepted_[n] = accepted_[i], snapped_[n] = snapped_[i];
+      ++n;
+    }
+  }
+  accepted_.resize(n);
+  snapped_.resize(n);
+}
+
 void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
                            std::vector<Quad> *predicted) {
   plane_.set_plane(gray);
@@ -215,13 +267,18 @@ void MarkerTracker::update(imgproc::LazyLuma &luma, const std::vector<Quad> &rej
   // smaller than it is (1 px of its half-diagonal at 40 px in env1/env3/env4: the pose 3 %
   // too far), and a corner under a glove or a fish is off. Kept as detected when the edges
   // do not fit or the marker does not decode on them.
+  snapped_.assign(accepted_.size(), 0);
   if (params_.snap_detections && decoder_) {
-    for (Marker &m : accepted_) {
+    for (size_t i = 0; i < accepted_.size(); ++i) {
+      Marker &m = accepted_[i];
       ensure_quad(luma, m.corners);
       if (inside(m.corners, gray, 2.f) && convex_clockwise(m.corners) &&
-          snap_to_edges(gray, *decoder_, m.id, params_.recovery.edge_search_cells, m))
+          snap_to_edges(gray, *decoder_, m.id, params_.recovery.edge_search_cells, m)) {
+        snapped_[i] = 1;
         ++stats_.snapped;
+      }
     }
+    if (params_.correct_unsnapped) correct_unsnapped(luma);
   }
   have_prev_h_ = have_h_;
   prev_h_ = h_;

@@ -37,6 +37,13 @@ struct TrackerParams {
   double jump_tolerance = 0.5;
   // Move each detection's corners onto its border edges (uwar::detect::snap_to_edges).
   bool snap_detections = true;
+  // A detection whose edges do not fit (snap failed: a corner a cell off, as a thresholded
+  // corner merged with a dark bit or a glove) is looked at where the board's homography of
+  // the other detections, else its track's optical flow, puts it: reported on the marker's
+  // edges there when they fit and it decodes as itself (corrected), else rejected when its
+  // corners are more than reject_off_cells cells from that place (0: never rejected).
+  bool correct_unsnapped = true;
+  double reject_off_cells = 0.5;
   // With a board: reject detections of ids not on it.
   bool reject_off_board = true;
   // Board recovery, fit tolerance and second-look decoding.
@@ -51,6 +58,7 @@ struct TrackerStats {
   int flowed = 0;       // carried by optical flow (kMarkerTracked)
   int predicted = 0;    // tracks alive but not seen: only their predicted quads
   int snapped = 0;      // detections moved onto their border edges
+  int corrected = 0;    // detections whose edges did not fit, moved onto the edges at their predicted place
 };
 
 class MarkerTracker {
@@ -92,6 +100,12 @@ class MarkerTracker {
   Quad predict(const Track &t) const;
   bool follow(imgproc::LazyLuma &luma, Track &t, const Quad &guess, Quad &out);
   void store_patch(imgproc::LazyLuma &luma, Track &t);
+  // Where accepted_[i] is expected from the other detections' board homography, else from
+  // its track's optical flow; false when neither says.
+  bool expected_place(imgproc::LazyLuma &luma, size_t i, Quad &place);
+  // Detections whose edges did not fit: corrected onto their edges at the expected place,
+  // or rejected when far from it (TrackerParams::correct_unsnapped).
+  void correct_unsnapped(imgproc::LazyLuma &luma);
   // Converts the luma around a quad (its bounding box, widened by a fifth of its side).
   void ensure_quad(imgproc::LazyLuma &luma, const Quad &q) const;
 
@@ -105,7 +119,8 @@ class MarkerTracker {
   cv::Matx33d h_, prev_h_;
   // Scratch.
   std::vector<int> outliers_;
-  std::vector<char> keep_;
+  std::vector<char> keep_, snapped_;
+  Markers others_;
   std::vector<cv::Point2f> p0_, p1_, pb_;
   std::vector<uchar> status_, status_b_;
   std::vector<float> err_;
