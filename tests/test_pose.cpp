@@ -1022,6 +1022,25 @@ TEST(PoseFilter, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
   }
 }
 
+// env1's approach (10 s of its path): with the filter on, AR availability fell from 1.000 to
+// 0.937, the filtered distance lagging beyond 2 % of the truth's (here 0.52-0.66 % behind
+// at 1 m/s). The translation is now blended from where its filtered speed carries it.
+TEST(PoseFilter, FollowsAFastApproachWithinHalfAPercentOfTheDistance) {
+  Traj approach;
+  for (int i = 0; i < 60; ++i) {
+    approach.r.push_back(kR0);
+    approach.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 1.0 * i / 30.0));  // 1 m/s from 3 m to 1 m
+  }
+  for (double sigma : {0.0, 0.5}) {
+    const Traj out = run_filter(approach, sigma, sigma * 0.003, true, 5);
+    double worst = 0;
+    for (size_t i = 15; i < out.t.size(); ++i)
+      worst = std::max(worst, std::abs(cv::norm(out.t[i]) - cv::norm(approach.t[i])) / cv::norm(approach.t[i]));
+    std::printf("approach at 1 m/s, noise %.1f: worst distance error %.4f of the distance\n", sigma, worst);
+    EXPECT_LT(worst, 0.005) << "noise " << sigma;
+  }
+}
+
 TEST(PoseFilter, FollowsAStepWithinOneFrame) {
   // A real motion of 10 degrees and 5 cm at frame 30 (below the jump thresholds, which
   // restart the filter): the delay of the response, sum over frames of the share of the

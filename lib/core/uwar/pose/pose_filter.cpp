@@ -37,7 +37,14 @@ void PoseFilter::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec) {
       cv::Matx33d step;
       cv::Rodrigues(cv::Vec3d(w * ar), step);
       r_ = r_ * step;
-      tv_ = tv_ + at * (tvec - tv_);
+      // The translation blended from where its filtered speed carries it (an approach is
+      // followed without falling behind; on a still view the speed is about zero). Not the
+      // rotation: a small board's rotation noise is fast, and extrapolating it doubled the
+      // jitter (env1 0.05 -> 0.09 degrees).
+      const double v = cv::norm(dt_);
+      const double lead = p_.lead_speed > 0 ? std::min(1.0, (v / p_.lead_speed) * (v / p_.lead_speed)) : 0.0;
+      const cv::Vec3d ahead = tv_ + dt_ * (lead * dist * dt);
+      tv_ = ahead + at * (tvec - ahead);
       t_ = t;
       cv::Rodrigues(r_, rvec);
       tvec = tv_;

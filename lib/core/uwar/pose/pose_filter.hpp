@@ -13,6 +13,10 @@ struct PoseFilterParams {
   double min_cutoff = 0.5;  // Hz, cutoff at rest
   double beta = 20.0;       // cutoff gain per unit of speed (Hz per rad/s)
   double d_cutoff = 4.0;    // Hz, cutoff of the speed estimate
+  // The translation is blended from where its filtered speed carries it, fully from this
+  // speed (relative to the distance, 1/s) on, by (speed / lead_speed)^2 below it (the speed
+  // of a still view's noise is not extrapolated); 0: no lead, the plain One-Euro filter.
+  double lead_speed = 0.2;
   // A change larger than this (rotation in rad, translation relative to the distance) is
   // a new situation, not noise: followed at once.
   double jump_rotation = 0.5, jump_translation = 0.2;
