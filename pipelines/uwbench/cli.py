@@ -128,7 +128,8 @@ def main(argv=None):
         todo = {}
         already = runner.load_done(os.path.join(out, "runs"), [s.key for s in specs])
         for inp in exp.inputs.values():
-            if inp.synthetic and any(s.input == inp.name and s.key not in already for s in specs):
+            if inp.synthetic and not inp.synth.live and any(s.input == inp.name and s.key not in already
+                                                            for s in specs):
                 todo.setdefault(runner.render_key(inp.synth), inp)
         env = dict(os.environ)
 

@@ -12,10 +12,10 @@ from urllib.parse import parse_qsl
 from uwbench.scenes import ENVS as SYNTH_ENVS
 from uwbench.spec import Experiment, Grid, Input, RunSpec, SynthSource  # noqa: F401 (re-exported)
 
-TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth", "auto")
+TABLE_KINDS = ("table1", "table3", "table5", "figure3", "truth", "auto", "ar")
 NAME = re.compile(r"[A-Za-z0-9_-]+")
 # Query keys of a synthetic input that are the scorer's, not uwscenesrc properties.
-SCORER_KEYS = ("seconds", "fps")
+SCORER_KEYS = ("seconds", "fps", "encode")
 # uwscenesrc properties the scorer sets itself.
 RESERVED_PROPS = ("num-buffers", "truth-location", "name", "environment")
 PROP_KEY = re.compile(r"[a-z][a-z0-9-]*")
@@ -101,9 +101,17 @@ def _synth(path, name, spec):
     fps = Fraction(params.pop("fps")).limit_denominator(1001) if "fps" in params else Fraction(*native)
     path_duration = params.pop("path-duration", f"{seconds:g}")
     suffix, encode, width, height = outputs[0]   # the chapter's file type (env4: its MP4)
+    # encode=none: no file; uwscenesrc's raw frames feed the runs with their truth in the
+    # buffers (uwpose calibration=from-truth, uwcountsink's AR metrics: the ar table).
+    live = params.pop("encode", "chapter")
+    if live not in ("chapter", "none"):
+        _fail(path, f"input '{name}': encode must be 'none' (uwscenesrc's frames, not rendered) or 'chapter' "
+                    f"(the site's file type, the default), got '{live}' in '{spec}'")
+    live = live == "none"
     src = SynthSource(env=env, frames=max(1, round(seconds * fps)), fps=(fps.numerator, fps.denominator),
                       path_duration=path_duration, properties=tuple(sorted(params.items())),
-                      width=width, height=height, suffix=suffix, encode=encode)
+                      width=width, height=height, suffix="" if live else suffix, encode="" if live else encode,
+                      live=live)
     return Input(name, spec, "synth", synth=src, expected_frames=src.frames)
 
 
@@ -221,9 +229,10 @@ def load(path):
         exp.enhancers[name] = preset
     for name, det in data["detectors"].items():
         check_name(path, "detector", name)
-        if not isinstance(det, str) or not det.strip() or "!" in det or not _words_ok(det):
-            _fail(path, f"detector '{name}' must be one element with its properties, e.g. \"arucodetect\"")
-        exp.detectors[name] = det.strip()
+        if not isinstance(det, str) or not det.strip() or not all(_words_ok(step) for step in det.split("!")):
+            _fail(path, f"detector '{name}' must be one element with its properties, e.g. \"arucodetect\", "
+                        f"optionally followed by elements after it, e.g. \"uwaruco ! uwtrack board=sheet\"")
+        exp.detectors[name] = " ! ".join(step.strip() for step in det.split("!"))
     grids = data.get("grid") or [{"name": "all"}]
     if not isinstance(grids, list) or not all(isinstance(g, dict) for g in grids):
         _fail(path, "grid must be an array of tables ([[grid]])")
@@ -265,8 +274,18 @@ def chain_and_detector(exp, enh, det):
     for i, step in enumerate(enhancer_launch(exp.enhancers[enh])):
         words = step.split(" ", 1)
         parts += [" ".join([words[0], f"name=enh{i}"] + words[1:]), "videoconvert"]
-    dwords = shlex.split(exp.detectors[det])
-    return " ! ".join(parts), " ".join([dwords[0], "name=det"] + [shlex.quote(w) for w in dwords[1:]])
+    return " ! ".join(parts), " ! ".join(_detector_steps(exp, det, named=True))
+
+
+def _detector_steps(exp, det, named=False):
+    """The detector preset's elements as gst-launch text: the detector (named det when
+    named), then the elements after it (uwtrack, uwpose, ...)."""
+    steps = []
+    for n, step in enumerate(exp.detectors[det].split("!")):
+        words = shlex.split(step)
+        head = [words[0], "name=det"] if named and n == 0 else [words[0]]
+        steps.append(" ".join(head + [shlex.quote(w) for w in words[1:]]))
+    return steps
 
 
 def pipeline(exp, enh, det):
@@ -282,8 +301,7 @@ def chain_is_shareable(exp, enh):
 
 def element_steps(exp, enh, det):
     """The gst-launch text of each element of a run after its source (for the preflight)."""
-    dwords = shlex.split(exp.detectors[det])
-    return enhancer_launch(exp.enhancers[enh]) + [" ".join(shlex.quote(w) for w in dwords)]
+    return enhancer_launch(exp.enhancers[enh]) + _detector_steps(exp, det)
 
 
 def combinations(exp):
@@ -298,7 +316,7 @@ def combinations(exp):
 
 
 def needs(exp, inp, enh, det):
-    names = {"uwcountsink", shlex.split(exp.detectors[det])[0]}
+    names = {"uwcountsink"} | {step.split()[0] for step in _detector_steps(exp, det)}
     names.update(step.split()[0] for step in enhancer_launch(exp.enhancers[enh]))
     if exp.inputs[inp].synthetic:
         names.add("uwscenesrc")
@@ -323,6 +341,8 @@ def run_specs(exp, build, element_props=None, timing=False, **common):
         out.append(RunSpec(key=key, input=i, enhancer=e, detector=d, middle=middle, chain=chain, detect=detect,
                            shares_chain=chain_is_shareable(exp, e),
                            match_distance=exp.match_distance, needs=needs(exp, i, e, d),
-                           source_launch=inp.launch, synth=inp.synth, expected_frames=inp.expected_frames,
+                           source_launch=inp.synth.launch() if inp.synth and inp.synth.live else inp.launch,
+                           synth=None if inp.synth and inp.synth.live else inp.synth,
+                           expected_frames=inp.expected_frames,
                            frame_tolerance=1 if inp.kind == "file" else 0, timing=timing, **common))
     return out

@@ -240,6 +240,34 @@ def build(exp, results, failures=None, truths=None, contention=""):
                                     "all inputs)", plot_xy(lines, "marker size (px, bin start)", "recall")))
         if "auto" in g.tables:
             tables.extend(auto_tables(exp, g, lambda i, e, d: (lambda r: r if r and r is not FAILED else None)(res.get(i, e, d))))
+        if "ar" in g.tables:
+            rows, links = [], {}
+            for i in g.inputs:
+                for p in pipes:
+                    r = res.get(i, *p)
+                    if r is FAILED:
+                        links[(len(rows), 1)] = res.key(i, *p)
+                        rows.append([i, label(*p)] + [FAILED] * 9)
+                        continue
+                    sm = (r or {}).get("summary", {})
+                    if "ar_frames" not in sm:
+                        continue
+                    links[(len(rows), 1)] = r["key"]
+                    rows.append([i, label(*p), sm["recall"], sm["precision"], sm["fp"],
+                                 f"{sm['tracked_tp']}/{sm['tracked_fp']}", f"{sm['recovered_tp']}/{sm['recovered_fp']}",
+                                 sm["ar_availability"], f"{sm['ar_available_frames']}/{sm['ar_frames']}",
+                                 sm["false_pose_frames"], sm["pose_jitter_deg"]])
+            if rows:
+                tables.append(Table(f"ar_{g.name}", f"AR ({g.name}): the board's pose per input and pipeline, "
+                                    "from uwcountsink with the truth in the buffers",
+                                    ["input", "pipeline", "recall", "precision", "fp", "tracked_tp_fp",
+                                     "recovered_tp_fp", "ar_availability", "ar_frames", "false_pose_frames",
+                                     "jitter_deg"], rows,
+                                    "AR availability: frames whose board pose is within 2 degrees and 2 % of the "
+                                    "distance of the truth, of the frames showing a truth marker; false-pose frames: "
+                                    "off by more than 5 degrees or 5 %; jitter: RMS of the frame-to-frame rotation "
+                                    "error (docs/uwcountsink.md). Needs a pipeline ending in uwpose "
+                                    "calibration=from-truth and a synthetic input with encode=none.", links=links))
     return tables, figures
 
 

@@ -19,6 +19,12 @@ class SynthSource:
     encode: str = ""             # encoder ! muxer, from uwbench.scenes.ENVS
     every_property: tuple = ()   # every uwscenesrc property after the settings, (name, value): the identity
     build: str = ""              # the build's digest: another uwscenesrc renders other frames
+    live: bool = False           # encode=none: not rendered; uwscenesrc feeds every run, truth in the buffers
+
+    def launch(self):
+        """A live input's source part: uwscenesrc in raw video of the site's size and rate."""
+        return (f"{self.element()} ! video/x-raw,format=I420,width={self.width},height={self.height},"
+                f"framerate={self.fps[0]}/{self.fps[1]}")
 
     def element(self):
         """The uwscenesrc element with its settings, as gst-launch text (no truth/location)."""
@@ -61,7 +67,7 @@ class Experiment:
     chapter: bool = False        # show the chapter's published numbers beside ours
     inputs: dict = field(default_factory=dict)     # name -> Input
     enhancers: dict = field(default_factory=dict)  # name -> preset text
-    detectors: dict = field(default_factory=dict)  # name -> element text
+    detectors: dict = field(default_factory=dict)  # name -> element text (a detector, then uwar elements after it)
     grids: list = field(default_factory=list)
     digest: str = ""             # sha256 of the file's bytes
 

@@ -808,6 +808,61 @@ def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
     assert numbers(tmp_path / "a").keys() == numbers(tmp_path / "b").keys()
 
 
+def test_the_track_experiment_compares_uwtrack_and_the_filter_on_and_off_per_site():
+    exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "track.toml"))
+    runs = experiment.run_specs(exp, "build")
+    assert len(runs) == 12 and len({r.key for r in runs}) == 12
+    for r in runs:
+        # Not rendered: uwscenesrc feeds the run (its truth in the buffers), the detector then
+        # the elements after it, the first named det.
+        assert r.synth is None and r.source_launch.startswith(f"uwscenesrc environment={r.input} ")
+        assert r.detect.startswith("uwaruco name=det ! ") and r.detect.count("uwpose calibration=from-truth") == 1
+        assert ("uwtrack" in r.detect) == (r.detector.split("_")[0] in ("track", "filter"))
+        assert ("filter=one-euro" in r.detect) == r.detector.startswith("filter")
+        assert {"uwaruco", "uwpose", "uwcountsink"} <= set(r.needs)
+
+
+@needs_elements
+def test_a_detector_followed_by_uwtrack_and_uwpose_on_live_frames_gets_an_ar_table(tmp_path):
+    exp = tmp_path / "t.toml"
+    exp.write_text('[inputs]\ns = "synth:env4?seconds=0.2&encode=none"\n[enhancers]\nnone = "none"\n'
+                   '[detectors]\nplain = "uwaruco ! uwpose calibration=from-truth board=sheet marker-length=0.15"\n'
+                   'track = "uwaruco ! uwtrack board=sheet ! uwpose calibration=from-truth board=sheet '
+                   'marker-length=0.15"\n')
+    cache = tmp_path / "cache"
+    r = score(exp, tmp_path / "a", "--cache", str(cache), "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert not cache.exists() or not [p for p in os.listdir(cache) if p.endswith(".mp4")], "nothing rendered"
+    runs = run_files(tmp_path / "a")
+    assert sorted(runs) == [("s", "none", "plain"), ("s", "none", "track")]
+    for (_, _, d), (_, res) in runs.items():
+        assert "uwscenesrc environment=env4" in res["launch"] and ("uwtrack" in res["launch"]) == (d == "track")
+        assert len(res["frames"]) == 6 and all("truth" in f for f in res["frames"])
+    rows = read_csv(tmp_path / "a" / "ar_all.csv")
+    assert rows[0][:2] == ["input", "pipeline"] and "ar_availability" in rows[0]
+    assert sorted(row[1] for row in rows[1:]) == ["none + plain", "none + track"]
+    col = rows[0].index("ar_frames")
+    assert all(row[col].endswith("/6") for row in rows[1:])
+
+
+def test_a_detector_preset_is_a_detector_and_uwar_elements_after_it_and_encode_is_none_or_chapter(tmp_path):
+    p = tmp_path / "d.toml"
+    p.write_text('[inputs]\na = "synth:env1?seconds=1&encode=none"\nb = "synth:env1?seconds=1"\n'
+                 '[enhancers]\nnone = "none"\n[detectors]\nd = "uwaruco ! uwtrack board=sheet"\n')
+    exp = experiment.load(str(p))
+    assert exp.inputs["a"].synth.live and not exp.inputs["b"].synth.live
+    assert experiment.chain_and_detector(exp, "none", "d")[1] == "uwaruco name=det ! uwtrack board=sheet"
+    assert experiment.element_steps(exp, "none", "d") == ["uwaruco", "uwtrack board=sheet"]
+    for bad in ('d = "uwaruco ! uwtrack sheet"', 'd = "uwaruco !"'):
+        p.write_text('[inputs]\na = "synth:env1?seconds=1"\n[enhancers]\nnone = "none"\n[detectors]\n' + bad + "\n")
+        with pytest.raises(experiment.ExperimentError, match="one element with its properties"):
+            experiment.load(str(p))
+    p.write_text('[inputs]\na = "synth:env1?seconds=1&encode=raw"\n[enhancers]\nnone = "none"\n'
+                 '[detectors]\nd = "uwaruco"\n')
+    with pytest.raises(experiment.ExperimentError, match="encode must be"):
+        experiment.load(str(p))
+
+
 # ---------------------------------------------------------------- the chapter beside ours
 
 def chapter_results(change=None, fail=None):
