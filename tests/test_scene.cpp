@@ -610,6 +610,70 @@ TEST(SceneSrc, LiveFramesFollowTheClock) {
   gst_object_unref(p);
 }
 
+// Live, the next frame is rendered on a worker thread while downstream works on the last
+// (docs/uwscenesrc.md): whatever thread renders it, each frame and its truth are the ones
+// the source renders when not live, in every format; a frame lost behind the clock is
+// skipped, never delivered in place of another.
+TEST(SceneSrc, LiveFramesRenderedAheadAreTheFramesAndTruthRenderedWhenNotLive) {
+  for (const char *fmt : {"RGB", "BGR", "BGRx", "I420", "NV12"}) {
+    const std::string caps = std::string(" ! video/x-raw,format=") + fmt + ",width=320,height=180,framerate=30/1";
+    uwtest::RunResult still = uwtest::run_launch("uwscenesrc environment=env1 num-buffers=40" + caps +
+                                                 " ! appsink name=sink sync=false");
+    uwtest::RunResult live = uwtest::run_launch("uwscenesrc environment=env1 is-live=true num-buffers=12" + caps +
+                                                " ! identity sleep-time=5000 ! appsink name=sink sync=false");
+    ASSERT_EQ(still.error, "") << fmt;
+    ASSERT_EQ(live.error, "") << fmt;
+    ASSERT_EQ(still.buffers.size(), 40u) << fmt;
+    ASSERT_EQ(live.buffers.size(), 12u) << fmt;
+    guint64 last = 0;
+    for (size_t i = 0; i < live.buffers.size(); ++i) {
+      GstBuffer *b = live.buffers[i];
+      const guint64 k = GST_BUFFER_OFFSET(b);
+      if (i > 0) EXPECT_GT(k, last) << fmt;
+      last = k;
+      ASSERT_LT(k, still.buffers.size()) << fmt << ": frame " << k << " behind the clock by too much";
+      GstBuffer *ref = still.buffers[k];
+      GstMapInfo a, r;
+      ASSERT_TRUE(gst_buffer_map(b, &a, GST_MAP_READ));
+      ASSERT_TRUE(gst_buffer_map(ref, &r, GST_MAP_READ));
+      ASSERT_EQ(a.size, r.size) << fmt;
+      EXPECT_EQ(memcmp(a.data, r.data, a.size), 0) << fmt << ": live frame " << k << " differs";
+      gst_buffer_unmap(b, &a);
+      gst_buffer_unmap(ref, &r);
+      UwMarkerMeta *mt = uw_buffer_get_truth_meta(b), *mr = uw_buffer_get_truth_meta(ref);
+      ASSERT_NE(mt, nullptr);
+      ASSERT_NE(mr, nullptr);
+      EXPECT_EQ(mt->frame, k) << fmt;
+      ASSERT_EQ(uw_marker_meta_n_markers(mt), uw_marker_meta_n_markers(mr)) << fmt;
+      for (guint j = 0; j < uw_marker_meta_n_markers(mt); ++j) {
+        const UwMarker *x = uw_marker_meta_get_marker(mt, j), *y = uw_marker_meta_get_marker(mr, j);
+        EXPECT_EQ(x->id, y->id);
+        for (int c = 0; c < 8; ++c) EXPECT_EQ(x->corners[c], y->corners[c]) << fmt << " frame " << k;
+      }
+    }
+  }
+}
+
+// Stopped while a frame is being rendered ahead: the worker ends, nothing hangs, and a
+// new start streams again.
+TEST(SceneSrc, StoppingWhileAFrameIsRenderedAheadEndsCleanlyAndRestarts) {
+  GstElement *p = gst_parse_launch("uwscenesrc environment=env2 is-live=true ! video/x-raw,width=960,height=540,"
+                                   "framerate=30/1 ! fakesink sync=false", nullptr);
+  ASSERT_NE(p, nullptr);
+  for (int round = 0; round < 4; ++round) {
+    ASSERT_NE(gst_element_set_state(p, GST_STATE_PLAYING), GST_STATE_CHANGE_FAILURE);
+    g_usleep((40 + 37 * round) * 1000);
+    const gint64 t0 = g_get_monotonic_time();
+    gst_element_set_state(p, GST_STATE_NULL);
+    EXPECT_LT(g_get_monotonic_time() - t0, 3 * G_USEC_PER_SEC) << "round " << round;
+  }
+  uwtest::RunResult again = uwtest::run_launch("uwscenesrc environment=env2 is-live=true num-buffers=3 ! "
+                                               "video/x-raw,width=320,height=180,framerate=30/1 ! appsink name=sink sync=false");
+  EXPECT_EQ(again.error, "");
+  EXPECT_EQ(again.buffers.size(), 3u);
+  gst_object_unref(p);
+}
+
 TEST(SceneSrc, BadInputFailsBeforePlaying) {
   auto err = [](const std::string &props) {
     uwtest::RunResult r = uwtest::run_launch("uwscenesrc num-buffers=2 " + props + " ! appsink name=sink");
