@@ -808,6 +808,28 @@ def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
     assert numbers(tmp_path / "a").keys() == numbers(tmp_path / "b").keys()
 
 
+
+@needs_elements
+def test_two_scorers_sharing_a_cache_render_an_input_once_and_score_the_same_numbers(tmp_path):
+    """Started together on one --cache: one renders, the other waits on the input's lock and
+    decodes the same file (last session's note said two runs both rendered env2; not seen)."""
+    exp = tmp_path / "s.toml"
+    exp.write_text('[inputs]\ns = "synth:env4?seconds=0.5"\n[enhancers]\nnone = "none"\n'
+                   '[detectors]\naruco = "arucodetect"\n')
+    cache = tmp_path / "cache"
+    procs = [score(exp, tmp_path / out, "--cache", str(cache), wait=False) for out in ("a", "b")]
+    for p in procs:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err
+    reports = [(tmp_path / out / "report.md").read_text() for out in ("a", "b")]
+    assert sum("rendered here: nothing (cached)" in r for r in reports) == 1, reports
+    assert len([p for p in os.listdir(cache) if p.endswith(".mp4")]) == 1
+    assert not [p for p in os.listdir(cache) if ".part." in p]
+    counts = [{name: text if not name.startswith("table5") else
+               [line.rsplit(",", 1)[0] for line in text.splitlines()]  # its last column: CPU time
+               for name, text in numbers(tmp_path / out).items()} for out in ("a", "b")]
+    assert counts[0] == counts[1]
+
 # ---------------------------------------------------------------- the chapter beside ours
 
 def chapter_results(change=None, fail=None):
