@@ -233,19 +233,9 @@ void Clahe::interpolate(cv::Mat &y) {
 }
 
 void Clahe::apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
-  if (y.type() != CV_8UC1) throw Error("CLAHE: the image must be 8-bit single-channel");
-  if (tiles_x < 1 || tiles_y < 1)
-    throw Error("CLAHE: the tile grid must be at least 1x1, not " + std::to_string(tiles_x) + "x" +
-                std::to_string(tiles_y));
+  const int clip = clahe_bin_limit(y, clip_limit, tiles_x, tiles_y);
   if (y.empty()) return;
   configure(y.cols, y.rows, tiles_x, tiles_y);
-  // OpenCV's bin limit: clip_limit x tile area / 256, truncated, at least 1; none at <= 0.
-  int clip = 0;
-  if (clip_limit > 0.0) {
-    const double c = clip_limit * (tile_w_ * tile_h_) / 256;
-    if (!(c < 2147483648.0)) throw Error("CLAHE: clip limit " + std::to_string(clip_limit) + " is too large");
-    clip = std::max((int) c, 1);
-  }
   build_luts(y, clip);
   interpolate(y);
 }

@@ -3,12 +3,35 @@
 // the grid) a bordered copy of the frame on every call.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
+#include "uwar/error.hpp"
+
 namespace uwar::imgproc {
+
+// The arguments of Clahe::apply, checked alike by both builds (uwar's and the reference
+// build's cv::CLAHE): throws uwar::Error on another type than CV_8UC1, a grid under 1x1, or
+// a clip limit whose bin limit does not fit in an int. Returns OpenCV's bin limit:
+// clip_limit x tile area / 256 truncated, at least 1, the tiles those of the padded image
+// (see the class); 0 for no limit (clip_limit <= 0) or an empty image.
+inline int clahe_bin_limit(const cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
+  if (y.type() != CV_8UC1) throw Error("CLAHE: the image must be 8-bit single-channel");
+  if (tiles_x < 1 || tiles_y < 1)
+    throw Error("CLAHE: the tile grid must be at least 1x1, not " + std::to_string(tiles_x) + "x" +
+                std::to_string(tiles_y));
+  if (y.empty() || !(clip_limit > 0.0)) return 0;
+  // OpenCV pads by tiles - size % tiles in both directions as soon as one is not a multiple.
+  const bool padded = y.cols % tiles_x != 0 || y.rows % tiles_y != 0;
+  const double tile_area = (double) (y.cols / tiles_x + padded) * (y.rows / tiles_y + padded);
+  const double c = clip_limit * tile_area / 256;
+  if (!(c < 2147483648.0)) throw Error("CLAHE: clip limit " + std::to_string(clip_limit) + " is too large");
+  return std::max((int) c, 1);
+}
 
 // Contrast-limited adaptive histogram equalization on a tiles_x x tiles_y grid, bit-identical
 // to cv::createCLAHE(clip_limit, {tiles_x, tiles_y})->apply(y, y) of OpenCV 4.6 for CV_8UC1,

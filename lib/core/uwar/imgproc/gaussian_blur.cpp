@@ -213,13 +213,7 @@ void GaussianBlur::configure(int cols, int rows, double sigma) {
 }
 
 void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
-  CV_Assert(src.type() == CV_8UC1 && !src.empty() && std::isfinite(sigma));
-  if (dst.data != src.data) dst.create(src.size(), CV_8UC1);
-  CV_Assert(dst.type() == CV_8UC1 && dst.size() == src.size());
-  if (sigma <= 0) {
-    if (dst.data != src.data) src.copyTo(dst);
-    return;
-  }
+  if (!gaussian_blur_prepare(src, dst, sigma)) return;
   const int cols = src.cols, rows = src.rows;
   if (cols != cols_ || rows != rows_ || sigma != sigma_) configure(cols, rows, sigma);
   const bool in_place = dst.data == src.data;

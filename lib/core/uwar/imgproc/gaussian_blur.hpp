@@ -11,12 +11,25 @@
 // cheap one) and the horizontal one second (32-bit, pairs of taps per multiply).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
 namespace uwar::imgproc {
+
+// What GaussianBlur::apply does before it blurs, alike in both builds (uwar's and the
+// reference build's cv::GaussianBlur): asserts CV_8UC1, not empty, a finite sigma; creates
+// dst at src's size unless in place; for sigma <= 0 copies src. False: nothing left to do.
+inline bool gaussian_blur_prepare(const cv::Mat &src, cv::Mat &dst, double sigma) {
+  CV_Assert(src.type() == CV_8UC1 && !src.empty() && std::isfinite(sigma));
+  if (dst.data != src.data) dst.create(src.size(), CV_8UC1);
+  CV_Assert(dst.type() == CV_8UC1 && dst.size() == src.size());
+  if (sigma > 0) return true;
+  if (dst.data != src.data) src.copyTo(dst);
+  return false;
+}
 
 class GaussianBlur {
  public:

@@ -42,13 +42,7 @@ void laplacian4(const cv::Mat &src, cv::Mat &dst) {
 }
 
 void GaussianBlur::apply(const cv::Mat &src, cv::Mat &dst, double sigma) {
-  CV_Assert(src.type() == CV_8UC1 && !src.empty() && std::isfinite(sigma));
-  if (dst.data != src.data) dst.create(src.size(), CV_8UC1);
-  CV_Assert(dst.type() == CV_8UC1 && dst.size() == src.size());
-  if (sigma <= 0) {
-    if (dst.data != src.data) src.copyTo(dst);
-    return;
-  }
+  if (!gaussian_blur_prepare(src, dst, sigma)) return;
   cv::GaussianBlur(src, dst, cv::Size(), sigma, sigma, cv::BORDER_REFLECT_101 | cv::BORDER_ISOLATED);
 }
 
@@ -63,14 +57,8 @@ void PyrUpRows::row(int y, float *out) {
 }
 
 void Clahe::apply(cv::Mat &y, double clip_limit, int tiles_x, int tiles_y) {
-  if (y.type() != CV_8UC1) throw Error("CLAHE: the image must be 8-bit single-channel");
-  if (tiles_x < 1 || tiles_y < 1)
-    throw Error("CLAHE: the tile grid must be at least 1x1, not " + std::to_string(tiles_x) + "x" +
-                std::to_string(tiles_y));
+  clahe_bin_limit(y, clip_limit, tiles_x, tiles_y);
   if (y.empty()) return;
-  const double tile_area = (double) ((y.cols + tiles_x - 1) / tiles_x) * ((y.rows + tiles_y - 1) / tiles_y);
-  if (clip_limit > 0.0 && !(clip_limit * tile_area / 256 < 2147483648.0))
-    throw Error("CLAHE: clip limit " + std::to_string(clip_limit) + " is too large");
   cv::createCLAHE(clip_limit, {tiles_x, tiles_y})->apply(y.clone(), y);
 }
 
