@@ -358,6 +358,49 @@ TEST(PoseBoards, BoardFileWithTwoBoards) {
   std::remove(path.c_str());
 }
 
+// A board naming a built-in dictionary or AprilTag family with ids beyond it is refused
+// where it is given (a grid's first id, a board file's entry): those markers can never be
+// detected, and the pose would be solved from the rest without a word (accepted before).
+TEST(PoseBoards, IdsBeyondTheBoardsDictionaryAreRefusedNamingTheIdsAndTheDictionary) {
+  EXPECT_EQ(uwar::pose::family_size("DICT_6X6_50"), 50);
+  EXPECT_EQ(uwar::pose::family_size("tag36h11"), 587);
+  EXPECT_EQ(uwar::pose::family_size("my_own_dictionary"), -1);
+  EXPECT_NO_THROW(uwar::pose::grid_board("grid", 3, 3, 0.1, 0.02, 41, "DICT_6X6_50"));  // ids 41-49
+  EXPECT_NO_THROW(uwar::pose::grid_board("grid", 3, 3, 0.1, 0.02, 600, ""));             // any family
+  EXPECT_NO_THROW(uwar::pose::grid_board("grid", 3, 3, 0.1, 0.02, 600, "my_own_dictionary"));
+  try {
+    uwar::pose::grid_board("grid", 3, 3, 0.1, 0.02, 45, "DICT_6X6_50");  // ids 45-53
+    FAIL() << "ids 50-53 of DICT_6X6_50 were accepted";
+  } catch (const uwar::Error &e) {
+    EXPECT_NE(std::string(e.what()).find("ids 50, 51, 52, 53 beyond DICT_6X6_50, whose ids are 0-49"),
+              std::string::npos) << e.what();
+  }
+  EXPECT_THROW(uwar::pose::grid_board("grid", 2, 1, 0.1, 0.02, 29, "tag16h5"), uwar::Error);  // 30 codes
+  const std::string path = tmp_path("beyond.yml");
+  write_file(path,
+             "%YAML:1.0\n"
+             "boards:\n"
+             "  - name: left\n"
+             "    dictionary: DICT_4X4_50\n"
+             "    markers:\n"
+             "      - { id: 49, corners: [[-0.1, 0.05, 0], [0.0, 0.05, 0], [0.0, -0.05, 0], [-0.1, -0.05, 0]] }\n"
+             "      - { id: 70, corners: [[0.02, 0.05, 0], [0.12, 0.05, 0], [0.12, -0.05, 0], [0.02, -0.05, 0]] }\n");
+  try {
+    uwar::pose::load_board_file(path);
+    FAIL() << "id 70 of DICT_4X4_50 was accepted";
+  } catch (const uwar::Error &e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("id 70 beyond DICT_4X4_50"), std::string::npos) << e.what();
+  }
+  std::remove(path.c_str());
+  // The element: an error at start, naming the ids.
+  const cv::Mat frame(kH, kW, CV_8UC3, cv::Scalar(128, 128, 128));
+  auto r = uwtest::run_on_image(frame, "BGR", kDetect + " ! uwpose fx=500 fy=500 board=grid board-columns=3 "
+                                "board-rows=3 board-first-id=45 board-dictionary=DICT_6X6_50");
+  EXPECT_NE(r.error.find("beyond DICT_6X6_50"), std::string::npos) << r.error;
+  EXPECT_TRUE(r.buffers.empty());
+}
+
 // Session 6 probe: a marker whose corners are on a line, crossed (a bowtie) or concave was
 // accepted and used for recovery and pose; a negative id was reported as "missing".
 TEST(PoseBoards, BoardFileMarkersThatAreNotConvexQuadrilateralsAreRefusedWithTheirLine) {

@@ -37,6 +37,21 @@ const NativeFamily kNative[] = {
     {"tagCustom48h12", tagCustom48h12_create, tagCustom48h12_destroy},
 };
 
+}  // namespace
+
+int native_family_size(const std::string &name) {
+  for (const NativeFamily &n : kNative)
+    if (name == n.name) {
+      apriltag_family_t *f = n.create();
+      const int size = (int) f->ncodes;
+      n.destroy(f);
+      return size;
+    }
+  return -1;
+}
+
+namespace {
+
 // Entries of libapriltag's quick-decode table for hamming limit h (quick_decode_init).
 long long decode_table_entries(long long ncodes, long long nbits, int h) {
   long long per_code = 1;

@@ -46,6 +46,9 @@ constexpr long long kMaxDecodeTableEntries = 1LL << 24;
 
 // One apriltag_family_t, owned: either a native libapriltag family or one built from an
 // ArUco dictionary (our own codes and bit arrays).
+// Markers in a native libapriltag family (tag36h11: 587, tag25h9: 35, ...); -1 for another name.
+int native_family_size(const std::string &name);
+
 class AprilTagFamily {
  public:
   ~AprilTagFamily();

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "uwar/detect/apriltag_detector.hpp"
+#include "uwar/detect/dictionary.hpp"
 #include "uwar/io/storage_file.hpp"
 #include "uwar/error.hpp"
 
@@ -90,10 +92,30 @@ Board read_board(const io::StorageNode &node, const std::string &path, const std
     if (!b.markers.emplace((int) id, c).second) fail(m.line, where + ": id " + std::to_string(id) + " listed twice");
   }
   b.planar = check_planar(b);
+  check_ids_in_family(b, "board file '" + path + "': " + where);
   return b;
 }
 
 }  // namespace
+
+int family_size(const std::string &family) {
+  if (detect::is_aruco_dictionary_name(family)) return detect::aruco_dictionary(family)->bytesList.rows;
+  return detect::native_family_size(family);
+}
+
+void check_ids_in_family(const Board &b, const std::string &where) {
+  if (b.markers.empty() || b.family.empty()) return;
+  const int size = family_size(b.family);
+  const int last = b.markers.rbegin()->first;  // ids are the map's keys, in order
+  if (size < 0 || last < size) return;
+  std::string beyond;
+  int n = 0;
+  for (auto it = b.markers.lower_bound(size); it != b.markers.end(); ++it, ++n)
+    if (n < 4) beyond += (beyond.empty() ? "" : ", ") + std::to_string(it->first);
+  if (n > 4) beyond += ", ... (" + std::to_string(n) + " in all)";
+  throw Error(where + ": id" + (n > 1 ? "s " : " ") + beyond + " beyond " + b.family + ", whose ids are 0-" +
+              std::to_string(size - 1) + ": such markers are never detected");
+}
 
 Board grid_board(const std::string &name, int columns, int rows, double length, double separation,
                  int first_id, const std::string &family) {
@@ -107,6 +129,8 @@ Board grid_board(const std::string &name, int columns, int rows, double length, 
   const double pitch = length + separation;
   const double w = columns * length + (columns - 1) * separation, h = rows * length + (rows - 1) * separation;
   int id = first_id;
+  if ((long long) first_id + (long long) columns * rows - 1 > INT_MAX)
+    throw Error("board '" + name + "': ids from " + std::to_string(first_id) + " run past " + std::to_string(INT_MAX));
   for (int r = 0; r < rows; ++r)
     for (int c = 0; c < columns; ++c) {
       const float x0 = (float) (-w / 2 + c * pitch), y0 = (float) (h / 2 - r * pitch);
@@ -114,6 +138,7 @@ Board grid_board(const std::string &name, int columns, int rows, double length, 
       b.markers[id++] = {cv::Point3f(x0, y0, 0), cv::Point3f(x1, y0, 0), cv::Point3f(x1, y1, 0),
                          cv::Point3f(x0, y1, 0)};
     }
+  check_ids_in_family(b, "board '" + name + "'");
   return b;
 }
 

@@ -22,8 +22,16 @@ struct Board {
   bool planar = true;  // every corner has z == 0
 };
 
+// Markers in a built-in ArUco dictionary (DICT_6X6_50: 50) or libapriltag family
+// (tag36h11: 587); -1 for another name (a custom dictionary file's).
+int family_size(const std::string &family);
+// Throws uwar::Error, prefixed with `where`, when the board names a built-in family and has
+// ids beyond it: those markers would never be detected (a board file, a grid's first id).
+void check_ids_in_family(const Board &b, const std::string &where);
+
 // columns x rows markers of `length` metres with `separation` metres between them, ids from
-// first_id row by row from the top-left. Throws uwar::Error for a non-positive size.
+// first_id row by row from the top-left. Throws uwar::Error for a non-positive size, and for
+// ids beyond `family` when it is a built-in one (check_ids_in_family).
 Board grid_board(const std::string &name, int columns, int rows, double length, double separation,
                  int first_id, const std::string &family);
 // "baiae": 3x3 DICT_6X6_50 markers of 0.19 m, 0.05 m apart, ids 0-8 (the Villa a Protiro
