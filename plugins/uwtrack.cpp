@@ -116,7 +116,9 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
   const Settings &s = st.s;
   try {
     st.board = uwar::detect::named_board(s.board, s.board_file);
-    if (st.board && !st.board->planar) throw uwar::Error("board '" + s.board + "' is not planar");
+    if (st.board && !st.board->planar)
+      throw uwar::Error((s.board == "file" ? "board file '" + s.board_file + "'" : "board '" + s.board + "'") +
+                        ": the board is not planar (tracking predicts it with a homography: every corner at z = 0)");
   } catch (const uwar::Error &e) {
     GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;

@@ -533,6 +533,24 @@ TEST(Uwtrack, AnUnknownBoardFailsAtStartNamingIt) {
   EXPECT_NE(res2.error.find("villa"), std::string::npos) << res2.error;
 }
 
+// A board file whose board is not planar: the error names the file (it said "board 'file'").
+TEST(Uwtrack, ANonPlanarBoardFileFailsAtStartNamingTheFile) {
+  const std::string path = ::testing::TempDir() + "uwtrack_cube_face.yml";
+  {
+    FILE *f = std::fopen(path.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs("%YAML:1.0\nmarkers:\n"
+               "  - { id: 0, corners: [[0, 0.1, 0], [0.1, 0.1, 0], [0.1, 0, 0], [0, 0, 0]] }\n"
+               "  - { id: 1, corners: [[0.2, 0.1, 0], [0.2, 0.1, -0.1], [0.2, 0, -0.1], [0.2, 0, 0]] }\n", f);
+    std::fclose(f);
+  }
+  auto res = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack board=file board-file=" + path +
+                                " ! fakesink");
+  EXPECT_NE(res.error.find("board file '" + path + "'"), std::string::npos) << res.error;
+  EXPECT_NE(res.error.find("not planar"), std::string::npos) << res.error;
+  std::remove(path.c_str());
+}
+
 // The cause of uwtrack's false markers in env3 (precision 0.918): a marker the detector missed
 // while the camera closed in was decoded again at its constant-velocity or stale prediction,
 // and reported with those lagging corners (off by more than the scorer's 5 px). Now its corners
