@@ -677,6 +677,34 @@ TEST(MarkerTracker, ADetectionOffTheBoardsPlaceWhereNoMarkerEdgesFitIsRejected) 
   }
 }
 
+// Without a board, a detection whose corner is a cell off is looked at where its track's
+// optical flow from the last frame puts it, and reported on its edges there.
+TEST(MarkerTracker, WithoutABoardADetectionWithACornerACellOffIsReportedWhereItsTrackFollowsIt) {
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 std::nullopt);
+  uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::relaxed_decode_params());
+  for (int k = 0; k < 8; ++k) {
+    uwar::Quad truth;
+    const cv::Mat g = moving_marker(k, 100, 100, &truth);
+    uwar::Markers found;
+    det.detect(g, found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k;
+    if (k == 6) {
+      // Corner 2 pushed a cell and a tenth outward: the edges do not fit from there.
+      const cv::Point2f c = (truth[0] + truth[1] + truth[2] + truth[3]) * 0.25f;
+      const cv::Point2f out = (truth[2] - c) * (float) (1.0 / cv::norm(truth[2] - c));
+      found[0].corners[2] += out * (1.1f * 120.f / 8);
+      uwar::Marker m = found[0];
+      ASSERT_FALSE(uwar::detect::snap_to_edges(g, dec, 3, 1.0, m)) << "the scene must defeat the plain snapping";
+    }
+    tr.update(g, det.rejected(), found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k;
+    EXPECT_LT(max_error(found[0].corners, truth), 1.5) << "frame " << k;
+    if (k == 6) EXPECT_EQ(tr.stats().corrected, 1);
+  }
+}
+
 TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes) {
   cv::Mat rgb(200, 300, CV_8UC3);
   cv::RNG(5).fill(rgb, cv::RNG::UNIFORM, 0, 256);
