@@ -34,12 +34,12 @@ uwar_plugin_sources = files(
   'uwscenesrc.cpp',
 )
 
-# -static-libgcc: the plugin's unwinder is its own. An application that loads libunwind.so.8
-# into the global scope first (Python after `import cv2`, GStreamer's own dependency) otherwise
-# binds the plugin's _Unwind_Resume to libunwind's, which cannot resume what libstdc++'s
-# libgcc_s raised: any exception with cleanups in the plugin crashed the process
-# (tests/python/test_unwind.py).
-uwar_plugin = library('gstuwar', uwar_plugin_sources,
+# --wrap=_Unwind_Resume: the plugin's landing pads resume with the unwinder libstdc++ raised
+# with (libgcc_s's or libunwind.so.8's, by the application's load order; unwind_bridge.cpp).
+# Neither the dynamic linker's choice (Python after `import cv2`) nor a static libgcc
+# (gst-launch-1.0) is right in every order: either way an exception with cleanups in the plugin
+# aborted the process (tests/python/test_unwind.py).
+uwar_plugin = library('gstuwar', uwar_plugin_sources + files('unwind_bridge.cpp'),
   dependencies : [uwar_core_dep, uwar_meta_dep, gst_dep, gstbase_dep, gstvideo_dep],
-  link_args : ['-static-libgcc'],
+  link_args : ['-Wl,--wrap=_Unwind_Resume'],
   install : true, install_dir : plugins_install_dir)
