@@ -278,7 +278,7 @@ def print_tables(res):
             print(f"| {r['format']} | {r['case']} | {r['frames']} | {r['ms_per_frame']:.2f} | <= {r['target_ms']:.0f} | "
                   f"{r['recall']:.3f} | {r['precision']:.4f} | {r['recovered_tp']}/{r['recovered_fp']} |")
     if "live" in res:
-        print("\n| source | frames pushed / at sink / rendered | skipped by source | dropped late | latency query ms | "
+        print("\n| source | frames pushed by the source / at the sink / counted by the sink (not dropped late) | skipped by source | dropped late | latency query ms | "
               "in pipeline ms (median, p95, max) | element work ms | source render ms |\n|---|---|---|---|---|---|---|---|")
         for r in res["live"]:
             f = lambda v: "n/a" if v is None else f"{v:.1f}"

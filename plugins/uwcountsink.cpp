@@ -133,6 +133,10 @@ struct State {
   std::map<std::pair<std::string, int>, guint64> per_id;
   std::vector<std::pair<GQuark, ElementTime>> times; /* pipeline order */
   bool got_eos = false, summary_written = false, failed = false;
+  /* detector set: frames carrying its meta, frames carrying only other detectors', and the
+   * first of those others' names (a misspelt name would otherwise score nothing silently). */
+  guint64 named_frames = 0, other_frames = 0;
+  std::string others;
   /* Set from the bus (any thread) when an element of the pipeline posts an error. */
   struct ErrorWatch *watch = nullptr;
   GstBus *bus = nullptr;
@@ -372,6 +376,16 @@ static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
   State &st = self->p->state;
   UwMarkerMeta *det = uw_buffer_get_marker_meta(buf, st.s.detector.empty() ? nullptr : st.s.detector.c_str());
   UwMarkerMeta *truth = uw_buffer_get_truth_meta(buf);
+  if (!st.s.detector.empty()) {
+    if (det) {
+      ++st.named_frames;
+    } else if (UwMarkerMeta *any = uw_buffer_get_marker_meta(buf, nullptr)) {
+      ++st.other_frames;
+      const std::string name = uw_marker_meta_detector(any);
+      if (st.others.size() < 200 && (", " + st.others + ",").find(", " + name + ",") == std::string::npos)
+        st.others += (st.others.empty() ? "" : ", ") + name;
+    }
+  }
   fill_quads(det, st.detections);
   if (truth) {
     fill_quads(truth, st.truth);
@@ -615,11 +629,23 @@ static bool write_summary(UwCountSink *self, const std::string &json) {
   return true;
 }
 
+/* detector names no detector of the stream: said once, when the run ends. */
+static void warn_unmatched_detector(UwCountSink *self) {
+  State &st = self->p->state;
+  if (st.s.detector.empty() || st.named_frames > 0 || st.other_frames == 0) return;
+  GST_ELEMENT_WARNING(self, STREAM, WRONG_TYPE,
+      ("detector '%s': none of the %" G_GUINT64_FORMAT " frames carried its markers; their detections came from "
+       "%s (detector is an element factory name, e.g. arucodetect)", st.s.detector.c_str(), st.frames,
+       st.others.c_str()), (NULL));
+  st.other_frames = 0;
+}
+
 static gboolean uw_count_sink_event(GstBaseSink *sink, GstEvent *event) {
   UwCountSink *self = UW_COUNT_SINK(sink);
   State &st = self->p->state;
   if (GST_EVENT_TYPE(event) == GST_EVENT_EOS && !st.summary_written) {
     st.got_eos = true;
+    warn_unmatched_detector(self);
     /* Complete only when the stream ended with EOS and nothing failed: an upstream error
      * also ends in EOS (a source sends it after a flow error). */
     bool complete = !st.failed && !pipeline_failed(st);
@@ -637,6 +663,7 @@ static gboolean uw_count_sink_stop(GstBaseSink *sink) {
   State &st = self->p->state;
   /* Stopped without EOS (an error, or set to READY/NULL early): keep what was scored. */
   if (!st.summary_written) {
+    warn_unmatched_detector(self);
     const std::string json = summary_json(st, false);
     write_summary(self, json);
   }

@@ -28,7 +28,7 @@ using uwar::scene::SceneParams;
 static const GEnumValue kEnvironments[] = {
     {0, "Moderate turbidity, 5-7 m, GoPro 1080p (A4 sheet, approach)", "env1"},
     {1, "High turbidity, 5-6 m, iPad 1080p (Baiae board, approach)", "env2"},
-    {2, "Moderate turbidity, 20-22 m, VIRB 1920x1440 (one marker, orbit)", "env3"},
+    {2, "Moderate turbidity, 20-22 m, VIRB 1920x1440 (A4 sheet, orbit)", "env3"},
     {3, "Low turbidity, 7-9 m, SHIELD tablet 1080p (A4 sheet, handheld)", "env4"},
     {4, "No preset: the properties alone", "custom"},
     {0, NULL, NULL}};

@@ -539,6 +539,22 @@ TEST(CountSink, DetectorFilterIgnoresOtherDetectors) {
   }
 }
 
+// A detector name that no detector of the stream has (a typo) scored nothing without a word
+// (found by a new user): now a warning at the end names it and the detectors that were there.
+TEST(CountSink, ADetectorNameNoDetectorOfTheStreamHasIsAWarningNamingThoseThatWere) {
+  auto bogus = uwtest::run_launch("videotestsrc num-buffers=3 ! video/x-raw,width=160,height=120 ! arucodetect ! "
+                                  "uwaruco ! uwcountsink detector=arucodetct");
+  ASSERT_EQ(bogus.error, "");
+  ASSERT_EQ(bogus.warnings.size(), 1u);
+  EXPECT_NE(bogus.warnings[0].find("detector 'arucodetct': none of the 3 frames carried its markers"),
+            std::string::npos) << bogus.warnings[0];
+  EXPECT_NE(bogus.warnings[0].find("uwaruco"), std::string::npos) << bogus.warnings[0];
+  auto right = uwtest::run_launch("videotestsrc num-buffers=3 ! video/x-raw,width=160,height=120 ! arucodetect ! "
+                                  "uwaruco ! uwcountsink detector=arucodetect");
+  EXPECT_EQ(right.error, "");
+  EXPECT_TRUE(right.warnings.empty()) << right.warnings[0];
+}
+
 TEST(CountSink, StoppedWithoutEosWritesIncompleteSummary) {
   TempDir dir;
   CounterRun run;

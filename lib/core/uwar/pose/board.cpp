@@ -34,13 +34,14 @@ std::string text_of(const io::StorageNode &n, const std::string &path, const std
   return n.text;
 }
 
-Board read_board(const io::StorageNode &node, const std::string &path, const std::string &where) {
+Board read_board(const io::StorageNode &node, const std::string &path, const std::string &entry) {
   auto fail = [&](int line, const std::string &why) {
     throw Error("board file '" + path + "': line " + std::to_string(line) + ": " + why);
   };
-  if (!node.is_map()) fail(node.line, where + " must be a map with a 'markers' list");
+  if (!node.is_map()) fail(node.line, entry + " must be a map with a 'markers' list");
   Board b;
-  if (const io::StorageNode *n = node.find("name")) b.name = text_of(*n, path, where, "name");
+  if (const io::StorageNode *n = node.find("name")) b.name = text_of(*n, path, entry, "name");
+  const std::string where = b.name.empty() ? entry : entry + " ('" + io::shown(b.name) + "')";
   if (const io::StorageNode *n = node.find("dictionary")) b.family = text_of(*n, path, where, "dictionary");
   const io::StorageNode *markers = node.find("markers");
   if (!markers || !markers->is_sequence() || markers->items.empty())

@@ -751,9 +751,13 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
   try {
     const SceneParams &p = p_;
     auto range = [](const char *name, double v, double lo, double hi) {
+      auto shown = [](double x) {  // 8, 0.005, 1e+300: as written, not 8.000000
+        char text[32];
+        std::snprintf(text, sizeof text, "%.10g", x);
+        return std::string(text);
+      };
       if (!(v >= lo && v <= hi))
-        throw Error(std::string(name) + " " + std::to_string(v) + " is out of range [" +
-                    std::to_string(lo) + ", " + std::to_string(hi) + "]");
+        throw Error(std::string(name) + " " + shown(v) + " is out of range [" + shown(lo) + ", " + shown(hi) + "]");
     };
     range("width", p.width, 16, 8192);
     range("height", p.height, 16, 8192);
