@@ -55,7 +55,8 @@ const uw::Table<Settings> &table() {
           "while playing restarts the learning",
           &Settings::arms, rw)),
       uw::in_group(kChooser, uw::string("initial", "Initial",
-          "The enhancement used until a probe shows a better one; one of arms", &Settings::initial, rw)),
+          "The enhancement used until a probe shows a better one; one of arms (none, or the first of arms "
+          "when they leave none out)", &Settings::initial, rw)),
       uw::in_group(kChooser, uw::number("probe-share", "Probe share",
           "Share of frames that try another enhancement than the current choice (0: never "
           "change; unless 0, the first 90 frames probe at least 0.15 of the time, and 0.4 while the "
@@ -169,11 +170,17 @@ static void uw_auto_finalize(GObject *object) {
 static gboolean configure_locked(Private *p, std::string *error) {
   const Settings &s = p->cur;
   const long bits = arms_from_list(s.arms);
-  const int initial = uwar::enhance::auto_arm_from_name(s.initial);
+  int initial = uwar::enhance::auto_arm_from_name(s.initial);
   if (bits <= 0) {
     *error = "arms '" + s.arms + "' is not a comma-separated list of none, clahe2, clahe4, "
              "deblur1, deblur4, stretch, mbstretch";
     return FALSE;
+  }
+  /* The default initial, none, left out of arms: the first arm listed starts. */
+  if (s.initial == DEFAULT_INITIAL && !((bits >> initial) & 1)) {
+    const size_t a = s.arms.find_first_not_of(" \t,");
+    const size_t e = s.arms.find_first_of(" \t,", a);
+    initial = uwar::enhance::auto_arm_from_name(s.arms.substr(a, e == std::string::npos ? e : e - a));
   }
   if (initial < 0 || !((bits >> initial) & 1)) {
     *error = "initial '" + s.initial + "' is not one of the arms '" + s.arms + "'";

@@ -379,6 +379,21 @@ TEST(UwAuto, BadArmsFailAtStartWithAClearError) {
   EXPECT_NE(r2.error.find("initial"), std::string::npos) << r2.error;
 }
 
+// Arms that leave none out start with the first of them: the default initial (none) made
+// `arms=clahe2,clahe4` fail at start unless initial was set too (found by a new user).
+TEST(UwAuto, ArmsWithoutNoneStartWithTheFirstArmListed) {
+  const cv::Mat frame = marker_frame(20, 230, 2, 0);
+  uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto arms=clahe4,clahe2 probe-share=0 post-messages=true", 2);
+  ASSERT_EQ(r.error, "");
+  int seen = 0;
+  for (GstStructure *m : r.messages)
+    if (gst_structure_has_name(m, "uw-auto")) {
+      EXPECT_STREQ(gst_structure_get_string(m, "choice"), "clahe4");
+      ++seen;
+    }
+  EXPECT_EQ(seen, 2);
+}
+
 // ---- The detectors' retry of rejected candidates on a locally normalised patch (ud::RejectedRetry).
 
 namespace {
@@ -572,7 +587,9 @@ TEST(RetryRejected, AMarkerInALightGradientIsFoundWithTheOptionAndNotWithout) {
         continue;
       }
       EXPECT_EQ(found.size(), on ? 1u : 0u) << det << setting;
-      if (on && !found.empty()) EXPECT_EQ(found[0].id, 7) << det << setting;
+      if (on && !found.empty()) {
+        EXPECT_EQ(found[0].id, 7) << det << setting;
+      }
     }
   }
 }

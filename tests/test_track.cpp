@@ -578,7 +578,9 @@ TEST(MarkerTracker, AMarkerMissedWhileTheCameraClosesInKeepsCornersWithinTwoPixe
     double mean = 0;
     for (int c = 0; c < 4; ++c) mean += cv::norm(found[0].corners[c] - truth[c]) / 4;
     EXPECT_LT(mean, 2.0) << "frame " << k << " (side " << side << " px)";
-    if (missed) EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
+    if (missed) {
+      EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
+    }
   }
 }
 
