@@ -533,6 +533,24 @@ TEST(Uwtrack, AnUnknownBoardFailsAtStartNamingIt) {
   EXPECT_NE(res2.error.find("villa"), std::string::npos) << res2.error;
 }
 
+// A board file whose board is not planar: the error names the file (it said "board 'file'").
+TEST(Uwtrack, ANonPlanarBoardFileFailsAtStartNamingTheFile) {
+  const std::string path = ::testing::TempDir() + "uwtrack_cube_face.yml";
+  {
+    FILE *f = std::fopen(path.c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs("%YAML:1.0\nmarkers:\n"
+               "  - { id: 0, corners: [[0, 0.1, 0], [0.1, 0.1, 0], [0.1, 0, 0], [0, 0, 0]] }\n"
+               "  - { id: 1, corners: [[0.2, 0.1, 0], [0.2, 0.1, -0.1], [0.2, 0, -0.1], [0.2, 0, 0]] }\n", f);
+    std::fclose(f);
+  }
+  auto res = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack board=file board-file=" + path +
+                                " ! fakesink");
+  EXPECT_NE(res.error.find("board file '" + path + "'"), std::string::npos) << res.error;
+  EXPECT_NE(res.error.find("not planar"), std::string::npos) << res.error;
+  std::remove(path.c_str());
+}
+
 // The cause of uwtrack's false markers in env3 (precision 0.918): a marker the detector missed
 // while the camera closed in was decoded again at its constant-velocity or stale prediction,
 // and reported with those lagging corners (off by more than the scorer's 5 px). Now its corners
@@ -560,7 +578,9 @@ TEST(MarkerTracker, AMarkerMissedWhileTheCameraClosesInKeepsCornersWithinTwoPixe
     double mean = 0;
     for (int c = 0; c < 4; ++c) mean += cv::norm(found[0].corners[c] - truth[c]) / 4;
     EXPECT_LT(mean, 2.0) << "frame " << k << " (side " << side << " px)";
-    if (missed) EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
+    if (missed) {
+      EXPECT_TRUE(found[0].flags & (uwar::kMarkerTracked | uwar::kMarkerRecovered)) << "frame " << k;
+    }
   }
 }
 
@@ -585,6 +605,106 @@ TEST(MarkerTracker, DetectionsFoundSmallerThanTheirBorderOrWithACornerOffAreRepo
   tr.update(g, {}, found);
   ASSERT_EQ(found.size(), 9u);
   for (const auto &m : found) EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
+}
+
+namespace {
+
+// The nine markers of the scene as a detector reports them, on their truth corners.
+uwar::Markers board_detections(const BoardScene &s) {
+  uwar::Markers found;
+  for (const auto &[id, q] : s.truth) {
+    uwar::Marker m;
+    m.id = id;
+    m.hamming = 1;
+    m.corners = q;
+    found.push_back(m);
+  }
+  return found;
+}
+
+}  // namespace
+
+// env3's false markers (precision 0.9938 with uwtrack): uwaruco's own quads with one corner a
+// cell off, whose edges do not fit from there, passed through unchanged. Where the board's
+// homography of the other markers puts the marker, its edges fit: it is reported there.
+TEST(MarkerTracker, ADetectionWithACornerACellOffIsReportedOnTheEdgesWhereTheBoardPutsIt) {
+  const BoardScene s = board_scene({});
+  const cv::Mat g = turbid(s.gray);
+  uwar::Markers found = board_detections(s);
+  const uwar::Quad &t4 = s.truth.at(4);
+  const float cell = (float) cv::norm(t4[1] - t4[0]) / 8;
+  const cv::Point2f c = (t4[0] + t4[1] + t4[2] + t4[3]) * 0.25f;
+  const cv::Point2f out = (t4[2] - c) * (float) (1.0 / cv::norm(t4[2] - c));
+  for (auto &m : found)
+    if (m.id == 4) m.corners[2] += out * (1.1f * cell);
+  {
+    // The precondition: from the detector's corners the edges do not fit.
+    uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                  uwar::detect::relaxed_decode_params());
+    uwar::Marker m = found[4];
+    ASSERT_EQ(m.id, 4);
+    ASSERT_FALSE(uwar::detect::snap_to_edges(g, dec, 4, 1.0, m)) << "the scene must defeat the plain snapping";
+  }
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.update(g, {}, found);
+  ASSERT_EQ(found.size(), 9u);
+  EXPECT_EQ(tr.stats().corrected, 1);
+  for (const auto &m : found) EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
+}
+
+// A detection more than half a cell from where the board of the others puts it, with no
+// marker edges there or on its own corners, is rejected; the board's fit alone (a corner
+// within 0.15 of a side) let it through.
+TEST(MarkerTracker, ADetectionOffTheBoardsPlaceWhereNoMarkerEdgesFitIsRejected) {
+  BoardScene s = board_scene({});
+  std::vector<cv::Point> poly;
+  for (const auto &p : s.truth.at(4)) poly.emplace_back(cvRound(p.x), cvRound(p.y));
+  cv::fillConvexPoly(s.gray, poly, cv::Scalar(210));
+  const cv::Mat g = turbid(s.gray);
+  uwar::Markers found = board_detections(s);
+  const uwar::Quad &t4 = s.truth.at(4);
+  const float cell = (float) cv::norm(t4[1] - t4[0]) / 8;
+  for (auto &m : found)
+    if (m.id == 4)
+      for (auto &p : m.corners) p += cv::Point2f(0.8f * cell, 0.f);
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.update(g, {}, found);
+  EXPECT_EQ(tr.stats().rejected, 1);
+  ASSERT_EQ(found.size(), 8u);
+  for (const auto &m : found) {
+    EXPECT_NE(m.id, 4);
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.0) << "id " << m.id;
+  }
+}
+
+// Without a board, a detection whose corner is a cell off is looked at where its track's
+// optical flow from the last frame puts it, and reported on its edges there.
+TEST(MarkerTracker, WithoutABoardADetectionWithACornerACellOffIsReportedWhereItsTrackFollowsIt) {
+  uwar::detect::UwArucoDetector det(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 std::nullopt);
+  uwar::detect::QuadDecoder dec(uwar::detect::Codebook::resolve("DICT_6X6_50", ""), uwar::detect::relaxed_decode_params());
+  for (int k = 0; k < 8; ++k) {
+    uwar::Quad truth;
+    const cv::Mat g = moving_marker(k, 100, 100, &truth);
+    uwar::Markers found;
+    det.detect(g, found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k;
+    if (k == 6) {
+      // Corner 2 pushed a cell and a tenth outward: the edges do not fit from there.
+      const cv::Point2f c = (truth[0] + truth[1] + truth[2] + truth[3]) * 0.25f;
+      const cv::Point2f out = (truth[2] - c) * (float) (1.0 / cv::norm(truth[2] - c));
+      found[0].corners[2] += out * (1.1f * 120.f / 8);
+      uwar::Marker m = found[0];
+      ASSERT_FALSE(uwar::detect::snap_to_edges(g, dec, 3, 1.0, m)) << "the scene must defeat the plain snapping";
+    }
+    tr.update(g, det.rejected(), found);
+    ASSERT_EQ(found.size(), 1u) << "frame " << k;
+    EXPECT_LT(max_error(found[0].corners, truth), 1.5) << "frame " << k;
+    if (k == 6) EXPECT_EQ(tr.stats().corrected, 1);
+  }
 }
 
 TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes) {
