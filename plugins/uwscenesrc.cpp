@@ -100,6 +100,9 @@ static const uw::Table<SceneSettings> &table() {
           "or file (trajectory-location); default: the environment's", &S::params, &P::path, path_get_type, rw),
       uw::number("path-duration", "path-duration", "Seconds the path takes (default: the environment's video "
           "length)", &S::params, &P::path_seconds, 0.1, 100000, rw),
+      uw::number("frame-step", "frame-step", "Frame n shows the scene at n x frame-step frame periods "
+          "(1: every frame; N: every N-th frame of the path, each exposed for one frame period)",
+          &S::params, &P::frame_step, 1, 100000, rw),
       uw::string("trajectory-location", "trajectory-location", "CSV trajectory for path=file: lines "
           "'t, x, y, z, rx, ry, rz' (seconds; camera centre in the target frame, m; camera-to-target "
           "Rodrigues rotation)", &S::params, &P::trajectory_location, rw),
@@ -137,6 +140,8 @@ static const uw::Table<SceneSettings> &table() {
           &P::fish, 0, 20, rw),
       uw::number("torch", "torch", "Torch cone from the camera (0 = none; 1: its light at 1 m equals the "
           "brightest sunlight)", &S::params, &P::torch, 0, 10, rw),
+      uw::number("torch-angle", "torch-angle", "Half-width of the torch's cone in degrees, where its light "
+          "is half (a spot ~15, a video light 50-60)", &S::params, &P::torch_angle, 5, 80, rw),
       uw::number("vignetting", "vignetting", "Lens vignetting (0 = none, 1: corners at 40 %)", &S::params,
           &P::vignetting, 0, 1, rw),
       uw::number("motion-blur", "motion-blur", "Exposure time in frame periods over which the camera's motion "

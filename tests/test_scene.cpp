@@ -850,6 +850,71 @@ TEST(SceneContent, TorchLightsTheCentreAndVignettingDarkensTheCorners) {
   std::remove(p.trajectory_location.c_str());
 }
 
+// frame-step N: frame k is frame k*N of the full-rate video (the same time, pose, snow, fish,
+// glove and motion blur over one frame period); only the sensor noise, seeded by k, differs.
+TEST(SceneSites, AFrameStepOfNRendersEveryNthFrameOfTheFullRateVideo) {
+  SceneParams p;
+  uwar::scene::apply_environment("env1", p);
+  p.width = 480;
+  p.height = 270;
+  p.path_seconds = 12;
+  p.noise = 0;
+  SceneParams q = p;
+  q.frame_step = 6;
+  SceneRenderer every(p), sixth(q);
+  for (uint64_t k : {0, 5, 11, 40}) {
+    cv::Mat a, b;
+    FrameTruth ta, tb;
+    every.render(6 * k, a, ta);
+    sixth.render(k, b, tb);
+    EXPECT_DOUBLE_EQ(tb.time, ta.time) << k;
+    EXPECT_EQ(tb.frame, k);
+    ASSERT_EQ(ta.markers.size(), tb.markers.size()) << k;
+    for (size_t i = 0; i < ta.markers.size(); ++i) {
+      for (int c = 0; c < 4; ++c) EXPECT_EQ(ta.markers[i].corners[c], tb.markers[i].corners[c]) << k;
+      EXPECT_EQ(ta.markers[i].visible_fraction, tb.markers[i].visible_fraction) << k;
+    }
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "frame " << k << " of frame-step 6 is frame " << 6 * k;
+  }
+  // With noise the frames differ only by it.
+  p.noise = q.noise = 0.5;
+  SceneRenderer every_n(p), sixth_n(q);
+  cv::Mat a, b;
+  FrameTruth ta, tb;
+  every_n.render(30, a, ta);
+  sixth_n.render(5, b, tb);
+  EXPECT_GT(cv::norm(a, b, cv::NORM_INF), 0);
+  EXPECT_LT(cv::norm(a, b, cv::NORM_L1) / a.total() / 3, 3.0) << "mean difference in DN";
+}
+
+// torch-angle widens the cone: at 50 degrees the frame's upper corners (unlit at 23) are lit;
+// 23 (the default) is the cone the sites were rendered with.
+TEST(SceneContent, AWiderTorchAngleLightsMoreOfTheFrame) {
+  SceneParams p = clear_params("single");
+  p.water_type = "1C";
+  p.turbidity = 1;
+  p.depth = 21;
+  p.torch = 1;
+  p.path = uwar::scene::Path::File;
+  p.trajectory_location = temp_file("torch_angle.csv", "0, 0, 0, -0.8, 0, 0, 0\n");
+  auto render = [&](double angle) {
+    SceneParams q = p;
+    q.torch_angle = angle;
+    SceneRenderer r(q);
+    cv::Mat img;
+    FrameTruth truth;
+    r.render(0, img, truth);
+    return img;
+  };
+  const cv::Mat narrow = render(23), wide = render(50);
+  const cv::Rect off_axis(p.width / 8, p.height / 8, 40, 40);  // water 30+ degrees off the axis
+  // The exposure follows the light on the target (the same at both angles), so the off-axis
+  // water is brighter only by the wider cone's light and backscatter.
+  EXPECT_GT(grey_mean(wide, off_axis), 1.08 * grey_mean(narrow, off_axis))
+      << "wide " << grey_mean(wide, off_axis) << ", narrow " << grey_mean(narrow, off_axis);
+  std::remove(p.trajectory_location.c_str());
+}
+
 // The content settings as documented (type, range, the environment's default), and each
 // one changes the frames.
 TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
@@ -857,7 +922,7 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   ASSERT_NE(src, nullptr);
   struct Row { const char *name; double lo, hi, env1; };
   for (const Row &r : {Row{"floor-depth", 0, 100, 1.5}, Row{"fish", 0, 20, 1}, Row{"torch", 0, 10, 0},
-                       Row{"vignetting", 0, 1, 0.35}, Row{"motion-blur", 0, 1, 0.5}, Row{"grain", 0, 1, 0.6}}) {
+                       Row{"torch-angle", 5, 80, 23}, Row{"vignetting", 0, 1, 0.35}, Row{"motion-blur", 0, 1, 0.5}, Row{"grain", 0, 1, 0.6}}) {
     GParamSpec *ps = g_object_class_find_property(G_OBJECT_GET_CLASS(src), r.name);
     ASSERT_NE(ps, nullptr) << r.name;
     ASSERT_EQ(G_PARAM_SPEC_VALUE_TYPE(ps), G_TYPE_DOUBLE) << r.name;

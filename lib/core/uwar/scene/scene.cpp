@@ -758,6 +758,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     range("width", p.width, 16, 8192);
     range("height", p.height, 16, 8192);
     range("fps", p.fps, 0.1, 1000);
+    range("frame-step", p.frame_step, 1, 100000);
     range("marker-size", p.marker_size, 0.005, 5);
     range("columns", p.columns, 1, 20);
     range("rows", p.rows, 1, 20);
@@ -770,6 +771,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     range("floor-depth", p.floor_depth, 0, 100);
     range("fish", p.fish, 0, 20);
     range("torch", p.torch, 0, 10);
+    range("torch-angle", p.torch_angle, 5, 80);
     range("vignetting", p.vignetting, 0, 1);
     range("motion-blur", p.motion_blur, 0, 1);
     range("grain", p.grain, 0, 1);
@@ -901,7 +903,8 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       m.gain = std::min(kMaxGain, 0.8 / (kPaperWhite * best));
     }
     // Lens: vignetting (cos^4-like fall-off scaled by `vignetting`) and the torch's cone
-    // (axis a little up and left of the optical axis, 22 deg half-width, soft edge).
+    // (axis a little up and left of the optical axis, torch-angle half-width, the soft edge from
+    // 0.75 to 1.25 times it).
     {
       const int W = p.width, H = p.height;
       m.lens.create(H, W, CV_32F);
@@ -909,7 +912,9 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       const float vg = (float) p.vignetting;
       const float ax = -0.06f, ay = -0.08f;
       const float an = 1.f / std::sqrt(ax * ax + ay * ay + 1.f);
-      const float c_in = std::cos(0.30f), c_out = std::cos(0.50f);
+      // 23 deg: full light within 0.30 rad, none beyond 0.50 rad (half at ~0.4 rad = 23 deg).
+      const float cs = (float) (p.torch_angle / 23.0);
+      const float c_in = std::cos(0.30f * cs), c_out = std::cos(std::min(0.50f * cs, 1.55f));
       for (int y = 0; y < H; ++y) {
         const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
         float *l = m.lens.ptr<float>(y), *cn = m.lens_cone.ptr<float>(y);
@@ -1183,7 +1188,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   Impl &m = *impl_;
   const SceneParams &p = p_;
   const int W = p.width, H = p.height;
-  const double t = index / p.fps;
+  const double t = (double) index * p.frame_step / p.fps;
   StageClock clock(stage_times_);
   cv::Vec3d rvec, tvec;
   pose_at(t, rvec, tvec);

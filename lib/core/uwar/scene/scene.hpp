@@ -65,6 +65,10 @@ struct SceneParams {
   Path path = Path::Approach;
   std::string trajectory_location;
   double path_seconds = 30.0;
+  // Frame n shows the scene at time n * frame_step / fps (1: every frame; 6: every 6th frame of
+  // the path, a sparse sample of a long clip with the same frame period, so the motion blur and
+  // the encoder's bits per frame stay those of the full clip).
+  int frame_step = 1;
   double far_distance = 6.0, near_distance = 0.6;
   // Water: turbidity scales the water type's beam attenuation and scattering (0 = clear).
   std::string water_type = "3C";
@@ -82,6 +86,7 @@ struct SceneParams {
                                // thumb now and then over the first marker column
   double fish = 0.0;           // fish passing in front of the target (0 = none .. 20; 4 per unit)
   double torch = 0.0;          // torch cone from the camera (0 = none .. 10; 1 ~ sunlight at 1 m)
+  double torch_angle = 23.0;   // the cone's half-width in degrees, where its light is half (5 .. 80)
   double vignetting = 0.0;     // lens vignetting (0 = none .. 1: corners at 1 - 0.6 x it)
   double motion_blur = 0.0;    // exposure time in frame periods over which motion smears (0 .. 1)
   double grain = 0.0;          // spatial correlation of the camera's noise after its processing
