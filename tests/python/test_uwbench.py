@@ -510,6 +510,36 @@ def test_chapter_experiments_parse():
             assert r.synth.element().startswith("uwscenesrc environment=") and r.expected_frames == r.synth.frames
 
 
+def test_findings_toml_runs_every_run_the_findings_read_on_chapter_tomls_camera_paths():
+    """findings.toml, the cheap proxy of chapter.toml for issue 18's findings: every 6th frame of
+    the same 60-s paths at each site's own frame rate, and exactly the runs chapter.findings reads."""
+    from uwbench import chapter
+    exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "findings.toml"))
+    full = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "chapter.toml"))
+    runs = experiment.run_specs(exp, "build")
+    assert set(exp.inputs) == set(chapter.ENVS) and exp.chapter
+    for name, inp in exp.inputs.items():
+        props = dict(inp.synth.properties)
+        ref = full.inputs[name].synth
+        step = int(props["frame-step"])
+        assert step == 6 and inp.synth.path_duration == ref.path_duration == "60"
+        # frame k is chapter.toml's frame 6k: the same times over the whole path
+        assert inp.synth.fps == ref.fps and abs(inp.synth.frames * step - ref.frames) < step
+    have = {(r.input, r.enhancer, r.detector) for r in runs}
+    asked = set()
+
+    def count(i, e, d):
+        asked.add((i, e, d))
+        return 1
+
+    def per_frame(i, e, d):
+        asked.add((i, e, d))
+        return [1, 1, 1]
+    chapter.findings(count, per_frame)
+    assert asked <= have, f"findings.toml lacks {sorted(asked - have)}"
+    assert len(runs) == len(asked) == 89
+
+
 def test_synthetic_inputs_are_the_shortened_environments(tmp_path):
     """synth:envN?seconds=S is what ./uwar synth --seconds S writes: the environment's own
     frame rate and its whole camera path in S seconds (not the first S seconds of it)."""
