@@ -459,8 +459,8 @@ TEST(SceneSites, EnvironmentsSetTheCalibratedCameraTargetAndDistances) {
   EXPECT_EQ(e3.columns * e3.rows, 6);
   // env4's hand holds the sheet at twice the near distance: markers ~54 px wide.
   EXPECT_NEAR(width_px(e4, 2 * e4.near_distance), 0.05 * e4.height, 1e-6);
-  EXPECT_DOUBLE_EQ(e1.turbidity, 1.3);
-  EXPECT_DOUBLE_EQ(e2.turbidity, 0.6);
+  EXPECT_DOUBLE_EQ(e1.turbidity, 1.4);
+  EXPECT_DOUBLE_EQ(e2.turbidity, 0.62);
   // A changed site changes the frames: env1's turbidity lowers the far markers' contrast.
   auto far_contrast = [](double turbidity) {
     SceneParams p;
@@ -481,7 +481,7 @@ TEST(SceneSites, EnvironmentsSetTheCalibratedCameraTargetAndDistances) {
     for (const auto &m : t.markers) c += marker_contrast(img, m) / t.markers.size();
     return c;
   };
-  EXPECT_LT(far_contrast(1.3), 0.85 * far_contrast(1.0));
+  EXPECT_LT(far_contrast(1.4), 0.85 * far_contrast(1.0));
 }
 
 // Marine snow in front of a marker lowers its visible fraction.
@@ -1079,13 +1079,13 @@ TEST(SceneSrcPresets, AnExplicitlySetPropertyWinsOverAnEnvironmentSetBeforeIt) {
 TEST(SceneSrcPresets, GetPropertyReturnsTheEnvironmentsValueUntilThePropertyIsSet) {
   Props p;  // env1, the default environment
   EXPECT_EQ(p.text("environment"), "env1");
-  EXPECT_DOUBLE_EQ(p.real("turbidity"), 1.3);  // env1's, not the property's default 1.0
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 1.4);  // env1's, not the property's default 1.0
   EXPECT_EQ(p.text("water-type"), "3C");
   EXPECT_TRUE(p.boolean("hand"));
   EXPECT_EQ(p.text("path"), "approach");
   EXPECT_DOUBLE_EQ(p.real("path-duration"), 31.0);
   p.set("environment", "env2");
-  EXPECT_DOUBLE_EQ(p.real("turbidity"), 0.6);
+  EXPECT_DOUBLE_EQ(p.real("turbidity"), 0.62);
   EXPECT_EQ(p.text("water-type"), "5C");
   EXPECT_FALSE(p.boolean("hand"));
   EXPECT_EQ(p.text("target"), "baiae");
@@ -1135,7 +1135,7 @@ TEST(SceneSrcPresets, AnExplicitTargetWinsOverTheEnvironmentAndExplicitNumbersOv
   Props single({{"environment", "env2"}, {"target", "single"}});
   EXPECT_EQ(single.integer("columns"), 1);
   EXPECT_EQ(single.integer("rows"), 1);
-  EXPECT_DOUBLE_EQ(single.real("turbidity"), 0.6);
+  EXPECT_DOUBLE_EQ(single.real("turbidity"), 0.62);
 }
 
 TEST(SceneSrcPresets, ThePropertiesInEitherOrderRenderTheSameFrameAndTruth) {

@@ -261,9 +261,12 @@ void apply_environment(const std::string &env, SceneParams &p) {
   // about half of a raw 2000 e- pixel's (docs/uwscenesrc.md, Calibration).
   p.noise = 0.5;
   if (env == "env1") {  // moderate turbidity, 5-7 m, GoPro, 1080p 29.97 fps, 31 s
-    // Turbidity 1.3 of type 3C (beam attenuation ~0.9/m in green): the approach starts at
-    // 1.6 m (markers ~40 px), where the haze still hides them from ARUco's threshold.
-    p.water_type = "3C"; p.turbidity = 1.3; p.depth = 6.0;
+    // Turbidity 1.4 of type 3C (beam attenuation ~0.94/m in green): the approach starts at
+    // 1.6 m (markers ~40 px), where the haze still hides them from ARUco's threshold. 1.4, not
+    // 1.3 (session 8, findings.toml): in the far third the enhancers then gain (+21.5 markers
+    // on average, -21.6 at 1.3: histogram equalisation and WB 3/97 lose less where the original
+    // finds less) and CLAHE 6 no longer raises AprilTag's count (1441 -> 1439, was 1493 -> 1514).
+    p.water_type = "3C"; p.turbidity = 1.4; p.depth = 6.0;
     start_px = 40.0;
     p.width = 1920; p.height = 1080; p.fps = 30000.0 / 1001.0; p.path_seconds = 31.0;
     p.hfov_deg = 94.0; p.k1 = -0.12; p.k2 = 0.02;
@@ -275,7 +278,9 @@ void apply_environment(const std::string &env, SceneParams &p) {
     // plain ARUco finds the board only in the last metres and enhancers matter. The diver
     // swims down to the board from ~6 m (markers 60 px wide; farther the haze hides it) and
     // stays 1.6 m above it (markers 1/5 of the frame height, the whole board in view).
-    p.water_type = "5C"; p.turbidity = 0.6; p.depth = 5.5;
+    // 0.62, not 0.6 (session 8, findings.toml): ARUco on the original 12.6 % of AprilTag (16.0 %
+    // at 0.6, the chapter < 15 %) while AprilTag's best enhancer stays within 5 % (0.68: +10 %).
+    p.water_type = "5C"; p.turbidity = 0.62; p.depth = 5.5;
     start_px = 60.0; end_frac = 0.2;
     p.width = 1920; p.height = 1080; p.fps = 30.0; p.path_seconds = 85.0;
     p.hfov_deg = 56.0; p.k1 = 0.0; p.k2 = 0.0;
@@ -288,11 +293,15 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.hfov_deg = 100.0; p.k1 = -0.15; p.k2 = 0.03;
     // A sheet of six markers: the chapter's 5847 markers in 3840 frames are 1.5 per frame.
     p.target = "sheet"; p.path = Path::Orbit; p.particles = 1.0; p.caustics = 0.0;
-    // Vignetting 0.8. At 0.3 (the corners at 82 %) WB 3/97 lost less of the far sheet (ARUco
-    // -36 % on quick.toml instead of -55 %: the dark corners put its black point below the ink),
-    // but the brighter far sheet gave uwaruco's rejected-candidate retry 2 false markers of 4 in
-    // RetryRejected.AddsNoFalseMarkerOnSceneClutter, and no finding of the chapter changed.
-    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.vignetting = 0.8;
+    // Vignetting: at 0.3 (the corners at 82 %) the brighter far sheet gave uwaruco's rejected-
+    // candidate retry 2 false markers of 4 in RetryRejected.AddsNoFalseMarkerOnSceneClutter
+    // (session 7, which kept 0.8).
+    // Session 8 (findings.toml): a diver's video light (torch-angle 50, not a 23-degree spot) and
+    // vignetting 0.5 light more of the frame, so WB 3/97's percentiles are less often below the
+    // far sheet's ink: ARUco WB 3/97 -37 % of the original (-46 % with the spot and 0.8).
+    // Markers from ~24 px at the far end (20 before): the orbit's farthest markers ~45 px.
+    start_px = 24.0;
+    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.torch_angle = 50.0; p.vignetting = 0.5;
     p.motion_blur = 0.5; p.grain = 0.5;
   } else if (env == "env4") {  // low turbidity, 7-9 m, NVIDIA SHIELD tablet, 1080p/720p 30 fps, 81 s
     p.water_type = "II"; p.turbidity = 0.7; p.depth = 8.0;
