@@ -1,11 +1,8 @@
 /* uwscenesrc: synthetic underwater marker video with exact ground truth on every buffer
  * (a UwMarkerMeta flagged UW_MARKER_META_FLAG_TRUTH) and optionally in a JSON-lines file.
  * Algorithm: uwar::scene::SceneRenderer (lib/core/uwar/scene); docs/uwscenesrc.md. */
-#include <condition_variable>
 #include <cstdio>
-#include <mutex>
 #include <string>
-#include <thread>
 
 #include <gst/base/gstpushsrc.h>
 #include <gst/video/video.h>
@@ -155,25 +152,7 @@ static const uw::Table<SceneSettings> &table() {
   return t;
 }
 
-/* Live: the next frame is rendered on a worker thread while downstream works on the one
- * pushed, as a camera's sensor exposes the next frame while the last is processed. One job
- * at a time; the worker owns the renderer and the scratch frames from `request` until the
- * job is done, the streaming thread at every other time. */
-struct RenderAhead {
-  std::thread thread;            /* started at the first live frame, joined at stop */
-  std::mutex mu;
-  std::condition_variable cv;
-  bool quit = false;             /* mu */
-  bool busy = false;             /* mu: a job requested and not yet done */
-  guint64 frame = 0;             /* the job's frame */
-  bool ready = false;            /* the scratch holds `frame`, rendered without error */
-  std::string error;             /* the job's failure */
-  guint64 us = 0;                /* the job's render time */
-  uwar::scene::FrameTruth truth; /* the job's truth */
-};
-
-/* Streaming state: only the streaming thread touches it between start and stop (and the
- * render-ahead worker, during its job: see RenderAhead). */
+/* Streaming state: only the streaming thread touches it between start and stop. */
 struct SceneState {
   uwar::scene::SceneRenderer *renderer = nullptr;
   SceneParams params;          /* resolved at start */
@@ -186,8 +165,6 @@ struct SceneState {
   GstClockTime origin = GST_CLOCK_TIME_NONE;  /* live: running time of frame 0's exposure */
   GstClockID wait_id = nullptr;  /* live: the wait in progress (object lock) */
   gboolean flushing = FALSE;     /* object lock */
-  GstVideoFormat format = GST_VIDEO_FORMAT_UNKNOWN;  /* negotiated */
-  RenderAhead ahead;
 };
 
 struct Private {
@@ -229,9 +206,6 @@ static void uw_scene_src_on_set(GObject *object, unsigned group) {
   GST_OBJECT_UNLOCK(self);
   gst_base_src_set_live(GST_BASE_SRC(self), live);
 }
-
-static void ahead_wait(RenderAhead &a);
-static void ahead_stop(RenderAhead &a);
 
 /* Validates every setting (names, files, ranges) before anything flows: a bad value
  * fails the state change with an error naming it. */
@@ -279,7 +253,6 @@ static gboolean uw_scene_src_start(GstBaseSrc *base) {
 static gboolean uw_scene_src_stop(GstBaseSrc *base) {
   UwSceneSrc *self = UW_SCENE_SRC(base);
   SceneState &st = self->p->state;
-  ahead_stop(st.ahead);
   delete st.renderer;
   st.renderer = nullptr;
   if (st.truth_file.is_open()) {
@@ -342,10 +315,6 @@ static gboolean uw_scene_src_set_caps(GstBaseSrc *base, GstCaps *caps) {
   p.width = info.width;
   p.height = info.height;
   p.fps = (double) info.fps_n / info.fps_d;
-  ahead_wait(st.ahead);  /* a frame rendered ahead at the old caps is dropped */
-  st.ahead.ready = false;
-  st.ahead.frame = G_MAXUINT64;
-  st.format = fmt;
   try {
     delete st.renderer;
     st.renderer = nullptr;
@@ -427,10 +396,10 @@ static gboolean uw_scene_src_unlock_stop(GstBaseSrc *base) {
   return TRUE;
 }
 
-/* The I420 scratch (h*3/2 rows: Y, then U, then V) into a mapped I420/NV12 frame, every
- * plane at its own stride. */
-static void copy_yuv(const cv::Mat &yuv, GstVideoFrame *frame) {
-  const int w = yuv.cols, h = yuv.rows * 2 / 3;
+/* BGR scratch into a mapped I420/NV12 frame, every plane at its own stride. */
+static void write_yuv(const cv::Mat &bgr, cv::Mat &yuv, GstVideoFrame *frame) {
+  const int w = bgr.cols, h = bgr.rows;
+  cv::cvtColor(bgr, yuv, cv::COLOR_BGR2YUV_I420);  /* h*3/2 rows: Y, then U, then V */
   const uint8_t *Y = yuv.data, *U = Y + (size_t) w * h, *V = U + (size_t) (w / 2) * (h / 2);
   uint8_t *d0 = (uint8_t *) GST_VIDEO_FRAME_PLANE_DATA(frame, 0);
   const int s0 = GST_VIDEO_FRAME_PLANE_STRIDE(frame, 0);
@@ -483,83 +452,6 @@ static void attach_truth(UwSceneSrc *self, GstBuffer *buf, const uwar::scene::Fr
   }
 }
 
-/* Frame `index` into the scratch: st.bgr in the output's channel order (RGB, BGR; BGR for
- * BGRx), and for I420/NV12 also st.yuv, its I420 planes. */
-static void render_to_scratch(SceneState &st, guint64 index, uwar::scene::FrameTruth &truth) {
-  st.renderer->render(index, st.bgr, truth, st.format == GST_VIDEO_FORMAT_RGB);
-  if (st.format == GST_VIDEO_FORMAT_I420 || st.format == GST_VIDEO_FORMAT_NV12)
-    cv::cvtColor(st.bgr, st.yuv, cv::COLOR_BGR2YUV_I420);
-}
-
-/* The scratch into a mapped output frame, each plane at its stride. */
-static void scratch_to_frame(const SceneState &st, GstVideoFrame *frame) {
-  if (st.format == GST_VIDEO_FORMAT_I420 || st.format == GST_VIDEO_FORMAT_NV12) {
-    copy_yuv(st.yuv, frame);
-    return;
-  }
-  cv::Mat view = uw_plane_view(frame, 0);
-  if (st.format == GST_VIDEO_FORMAT_BGRx) cv::cvtColor(st.bgr, view, cv::COLOR_BGR2BGRA);
-  else st.bgr.copyTo(view);
-}
-
-/* The render-ahead worker: one job at a time (see RenderAhead). */
-static void ahead_loop(SceneState *st) {
-  RenderAhead &a = st->ahead;
-  std::unique_lock<std::mutex> lock(a.mu);
-  for (;;) {
-    a.cv.wait(lock, [&a] { return a.quit || a.busy; });
-    if (a.quit) return;
-    const guint64 index = a.frame;
-    lock.unlock();
-    std::string error;
-    const guint64 t0 = uw_now_us();
-    try {
-      render_to_scratch(*st, index, a.truth);
-    } catch (const std::exception &e) {  /* cv::Exception, bad_alloc: reported by the streaming thread */
-      error = e.what();
-      if (error.empty()) error = "unknown error";
-    }
-    const guint64 us = uw_now_us() - t0;
-    lock.lock();
-    a.ready = error.empty();
-    a.error = error;
-    a.us = us;
-    a.busy = false;
-    a.cv.notify_all();
-  }
-}
-
-/* Starts rendering frame `index` on the worker (started at the first request). */
-static void ahead_request(SceneState &st, guint64 index) {
-  RenderAhead &a = st.ahead;
-  if (!a.thread.joinable()) a.thread = std::thread(ahead_loop, &st);
-  std::lock_guard<std::mutex> lock(a.mu);
-  a.frame = index;
-  a.ready = false;
-  a.error.clear();
-  a.busy = true;
-  a.cv.notify_all();
-}
-
-/* Waits for the job under way: after it the streaming thread owns renderer and scratch. */
-static void ahead_wait(RenderAhead &a) {
-  std::unique_lock<std::mutex> lock(a.mu);
-  a.cv.wait(lock, [&a] { return !a.busy; });
-}
-
-/* Ends the worker (its job under way finishes first); a new start begins afresh. */
-static void ahead_stop(RenderAhead &a) {
-  if (!a.thread.joinable()) return;
-  {
-    std::lock_guard<std::mutex> lock(a.mu);
-    a.quit = true;
-    a.cv.notify_all();
-  }
-  a.thread.join();
-  a.quit = a.busy = a.ready = false;
-  a.error.clear();
-}
-
 static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   UwSceneSrc *self = UW_SCENE_SRC(src);
   SceneState &st = self->p->state;
@@ -571,23 +463,6 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
     st.origin = running_time_now(GST_ELEMENT(self));
   /* Paced on the clock: live, and a clock to pace on. */
   const bool clocked = GST_CLOCK_TIME_IS_VALID(st.origin);
-  /* Live: this frame was rendered ahead, while downstream worked on the last one. */
-  bool ahead = false;
-  guint64 ahead_us = 0;
-  if (st.ahead.thread.joinable()) {
-    ahead_wait(st.ahead);
-    if (st.ahead.frame == st.frame && !st.ahead.error.empty()) {
-      GST_ELEMENT_ERROR(self, STREAM, FAILED, ("rendering frame %" G_GUINT64_FORMAT " failed: %s",
-                        st.frame, st.ahead.error.c_str()), (nullptr));
-      return GST_FLOW_ERROR;
-    }
-    if (st.ahead.frame == st.frame && st.ahead.ready) {
-      std::swap(st.truth, st.ahead.truth);
-      ahead = true;
-      ahead_us = st.ahead.us;
-    }
-    st.ahead.ready = false;
-  }
   const guint64 t0 = uw_now_us();
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_WRITE)) {
@@ -596,15 +471,18 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   }
   const GstVideoFormat fmt = GST_VIDEO_FRAME_FORMAT(&frame);
   try {
-    if (ahead) {
-      scratch_to_frame(st, &frame);
-    } else if (fmt == GST_VIDEO_FORMAT_RGB || fmt == GST_VIDEO_FORMAT_BGR) {
+    if (fmt == GST_VIDEO_FORMAT_RGB || fmt == GST_VIDEO_FORMAT_BGR) {
       /* Straight into the frame: a view with its stride. */
       cv::Mat view = uw_plane_view(&frame, 0);
       st.renderer->render(st.frame, view, st.truth, fmt == GST_VIDEO_FORMAT_RGB);
     } else {
-      render_to_scratch(st, st.frame, st.truth);
-      scratch_to_frame(st, &frame);
+      st.renderer->render(st.frame, st.bgr, st.truth);
+      if (fmt == GST_VIDEO_FORMAT_BGRx) {
+        cv::Mat view = uw_plane_view(&frame, 0);
+        cv::cvtColor(st.bgr, view, cv::COLOR_BGR2BGRA);
+      } else {
+        write_yuv(st.bgr, st.yuv, &frame);
+      }
     }
   } catch (const std::exception &e) {  /* cv::Exception, bad_alloc */
     gst_video_frame_unmap(&frame);
@@ -639,7 +517,7 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
   }
   ++st.frame;
   ++st.rendered;
-  uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), ahead_us + (uw_now_us() - t0));
+  uw_buffer_add_timing(buf, GST_OBJECT_NAME(self), uw_now_us() - t0);
   if (clocked) {
     /* Pushed when its exposure ends. */
     if (!wait_until(self, next)) return GST_FLOW_FLUSHING;
@@ -656,12 +534,6 @@ static GstFlowReturn uw_scene_src_fill(GstPushSrc *src, GstBuffer *buf) {
       gst_message_set_qos_stats(qos, GST_FORMAT_BUFFERS, st.rendered, st.skipped);
       gst_element_post_message(GST_ELEMENT(self), qos);
       st.frame = current;
-    }
-    /* The next frame is exposed from now on: rendered while this one goes downstream. */
-    try {
-      ahead_request(st, st.frame);
-    } catch (const std::exception &e) {  /* std::system_error: no thread; render in turn */
-      GST_WARNING_OBJECT(self, "no render-ahead thread (%s): rendering in the streaming thread", e.what());
     }
   }
   return GST_FLOW_OK;

@@ -610,11 +610,10 @@ TEST(SceneSrc, LiveFramesFollowTheClock) {
   gst_object_unref(p);
 }
 
-// Live, the next frame is rendered on a worker thread while downstream works on the last
-// (docs/uwscenesrc.md): whatever thread renders it, each frame and its truth are the ones
-// the source renders when not live, in every format; a frame lost behind the clock is
+// Live, each frame and its truth are the ones the source renders when not live, in every
+// format (a camera stand-in shows what the files show); a frame lost behind the clock is
 // skipped, never delivered in place of another.
-TEST(SceneSrc, LiveFramesRenderedAheadAreTheFramesAndTruthRenderedWhenNotLive) {
+TEST(SceneSrc, LiveFramesAreTheFramesAndTruthRenderedWhenNotLive) {
   for (const char *fmt : {"RGB", "BGR", "BGRx", "I420", "NV12"}) {
     const std::string caps = std::string(" ! video/x-raw,format=") + fmt + ",width=320,height=180,framerate=30/1";
     uwtest::RunResult still = uwtest::run_launch("uwscenesrc environment=env1 num-buffers=40" + caps +
@@ -652,26 +651,6 @@ TEST(SceneSrc, LiveFramesRenderedAheadAreTheFramesAndTruthRenderedWhenNotLive) {
       }
     }
   }
-}
-
-// Stopped while a frame is being rendered ahead: the worker ends, nothing hangs, and a
-// new start streams again.
-TEST(SceneSrc, StoppingWhileAFrameIsRenderedAheadEndsCleanlyAndRestarts) {
-  GstElement *p = gst_parse_launch("uwscenesrc environment=env2 is-live=true ! video/x-raw,width=960,height=540,"
-                                   "framerate=30/1 ! fakesink sync=false", nullptr);
-  ASSERT_NE(p, nullptr);
-  for (int round = 0; round < 4; ++round) {
-    ASSERT_NE(gst_element_set_state(p, GST_STATE_PLAYING), GST_STATE_CHANGE_FAILURE);
-    g_usleep((40 + 37 * round) * 1000);
-    const gint64 t0 = g_get_monotonic_time();
-    gst_element_set_state(p, GST_STATE_NULL);
-    EXPECT_LT(g_get_monotonic_time() - t0, 3 * G_USEC_PER_SEC) << "round " << round;
-  }
-  uwtest::RunResult again = uwtest::run_launch("uwscenesrc environment=env2 is-live=true num-buffers=3 ! "
-                                               "video/x-raw,width=320,height=180,framerate=30/1 ! appsink name=sink sync=false");
-  EXPECT_EQ(again.error, "");
-  EXPECT_EQ(again.buffers.size(), 3u);
-  gst_object_unref(p);
 }
 
 TEST(SceneSrc, BadInputFailsBeforePlaying) {
