@@ -194,15 +194,19 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
   const int total = nslots * s * s;
   // A quad mostly outside the frame is not read.
   if (inside < total * 0.9) return false;
-  if (params_.shading) {
-    // log(cell mean + 1) = quadratic surface + d * white, fitted with the pattern as below;
-    // the surface (without its constant) divided out of the samples.
+  if (params_.shading || params_.normalize) {
+    // Both fits below start from the pattern guessed this way: the border ring its known
+    // colour, the data cells above the quad's mean white; each round reclassifies them.
     const bool border_white = book_->reversed_border();
     double mean_all = 0;
     for (int k = 0; k < nslots; ++k) mean_all += cell_mean_[k];
     mean_all /= nslots;
     white_.resize(nslots);
     for (int k = 0; k < nslots; ++k) white_[k] = slot_bit_[k] < 0 ? border_white : cell_mean_[k] > mean_all;
+  }
+  if (params_.shading) {
+    // log(cell mean + 1) = quadratic surface + d * white, fitted with the pattern as below;
+    // the surface (without its constant) divided out of the samples.
     cv::Matx<double, 7, 1> coef = cv::Matx<double, 7, 1>::zeros();
     auto feat = [&](int k, bool w) {
       const double x = (slot_cells_[k].x + 0.5 - W * 0.5) / W, y = (slot_cells_[k].y + 0.5 - W * 0.5) / W;
@@ -252,12 +256,6 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
     // mean = plane + d * white, the border ring taken as its known colour and the data
     // cells classified by the previous round (first: above the quad's mean). A plane
     // fitted to the means alone would be pulled by the pattern's own layout.
-    const bool border_white = book_->reversed_border();
-    double mean_all = 0;
-    for (int k = 0; k < nslots; ++k) mean_all += cell_mean_[k];
-    mean_all /= nslots;
-    white_.resize(nslots);
-    for (int k = 0; k < nslots; ++k) white_[k] = slot_bit_[k] < 0 ? border_white : cell_mean_[k] > mean_all;
     cv::Vec4d coef(0, 0, 0, 0);
     for (int round = 0; round < 3; ++round) {
       cv::Matx44d A = cv::Matx44d::zeros();
