@@ -77,6 +77,24 @@ void apply_table(cv::Mat &y, cv::Rect roi, const std::array<uint8_t, 256> &lut) 
   }
 }
 
+// One quad's bounding box (q: 8 floats, x and y of its corners, in a from-frame scaled by
+// sx, sy), grown by `grow` of its larger side on every side and clipped to `size`; empty when
+// a corner is not finite.
+cv::Rect grown_quad_box(const float *q, double sx, double sy, double grow, cv::Size size) {
+  float x0 = q[0], x1 = x0, y0 = q[1], y1 = y0;
+  for (int k = 1; k < 4; k++) {
+    x0 = std::min(x0, q[2 * k]);
+    x1 = std::max(x1, q[2 * k]);
+    y0 = std::min(y0, q[2 * k + 1]);
+    y1 = std::max(y1, q[2 * k + 1]);
+  }
+  if (!std::isfinite(x0) || !std::isfinite(x1) || !std::isfinite(y0) || !std::isfinite(y1)) return {};
+  const double g = grow * std::max((x1 - x0) * sx, (y1 - y0) * sy);
+  return cv::Rect(cv::Point((int) std::floor(x0 * sx - g), (int) std::floor(y0 * sy - g)),
+                  cv::Point((int) std::ceil(x1 * sx + g) + 1, (int) std::ceil(y1 * sy + g) + 1)) &
+         cv::Rect(cv::Point(0, 0), size);
+}
+
 }  // namespace
 
 const char *auto_arm_name(int arm) { return arm >= 0 && arm < kAutoArmCount ? kNames[arm] : "?"; }
@@ -121,20 +139,8 @@ int AutoEnhancer::apply_protected(cv::Mat &y, int arm, int keep, const std::vect
   boxes_.clear();
   if (arm != keep && from_w > 0 && from_h > 0) {
     const double sx = (double) y.cols / from_w, sy = (double) y.rows / from_h;
-    const cv::Rect all(0, 0, y.cols, y.rows);
     for (size_t q = 0; q + 8 <= marker_quads.size(); q += 8) {
-      float x0 = marker_quads[q], x1 = x0, y0 = marker_quads[q + 1], y1 = y0;
-      for (int k = 1; k < 4; k++) {
-        x0 = std::min(x0, marker_quads[q + 2 * k]);
-        x1 = std::max(x1, marker_quads[q + 2 * k]);
-        y0 = std::min(y0, marker_quads[q + 2 * k + 1]);
-        y1 = std::max(y1, marker_quads[q + 2 * k + 1]);
-      }
-      if (!std::isfinite(x0) || !std::isfinite(x1) || !std::isfinite(y0) || !std::isfinite(y1)) continue;
-      const double g = grow * std::max((x1 - x0) * sx, (y1 - y0) * sy);
-      const cv::Rect box = cv::Rect(cv::Point((int) std::floor(x0 * sx - g), (int) std::floor(y0 * sy - g)),
-                                    cv::Point((int) std::ceil(x1 * sx + g) + 1, (int) std::ceil(y1 * sy + g) + 1)) &
-                           all;
+      const cv::Rect box = grown_quad_box(&marker_quads[q], sx, sy, grow, y.size());
       if (!box.empty()) boxes_.push_back(box);
     }
   }
@@ -164,21 +170,8 @@ int stretch_regions(cv::Mat &y, const std::vector<float> &quads, int from_w, int
   std::array<uint32_t, 256> h;
   std::array<uint8_t, 256> lut;
   for (size_t q = 0; q + 8 <= quads.size() && done < max_regions; q += 8) {
-    float x0 = quads[q], x1 = quads[q], y0 = quads[q + 1], y1 = quads[q + 1];
-    for (int k = 1; k < 4; k++) {
-      x0 = std::min(x0, quads[q + 2 * k]);
-      x1 = std::max(x1, quads[q + 2 * k]);
-      y0 = std::min(y0, quads[q + 2 * k + 1]);
-      y1 = std::max(y1, quads[q + 2 * k + 1]);
-    }
-    if (!std::isfinite(x0) || !std::isfinite(x1) || !std::isfinite(y0) || !std::isfinite(y1)) continue;
-    const double size = std::max((x1 - x0) * sx, (y1 - y0) * sy), grow = margin * size;
-    const int bx0 = std::max(0, (int) std::floor(x0 * sx - grow)),
-              by0 = std::max(0, (int) std::floor(y0 * sy - grow)),
-              bx1 = std::min(y.cols, (int) std::ceil(x1 * sx + grow) + 1),
-              by1 = std::min(y.rows, (int) std::ceil(y1 * sy + grow) + 1);
-    if (bx1 - bx0 < 4 || by1 - by0 < 4) continue;
-    const cv::Rect roi(bx0, by0, bx1 - bx0, by1 - by0);
+    const cv::Rect roi = grown_quad_box(&quads[q], sx, sy, margin, y.size());
+    if (roi.width < 4 || roi.height < 4) continue;
     if (used + roi.area() > budget) continue;
     used += roi.area();
     const uint32_t n = histogram(y, roi, cv::Mat(), h);
