@@ -134,7 +134,7 @@ struct State {
   std::vector<std::pair<GQuark, ElementTime>> times; /* pipeline order */
   bool got_eos = false, summary_written = false, failed = false;
   /* detector set: frames carrying its meta, frames carrying only other detectors', and the
-   * first of those others' names (a misspelt name would otherwise score nothing silently). */
+   * first of those others' name (a misspelt name would otherwise score nothing silently). */
   guint64 named_frames = 0, other_frames = 0;
   std::string others;
   /* Set from the bus (any thread) when an element of the pipeline posts an error. */
@@ -380,10 +380,7 @@ static GstFlowReturn uw_count_sink_render(GstBaseSink *sink, GstBuffer *buf) {
     if (det) {
       ++st.named_frames;
     } else if (UwMarkerMeta *any = uw_buffer_get_marker_meta(buf, nullptr)) {
-      ++st.other_frames;
-      const std::string name = uw_marker_meta_detector(any);
-      if (st.others.size() < 200 && (", " + st.others + ",").find(", " + name + ",") == std::string::npos)
-        st.others += (st.others.empty() ? "" : ", ") + name;
+      if (st.other_frames++ == 0) st.others = uw_marker_meta_detector(any);  /* once: no per-frame copy */
     }
   }
   fill_quads(det, st.detections);
@@ -634,7 +631,7 @@ static void warn_unmatched_detector(UwCountSink *self) {
   State &st = self->p->state;
   if (st.s.detector.empty() || st.named_frames > 0 || st.other_frames == 0) return;
   GST_ELEMENT_WARNING(self, STREAM, WRONG_TYPE,
-      ("detector '%s': none of the %" G_GUINT64_FORMAT " frames carried its markers; their detections came from "
+      ("detector '%s': none of the %" G_GUINT64_FORMAT " frames carried its markers; the first frame's newest detection came from "
        "%s (detector is an element factory name, e.g. arucodetect)", st.s.detector.c_str(), st.frames,
        st.others.c_str()), (NULL));
   st.other_frames = 0;
