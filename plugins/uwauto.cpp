@@ -121,8 +121,10 @@ struct Private {
 };
 
 /* "none,clahe2" -> bits; -1 on an unknown name. */
-long arms_from_list(const std::string &list) {
+/* The arms' bit set (-1: an unknown name); *first: the first arm listed. */
+long arms_from_list(const std::string &list, int *first) {
   unsigned bits = 0;
+  *first = -1;
   std::stringstream ss(list);
   std::string item;
   while (std::getline(ss, item, ',')) {
@@ -130,6 +132,7 @@ long arms_from_list(const std::string &list) {
     if (a == std::string::npos) continue;
     const int arm = uwar::enhance::auto_arm_from_name(item.substr(a, b - a + 1));
     if (arm < 0) return -1;
+    if (*first < 0) *first = arm;
     bits |= 1u << arm;
   }
   return bits;
@@ -169,7 +172,8 @@ static void uw_auto_finalize(GObject *object) {
 /* Object lock held. Rebuilds the chooser from the settings; FALSE with *error on a bad value. */
 static gboolean configure_locked(Private *p, std::string *error) {
   const Settings &s = p->cur;
-  const long bits = arms_from_list(s.arms);
+  int first = -1;
+  const long bits = arms_from_list(s.arms, &first);
   int initial = uwar::enhance::auto_arm_from_name(s.initial);
   if (bits <= 0) {
     *error = "arms '" + s.arms + "' is not a comma-separated list of none, clahe2, clahe4, "
@@ -177,11 +181,7 @@ static gboolean configure_locked(Private *p, std::string *error) {
     return FALSE;
   }
   /* The default initial, none, left out of arms: the first arm listed starts. */
-  if (s.initial == DEFAULT_INITIAL && !((bits >> initial) & 1)) {
-    const size_t a = s.arms.find_first_not_of(" \t,");
-    const size_t e = s.arms.find_first_of(" \t,", a);
-    initial = uwar::enhance::auto_arm_from_name(s.arms.substr(a, e == std::string::npos ? e : e - a));
-  }
+  if (s.initial == DEFAULT_INITIAL && !((bits >> initial) & 1)) initial = first;
   if (initial < 0 || !((bits >> initial) & 1)) {
     *error = "initial '" + s.initial + "' is not one of the arms '" + s.arms + "'";
     return FALSE;
