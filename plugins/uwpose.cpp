@@ -52,13 +52,14 @@ struct Settings {
   double filter_beta = uwar::pose::PoseFilterParams().beta;
 };
 
-enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1 };
+enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1, UW_POSE_FILTER_KALMAN = 2 };
 
 static GType uw_pose_filter_get_type(void) {
   static GType type = 0;
   static const GEnumValue values[] = {
       {UW_POSE_FILTER_NONE, "No temporal filter", "none"},
       {UW_POSE_FILTER_ONE_EURO, "One-Euro filter on rotation and translation", "one-euro"},
+      {UW_POSE_FILTER_KALMAN, "Kalman filter weighted by each pose's covariance from its corners", "kalman"},
       {0, NULL, NULL},
   };
   if (g_once_init_enter(&type)) g_once_init_leave(&type, g_enum_register_static("UwPoseFilter", values));
@@ -161,8 +162,9 @@ const uw::Table<Settings> &table() {
           "frame's rotation (otherwise the lower reprojection error always wins)",
           &Settings::temporal_consistency, rw),
       uw::enumeration("filter", "Filter",
-          "Temporal filter on every pose: none, or one-euro (smooths a still view, follows motion within a "
-          "frame; see docs/uwpose.md)", &Settings::filter, uw_pose_filter_get_type, rw),
+          "Temporal filter on every pose: none, one-euro (smooths a still view, follows motion within a "
+          "frame) or kalman (smooths the directions the corners do not pin, follows the others at once; "
+          "see docs/uwpose.md)", &Settings::filter, uw_pose_filter_get_type, rw),
       uw::number("filter-min-cutoff", "Filter minimum cutoff",
           "One-Euro cutoff frequency at rest, Hz (lower: smoother when still)", &Settings::filter_min_cutoff,
           0.01, 100, rw),
@@ -273,7 +275,9 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;
-    ps.filter = s.filter == UW_POSE_FILTER_ONE_EURO;
+    ps.filter = s.filter == UW_POSE_FILTER_ONE_EURO  ? uwar::pose::PoseFilterKind::one_euro
+                : s.filter == UW_POSE_FILTER_KALMAN ? uwar::pose::PoseFilterKind::kalman
+                                                    : uwar::pose::PoseFilterKind::none;
     ps.filter_params.min_cutoff = s.filter_min_cutoff;
     ps.filter_params.beta = s.filter_beta;
     st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);

@@ -1106,3 +1106,168 @@ TEST(PoseFilter, FollowsAStepWithinOneFrame) {
   // Still after the step: nothing left over.
   EXPECT_LT(angle_between(out.r[59], step.r[59]), 1e-3);
 }
+
+// ---------------------------------------------------------------- Kalman filter (covariance-weighted)
+
+namespace {
+
+// The same trajectories through uwar::pose::PoseKalman, each measurement given the
+// information of its noise (isotropic here: sigma_deg per rotation axis, sigma_rel of the
+// distance per translation axis; a floor stands for a noiseless measurement).
+Traj run_kalman(const Traj &truth, double sigma_deg, double sigma_rel, unsigned seed,
+                const uwar::pose::PoseKalmanParams &p = {}) {
+  cv::RNG rng(seed);
+  uwar::pose::PoseKalman f(p);
+  const double sr = std::max(sigma_deg, 0.05) * CV_PI / 180, st = std::max(sigma_rel, 0.0005);
+  cv::Matx66d info = cv::Matx66d::zeros();
+  for (int k = 0; k < 3; ++k) info(k, k) = 1 / (sr * sr), info(k + 3, k + 3) = 1 / (st * st);
+  Traj out;
+  for (size_t i = 0; i < truth.r.size(); ++i) {
+    const double s = sigma_deg * CV_PI / 180;
+    cv::Vec3d r = compose(truth.r[i], cv::Vec3d(rng.gaussian(s), rng.gaussian(s), rng.gaussian(s)));
+    const double d = cv::norm(truth.t[i]) * sigma_rel;
+    cv::Vec3d t = truth.t[i] + cv::Vec3d(rng.gaussian(d), rng.gaussian(d), rng.gaussian(d));
+    f.filter(i / 30.0, r, t, info);
+    out.r.push_back(r);
+    out.t.push_back(t);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(PoseKalman, AtLeastHalvesTheJitterOfAStillView) {
+  Traj still;
+  for (int i = 0; i < 300; ++i) still.r.push_back(kR0), still.t.push_back(kT0);
+  double raw_r, raw_t, f_r, f_t;
+  jitter(run_filter(still, 0.5, 0.003, false, 7), still, &raw_r, &raw_t);
+  jitter(run_kalman(still, 0.5, 0.003, 7), still, &f_r, &f_t);
+  std::printf("kalman, still view: rotation jitter %.3f -> %.3f deg, translation %.5f -> %.5f of the distance\n",
+              raw_r, f_r, raw_t, f_t);
+  EXPECT_LE(f_r, 0.5 * raw_r);
+  EXPECT_LE(f_t, 0.5 * raw_t);
+}
+
+TEST(PoseKalman, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
+  Traj ramp;
+  for (int i = 0; i < 120; ++i) {
+    ramp.r.push_back(compose(cv::Vec3d(0, CV_PI / 6 * i / 30.0, 0), kR0));
+    ramp.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 0.5 * i / 30.0));
+  }
+  for (double sigma : {0.0, 0.5}) {
+    double lag_r = 9, lag_t = 9;
+    lag_frames(run_kalman(ramp, sigma, sigma * 0.006, 3), ramp, 15, &lag_r, &lag_t);
+    std::printf("kalman, ramp, noise %.1f deg: lag %.2f frames (rotation), %.2f (translation)\n", sigma, lag_r, lag_t);
+    EXPECT_LE(lag_r, 1.0) << "noise " << sigma;
+    EXPECT_LE(lag_t, 1.0) << "noise " << sigma;
+  }
+}
+
+TEST(PoseKalman, FollowsAFastApproachWithinHalfAPercentOfTheDistance) {
+  Traj approach;
+  for (int i = 0; i < 60; ++i) {
+    approach.r.push_back(kR0);
+    approach.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 1.0 * i / 30.0));
+  }
+  for (double sigma : {0.0, 0.5}) {
+    const Traj out = run_kalman(approach, sigma, sigma * 0.003, 5);
+    double worst = 0;
+    for (size_t i = 15; i < out.t.size(); ++i)
+      worst = std::max(worst, std::abs(cv::norm(out.t[i]) - cv::norm(approach.t[i])) / cv::norm(approach.t[i]));
+    std::printf("kalman, approach at 1 m/s, noise %.1f: worst distance error %.4f of the distance\n", sigma, worst);
+    EXPECT_LT(worst, 0.005) << "noise " << sigma;
+  }
+}
+
+TEST(PoseKalman, FollowsAStepWithinOneFrame) {
+  Traj step;
+  for (int i = 0; i < 60; ++i) {
+    const bool after = i >= 30;
+    step.r.push_back(compose(cv::Vec3d(0, after ? 10 * CV_PI / 180 : 0, 0), kR0));
+    step.t.push_back(kT0 + cv::Vec3d(after ? 0.05 : 0, 0, 0));
+  }
+  const Traj out = run_kalman(step, 0, 0, 1);
+  double delay_r = 0, delay_t = 0;
+  for (int i = 30; i < 60; ++i) {
+    delay_r += angle_between(out.r[i], step.r[i]) / (10 * CV_PI / 180);
+    delay_t += cv::norm(out.t[i] - step.t[i]) / 0.05;
+  }
+  std::printf("kalman, step: delay %.2f frames (rotation), %.2f (translation)\n", delay_r, delay_t);
+  EXPECT_LE(delay_r, 1.0);
+  EXPECT_LE(delay_t, 1.0);
+  EXPECT_LT(angle_between(out.r[59], step.r[59]), 1e-3);
+}
+
+namespace {
+
+// env4's still view in numbers: the sheet (3x2 markers of 7 cm) 2.2 m ahead, ~50 px markers
+// on a 1920x1080 camera, its corners measured with noise sigma_px; the board pose through
+// PoseEstimator with the given filter. Returns the board's poses, one per frame (the step:
+// from frame 40 on the board is 3 cm further right and turned 4 degrees about the line of
+// sight, the directions the corners pin).
+Traj far_board_poses(uwar::pose::PoseFilterKind filter, double sigma_px, bool step, unsigned seed, Traj *truth) {
+  uwar::pose::PoseSettings s;
+  s.boards.push_back(uwar::pose::preset_board("sheet"));
+  s.filter = filter;
+  uwar::pose::PoseEstimator est(s);
+  uwar::pose::Calibration cam;
+  cam.camera_matrix = cv::Matx33d(1500, 0, 959.5, 0, 1500, 539.5, 0, 0, 1);
+  cv::RNG rng(seed);
+  Traj out;
+  for (int i = 0; i < 120; ++i) {
+    const bool after = step && i >= 40;
+    const cv::Vec3d r = compose(cv::Vec3d(0, 0, after ? 4 * CV_PI / 180 : 0), cv::Vec3d(CV_PI * 0.93, 0.15, 0.05));
+    const cv::Vec3d t(after ? 0.13 : 0.10, -0.05, 2.2);
+    std::vector<uwar::pose::PoseInput> in;
+    for (const auto &m : s.boards[0].markers) {
+      uwar::pose::PoseInput p;
+      p.id = m.first;
+      const std::vector<cv::Point3f> c3(m.second.begin(), m.second.end());
+      const auto px = project(c3, r, t, cam.camera_matrix);
+      for (int k = 0; k < 4; ++k)
+        p.corners[k] = px[k] + cv::Point2f((float) rng.gaussian(sigma_px), (float) rng.gaussian(sigma_px));
+      in.push_back(p);
+    }
+    std::vector<uwar::pose::MarkerPose> poses;
+    std::vector<uwar::pose::BoardPose> boards;
+    est.estimate(in, cam, poses, boards, i / 30.0);
+    EXPECT_EQ(boards.size(), 1u);
+    if (boards.empty()) continue;
+    out.r.push_back(boards[0].rvec);
+    out.t.push_back(boards[0].tvec);
+    truth->r.push_back(r);
+    truth->t.push_back(t);
+  }
+  return out;
+}
+
+}  // namespace
+
+// env4 (the sheet held still at ~2.2 m): the board's rotation swings by degrees from frame to
+// frame about its in-plane axes, which its ~50 px corners hardly pin; the One-Euro filter,
+// smoothing every direction alike, took 4.78 -> 4.02 degrees there. The Kalman filter weighs
+// each direction by the pose's covariance from its corners.
+TEST(PoseKalman, TheFilterHalvesAFarBoardsStillViewJitterAndFollowsAStepWithinOneFrame) {
+  using uwar::pose::PoseFilterKind;
+  Traj truth_raw, truth_k, truth_e;
+  double raw_r, raw_t, k_r, k_t, e_r, e_t;
+  jitter(far_board_poses(PoseFilterKind::none, 0.7, false, 11, &truth_raw), truth_raw, &raw_r, &raw_t);
+  jitter(far_board_poses(PoseFilterKind::kalman, 0.7, false, 11, &truth_k), truth_k, &k_r, &k_t);
+  jitter(far_board_poses(PoseFilterKind::one_euro, 0.7, false, 11, &truth_e), truth_e, &e_r, &e_t);
+  std::printf("far board, still, 0.7 px corner noise: rotation jitter %.3f deg unfiltered, %.3f one-euro, %.3f "
+              "kalman; translation %.5f, %.5f, %.5f\n", raw_r, e_r, k_r, raw_t, e_t, k_t);
+  EXPECT_LE(k_r, 0.5 * raw_r);
+  EXPECT_LE(k_t, 0.5 * raw_t);
+  // A step in the directions the corners pin, noiseless corners: followed within a frame.
+  Traj truth_s;
+  const Traj out = far_board_poses(PoseFilterKind::kalman, 0.0, true, 1, &truth_s);
+  double delay_r = 0, delay_t = 0;
+  for (int i = 40; i < 120; ++i) {
+    delay_r += angle_between(out.r[i], truth_s.r[i]) / (4 * CV_PI / 180);
+    delay_t += cv::norm(out.t[i] - truth_s.t[i]) / 0.03;
+  }
+  std::printf("far board, step of 4 deg and 3 cm: delay %.2f frames (rotation), %.2f (translation)\n", delay_r,
+              delay_t);
+  EXPECT_LE(delay_r, 1.0);
+  EXPECT_LE(delay_t, 1.0);
+}

@@ -83,7 +83,7 @@ int PoseEstimator::choose(const std::vector<cv::Vec3d> &rvecs, const std::vector
   return a1 < a0 ? 1 : 0;
 }
 
-void PoseEstimator::smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec) const {
+void PoseEstimator::smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec, const cv::Matx66d &information) const {
   const double a = settings_.smoothing;
   const bool fresh = track.last_frame < 0 || frame_ - track.last_frame > 1;
   if (a > 0 && !fresh) {
@@ -98,9 +98,12 @@ void PoseEstimator::smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec) const
       tvec = a * track.out_tvec + (1 - a) * tvec;
     }
   }
-  if (settings_.filter) {
+  if (settings_.filter == PoseFilterKind::one_euro) {
     if (fresh) track.filter.reset();
     track.filter.filter(time_, rvec, tvec);
+  } else if (settings_.filter == PoseFilterKind::kalman) {
+    if (fresh) track.kalman.reset();
+    track.kalman.filter(time_, rvec, tvec, information);
   }
   track.out_rvec = rvec;
   track.out_tvec = tvec;
@@ -119,7 +122,7 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
                                 const Calibration &camera, BoardPose &pose, std::vector<int> &inliers) {
   const Board &board = settings_.boards[b];
   inliers = members;
-  Track &track = board_tracks_.try_emplace(b, settings_.filter_params).first->second;
+  Track &track = board_tracks_.try_emplace(b, settings_.filter_params, settings_.kalman_params).first->second;
   cv::Vec3d rvec, tvec;
   for (;;) {
     obj_.clear();
@@ -188,9 +191,12 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
     inliers.erase(inliers.begin() + worst);
   }
   if (!finite_pose(rvec, tvec)) return false;  // never reported (see the single markers)
+  // obj_/img_ hold the last solve's (the inliers') corners.
+  const cv::Matx66d info = pose_information(obj_, img_, rvec, tvec, camera.camera_matrix, camera.distortion_mat());
+  pose.rotation_sigma = rotation_sigma(info);
   track.raw_rvec = rvec;
   track.raw_tvec = tvec;
-  smooth(track, rvec, tvec);
+  smooth(track, rvec, tvec, info);
   track.last_frame = frame_;
   pose.board = b;
   pose.rvec = rvec;
@@ -249,7 +255,7 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
       std::swap(tv[0], tv[1]);
       std::swap(err[0], err[1]);
     }
-    Track &track = marker_tracks_.try_emplace({m.family, m.id}, settings_.filter_params).first->second;
+    Track &track = marker_tracks_.try_emplace({m.family, m.id}, settings_.filter_params, settings_.kalman_params).first->second;
     MarkerPose &p = out[i];
     const int pick = choose(rv, err, &track, &p.ambiguous);
     p.rvec = rv[pick];
@@ -260,7 +266,10 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
     if (!finite_pose(p.rvec, p.tvec) || !(p.tvec[2] > 0)) continue;
     track.raw_rvec = p.rvec;
     track.raw_tvec = p.tvec;
-    smooth(track, p.rvec, p.tvec);
+    const cv::Matx66d info = settings_.filter == PoseFilterKind::kalman
+        ? pose_information(obj_, img_, p.rvec, p.tvec, camera.camera_matrix, camera.distortion_mat())
+        : cv::Matx66d::zeros();
+    smooth(track, p.rvec, p.tvec, info);
     track.last_frame = frame_;
     p.ok = true;
   }

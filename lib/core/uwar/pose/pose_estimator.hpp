@@ -16,6 +16,12 @@
 
 namespace uwar::pose {
 
+enum class PoseFilterKind {
+  none,
+  one_euro,  // PoseFilter: the same smoothing in every direction, cutoff rising with the speed
+  kalman,    // PoseKalman: smoothing where the corners do not pin the pose (its covariance)
+};
+
 struct PoseSettings {
   double marker_length = 0.19;            // metres, markers not on a board
   std::map<int, double> marker_lengths;   // per id, overrides marker_length
@@ -29,9 +35,10 @@ struct PoseSettings {
   // Exponential smoothing weight of the previous pose, 0 = off, in [0, 1).
   double smoothing = 0.0;
   int forget_after_frames = 15;           // temporal state of an unseen marker expires
-  // One-Euro filter on every reported pose (marker and board), off by default.
-  bool filter = false;
+  // Temporal filter on every reported pose (marker and board), off by default.
+  PoseFilterKind filter = PoseFilterKind::none;
   PoseFilterParams filter_params;
+  PoseKalmanParams kalman_params;
 };
 
 struct PoseInput {
@@ -53,6 +60,9 @@ struct BoardPose {
   cv::Vec3d rvec, tvec;
   int n_markers = 0;      // inliers used
   double rms = 0;
+  // Standard deviation (rad) of the worst-pinned direction of the rotation as solved (before
+  // any filter), from the corners' Jacobian and residuals (pose_information).
+  double rotation_sigma = 0;
 };
 
 class PoseEstimator {
@@ -67,16 +77,17 @@ class PoseEstimator {
 
  private:
   struct Track {
-    explicit Track(const PoseFilterParams &p = {}) : filter(p) {}
+    explicit Track(const PoseFilterParams &p = {}, const PoseKalmanParams &k = {}) : filter(p), kalman(k) {}
     cv::Vec3d raw_rvec, raw_tvec;    // last chosen solution, for the ambiguity
     cv::Vec3d out_rvec, out_tvec;    // last reported (smoothed) pose
     long long last_frame = -1;
     PoseFilter filter;
+    PoseKalman kalman;
   };
   // Picks among candidate solutions (sorted by RMS) using the track; updates it.
   int choose(const std::vector<cv::Vec3d> &rvecs, const std::vector<double> &errors, Track *track,
              bool *ambiguous) const;
-  void smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec) const;
+  void smooth(Track &track, cv::Vec3d &rvec, cv::Vec3d &tvec, const cv::Matx66d &information) const;
   int board_of(const PoseInput &m) const;
   bool solve_board(int b, const std::vector<int> &members, const std::vector<PoseInput> &markers,
                    const Calibration &camera, BoardPose &pose, std::vector<int> &inliers);

@@ -5,6 +5,8 @@
 // translation speed relative to the distance (1/s), so one beta serves both.
 #pragma once
 
+#include <vector>
+
 #include <opencv2/core.hpp>
 
 namespace uwar::pose {
@@ -40,5 +42,61 @@ class PoseFilter {
   cv::Vec3d tv_;              // filtered translation
   cv::Vec3d dr_, dt_;         // filtered speeds (rad/s; 1/s relative to the distance)
 };
+
+// A Kalman filter on the pose (SE(3), constant velocity) whose measurement covariance is the
+// pose's own: the inverse of J^T J / sigma^2, J the Jacobian of the corners' reprojection with
+// respect to the pose, sigma^2 from the reprojection residuals (pose_information in
+// pose_estimator.hpp). A small or far board pins its position across the line of sight and
+// its rotation about the line of sight, not the rotation about its in-plane axes nor the
+// distance (they trade against each other in a shallow valley the corners' noise moves):
+// those directions are smoothed hard, the well-pinned ones follow the measurement at once.
+// State: the rotation (right perturbation, rad), the translation relative to the distance,
+// and both speeds; the motion is a white-noise acceleration. A measurement the prediction
+// cannot explain (Mahalanobis distance beyond `gate`) is a real, unexpected motion: the pose
+// is taken as measured, the speeds are kept.
+struct PoseKalmanParams {
+  // Spectral density of the motion's acceleration: rotation rad^2/s^3, translation
+  // (relative to the distance) 1/s^3. Larger: follows faster, smooths less.
+  double rotation_noise = 0.01, translation_noise = 0.02;
+  // Squared Mahalanobis distance of the innovation (6 degrees of freedom) beyond which
+  // the measurement is taken as it is.
+  double gate = 100.0;
+  // Weakest prior on a measurement direction the corners do not pin at all (rad; relative).
+  double max_sigma_rotation = 1.0, max_sigma_translation = 1.0;
+  double jump_rotation = 0.5, jump_translation = 0.2;  // as PoseFilterParams
+  double max_gap_s = 0.5;
+};
+
+class PoseKalman {
+ public:
+  explicit PoseKalman(const PoseKalmanParams &p = {}) : p_(p) {}
+  void reset() { have_ = false; }
+  // The pose measured at time t (seconds, increasing) with its information matrix (inverse
+  // covariance, 6x6: rotation right perturbation in rad, then translation relative to the
+  // distance) in, the filtered pose out.
+  void filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const cv::Matx66d &information);
+  const PoseKalmanParams &params() const { return p_; }
+
+ private:
+  void start(const cv::Matx33d &r, const cv::Vec3d &tvec, const cv::Matx66d &cov, bool keep_speed);
+  PoseKalmanParams p_;
+  bool have_ = false;
+  double t_ = 0;
+  cv::Matx33d r_;                 // filtered rotation
+  cv::Vec3d tv_;                  // filtered translation (m)
+  cv::Vec<double, 6> v_;          // speeds: rotation rad/s (board frame), translation 1/s of the distance
+  cv::Matx<double, 12, 12> P_;    // covariance of (pose increment, speeds)
+};
+
+// Information matrix (inverse covariance) of a pose solved from obj -> img: J^T J / sigma^2,
+// J the Jacobian of the projections with respect to a right perturbation of the rotation
+// (rad) and a translation relative to the distance, sigma^2 the residuals' variance
+// (sum of squares + 4 sigma0^2) / (2n - 6 + 4), so four corners of one marker do not claim
+// an exact fit.
+cv::Matx66d pose_information(const std::vector<cv::Point3f> &obj, const std::vector<cv::Point2f> &img,
+                             const cv::Vec3d &rvec, const cv::Vec3d &tvec, const cv::Matx33d &camera_matrix,
+                             const cv::Mat &distortion, double sigma0_px = 0.3);
+// Standard deviation (rad) of the worst-pinned rotation direction of an information matrix.
+double rotation_sigma(const cv::Matx66d &information);
 
 }  // namespace uwar::pose
