@@ -47,6 +47,7 @@ struct Settings {
   double smoothing = 0;
   bool temporal_consistency = true;
   bool post_messages = false;
+  double board_max_uncertainty = 2.5;  /* degrees */
   int filter = 0;  /* UwPoseFilter */
   double filter_min_cutoff = uwar::pose::PoseFilterParams().min_cutoff;
   double filter_beta = uwar::pose::PoseFilterParams().beta;
@@ -161,6 +162,11 @@ const uw::Table<Settings> &table() {
           "When both solutions of a marker's planar ambiguity fit, take the one nearer the previous "
           "frame's rotation (otherwise the lower reprojection error always wins)",
           &Settings::temporal_consistency, rw),
+      uw::number("board-max-uncertainty", "Board maximum uncertainty",
+          "A board pose whose rotation its corners pin worse than this (one standard deviation of the worst "
+          "direction, degrees; with filter=kalman the filtered pose's) is not reported: a far board posed "
+          "from one or two small markers is degrees off; 0 = every board pose reported",
+          &Settings::board_max_uncertainty, 0, 180, rw),
       uw::enumeration("filter", "Filter",
           "Temporal filter on every pose: none, one-euro (smooths a still view, follows motion within a "
           "frame) or kalman (smooths the directions the corners do not pin, follows the others at once; "
@@ -278,6 +284,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.filter = s.filter == UW_POSE_FILTER_ONE_EURO  ? uwar::pose::PoseFilterKind::one_euro
                 : s.filter == UW_POSE_FILTER_KALMAN ? uwar::pose::PoseFilterKind::kalman
                                                     : uwar::pose::PoseFilterKind::none;
+    ps.board_max_rotation_sigma = s.board_max_uncertainty * CV_PI / 180;
     ps.filter_params.min_cutoff = s.filter_min_cutoff;
     ps.filter_params.beta = s.filter_beta;
     st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);

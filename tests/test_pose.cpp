@@ -1271,3 +1271,70 @@ TEST(PoseKalman, TheFilterHalvesAFarBoardsStillViewJitterAndFollowsAStepWithinOn
   EXPECT_LE(delay_r, 1.0);
   EXPECT_LE(delay_t, 1.0);
 }
+
+namespace {
+
+// The Baiae board 5.7 m ahead (~60 px markers on a 1920x1080 camera, env2's first frames),
+// of which only `visible` markers are measured, with corner noise sigma_px: is its pose
+// reported, and how far off is it (degrees)?
+bool far_board_reported(double max_sigma_deg, int visible, double sigma_px, unsigned seed, double *rot_err_deg,
+                        double *sigma_deg) {
+  uwar::pose::PoseSettings s;
+  s.boards.push_back(uwar::pose::preset_board("baiae"));
+  s.board_max_rotation_sigma = max_sigma_deg * CV_PI / 180;
+  uwar::pose::PoseEstimator est(s);
+  uwar::pose::Calibration cam;
+  cam.camera_matrix = cv::Matx33d(1500, 0, 959.5, 0, 1500, 539.5, 0, 0, 1);
+  const cv::Vec3d r(CV_PI * 0.95, 0.1, 0.05), t(0.2, -0.1, 5.7);
+  cv::RNG rng(seed);
+  std::vector<uwar::pose::PoseInput> in;
+  for (const auto &m : s.boards[0].markers) {
+    if ((int) in.size() == visible) break;
+    uwar::pose::PoseInput p;
+    p.id = m.first;
+    const auto px = project(std::vector<cv::Point3f>(m.second.begin(), m.second.end()), r, t, cam.camera_matrix);
+    for (int k = 0; k < 4; ++k)
+      p.corners[k] = px[k] + cv::Point2f((float) rng.gaussian(sigma_px), (float) rng.gaussian(sigma_px));
+    in.push_back(p);
+  }
+  std::vector<uwar::pose::MarkerPose> poses;
+  std::vector<uwar::pose::BoardPose> boards;
+  est.estimate(in, cam, poses, boards, 0);
+  if (boards.empty()) return false;
+  *rot_err_deg = angle_between(boards[0].rvec, r) * 180 / CV_PI;
+  *sigma_deg = boards[0].rotation_sigma * 180 / CV_PI;
+  return true;
+}
+
+}  // namespace
+
+// env2 with uwaruco threshold-constant=2: the far board posed from one or two ~60 px markers
+// was 6-35 degrees off in 11-18 frames (false-pose frames). Such a pose's own covariance
+// mostly says its rotation is not pinned: it is not reported; the whole board at that
+// distance is. (The covariance is local: a pose in the wrong solution of the ambiguity can
+// look pinned. Counting the solutions' distance as uncertainty too removed the rest here,
+// but cost env4's far sheet 3-5 frames of AR availability and no false pose on the sites:
+// not done.)
+TEST(PoseBoards, AFarBoardPosedFromOneOrTwoSmallMarkersIsNotReportedWhenItsRotationIsNotPinned) {
+  for (int visible : {1, 2, 9}) {
+    int reported_off = 0, false_off = 0, reported_on = 0, false_on = 0;
+    double worst_on = 0;
+    for (unsigned seed = 1; seed <= 40; ++seed) {
+      double err = 0, sigma = 0;
+      if (far_board_reported(0, visible, 1.0, seed, &err, &sigma)) reported_off++, false_off += err > 5;
+      if (far_board_reported(2.5, visible, 1.0, seed, &err, &sigma))
+        reported_on++, false_on += err > 5, worst_on = std::max(worst_on, err);
+    }
+    std::printf("%d far markers, 40 frames: guard off %d posed (%d > 5 deg off), guard on %d posed (%d > 5 deg "
+                "off, worst %.1f deg)\n", visible, reported_off, false_off, reported_on, false_on, worst_on);
+    EXPECT_EQ(reported_off, 40);
+    if (visible < 9) {
+      EXPECT_GE(false_off, 20) << "without the guard half the poses are false";
+      EXPECT_LE(3 * false_on, false_off) << visible << " markers";
+      EXPECT_LE(4 * reported_on, 40) << visible << " markers";
+    } else {
+      EXPECT_EQ(reported_on, 40) << "the whole far board is reported";
+      EXPECT_EQ(false_on, 0);
+    }
+  }
+}

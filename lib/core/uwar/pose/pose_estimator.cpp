@@ -75,8 +75,8 @@ int PoseEstimator::choose(const std::vector<cv::Vec3d> &rvecs, const std::vector
   const bool close = errors[1] <= settings_.ambiguity_ratio * errors[0] + settings_.ambiguity_margin_px;
   if (!close) return 0;
   *ambiguous = true;
-  if (!settings_.temporal_consistency || !track || track->last_frame < 0 ||
-      frame_ - track->last_frame > settings_.forget_after_frames)
+  if (!settings_.temporal_consistency || !track || track->chosen_frame < 0 ||
+      frame_ - track->chosen_frame > settings_.forget_after_frames)
     return 0;
   const double a0 = rotation_angle_between(rvecs[0], track->raw_rvec);
   const double a1 = rotation_angle_between(rvecs[1], track->raw_rvec);
@@ -194,10 +194,15 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
   // obj_/img_ hold the last solve's (the inliers') corners.
   const cv::Matx66d info = pose_information(obj_, img_, rvec, tvec, camera.camera_matrix, camera.distortion_mat());
   pose.rotation_sigma = rotation_sigma(info);
-  track.raw_rvec = rvec;
-  track.raw_tvec = tvec;
+  const cv::Vec3d chosen_r = rvec, chosen_t = tvec;
   smooth(track, rvec, tvec, info);
   track.last_frame = frame_;
+  if (settings_.filter == PoseFilterKind::kalman) pose.rotation_sigma = track.kalman.rotation_sigma();
+  if (settings_.board_max_rotation_sigma > 0 && pose.rotation_sigma > settings_.board_max_rotation_sigma)
+    return false;  // not pinned: not reported, nor a reference for the next frame's ambiguity
+  track.raw_rvec = chosen_r;
+  track.raw_tvec = chosen_t;
+  track.chosen_frame = frame_;
   pose.board = b;
   pose.rvec = rvec;
   pose.tvec = tvec;
@@ -266,6 +271,7 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
     if (!finite_pose(p.rvec, p.tvec) || !(p.tvec[2] > 0)) continue;
     track.raw_rvec = p.rvec;
     track.raw_tvec = p.tvec;
+    track.chosen_frame = frame_;
     const cv::Matx66d info = settings_.filter == PoseFilterKind::kalman
         ? pose_information(obj_, img_, p.rvec, p.tvec, camera.camera_matrix, camera.distortion_mat())
         : cv::Matx66d::zeros();

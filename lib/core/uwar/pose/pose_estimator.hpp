@@ -35,6 +35,11 @@ struct PoseSettings {
   // Exponential smoothing weight of the previous pose, 0 = off, in [0, 1).
   double smoothing = 0.0;
   int forget_after_frames = 15;           // temporal state of an unseen marker expires
+  // A board pose whose rotation is pinned worse than this (rad, one standard deviation of its
+  // worst direction; with the Kalman filter the filtered pose's) is not reported: a far board
+  // posed from one or two small markers, or both solutions of its ambiguity fitting alike,
+  // is degrees off. 0: every board pose reported.
+  double board_max_rotation_sigma = 2.5 * CV_PI / 180;
   // Temporal filter on every reported pose (marker and board), off by default.
   PoseFilterKind filter = PoseFilterKind::none;
   PoseFilterParams filter_params;
@@ -60,8 +65,9 @@ struct BoardPose {
   cv::Vec3d rvec, tvec;
   int n_markers = 0;      // inliers used
   double rms = 0;
-  // Standard deviation (rad) of the worst-pinned direction of the rotation as solved (before
-  // any filter), from the corners' Jacobian and residuals (pose_information).
+  // Standard deviation (rad) of the worst-pinned direction of the rotation, from the
+  // corners' Jacobian and residuals (pose_information); with the Kalman filter, the
+  // filtered pose's.
   double rotation_sigma = 0;
 };
 
@@ -78,7 +84,8 @@ class PoseEstimator {
  private:
   struct Track {
     explicit Track(const PoseFilterParams &p = {}, const PoseKalmanParams &k = {}) : filter(p), kalman(k) {}
-    cv::Vec3d raw_rvec, raw_tvec;    // last chosen solution, for the ambiguity
+    cv::Vec3d raw_rvec, raw_tvec;    // last chosen solution reported, for the ambiguity
+    long long chosen_frame = -1;     // the frame it was reported in
     cv::Vec3d out_rvec, out_tvec;    // last reported (smoothed) pose
     long long last_frame = -1;
     PoseFilter filter;

@@ -218,6 +218,16 @@ Mat6 pose_information(const std::vector<cv::Point3f> &obj, const std::vector<cv:
   return info * (1.0 / sigma2);
 }
 
+double PoseKalman::rotation_sigma() const {
+  if (!have_) return 0;
+  cv::Matx33d rr;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) rr(i, j) = 0.5 * (P_(i, j) + P_(j, i));
+  cv::Vec3d ev;
+  cv::eigen(rr, ev);
+  return std::sqrt(std::max(0.0, ev[0]));
+}
+
 double rotation_sigma(const Mat6 &information) {
   Mat6 c = information.inv(cv::DECOMP_SVD);
   cv::Matx33d rr;

@@ -76,6 +76,8 @@ class PoseKalman {
   // distance) in, the filtered pose out.
   void filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const cv::Matx66d &information);
   const PoseKalmanParams &params() const { return p_; }
+  // Standard deviation (rad) of the worst-pinned direction of the filtered rotation.
+  double rotation_sigma() const;
 
  private:
   void start(const cv::Matx33d &r, const cv::Vec3d &tvec, const cv::Matx66d &cov, bool keep_speed);
@@ -95,7 +97,7 @@ class PoseKalman {
 // an exact fit.
 cv::Matx66d pose_information(const std::vector<cv::Point3f> &obj, const std::vector<cv::Point2f> &img,
                              const cv::Vec3d &rvec, const cv::Vec3d &tvec, const cv::Matx33d &camera_matrix,
-                             const cv::Mat &distortion, double sigma0_px = 0.3);
+                             const cv::Mat &distortion, double sigma0_px = 0.5);
 // Standard deviation (rad) of the worst-pinned rotation direction of an information matrix.
 double rotation_sigma(const cv::Matx66d &information);
 
