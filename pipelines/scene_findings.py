@@ -7,7 +7,7 @@ prints the findings table (held / not held / cannot tell, with the numbers) from
 The findings and their thresholds are uwbench.chapter.findings, the code the scorer's report
 marks them with; the calibration harness (scene_calibrate.py) checks them with it too.
 "Markers found" is what the chapter counts: every detection, as the scorer's Tables 3/4.
-Finding 9 (Table 5) is checked on the Baiae site (chapter.BAIAE, env2).
+Finding 9 (Table 5) is checked on the Baiae input (chapter.BAIAE: env2's site in clearer water).
 """
 import glob
 import json
@@ -17,7 +17,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from uwbench import chapter  # noqa: E402
 
-ENVS = chapter.ENVS
+ENVS = chapter.ENVS + (chapter.BAIAE,)
 
 
 def findings(found, per_frame, envs=ENVS):
@@ -36,16 +36,20 @@ def findings(found, per_frame, envs=ENVS):
 
 
 def timing(ms, envs=ENVS):
-    """The chapter's timing: ARUco + MBUWWB less time per frame than ARUco alone (env2, and pooled)."""
+    """The chapter's timing (Table 5, Baiae): ARUco + MBUWWB less time per frame than ARUco alone,
+    on chapter.BAIAE (none when it is not among envs or lacks one of the runs)."""
     rows = []
-    for name, es in (("env2", ["env2"]), ("pooled", list(envs))):
+    for name, es in ((chapter.BAIAE, [chapter.BAIAE]),):
         if not all(e in envs for e in es):
             continue
         def per(x, d):
             fr = sum(ms(e, x, d)[0] for e in es)
             return sum(ms(e, x, d)[1] for e in es) / max(fr, 1)
-        rows.append((name, per("original", "aruco"), per("mbwb3_97", "aruco"), per("original", "aruco3"),
-                     per("original", "uwaruco"), per("original", "apriltag")))
+        try:
+            rows.append((name, per("original", "aruco"), per("mbwb3_97", "aruco"), per("original", "aruco3"),
+                         per("original", "uwaruco"), per("original", "apriltag")))
+        except KeyError:
+            continue
     return rows
 
 

@@ -38,8 +38,12 @@ class Unknown(Exception):
     """A finding needs a count that is missing or from a failed run."""
 
 
-# The site of the chapter's Table 5 (Baiae, FullHD): our env2 is the Baiae board on its mosaic floor.
-BAIAE = "env2"
+# The input of the chapter's Table 5 (Baiae, FullHD). Not Table 3's env2 video: in Table 5's
+# ARUco finds 14,457 markers and AprilTag 20,082 (72 %), in env2's 512 and 6,884 (7 %), so it is
+# another, clearer dive at the site. Ours: env2's site (the Baiae board on its mosaic floor, the
+# same camera and approach) in water half as turbid (turbidity 0.3), the experiments' input
+# 'baiae' (docs/uwscenesrc.md, Calibration).
+BAIAE = "baiae"
 # Finding 10's enhancers: the first test's (Table 1, Figure 3) algorithms with their best parameters.
 FIGURE3 = ("gaussian", "median", "bilateral", "histeq", "clahe2", "wb3_97", "mbwb3_97", "deblur19", "fusion", "bcp")
 FINDINGS = (

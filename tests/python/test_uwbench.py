@@ -501,8 +501,11 @@ def test_chapter_experiments_parse():
     for name in ("chapter", "quick"):
         exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", name + ".toml"))
         runs = experiment.run_specs(exp, "build")
-        assert len({r.key for r in runs}) == len(runs) == (116 if name == "quick" else 180)
-        assert {"env1", "env2", "env3", "env4"} <= set(exp.inputs) and exp.chapter
+        assert len({r.key for r in runs}) == len(runs) == (113 if name == "quick" else 185)
+        assert {"env1", "env2", "env3", "env4", "baiae"} <= set(exp.inputs) and exp.chapter
+        # Table 5 is the Baiae input's alone: env2's site in clearer water.
+        assert [g.inputs for g in exp.grids if g.name.startswith("table5")] == [["baiae"], ["baiae"]]
+        assert dict(exp.inputs["baiae"].synth.properties)["turbidity"] == "0.3"
         # First test: the original and the ten enhancers, with ARUco, on every environment.
         first = next(g for g in exp.grids if g.name == "first")
         assert len(first.enhancers) == 11 and first.detectors == ["aruco"] and len(first.inputs) == 4
@@ -517,7 +520,7 @@ def test_findings_toml_runs_every_run_the_findings_read_on_chapter_tomls_camera_
     exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "findings.toml"))
     full = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "chapter.toml"))
     runs = experiment.run_specs(exp, "build")
-    assert set(exp.inputs) == set(chapter.ENVS) and exp.chapter
+    assert set(exp.inputs) == set(chapter.ENVS) | {chapter.BAIAE} and exp.chapter
     for name, inp in exp.inputs.items():
         props = dict(inp.synth.properties)
         ref = full.inputs[name].synth
@@ -537,7 +540,7 @@ def test_findings_toml_runs_every_run_the_findings_read_on_chapter_tomls_camera_
         return [1, 1, 1]
     chapter.findings(count, per_frame)
     assert asked <= have, f"findings.toml lacks {sorted(asked - have)}"
-    assert len(runs) == len(asked) == 89
+    assert len(runs) == len(asked) == 92
 
 
 def test_synthetic_inputs_are_the_shortened_environments(tmp_path):
@@ -933,9 +936,9 @@ def chapter_results(change=None, fail=None):
     for i in chapter.ENVS:
         add(i, "original", "uwaruco", 5000, 62.9)
         add(i, "original", "aruco3", 3000, 2.4)
-    # The Baiae site: its Table 5 ratios to AprilTag and ARUco on its Table 3/4 counts.
-    add(chapter.BAIAE, "original", "uwaruco", round(6884 * 20145 / 20082), 62.9)
-    add(chapter.BAIAE, "original", "aruco3", round(512 * 12589 / 14457), 2.4)
+    # The Baiae input: the chapter's Table 5.
+    for (e, d), (markers, ms) in chapter.TABLE5.items():
+        add(chapter.BAIAE, e, d, markers, ms)
     if change:
         change(res)
     out = keyed(res)
