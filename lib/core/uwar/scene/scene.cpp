@@ -312,7 +312,12 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.target = "sheet"; p.path = Path::Handheld; p.particles = 0.6; p.caustics = 0.5;
     end_frac = 0.1;
     p.floor_depth = 1.2; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.2;
-    p.motion_blur = 0.5; p.grain = 0.6;
+    // A short exposure (a tenth of the frame period, ~1/300 s): at 7-9 m in clear water the
+    // tablet has light to spare, unlike the other sites' half period. Session 9 (findings.toml):
+    // with 0.5 the hand's shake (~15 deg/s) smeared the 54-px markers by ~7 px, a cell, and WB
+    // 3/97 lost 42 % of ARUco's markers, deblurring w4 36 % (the chapter's -4 % and +4 %); with
+    // 0.1 -9 % and -27 %, CLAHE 2 still lowers ARUco's count (1618 -> 1600).
+    p.motion_blur = 0.1; p.grain = 0.6;
   } else {
     throw Error("unknown environment '" + env + "' (choose env1, env2, env3, env4 or custom)");
   }
