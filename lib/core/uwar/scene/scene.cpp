@@ -300,8 +300,12 @@ void apply_environment(const std::string &env, SceneParams &p) {
     // vignetting 0.5 light more of the frame, so WB 3/97's percentiles are less often below the
     // far sheet's ink: ARUco WB 3/97 -37 % of the original (-46 % with the spot and 0.8).
     // Markers from ~24 px at the far end (20 before): the orbit's farthest markers ~45 px.
+    // Session 9 (findings.toml): the light 0.6 of the sun's at 1 m (1 before) and vignetting 0.4
+    // (0.5): the lit sheet stands less far above the frame's 97th percentile, so WB 3/97 bleaches
+    // less of it: ARUco WB 3/97 -33 % -> -21 % of the original; CLAHE 2 still lowers ARUco's count
+    // (1360 -> 1354; with the light at 0.7 it raised it, 1356 -> 1358).
     start_px = 24.0;
-    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 1.0; p.torch_angle = 50.0; p.vignetting = 0.5;
+    p.floor_depth = 1.0; p.hand = true; p.fish = 0.5; p.torch = 0.6; p.torch_angle = 50.0; p.vignetting = 0.4;
     p.motion_blur = 0.5; p.grain = 0.5;
   } else if (env == "env4") {  // low turbidity, 7-9 m, NVIDIA SHIELD tablet, 1080p/720p 30 fps, 81 s
     p.water_type = "II"; p.turbidity = 0.7; p.depth = 8.0;
