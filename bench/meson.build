@@ -8,3 +8,4 @@ executable('bench_alloc', 'bench_alloc.cpp',
 executable('bench_scene', 'bench_scene.cpp', dependencies : [uwar_core_dep])
 executable('bench_imgproc', 'bench_imgproc.cpp', dependencies : [uwar_core_dep])
 executable('scene_frames', 'scene_frames.cpp', dependencies : [uwar_core_dep, opencv_dep])
+executable('auto_replay', 'auto_replay.cpp', dependencies : [uwar_core_dep])

@@ -140,6 +140,63 @@ TEST(AutoChooser, SwitchesFromAnArmThatFindsNothingToOneThatFindsAQuarterMarkerA
   EXPECT_LE(noise, 10u);
 }
 
+// An approach from far (env2): for 200 frames no arm finds anything, then the markers come
+// into view, CLAHE 4 finding twice what the others do. Probes while nothing is in view say
+// nothing (not counted, and every arm is tried in turn), the warm-up starts with the first
+// marker: over 20 seeds the chooser is on CLAHE 4 within 60 frames of the first marker in at
+// least 15 and keeps three quarters of what CLAHE 4 alone finds after it, lag included.
+// (Before: the 200 frames of zero differences outweighed the gain and the warm-up had passed:
+// CLAHE 4 never chosen in 20 of 20, half of its markers.)
+TEST(AutoChooser, WhenTheMarkersComeIntoViewLateEveryArmIsTriedAndTheBestChosenWithin60Frames) {
+  int within = 0;
+  double got = 0, best = 0;
+  for (unsigned seed = 1; seed <= 20; seed++) {
+    AutoChooser c;
+    std::mt19937 rng(seed), rng2(seed);
+    Water approach;
+    approach.mean = {2, 2.5, 4, 2, 1.5, 2, 2};
+    std::vector<int> inc;
+    for (uint64_t f = 0; f < 200; f++) {  // nothing in view: no arm finds anything
+      c.choose(f);
+      c.feedback(f, 0);
+      inc.push_back(c.incumbent());
+    }
+    got += run_phase(c, approach, 200, 300, rng, inc);
+    for (uint64_t f = 200; f < 300; f++) best += simulate(approach, ue::kAutoClahe4, f, rng2);
+    int at = -1;
+    for (size_t i = 200; i < inc.size() && at < 0; i++)
+      if (inc[i] == ue::kAutoClahe4) at = (int) (i - 200);
+    within += at >= 0 && at <= 60;
+  }
+  std::printf("  on clahe4 within 60 frames of the first marker in %d of 20; %.0f of %.0f markers\n", within, got, best);
+  EXPECT_GE(within, 15);
+  EXPECT_GE(got, 0.75 * best);
+}
+
+// An arm 20 % better than the incumbent from the start (3.6 against 3 markers a frame): once
+// its first probes show a gain, it is probed at promising_share until the gain is confirmed,
+// not at the 5 % that leaves a 10-s clip a probe every 60 frames after the warm-up (env2 with
+// arucodetect: CLAHE 4 over CLAHE 2). On CLAHE 4 within 150 frames in at least 13 of 20 seeds
+// (before: 10 of 20).
+TEST(AutoChooser, AnArmThatLooksBetterIsProbedMoreOftenUntilItsGainIsConfirmed) {
+  int within = 0;
+  for (unsigned seed = 1; seed <= 20; seed++) {
+    AutoChooser c;
+    std::mt19937 rng(seed);
+    Water w;
+    w.mean.fill(3.0);
+    w.mean[ue::kAutoClahe4] = 3.6;
+    std::vector<int> inc;
+    run_phase(c, w, 0, 300, rng, inc, /*delay=*/0);
+    int at = -1;
+    for (size_t i = 0; i < inc.size() && at < 0; i++)
+      if (inc[i] == ue::kAutoClahe4) at = (int) i;
+    within += at >= 0 && at <= 150;
+  }
+  std::printf("  on clahe4 within 150 frames in %d of 20 seeds\n", within);
+  EXPECT_GE(within, 13);
+}
+
 TEST(AutoChooser, LateOrMissingReportsAreMatchedByFrameNumber) {
   AutoChooser c;
   std::mt19937 rng(3);

@@ -214,6 +214,7 @@ void AutoChooser::reset() {
   block_left_ = settle_left_ = 0;
   base_mean_ = fast_mean_ = long_mean_ = 0;
   incumbent_frames_ = 0;
+  first_marker_ = ~uint64_t(0);
   last_probe_frame_ = 0;
   switches_ = 0;
   any_probe_ = false;
@@ -227,12 +228,15 @@ int AutoChooser::next_probe_arm(uint64_t frame, double *priority) const {
     if (a == incumbent_ || !((cfg_.arms >> a) & 1u)) continue;
     double p;
     if (den_[a] < 0.3) {
-      // Never probed: optimistic, half the incumbent's reward to gain (an arm that has shown a
-      // larger gain is confirmed first); in arm order.
-      p = 0.5 * scale - 1e-3 * a;
+      // Never probed (or only while nothing was in view, which is not counted): optimistic,
+      // half the incumbent's reward to gain (an arm that has shown a larger gain is confirmed
+      // first); the least recently tried first, in arm order at the start, so that every arm
+      // has been tried when the first markers come into view.
+      p = 0.5 * scale + 1e-9 * (double) (frame - last_probe_[a]);
     } else {
       const double age = (double) (frame - last_probe_[a]);
-      p = num_[a] / den_[a] + scale * (0.15 / std::sqrt(den_[a]) + age / cfg_.forget_frames);
+      p = num_[a] / den_[a] + (cfg_.ucb > 0 ? cfg_.ucb * stderr_of(a) : scale * 0.15 / std::sqrt(den_[a])) +
+          scale * age / cfg_.forget_frames;
     }
     if (p > best_p) {
       best_p = p;
@@ -266,10 +270,12 @@ int AutoChooser::choose(uint64_t frame) {
     // in an alarm. In env2's approach the markers appear far away first, where only CLAHE
     // finds them; a frame-count warm-up had passed before there was anything to learn.
     const bool nothing = incumbent_frames_ >= 2 && fast_mean_ < 0.1;
-    if (cfg_.probe_share > 0)  // 0: never probe, never change
-      credit_ += alarm || nothing ? cfg_.warmup_share
-                                : (int64_t) frame < cfg_.warmup ? std::max(cfg_.probe_share, cfg_.early_share)
-                                                                : cfg_.probe_share;
+    if (cfg_.probe_share > 0) {  // 0: never probe, never change
+      double share = alarm || nothing ? cfg_.warmup_share
+                                      : early(frame) ? std::max(cfg_.probe_share, cfg_.early_share) : cfg_.probe_share;
+      if (promising()) share = std::max(share, cfg_.promising_share);
+      credit_ += share;
+    }
     const int len = std::max(1, cfg_.probe_frames);
     if (credit_ >= len && (!any_probe_ || frame >= last_probe_frame_ + 2)) {
       double priority = 0;
@@ -305,6 +311,7 @@ void AutoChooser::feedback(uint64_t frame, double reward) {
   if (s.frame != frame || s.has_reward) return;
   s.reward = reward;
   s.has_reward = true;
+  if (reward > 0 && frame < first_marker_) first_marker_ = frame;
   if (!s.probe && !s.skip && s.arm == incumbent_) {
     incumbent_frames_++;
     base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;
@@ -354,6 +361,7 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
   if (!hb && !ha) return false;
   if (p.base != incumbent_) return false;  // compared with an arm that is no longer the reference
   const double ref = hb && ha ? 0.5 * (before + after) : (hb ? before : after);
+  if (cfg_.skip_empty && p.reward <= 0 && before <= 0 && after <= 0) return false;  // nothing in view
   const double adv = p.reward - ref;
   // The compared frames of one block count as one probe together (they share the scene).
   const int compared = std::max(1, cfg_.probe_frames - (cfg_.settle > 0 ? 1 : 0));
@@ -378,6 +386,16 @@ double AutoChooser::stderr_of(int a) const {
   // the incumbent finds less than a marker a frame (a count's spread shrinks with it).
   const double var = std::max(sq_[a] / den_[a] - m * m, 0.25 * sparse_scale());
   return std::sqrt(var / den_[a]);
+}
+
+bool AutoChooser::promising() const {
+  if (cfg_.promising_share <= 0) return false;
+  for (int a = 0; a < kAutoArmCount; a++) {
+    if (a == incumbent_ || !((cfg_.arms >> a) & 1u) || den_[a] < 0.3) continue;
+    const double m = num_[a] / den_[a];
+    if (m > 0 && m - cfg_.promising_se * stderr_of(a) > 0) return true;
+  }
+  return false;
 }
 
 void AutoChooser::maybe_switch() {
