@@ -99,7 +99,6 @@ int main(int argc, char **argv) {
     else if (k == "promising_se") c.promising_se = v;
     else if (k == "ucb") c.ucb = v;
     else if (k == "skip_empty") c.skip_empty = v != 0;
-    else if (k == "warmup_first") c.warmup_from_first_marker = v != 0;
     else {
       std::fprintf(stderr, "auto_replay: unknown setting '%s'\n", argv[i]);
       return 2;

@@ -214,7 +214,6 @@ void AutoChooser::reset() {
   block_left_ = settle_left_ = 0;
   base_mean_ = fast_mean_ = long_mean_ = 0;
   incumbent_frames_ = 0;
-  first_marker_ = ~uint64_t(0);
   last_probe_frame_ = 0;
   switches_ = 0;
   any_probe_ = false;
@@ -272,7 +271,7 @@ int AutoChooser::choose(uint64_t frame) {
     const bool nothing = incumbent_frames_ >= 2 && fast_mean_ < 0.1;
     if (cfg_.probe_share > 0) {  // 0: never probe, never change
       double share = alarm || nothing ? cfg_.warmup_share
-                                      : early(frame) ? std::max(cfg_.probe_share, cfg_.early_share) : cfg_.probe_share;
+                                      : (int64_t) frame < cfg_.warmup ? std::max(cfg_.probe_share, cfg_.early_share) : cfg_.probe_share;
       if (promising()) share = std::max(share, cfg_.promising_share);
       credit_ += share;
     }
@@ -311,7 +310,6 @@ void AutoChooser::feedback(uint64_t frame, double reward) {
   if (s.frame != frame || s.has_reward) return;
   s.reward = reward;
   s.has_reward = true;
-  if (reward > 0 && frame < first_marker_) first_marker_ = frame;
   if (!s.probe && !s.skip && s.arm == incumbent_) {
     incumbent_frames_++;
     base_mean_ = base_mean_ == 0 ? reward : 0.9 * base_mean_ + 0.1 * reward;

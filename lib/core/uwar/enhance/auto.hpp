@@ -108,8 +108,6 @@ class AutoChooser {
                                    // costs nothing then) or lost much of its usual reward
     double early_share = 0.15;     // the share during the first warmup frames otherwise
     int warmup = 90;
-    bool warmup_from_first_marker = true;  // counted from the first frame with a marker (an
-                                           // approach from far shows nothing to learn before)
     double decay = 0.75;           // weight of an arm's older differences per new probe
     double margin = 0.3;           // switch when an arm's mean difference exceeds
                                    // max(margin x min(1, max(the incumbent's mean reward,
@@ -139,8 +137,9 @@ class AutoChooser {
     // An arm whose mean difference is above promising_se standard errors (but not yet enough
     // to switch) is probed at promising_share: probing it costs nothing in expectation, and a
     // 10-s clip at probe_share leaves too few probes to confirm even a large gain (env2: CLAHE
-    // 4 +20 % over CLAHE 2, probed once in 60 frames).
-    double promising_share = 0.3;
+    // 4 +20 % over CLAHE 2, probed once in 60 frames). 0.2, not 0.3: at 0.3 the arms that look
+    // promising by chance cost more where the arms are alike (replayed, docs/uwauto.md).
+    double promising_share = 0.2;
     double promising_se = 1.0;
     double forget_frames = 1000;   // an arm that lost by the incumbent's mean reward is tried
                                    // again after about this many frames (less when it lost less)
@@ -186,11 +185,6 @@ class AutoChooser {
   bool promising() const;
   void maybe_switch();
   double stderr_of(int arm) const;
-  // Within the warm-up: fewer than cfg_.warmup frames since the first marker (or none yet).
-  bool early(uint64_t frame) const {
-    if (!cfg_.warmup_from_first_marker) return frame < (uint64_t) cfg_.warmup;
-    return first_marker_ == ~uint64_t(0) || frame < first_marker_ + (uint64_t) cfg_.warmup;
-  }
   // 1 from one marker a frame up, the incumbent's mean reward below, at least cfg_.sparse.
   double sparse_scale() const { return std::clamp(base_mean_, std::min(cfg_.sparse, 1.0), 1.0); }
 
@@ -202,7 +196,6 @@ class AutoChooser {
   double credit_ = 0, base_mean_ = 0, fast_mean_ = 0, long_mean_ = 0;
   int block_arm_ = -1, block_left_ = 0, settle_left_ = 0;
   uint64_t last_probe_frame_ = 0, switches_ = 0, incumbent_frames_ = 0;
-  uint64_t first_marker_ = ~uint64_t(0);  // the first frame a report found a marker on
   bool any_probe_ = false;
 };
 
