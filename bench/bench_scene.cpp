@@ -4,7 +4,9 @@
 //  - one OpenCV thread: the calling thread's CPU time per render stage (every stage's whole
 //    cost is on that thread), and their sum;
 //  - `threads` threads (default 2, the machine's cores): process CPU time per frame (other
-//    processes on a shared machine do not count in it) and wall time per frame.
+//    processes on a shared machine do not count in it) and wall time per frame; then, after
+//    the table, the wall time of each stage with those threads (a stage whose wall time is
+//    near its one-thread CPU time does not use the other threads).
 // "fps on 2 cores" = 2000 / (process CPU ms per frame with the 2 threads): what the two cores
 // give when nothing else runs. Wall fps is only meaningful on a quiet machine (load printed).
 // Usage: bench_scene [frames] [threads] [env...]; env: env1..env4; size 1080p and 4K unless
@@ -65,6 +67,7 @@ int main(int argc, char **argv) {
               threads);
   for (int s = 0; s < RenderStageTimes::kCount + 8; ++s) std::printf("---|");
   std::printf("\n");
+  std::vector<std::pair<std::string, RenderStageTimes>> walls;
   for (const std::string &env : envs)
     for (const int width : widths) {
       uwar::scene::SceneParams p;
@@ -101,6 +104,12 @@ int main(int argc, char **argv) {
       const double faults = (double) (minor_faults() - f0) / frames;
       const double wall =
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - w0).count() / frames;
+      RenderStageTimes wst;
+      wst.wall = true;
+      r.set_stage_times(&wst);
+      for (int i = 0; i < frames; ++i) r.render((uint64_t) i * step, out, truth);
+      r.set_stage_times(nullptr);
+      walls.emplace_back(env + " | " + std::to_string(p.width) + "x" + std::to_string(p.height), wst);
 
       std::printf("| %s | %dx%d | %d |", env.c_str(), p.width, p.height, frames);
       double sum = 0;
@@ -112,5 +121,19 @@ int main(int argc, char **argv) {
                   load, faults);
       std::fflush(stdout);
     }
+  std::printf("\nWall ms per stage with %d threads:\n\n| env | size |", threads);
+  for (int s = 0; s < RenderStageTimes::kCount; ++s) std::printf(" %s |", RenderStageTimes::name(s));
+  std::printf(" sum |\n|---|---|");
+  for (int s = 0; s <= RenderStageTimes::kCount; ++s) std::printf("---|");
+  std::printf("\n");
+  for (const auto &[name, st] : walls) {
+    std::printf("| %s |", name.c_str());
+    double sum = 0;
+    for (int s = 0; s < RenderStageTimes::kCount; ++s) {
+      std::printf(" %.1f |", st.ms[s] / st.frames);
+      sum += st.ms[s] / st.frames;
+    }
+    std::printf(" %.1f |\n", sum);
+  }
   return 0;
 }

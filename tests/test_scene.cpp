@@ -628,7 +628,9 @@ TEST(SceneSrc, LiveFramesAreTheFramesAndTruthRenderedWhenNotLive) {
     for (size_t i = 0; i < live.buffers.size(); ++i) {
       GstBuffer *b = live.buffers[i];
       const guint64 k = GST_BUFFER_OFFSET(b);
-      if (i > 0) EXPECT_GT(k, last) << fmt;
+      if (i > 0) {
+        EXPECT_GT(k, last) << fmt;
+      }
       last = k;
       ASSERT_LT(k, still.buffers.size()) << fmt << ": frame " << k << " behind the clock by too much";
       GstBuffer *ref = still.buffers[k];

@@ -651,9 +651,9 @@ class StageClock {
   }
 
  private:
-  static double now() {
+  double now() const {
     timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    clock_gettime(t_->wall ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
   }
   RenderStageTimes *t_;
@@ -696,6 +696,11 @@ struct SceneRenderer::Impl {
   std::vector<Flake> flakes;
   struct Fish { double u, v, z, speed, length, phase, shade; };
   std::vector<Fish> fish;
+  // Where each flake and fish is in this frame (scratch, reserved once).
+  struct FlakeAt { cv::Rect box; double px, py, alpha0; float L[3], inv2s2, z; };
+  std::vector<FlakeAt> flakes_at;
+  struct FishAt { cv::Rect box; double px, py, len, ht, dir, wag; float L[3], z; };
+  std::vector<FishAt> fish_at;
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
@@ -1050,6 +1055,8 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       fi.shade = rng.uniform(0.12, 0.45);
       m.fish.push_back(fi);
     }
+    m.flakes_at.reserve(m.flakes.size());
+    m.fish_at.reserve(m.fish.size());
 
     // Sensor noise bank: N(0, 1) per pixel and channel, correlated over ~3 px by `grain` (the
     // camera's denoising and compression), stored x 20 in 8 bit; frames read it at a random
@@ -1593,14 +1600,16 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
 
   clock.mark(RenderStageTimes::Scatter);
   // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
-  // hide the target where opaque and nearer than it.
-  m.occluded.create(H, W, CV_8U);
-  m.occluded.setTo(0);
+  // hide the target where opaque and nearer than it. Placed once per frame, then drawn in
+  // row stripes (each stripe draws every sprite that reaches it, in the same order, so every
+  // pixel gets the same operations as when drawn one sprite after another).
   const double fx = K_(0, 0);
   auto wrap = [](double v, double lo, double hi) {
     const double span = hi - lo;
     return lo + std::fmod(std::fmod(v - lo, span) + span, span);
   };
+  std::vector<Impl::FlakeAt> &flakes_at = m.flakes_at;
+  flakes_at.clear();
   for (const Impl::Flake &fl : m.flakes) {
     const double u = wrap(fl.u + fl.vu * t + 0.003 * std::sin(0.7 * t + fl.phase), -0.1, 1.1);
     const double v = wrap(fl.v + fl.vv * t, -0.1, 1.1);
@@ -1608,78 +1617,95 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     const double px = u * W, py = v * H;
     // Out of focus near the lens: grows and fades.
     const double r = std::max(0.6, fl.size * fx / z) * (z < 0.4 ? 2.5 : 1.0);
-    const double alpha0 = (z < 0.4 ? 0.35 : 0.9);
     const int R = (int) std::ceil(2.5 * r);
-    const cv::Rect box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) &
-                         cv::Rect(0, 0, W, H);
-    if (box.empty()) continue;
-    float L[3];
+    Impl::FlakeAt f;
+    f.box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
+    if (f.box.empty()) continue;
+    f.px = px;
+    f.py = py;
+    f.alpha0 = (z < 0.4 ? 0.35 : 0.9);
     for (int c = 0; c < 3; ++c) {
       const double Tz = std::exp(-m.beta[c] * z);
-      L[c] = (float) (gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+      f.L[c] = (float) (gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
     }
-    const float inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
-    const float fz = (float) z;
-    for (int yy = box.y; yy < box.y + box.height; ++yy) {
-      cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-      const float *dd = m.dist_m.ptr<float>(yy);
-      const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-      uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
-      const float ddy = (float) (yy - py);
-      for (int xx = box.x; xx < box.x + box.width; ++xx) {
-        const float ddx = (float) (xx - px);
-        const float e = (ddx * ddx + ddy * ddy) * inv2s2;
-        if (e > 4.6f) continue;  // alpha < 0.01
-        const float a = (float) alpha0 * std::exp(-e);
-        const bool in_front = !on[xx] || fz < dd[xx];
-        if (!in_front) continue;
-        for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] - o[xx][c]);
-        if (a > 0.5f && on[xx]) occ[xx] = 255;
-      }
-    }
+    f.inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
+    f.z = (float) z;
+    flakes_at.push_back(f);
   }
+  std::vector<Impl::FishAt> &fish_at = m.fish_at;
+  fish_at.clear();
   for (const Impl::Fish &fi : m.fish) {
     // Along its lane at constant speed; the lane wraps every 4 frame widths.
     const double lane_w = 4.0;
     const double half_w = fi.z * W / (2.0 * fx);  // metres of half frame width at z
     const double u = wrap(fi.u + fi.speed * t / (2 * half_w), -1.5, lane_w - 1.5);
     if (u < -0.3 || u > 1.3) continue;
-    const double px = u * W, py = fi.v * H + 0.02 * H * std::sin(0.5 * t + fi.phase);
-    const double len = fi.length * fx / fi.z, ht = 0.32 * len;
-    const double dir = fi.speed > 0 ? 1.0 : -1.0;
-    const double wag = 0.25 * std::sin(9.0 * t + fi.phase);
-    const int R = (int) std::ceil(0.9 * len) + 2;
-    const cv::Rect box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
-    if (box.empty() || len < 2) continue;
-    float L[3];
+    Impl::FishAt f;
+    f.px = u * W;
+    f.py = fi.v * H + 0.02 * H * std::sin(0.5 * t + fi.phase);
+    f.len = fi.length * fx / fi.z;
+    f.ht = 0.32 * f.len;
+    f.dir = fi.speed > 0 ? 1.0 : -1.0;
+    f.wag = 0.25 * std::sin(9.0 * t + fi.phase);
+    const int R = (int) std::ceil(0.9 * f.len) + 2;
+    f.box = cv::Rect((int) f.px - R, (int) f.py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
+    if (f.box.empty() || f.len < 2) continue;
     for (int c = 0; c < 3; ++c) {
       const double Tz = std::exp(-m.beta[c] * fi.z);
-      L[c] = (float) (gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+      f.L[c] = (float) (gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
     }
-    const float fz = (float) fi.z;
-    for (int yy = box.y; yy < box.y + box.height; ++yy) {
-      cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-      const float *dd = m.dist_m.ptr<float>(yy);
-      const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-      uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
-      for (int xx = box.x; xx < box.x + box.width; ++xx) {
-        // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
-        const double ax = dir * (xx - px) / (0.5 * len), ay = (yy - py) / (0.5 * ht);
-        double inside = 1.0 - (ax * ax + ay * ay);  // > 0 inside the body
-        const double tx_ = -ax - 1.0;              // behind the body, 0..0.6
-        if (tx_ > -0.05 && tx_ < 0.6) {
-          const double ty = ay - wag * tx_ * 4;
-          inside = std::max(inside, std::min(0.6 - tx_, (0.2 + 1.3 * tx_) - std::abs(ty)) * 0.8);
+    f.z = (float) fi.z;
+    fish_at.push_back(f);
+  }
+  m.occluded.create(H, W, CV_8U);
+  for_stripes(H, [&](int, int ya, int yb) {
+    for (int yy = ya; yy < yb; ++yy) std::memset(m.occluded.ptr<uint8_t>(yy), 0, W);
+    for (const Impl::FlakeAt &f : flakes_at) {
+      const int y0 = std::max(ya, f.box.y), y1 = std::min(yb, f.box.y + f.box.height);
+      for (int yy = y0; yy < y1; ++yy) {
+        cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
+        const float *dd = m.dist_m.ptr<float>(yy);
+        const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
+        uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+        const float ddy = (float) (yy - f.py);
+        for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
+          const float ddx = (float) (xx - f.px);
+          const float e = (ddx * ddx + ddy * ddy) * f.inv2s2;
+          if (e > 4.6f) continue;  // alpha < 0.01
+          const float a = (float) f.alpha0 * std::exp(-e);
+          const bool in_front = !on[xx] || f.z < dd[xx];
+          if (!in_front) continue;
+          for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] - o[xx][c]);
+          if (a > 0.5f && on[xx]) occ[xx] = 255;
         }
-        const float a = (float) std::clamp(inside * 0.5 * len / 1.0 + 0.5, 0.0, 1.0);  // ~1 px edge
-        if (a <= 0.f) continue;
-        if (on[xx] && fz >= dd[xx]) continue;
-        const float belly = ay > 0 ? 1.25f : 0.85f;  // lighter underside
-        for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] * belly - o[xx][c]);
-        if (a > 0.5f && on[xx]) occ[xx] = 255;
       }
     }
-  }
+    for (const Impl::FishAt &f : fish_at) {
+      const int y0 = std::max(ya, f.box.y), y1 = std::min(yb, f.box.y + f.box.height);
+      for (int yy = y0; yy < y1; ++yy) {
+        cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
+        const float *dd = m.dist_m.ptr<float>(yy);
+        const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
+        uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+        for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
+          // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
+          const double ax = f.dir * (xx - f.px) / (0.5 * f.len), ay = (yy - f.py) / (0.5 * f.ht);
+          double inside = 1.0 - (ax * ax + ay * ay);  // > 0 inside the body
+          const double tx_ = -ax - 1.0;              // behind the body, 0..0.6
+          if (tx_ > -0.05 && tx_ < 0.6) {
+            const double ty = ay - f.wag * tx_ * 4;
+            inside = std::max(inside, std::min(0.6 - tx_, (0.2 + 1.3 * tx_) - std::abs(ty)) * 0.8);
+          }
+          const float a = (float) std::clamp(inside * 0.5 * f.len / 1.0 + 0.5, 0.0, 1.0);  // ~1 px edge
+          if (a <= 0.f) continue;
+          if (on[xx] && f.z >= dd[xx]) continue;
+          const float belly = ay > 0 ? 1.25f : 0.85f;  // lighter underside
+          for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] * belly - o[xx][c]);
+          if (a > 0.5f && on[xx]) occ[xx] = 255;
+        }
+      }
+    }
+  });
 
   clock.mark(RenderStageTimes::Particles);
   // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise

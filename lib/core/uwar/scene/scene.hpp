@@ -136,6 +136,9 @@ struct RenderStageTimes {
   enum Stage { Background, Target, Water, MotionBlur, Scatter, Particles, Sensor, Truth, kCount };
   double ms[kCount] = {};
   uint64_t frames = 0;
+  // false: the calling thread's CPU time (all of a stage's work when OpenCV runs one thread);
+  // true: wall time, which shows the stages that do not use the other threads.
+  bool wall = false;
   static const char *name(int stage);
 };
 
