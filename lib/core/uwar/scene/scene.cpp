@@ -701,6 +701,8 @@ struct SceneRenderer::Impl {
   std::vector<FlakeAt> flakes_at;
   struct FishAt { cv::Rect box; double px, py, len, ht, dir, wag; float L[3], z; };
   std::vector<FishAt> fish_at;
+  std::vector<double> stripe_dist_sum;   // per row stripe: the target pixels' distances, summed
+  std::vector<int64_t> stripe_on_count;  // and counted
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
@@ -1295,8 +1297,15 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
                            rvec, tvec, Rcw, K_, W, H);
     hand = !hand_box.empty();
   }
-  for_stripes(H, [&](int, int ya, int yb) {
+  // The mean distance of the target's pixels (the forward scattering's spread), summed per
+  // stripe here where the distances are written, added up in stripe order below.
+  const int n_stripes = (H + kStripeRows - 1) / kStripeRows;
+  m.stripe_dist_sum.assign(n_stripes, 0.0);
+  m.stripe_on_count.assign(n_stripes, 0);
+  for_stripes(H, [&](int stripe, int ya, int yb) {
   const int bx0 = sheet_box.x, bx1 = sheet_box.br().x;
+  double dist_sum = 0;
+  int64_t on_count = 0;
   for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
     float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
@@ -1335,7 +1344,14 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
           my[x] = Y;
         }
       }
+    for (int x = 0; x < W; ++x)
+      if (on[x]) {
+        dist_sum += dd[x];
+        ++on_count;
+      }
   }
+  m.stripe_dist_sum[stripe] = dist_sum;
+  m.stripe_on_count[stripe] = on_count;
   });
   if (!sheet_box.empty()) {
     cv::Mat refl_box = m.refl(sheet_box);
@@ -1548,8 +1564,14 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   // with a spread that grows with the distance travelled (small-angle scattering). The
   // blur is smooth: it is made at a quarter of the resolution.
   if (m.bscat > 0) {
-    cv::Scalar mean_d = cv::mean(m.dist_m, m.on_target);
-    const double sigma = std::clamp(0.6 * m.bscat * mean_d[0] * K_(0, 0) / 1000.0, 0.0, 6.0);
+    double dist_sum = 0;
+    int64_t on_count = 0;
+    for (int i = 0; i < n_stripes; ++i) {
+      dist_sum += m.stripe_dist_sum[i];
+      on_count += m.stripe_on_count[i];
+    }
+    const double mean_d = on_count ? dist_sum / (double) on_count : 0.0;
+    const double sigma = std::clamp(0.6 * m.bscat * mean_d * K_(0, 0) / 1000.0, 0.0, 6.0);
     if (sigma > 0.3) {
       const float half_b = (float) (0.5 * m.bscat);
       const cv::Size q(std::max(1, W / 4), std::max(1, H / 4));
