@@ -4,6 +4,7 @@
 #include "uwar/scene/scene.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -632,6 +633,13 @@ void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, i
       }
       o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
     }
+}
+
+// The calling thread's CPU time, ns.
+inline int64_t thread_cpu_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (int64_t) ts.tv_sec * 1000000000 + ts.tv_nsec;
 }
 
 // Marks the end of a render stage on the calling thread's CPU clock (when timing is on).
@@ -1562,7 +1570,10 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   clock.mark(RenderStageTimes::MotionBlur);
   // 5. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
   // with a spread that grows with the distance travelled (small-angle scattering). The
-  // blur is smooth: it is made at a quarter of the resolution.
+  // blur is smooth: it is made at a quarter of the resolution. Its blend into the frame is
+  // done below, stripe by stripe with the sprites and the sensor.
+  bool scatter = false;
+  float half_b = 0.f;
   if (m.bscat > 0) {
     double dist_sum = 0;
     int64_t on_count = 0;
@@ -1573,58 +1584,21 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     const double mean_d = on_count ? dist_sum / (double) on_count : 0.0;
     const double sigma = std::clamp(0.6 * m.bscat * mean_d * K_(0, 0) / 1000.0, 0.0, 6.0);
     if (sigma > 0.3) {
-      const float half_b = (float) (0.5 * m.bscat);
+      scatter = true;
+      half_b = (float) (0.5 * m.bscat);
       const cv::Size q(std::max(1, W / 4), std::max(1, H / 4));
       cv::resize(m.radiance, m.small, q, 0, 0, cv::INTER_AREA);
       const double s4 = std::sqrt(std::max(0.0, sigma * sigma / 16.0 - 0.25));
       if (s4 > 0.1) cv::GaussianBlur(m.small, m.small_blur, cv::Size(), s4);
       else m.small.copyTo(m.small_blur);
-      // Blended with the blur upsampled inline (cv::resize INTER_LINEAR's taps; no full-size copy).
-      for_stripes(H, [&](int, int ya, int yb) {
-      thread_local HRowCache hrows;
-      hrows.of[0] = hrows.of[1] = -1;
-      thread_local std::vector<float> wrow;
-      wrow.resize(W);
-      const UpTap *ux = m.up4_x.data();
-      for (int y = ya; y < yb; ++y) {
-        const uint8_t *on = m.on_target.ptr<uint8_t>(y);
-        const float *dd = m.dist_m.ptr<float>(y);
-        const float *h0 = hrows.get(m.small_blur, m.up4_y[y].i0, -2, ux, W);
-        const float *h1 = hrows.get(m.small_blur, m.up4_y[y].i1, m.up4_y[y].i0, ux, W);
-        const float wy0 = m.up4_y[y].w0, wy1 = m.up4_y[y].w1;
-        float *w = wrow.data();
-        for (int x = 0; x < W; ++x) w[x] = on[x] ? 1.f - fast_exp_neg(-half_b * dd[x]) : 0.6f;
-        float *o = m.radiance.ptr<float>(y);
-        int x = 0;
-#if CV_SIMD128
-        if (!m.reference) {
-          const cv::v_float32x4 vw0 = cv::v_setall_f32(wy0), vw1 = cv::v_setall_f32(wy1);
-          for (; x + 4 <= W; x += 4) {
-            cv::v_float32x4 a[3], b[3], r[3];
-            cv::v_load_deinterleave(h0 + 3 * x, a[0], a[1], a[2]);
-            cv::v_load_deinterleave(h1 + 3 * x, b[0], b[1], b[2]);
-            cv::v_load_deinterleave(o + 3 * x, r[0], r[1], r[2]);
-            const cv::v_float32x4 wv = cv::v_load(w + x);
-            for (int c = 0; c < 3; ++c) r[c] = r[c] + wv * ((a[c] * vw0 + b[c] * vw1) - r[c]);
-            cv::v_store_interleave(o + 3 * x, r[0], r[1], r[2]);
-          }
-        }
-#endif
-        for (; x < W; ++x)
-          for (int c = 0; c < 3; ++c) {
-            const float bl = h0[3 * x + c] * wy0 + h1[3 * x + c] * wy1;
-            o[3 * x + c] = o[3 * x + c] + w[x] * (bl - o[3 * x + c]);
-          }
-      }
-      });
     }
   }
-
   clock.mark(RenderStageTimes::Scatter);
+
   // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
-  // hide the target where opaque and nearer than it. Placed once per frame, then drawn in
-  // row stripes (each stripe draws every sprite that reaches it, in the same order, so every
-  // pixel gets the same operations as when drawn one sprite after another).
+  // hide the target where opaque and nearer than it. Placed once per frame here, drawn below
+  // in row stripes (each stripe draws every sprite that reaches it, in the same order, so
+  // every pixel gets the same operations as when drawn one sprite after another).
   const double fx = K_(0, 0);
   auto wrap = [](double v, double lo, double hi) {
     const double span = hi - lo;
@@ -1680,7 +1654,73 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     fish_at.push_back(f);
   }
   m.occluded.create(H, W, CV_8U);
-  for_stripes(H, [&](int, int ya, int yb) {
+  clock.mark(RenderStageTimes::Particles);
+
+  // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
+  // bank at a per-stripe offset, quantised.
+  const bool noisy = p.noise > 0;
+  out.create(H, W, CV_8UC3);
+  const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
+  const float *lut = noisy ? m.sigma_lut.data() : nullptr;
+  const float *const radiance0 = m.radiance.ptr<float>(0);
+  const size_t rad_step = m.radiance.step / sizeof(float);
+  const int8_t *const bank0 = noisy ? m.noise_bank.ptr<int8_t>(0) : nullptr;
+  const size_t bank_step = noisy ? m.noise_bank.step : 0;
+  uint8_t *const out0 = out.ptr<uint8_t>(0);
+  const size_t out_step = out.step;
+  // 5-7 in one pass over row stripes: while a stripe's rows are in the cache, the scattering
+  // blend, the sprites and the sensor (each pixel gets the operations of the three passes
+  // in their order; no pass reads another row of the stripe). With stage timing on, each
+  // step's thread CPU time is added to its stage (all of it on the calling thread when
+  // OpenCV runs one thread); with wall-time stage timing the whole pass counts as the sensor.
+  const bool split_times = stage_times_ && !stage_times_->wall;
+  std::atomic<int64_t> step_ns[3] = {{0}, {0}, {0}};
+  for_stripes(H, [&](int stripe, int ya, int yb) {
+    int64_t t_prev = split_times ? thread_cpu_ns() : 0;
+    auto lap = [&](int k) {
+      if (!split_times) return;
+      const int64_t t_now = thread_cpu_ns();
+      step_ns[k] += t_now - t_prev;
+      t_prev = t_now;
+    };
+    if (scatter) {
+      thread_local HRowCache hrows;
+      hrows.of[0] = hrows.of[1] = -1;
+      thread_local std::vector<float> wrow;
+      wrow.resize(W);
+      const UpTap *ux = m.up4_x.data();
+      for (int y = ya; y < yb; ++y) {
+        const uint8_t *on = m.on_target.ptr<uint8_t>(y);
+        const float *dd = m.dist_m.ptr<float>(y);
+        const float *h0 = hrows.get(m.small_blur, m.up4_y[y].i0, -2, ux, W);
+        const float *h1 = hrows.get(m.small_blur, m.up4_y[y].i1, m.up4_y[y].i0, ux, W);
+        const float wy0 = m.up4_y[y].w0, wy1 = m.up4_y[y].w1;
+        float *w = wrow.data();
+        for (int x = 0; x < W; ++x) w[x] = on[x] ? 1.f - fast_exp_neg(-half_b * dd[x]) : 0.6f;
+        float *o = m.radiance.ptr<float>(y);
+        int x = 0;
+#if CV_SIMD128
+        if (!m.reference) {
+          const cv::v_float32x4 vw0 = cv::v_setall_f32(wy0), vw1 = cv::v_setall_f32(wy1);
+          for (; x + 4 <= W; x += 4) {
+            cv::v_float32x4 a[3], b[3], r[3];
+            cv::v_load_deinterleave(h0 + 3 * x, a[0], a[1], a[2]);
+            cv::v_load_deinterleave(h1 + 3 * x, b[0], b[1], b[2]);
+            cv::v_load_deinterleave(o + 3 * x, r[0], r[1], r[2]);
+            const cv::v_float32x4 wv = cv::v_load(w + x);
+            for (int c = 0; c < 3; ++c) r[c] = r[c] + wv * ((a[c] * vw0 + b[c] * vw1) - r[c]);
+            cv::v_store_interleave(o + 3 * x, r[0], r[1], r[2]);
+          }
+        }
+#endif
+        for (; x < W; ++x)
+          for (int c = 0; c < 3; ++c) {
+            const float bl = h0[3 * x + c] * wy0 + h1[3 * x + c] * wy1;
+            o[3 * x + c] = o[3 * x + c] + w[x] * (bl - o[3 * x + c]);
+          }
+      }
+    }
+    lap(0);
     for (int yy = ya; yy < yb; ++yy) std::memset(m.occluded.ptr<uint8_t>(yy), 0, W);
     for (const Impl::FlakeAt &f : flakes_at) {
       const int y0 = std::max(ya, f.box.y), y1 = std::min(yb, f.box.y + f.box.height);
@@ -1727,30 +1767,22 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
         }
       }
     }
-  });
-
-  clock.mark(RenderStageTimes::Particles);
-  // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
-  // bank at a per-stripe offset, quantised.
-  const bool noisy = p.noise > 0;
-  out.create(H, W, CV_8UC3);
-  const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
-  const float *lut = noisy ? m.sigma_lut.data() : nullptr;
-  const float *const radiance0 = m.radiance.ptr<float>(0);
-  const size_t rad_step = m.radiance.step / sizeof(float);
-  const int8_t *const bank0 = noisy ? m.noise_bank.ptr<int8_t>(0) : nullptr;
-  const size_t bank_step = noisy ? m.noise_bank.step : 0;
-  uint8_t *const out0 = out.ptr<uint8_t>(0);
-  const size_t out_step = out.step;
-  for_stripes(H, [&](int stripe, int ya, int yb) {
+    lap(1);
     const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
     const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
     for (int y = ya; y < yb; ++y)
       sensor_row(radiance0 + y * rad_step, noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr, lut,
                  out0 + y * out_step, W, rgb, !m.reference);
+    lap(2);
   });
-
   clock.mark(RenderStageTimes::Sensor);
+  if (split_times) {
+    // The pass was counted as the sensor's: its steps go to their own stages.
+    const double ms[3] = {step_ns[0] * 1e-6, step_ns[1] * 1e-6, step_ns[2] * 1e-6};
+    stage_times_->ms[RenderStageTimes::Sensor] -= ms[0] + ms[1];
+    stage_times_->ms[RenderStageTimes::Scatter] += ms[0];
+    stage_times_->ms[RenderStageTimes::Particles] += ms[1];
+  }
   // 6. Truth: projected corners (with the distortion), distance, visible fraction.
   std::vector<cv::Point3f> obj(4);
   std::vector<cv::Point2f> img;
