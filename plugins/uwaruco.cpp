@@ -108,10 +108,20 @@ static uwar::detect::MarkerDetector *uw_uwaruco_create_detector(UwDetector *base
   self->p->settings.copy(self, s);
   uw_detector_set_retry_rejected(base, s.retry_rejected);
   uwar::detect::UwArucoParams p = s.params;
-  /* A window of 0 switches its pass off. */
+  /* A window of 0 switches its pass off; 1 and 2 are no window (the property's range has
+   * to admit 0): refused here, naming the property, before the library would name its
+   * parameter. */
   std::vector<int> windows;
-  for (int w : {s.window_small, s.window_medium, s.window_large})
+  const std::pair<const char *, int> named[] = {
+      {"window-small", s.window_small}, {"window-medium", s.window_medium}, {"window-large", s.window_large}};
+  for (const auto &[name, w] : named) {
+    if (w == 1 || w == 2) {
+      *error = std::string("uwaruco: ") + name + "=" + std::to_string(w) +
+               " is no threshold window: a window is at least 3 pixels (0 switches the pass off)";
+      return nullptr;
+    }
     if (w > 0) windows.push_back(w);
+  }
   if (windows.empty()) {
     *error = "uwaruco: every threshold window is 0; at least one pass is needed";
     return nullptr;

@@ -474,6 +474,15 @@ TEST(UwArucoElement, NoPassIsAnError) {
   EXPECT_NE(r.error.find("every threshold window is 0"), std::string::npos) << r.error;
 }
 
+// A window of 1 or 2 (inside the property's range, which admits 0 = off) is refused at start
+// naming the property the user set, not the library's parameter.
+TEST(UwArucoElement, AWindowBelowThreeIsRefusedNamingItsProperty) {
+  cv::Mat img(120, 160, CV_8UC3, cv::Scalar(100, 120, 80));
+  uwtest::RunResult r = uwtest::run_on_image(img, "GRAY8", "uwaruco window-medium=2");
+  EXPECT_NE(r.error.find("window-medium=2 is no threshold window"), std::string::npos) << r.error;
+  EXPECT_EQ(r.buffers.size(), 0u);
+}
+
 // max-search-side reaches the detector: a size below 16 stops the element naming it.
 TEST(UwArucoElement, MaxSearchSideIsChecked) {
   cv::Mat img(120, 160, CV_8UC3, cv::Scalar(100, 120, 80));

@@ -279,7 +279,8 @@ RES = GLib.quark_to_string(Gst.ResourceError.quark()) if hasattr(Gst.ResourceErr
 SETTINGS_AT_START = [
     ("arucodetect dictionary=tag36h11", "SETTINGS", "tag36h11"),
     ("arucodetect adaptive-thresh-win-size-min=33 adaptive-thresh-win-size-max=23", "SETTINGS", "adaptive-thresh-win-size-min"),
-    ("uwaruco window-small=1", "SETTINGS", "window 1"),
+    ("uwaruco window-small=1", "SETTINGS", "window-small=1 is no threshold window"),
+    ("uwaruco window-large=2", "SETTINGS", "window-large=2 is no threshold window"),
     ("uwaruco window-small=0 window-medium=0 window-large=0", "SETTINGS", "every threshold window is 0"),
     ("uwmedian window=4", "SETTINGS", "window (4) must be odd"),
     ("uwwb black-percentile=99 white-percentile=1", "SETTINGS", "black-percentile (99)"),

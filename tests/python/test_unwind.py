@@ -34,7 +34,7 @@ print(ret.value_nick, msg.parse_error()[0].message if msg else "no error")
 
 
 CASES = [
-    ("uwaruco window-small=1", "threshold window 1"),
+    ("uwaruco window-small=1", "window-small=1 is no threshold window"),
     ("uwmedian window=4", "must be odd"),
     ("uwpose", "no camera calibration"),
     ("uwscenesrc path=file", "trajectory-location"),  # thrown inside the renderer's constructor
