@@ -1722,13 +1722,15 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     }
     lap(0);
     for (int yy = ya; yy < yb; ++yy) std::memset(m.occluded.ptr<uint8_t>(yy), 0, W);
+    // fn(y, radiance row, distance row, on-target row, occlusion row) for the rows of a
+    // sprite's box within this stripe.
+    auto sprite_rows = [&](const cv::Rect &box, const auto &fn) {
+      for (int yy = std::max(ya, box.y), y1 = std::min(yb, box.y + box.height); yy < y1; ++yy)
+        fn(yy, m.radiance.ptr<cv::Vec3f>(yy), m.dist_m.ptr<float>(yy), m.on_target.ptr<uint8_t>(yy),
+           m.occluded.ptr<uint8_t>(yy));
+    };
     for (const Impl::FlakeAt &f : flakes_at) {
-      const int y0 = std::max(ya, f.box.y), y1 = std::min(yb, f.box.y + f.box.height);
-      for (int yy = y0; yy < y1; ++yy) {
-        cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-        const float *dd = m.dist_m.ptr<float>(yy);
-        const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-        uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+      sprite_rows(f.box, [&](int yy, cv::Vec3f *o, const float *dd, const uint8_t *on, uint8_t *occ) {
         const float ddy = (float) (yy - f.py);
         for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
           const float ddx = (float) (xx - f.px);
@@ -1740,15 +1742,10 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
           for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] - o[xx][c]);
           if (a > 0.5f && on[xx]) occ[xx] = 255;
         }
-      }
+      });
     }
     for (const Impl::FishAt &f : fish_at) {
-      const int y0 = std::max(ya, f.box.y), y1 = std::min(yb, f.box.y + f.box.height);
-      for (int yy = y0; yy < y1; ++yy) {
-        cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-        const float *dd = m.dist_m.ptr<float>(yy);
-        const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-        uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
+      sprite_rows(f.box, [&](int yy, cv::Vec3f *o, const float *dd, const uint8_t *on, uint8_t *occ) {
         for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
           // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
           const double ax = f.dir * (xx - f.px) / (0.5 * f.len), ay = (yy - f.py) / (0.5 * f.ht);
@@ -1765,7 +1762,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
           for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] * belly - o[xx][c]);
           if (a > 0.5f && on[xx]) occ[xx] = 255;
         }
-      }
+      });
     }
     lap(1);
     const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
