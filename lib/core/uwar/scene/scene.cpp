@@ -4,6 +4,7 @@
 #include "uwar/scene/scene.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -312,7 +313,12 @@ void apply_environment(const std::string &env, SceneParams &p) {
     p.target = "sheet"; p.path = Path::Handheld; p.particles = 0.6; p.caustics = 0.5;
     end_frac = 0.1;
     p.floor_depth = 1.2; p.hand = true; p.fish = 1.0; p.torch = 0.0; p.vignetting = 0.2;
-    p.motion_blur = 0.5; p.grain = 0.6;
+    // A short exposure (a tenth of the frame period, ~1/300 s): at 7-9 m in clear water the
+    // tablet has light to spare, unlike the other sites' half period. Session 9 (findings.toml):
+    // with 0.5 the hand's shake (~15 deg/s) smeared the 54-px markers by ~7 px, a cell, and WB
+    // 3/97 lost 42 % of ARUco's markers, deblurring w4 36 % (the chapter's -4 % and +4 %); with
+    // 0.1 -9 % and -27 %, CLAHE 2 still lowers ARUco's count (1618 -> 1600).
+    p.motion_blur = 0.1; p.grain = 0.6;
   } else {
     throw Error("unknown environment '" + env + "' (choose env1, env2, env3, env4 or custom)");
   }
@@ -634,6 +640,13 @@ void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, i
     }
 }
 
+// The calling thread's CPU time, ns.
+inline int64_t thread_cpu_ns() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return (int64_t) ts.tv_sec * 1000000000 + ts.tv_nsec;
+}
+
 // Marks the end of a render stage on the calling thread's CPU clock (when timing is on).
 class StageClock {
  public:
@@ -651,9 +664,9 @@ class StageClock {
   }
 
  private:
-  static double now() {
+  double now() const {
     timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    clock_gettime(t_->wall ? CLOCK_MONOTONIC : CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
   }
   RenderStageTimes *t_;
@@ -696,6 +709,13 @@ struct SceneRenderer::Impl {
   std::vector<Flake> flakes;
   struct Fish { double u, v, z, speed, length, phase, shade; };
   std::vector<Fish> fish;
+  // Where each flake and fish is in this frame (scratch, reserved once).
+  struct FlakeAt { cv::Rect box; double px, py, alpha0; float L[3], inv2s2, z; };
+  std::vector<FlakeAt> flakes_at;
+  struct FishAt { cv::Rect box; double px, py, len, ht, dir, wag; float L[3], z; };
+  std::vector<FishAt> fish_at;
+  std::vector<double> stripe_dist_sum;   // per row stripe: the target pixels' distances, summed
+  std::vector<int64_t> stripe_on_count;  // and counted
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
   // Per-frame scratch (reused).
@@ -1050,6 +1070,8 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
       fi.shade = rng.uniform(0.12, 0.45);
       m.fish.push_back(fi);
     }
+    m.flakes_at.reserve(m.flakes.size());
+    m.fish_at.reserve(m.fish.size());
 
     // Sensor noise bank: N(0, 1) per pixel and channel, correlated over ~3 px by `grain` (the
     // camera's denoising and compression), stored x 20 in 8 bit; frames read it at a random
@@ -1288,8 +1310,15 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
                            rvec, tvec, Rcw, K_, W, H);
     hand = !hand_box.empty();
   }
-  for_stripes(H, [&](int, int ya, int yb) {
+  // The mean distance of the target's pixels (the forward scattering's spread), summed per
+  // stripe here where the distances are written, added up in stripe order below.
+  const int n_stripes = (H + kStripeRows - 1) / kStripeRows;
+  m.stripe_dist_sum.assign(n_stripes, 0.0);
+  m.stripe_on_count.assign(n_stripes, 0);
+  for_stripes(H, [&](int stripe, int ya, int yb) {
   const int bx0 = sheet_box.x, bx1 = sheet_box.br().x;
+  double dist_sum = 0;
+  int64_t on_count = 0;
   for (int y = ya; y < yb; ++y) {
     const float *rx = m.ray_x.ptr<float>(y), *ry = m.ray_y.ptr<float>(y), *rl = m.ray_len.ptr<float>(y);
     float *mx = m.map_x.ptr<float>(y), *my = m.map_y.ptr<float>(y), *dd = m.dist_m.ptr<float>(y);
@@ -1328,7 +1357,14 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
           my[x] = Y;
         }
       }
+    for (int x = 0; x < W; ++x)
+      if (on[x]) {
+        dist_sum += dd[x];
+        ++on_count;
+      }
   }
+  m.stripe_dist_sum[stripe] = dist_sum;
+  m.stripe_on_count[stripe] = on_count;
   });
   if (!sheet_box.empty()) {
     cv::Mat refl_box = m.refl(sheet_box);
@@ -1539,19 +1575,120 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   clock.mark(RenderStageTimes::MotionBlur);
   // 5. Forward scattering: part 1 - exp(-b d / 2) of the direct light arrives blurred
   // with a spread that grows with the distance travelled (small-angle scattering). The
-  // blur is smooth: it is made at a quarter of the resolution.
+  // blur is smooth: it is made at a quarter of the resolution. Its blend into the frame is
+  // done below, stripe by stripe with the sprites and the sensor.
+  bool scatter = false;
+  float half_b = 0.f;
   if (m.bscat > 0) {
-    cv::Scalar mean_d = cv::mean(m.dist_m, m.on_target);
-    const double sigma = std::clamp(0.6 * m.bscat * mean_d[0] * K_(0, 0) / 1000.0, 0.0, 6.0);
+    double dist_sum = 0;
+    int64_t on_count = 0;
+    for (int i = 0; i < n_stripes; ++i) {
+      dist_sum += m.stripe_dist_sum[i];
+      on_count += m.stripe_on_count[i];
+    }
+    const double mean_d = on_count ? dist_sum / (double) on_count : 0.0;
+    const double sigma = std::clamp(0.6 * m.bscat * mean_d * K_(0, 0) / 1000.0, 0.0, 6.0);
     if (sigma > 0.3) {
-      const float half_b = (float) (0.5 * m.bscat);
+      scatter = true;
+      half_b = (float) (0.5 * m.bscat);
       const cv::Size q(std::max(1, W / 4), std::max(1, H / 4));
       cv::resize(m.radiance, m.small, q, 0, 0, cv::INTER_AREA);
       const double s4 = std::sqrt(std::max(0.0, sigma * sigma / 16.0 - 0.25));
       if (s4 > 0.1) cv::GaussianBlur(m.small, m.small_blur, cv::Size(), s4);
       else m.small.copyTo(m.small_blur);
-      // Blended with the blur upsampled inline (cv::resize INTER_LINEAR's taps; no full-size copy).
-      for_stripes(H, [&](int, int ya, int yb) {
+    }
+  }
+  clock.mark(RenderStageTimes::Scatter);
+
+  // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
+  // hide the target where opaque and nearer than it. Placed once per frame here, drawn below
+  // in row stripes (each stripe draws every sprite that reaches it, in the same order, so
+  // every pixel gets the same operations as when drawn one sprite after another).
+  const double fx = K_(0, 0);
+  auto wrap = [](double v, double lo, double hi) {
+    const double span = hi - lo;
+    return lo + std::fmod(std::fmod(v - lo, span) + span, span);
+  };
+  std::vector<Impl::FlakeAt> &flakes_at = m.flakes_at;
+  flakes_at.clear();
+  for (const Impl::Flake &fl : m.flakes) {
+    const double u = wrap(fl.u + fl.vu * t + 0.003 * std::sin(0.7 * t + fl.phase), -0.1, 1.1);
+    const double v = wrap(fl.v + fl.vv * t, -0.1, 1.1);
+    const double z = wrap(fl.z + fl.vz * t, 0.15, 6.15);
+    const double px = u * W, py = v * H;
+    // Out of focus near the lens: grows and fades.
+    const double r = std::max(0.6, fl.size * fx / z) * (z < 0.4 ? 2.5 : 1.0);
+    const int R = (int) std::ceil(2.5 * r);
+    Impl::FlakeAt f;
+    f.box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
+    if (f.box.empty()) continue;
+    f.px = px;
+    f.py = py;
+    f.alpha0 = (z < 0.4 ? 0.35 : 0.9);
+    for (int c = 0; c < 3; ++c) {
+      const double Tz = std::exp(-m.beta[c] * z);
+      f.L[c] = (float) (gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+    }
+    f.inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
+    f.z = (float) z;
+    flakes_at.push_back(f);
+  }
+  std::vector<Impl::FishAt> &fish_at = m.fish_at;
+  fish_at.clear();
+  for (const Impl::Fish &fi : m.fish) {
+    // Along its lane at constant speed; the lane wraps every 4 frame widths.
+    const double lane_w = 4.0;
+    const double half_w = fi.z * W / (2.0 * fx);  // metres of half frame width at z
+    const double u = wrap(fi.u + fi.speed * t / (2 * half_w), -1.5, lane_w - 1.5);
+    if (u < -0.3 || u > 1.3) continue;
+    Impl::FishAt f;
+    f.px = u * W;
+    f.py = fi.v * H + 0.02 * H * std::sin(0.5 * t + fi.phase);
+    f.len = fi.length * fx / fi.z;
+    f.ht = 0.32 * f.len;
+    f.dir = fi.speed > 0 ? 1.0 : -1.0;
+    f.wag = 0.25 * std::sin(9.0 * t + fi.phase);
+    const int R = (int) std::ceil(0.9 * f.len) + 2;
+    f.box = cv::Rect((int) f.px - R, (int) f.py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
+    if (f.box.empty() || f.len < 2) continue;
+    for (int c = 0; c < 3; ++c) {
+      const double Tz = std::exp(-m.beta[c] * fi.z);
+      f.L[c] = (float) (gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
+    }
+    f.z = (float) fi.z;
+    fish_at.push_back(f);
+  }
+  m.occluded.create(H, W, CV_8U);
+  clock.mark(RenderStageTimes::Particles);
+
+  // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
+  // bank at a per-stripe offset, quantised.
+  const bool noisy = p.noise > 0;
+  out.create(H, W, CV_8UC3);
+  const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
+  const float *lut = noisy ? m.sigma_lut.data() : nullptr;
+  const float *const radiance0 = m.radiance.ptr<float>(0);
+  const size_t rad_step = m.radiance.step / sizeof(float);
+  const int8_t *const bank0 = noisy ? m.noise_bank.ptr<int8_t>(0) : nullptr;
+  const size_t bank_step = noisy ? m.noise_bank.step : 0;
+  uint8_t *const out0 = out.ptr<uint8_t>(0);
+  const size_t out_step = out.step;
+  // 5-7 in one pass over row stripes: while a stripe's rows are in the cache, the scattering
+  // blend, the sprites and the sensor (each pixel gets the operations of the three passes
+  // in their order; no pass reads another row of the stripe). With stage timing on, each
+  // step's thread CPU time is added to its stage (all of it on the calling thread when
+  // OpenCV runs one thread); with wall-time stage timing the whole pass counts as the sensor.
+  const bool split_times = stage_times_ && !stage_times_->wall;
+  std::atomic<int64_t> step_ns[3] = {{0}, {0}, {0}};
+  for_stripes(H, [&](int stripe, int ya, int yb) {
+    int64_t t_prev = split_times ? thread_cpu_ns() : 0;
+    auto lap = [&](int k) {
+      if (!split_times) return;
+      const int64_t t_now = thread_cpu_ns();
+      step_ns[k] += t_now - t_prev;
+      t_prev = t_now;
+    };
+    if (scatter) {
       thread_local HRowCache hrows;
       hrows.of[0] = hrows.of[1] = -1;
       thread_local std::vector<float> wrow;
@@ -1587,122 +1724,67 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
             o[3 * x + c] = o[3 * x + c] + w[x] * (bl - o[3 * x + c]);
           }
       }
+    }
+    lap(0);
+    for (int yy = ya; yy < yb; ++yy) std::memset(m.occluded.ptr<uint8_t>(yy), 0, W);
+    // fn(y, radiance row, distance row, on-target row, occlusion row) for the rows of a
+    // sprite's box within this stripe.
+    auto sprite_rows = [&](const cv::Rect &box, const auto &fn) {
+      for (int yy = std::max(ya, box.y), y1 = std::min(yb, box.y + box.height); yy < y1; ++yy)
+        fn(yy, m.radiance.ptr<cv::Vec3f>(yy), m.dist_m.ptr<float>(yy), m.on_target.ptr<uint8_t>(yy),
+           m.occluded.ptr<uint8_t>(yy));
+    };
+    for (const Impl::FlakeAt &f : flakes_at) {
+      sprite_rows(f.box, [&](int yy, cv::Vec3f *o, const float *dd, const uint8_t *on, uint8_t *occ) {
+        const float ddy = (float) (yy - f.py);
+        for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
+          const float ddx = (float) (xx - f.px);
+          const float e = (ddx * ddx + ddy * ddy) * f.inv2s2;
+          if (e > 4.6f) continue;  // alpha < 0.01
+          const float a = (float) f.alpha0 * std::exp(-e);
+          const bool in_front = !on[xx] || f.z < dd[xx];
+          if (!in_front) continue;
+          for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] - o[xx][c]);
+          if (a > 0.5f && on[xx]) occ[xx] = 255;
+        }
       });
     }
-  }
-
-  clock.mark(RenderStageTimes::Scatter);
-  // 6. Marine snow and fish: lit by the sun, attenuated by the water in front of them; they
-  // hide the target where opaque and nearer than it.
-  m.occluded.create(H, W, CV_8U);
-  m.occluded.setTo(0);
-  const double fx = K_(0, 0);
-  auto wrap = [](double v, double lo, double hi) {
-    const double span = hi - lo;
-    return lo + std::fmod(std::fmod(v - lo, span) + span, span);
-  };
-  for (const Impl::Flake &fl : m.flakes) {
-    const double u = wrap(fl.u + fl.vu * t + 0.003 * std::sin(0.7 * t + fl.phase), -0.1, 1.1);
-    const double v = wrap(fl.v + fl.vv * t, -0.1, 1.1);
-    const double z = wrap(fl.z + fl.vz * t, 0.15, 6.15);
-    const double px = u * W, py = v * H;
-    // Out of focus near the lens: grows and fades.
-    const double r = std::max(0.6, fl.size * fx / z) * (z < 0.4 ? 2.5 : 1.0);
-    const double alpha0 = (z < 0.4 ? 0.35 : 0.9);
-    const int R = (int) std::ceil(2.5 * r);
-    const cv::Rect box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) &
-                         cv::Rect(0, 0, W, H);
-    if (box.empty()) continue;
-    float L[3];
-    for (int c = 0; c < 3; ++c) {
-      const double Tz = std::exp(-m.beta[c] * z);
-      L[c] = (float) (gain * (0.9 * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
-    }
-    const float inv2s2 = (float) (1.0 / (2.0 * r * r * 0.36));
-    const float fz = (float) z;
-    for (int yy = box.y; yy < box.y + box.height; ++yy) {
-      cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-      const float *dd = m.dist_m.ptr<float>(yy);
-      const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-      uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
-      const float ddy = (float) (yy - py);
-      for (int xx = box.x; xx < box.x + box.width; ++xx) {
-        const float ddx = (float) (xx - px);
-        const float e = (ddx * ddx + ddy * ddy) * inv2s2;
-        if (e > 4.6f) continue;  // alpha < 0.01
-        const float a = (float) alpha0 * std::exp(-e);
-        const bool in_front = !on[xx] || fz < dd[xx];
-        if (!in_front) continue;
-        for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] - o[xx][c]);
-        if (a > 0.5f && on[xx]) occ[xx] = 255;
-      }
-    }
-  }
-  for (const Impl::Fish &fi : m.fish) {
-    // Along its lane at constant speed; the lane wraps every 4 frame widths.
-    const double lane_w = 4.0;
-    const double half_w = fi.z * W / (2.0 * fx);  // metres of half frame width at z
-    const double u = wrap(fi.u + fi.speed * t / (2 * half_w), -1.5, lane_w - 1.5);
-    if (u < -0.3 || u > 1.3) continue;
-    const double px = u * W, py = fi.v * H + 0.02 * H * std::sin(0.5 * t + fi.phase);
-    const double len = fi.length * fx / fi.z, ht = 0.32 * len;
-    const double dir = fi.speed > 0 ? 1.0 : -1.0;
-    const double wag = 0.25 * std::sin(9.0 * t + fi.phase);
-    const int R = (int) std::ceil(0.9 * len) + 2;
-    const cv::Rect box = cv::Rect((int) px - R, (int) py - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, W, H);
-    if (box.empty() || len < 2) continue;
-    float L[3];
-    for (int c = 0; c < 3; ++c) {
-      const double Tz = std::exp(-m.beta[c] * fi.z);
-      L[c] = (float) (gain * (fi.shade * m.light[c] * Tz + m.veil[c] * (1 - Tz)));
-    }
-    const float fz = (float) fi.z;
-    for (int yy = box.y; yy < box.y + box.height; ++yy) {
-      cv::Vec3f *o = m.radiance.ptr<cv::Vec3f>(yy);
-      const float *dd = m.dist_m.ptr<float>(yy);
-      const uint8_t *on = m.on_target.ptr<uint8_t>(yy);
-      uint8_t *occ = m.occluded.ptr<uint8_t>(yy);
-      for (int xx = box.x; xx < box.x + box.width; ++xx) {
-        // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
-        const double ax = dir * (xx - px) / (0.5 * len), ay = (yy - py) / (0.5 * ht);
-        double inside = 1.0 - (ax * ax + ay * ay);  // > 0 inside the body
-        const double tx_ = -ax - 1.0;              // behind the body, 0..0.6
-        if (tx_ > -0.05 && tx_ < 0.6) {
-          const double ty = ay - wag * tx_ * 4;
-          inside = std::max(inside, std::min(0.6 - tx_, (0.2 + 1.3 * tx_) - std::abs(ty)) * 0.8);
+    for (const Impl::FishAt &f : fish_at) {
+      sprite_rows(f.box, [&](int yy, cv::Vec3f *o, const float *dd, const uint8_t *on, uint8_t *occ) {
+        for (int xx = f.box.x; xx < f.box.x + f.box.width; ++xx) {
+          // Body: an ellipse of half-axes len/2 x ht/2; tail: a wagging triangle behind it.
+          const double ax = f.dir * (xx - f.px) / (0.5 * f.len), ay = (yy - f.py) / (0.5 * f.ht);
+          double inside = 1.0 - (ax * ax + ay * ay);  // > 0 inside the body
+          const double tx_ = -ax - 1.0;              // behind the body, 0..0.6
+          if (tx_ > -0.05 && tx_ < 0.6) {
+            const double ty = ay - f.wag * tx_ * 4;
+            inside = std::max(inside, std::min(0.6 - tx_, (0.2 + 1.3 * tx_) - std::abs(ty)) * 0.8);
+          }
+          const float a = (float) std::clamp(inside * 0.5 * f.len / 1.0 + 0.5, 0.0, 1.0);  // ~1 px edge
+          if (a <= 0.f) continue;
+          if (on[xx] && f.z >= dd[xx]) continue;
+          const float belly = ay > 0 ? 1.25f : 0.85f;  // lighter underside
+          for (int c = 0; c < 3; ++c) o[xx][c] += a * (f.L[c] * belly - o[xx][c]);
+          if (a > 0.5f && on[xx]) occ[xx] = 255;
         }
-        const float a = (float) std::clamp(inside * 0.5 * len / 1.0 + 0.5, 0.0, 1.0);  // ~1 px edge
-        if (a <= 0.f) continue;
-        if (on[xx] && fz >= dd[xx]) continue;
-        const float belly = ay > 0 ? 1.25f : 0.85f;  // lighter underside
-        for (int c = 0; c < 3; ++c) o[xx][c] += a * (L[c] * belly - o[xx][c]);
-        if (a > 0.5f && on[xx]) occ[xx] = 255;
-      }
+      });
     }
-  }
-
-  clock.mark(RenderStageTimes::Particles);
-  // 7. Sensor: shot noise (variance ~ signal x gain) and read noise (~ gain) from the noise
-  // bank at a per-stripe offset, quantised.
-  const bool noisy = p.noise > 0;
-  out.create(H, W, CV_8UC3);
-  const uint64_t frame_seed = mix64(p.seed * 0x100000001B3ull + index);
-  const float *lut = noisy ? m.sigma_lut.data() : nullptr;
-  const float *const radiance0 = m.radiance.ptr<float>(0);
-  const size_t rad_step = m.radiance.step / sizeof(float);
-  const int8_t *const bank0 = noisy ? m.noise_bank.ptr<int8_t>(0) : nullptr;
-  const size_t bank_step = noisy ? m.noise_bank.step : 0;
-  uint8_t *const out0 = out.ptr<uint8_t>(0);
-  const size_t out_step = out.step;
-  for_stripes(H, [&](int stripe, int ya, int yb) {
+    lap(1);
     const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
     const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
     for (int y = ya; y < yb; ++y)
       sensor_row(radiance0 + y * rad_step, noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr, lut,
                  out0 + y * out_step, W, rgb, !m.reference);
+    lap(2);
   });
-
   clock.mark(RenderStageTimes::Sensor);
+  if (split_times) {
+    // The pass was counted as the sensor's: its steps go to their own stages.
+    const double ms[3] = {step_ns[0] * 1e-6, step_ns[1] * 1e-6, step_ns[2] * 1e-6};
+    stage_times_->ms[RenderStageTimes::Sensor] -= ms[0] + ms[1];
+    stage_times_->ms[RenderStageTimes::Scatter] += ms[0];
+    stage_times_->ms[RenderStageTimes::Particles] += ms[1];
+  }
   // 6. Truth: projected corners (with the distortion), distance, visible fraction.
   std::vector<cv::Point3f> obj(4);
   std::vector<cv::Point2f> img;
