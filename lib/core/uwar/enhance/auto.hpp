@@ -124,6 +124,23 @@ class AutoChooser {
                                    // the first one back): detectors that carry state from frame
                                    // to frame (uwaruco's thresholds) need one to follow
     int neighbour_span = 8;        // frames searched on each side for the incumbent's reward
+    // A probe whose frames and compared frames all found nothing says nothing about the arms
+    // (nothing is in view): it is not counted, so the arms are still untried when the markers
+    // appear (env2's approach: every arm scored 0 for 200 frames, then the zeros outweighed
+    // the first real gains).
+    bool skip_empty = true;
+    // Which arm probes: the highest mean difference + ucb standard errors of it (+ the bonus
+    // for the frames since its last probe). 0: the older bonus of 0.15 x the incumbent's
+    // reward / sqrt(probes), far below a probe's noise: one unlucky probe block made an arm
+    // look hopeless for hundreds of frames.
+    double ucb = 1.0;
+    // An arm whose mean difference is above promising_se standard errors (but not yet enough
+    // to switch) is probed at promising_share: probing it costs nothing in expectation, and a
+    // 10-s clip at probe_share leaves too few probes to confirm even a large gain (env2: CLAHE
+    // 4 +20 % over CLAHE 2, probed once in 60 frames). 0.2, not 0.3: at 0.3 the arms that look
+    // promising by chance cost more where the arms are alike (replayed, docs/uwauto.md).
+    double promising_share = 0.2;
+    double promising_se = 1.0;
     double forget_frames = 1000;   // an arm that lost by the incumbent's mean reward is tried
                                    // again after about this many frames (less when it lost less)
   };
@@ -165,6 +182,7 @@ class AutoChooser {
   void evaluate(uint64_t latest);
   bool evaluate_probe(Slot &p, bool final);
   int next_probe_arm(uint64_t frame, double *priority) const;
+  bool promising() const;
   void maybe_switch();
   double stderr_of(int arm) const;
   // 1 from one marker a frame up, the incumbent's mean reward below, at least cfg_.sparse.
