@@ -7,8 +7,10 @@ import json
 import os
 import resource
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 
 from uwbench import experiment, files, preflight, provenance, report, runner
@@ -33,6 +35,10 @@ def _check_out(out):
     except OSError as e:
         return f"--out {out}: cannot write there ({e.strerror or e})"
     return None
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None):
@@ -154,9 +160,20 @@ def main(argv=None):
 
     def write_run(r):
         files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
-    done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
-                                            progress=not args.no_progress, write_run=write_run, first=first,
-                                            group=args.group)
+    # Ctrl-C or SIGTERM: the runs finished so far stay saved (the next start reuses them); the
+    # runs and renders in flight are killed, the queued ones never start; no report.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
+                                                progress=not args.no_progress, write_run=write_run, first=first,
+                                                group=args.group)
+    except KeyboardInterrupt:
+        saved = runner.load_done(runs_dir, [s.key for s in specs])
+        print(f"uwbench: interrupted: {len(saved)} of {len(specs)} runs are saved in {runs_dir} (the next start "
+              f"reuses them), the runs in flight were stopped and the rest not started; no report written",
+              file=sys.stderr)
+        return 130
     for name, err in render_errors.items():
         print(f"uwbench: input '{name}': {err}", file=sys.stderr)
     total_wall = time.time() - t_runs

@@ -31,6 +31,43 @@ MALLOC_TUNABLES = "glibc.malloc.trim_threshold=268435456:glibc.malloc.mmap_thres
 RENDER_CPU = {}    # render key -> CPU seconds of the renders this process made
 
 
+# Ctrl-C (SIGINT) or SIGTERM: stop() sets STOP and kills every child this process started;
+# the runs and renders in flight then return without a result and none is started after.
+STOP = threading.Event()
+_LIVE = set()
+_LIVE_LOCK = threading.Lock()
+
+
+class Interrupted(Exception):
+    """The scorer was interrupted: the run or render in progress has no result."""
+
+
+def stop():
+    STOP.set()
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    for proc in procs:
+        try:
+            proc.kill()
+        except OSError:
+            pass
+
+
+def _start(args, **kw):
+    """subprocess.Popen(args, **kw), registered so that stop() kills it; Interrupted after stop()."""
+    with _LIVE_LOCK:
+        if STOP.is_set():
+            raise Interrupted()
+        proc = subprocess.Popen(args, preexec_fn=_die_with_parent, **kw)
+        _LIVE.add(proc)
+    return proc
+
+
+def _done(proc):
+    with _LIVE_LOCK:
+        _LIVE.discard(proc)
+
+
 def _die_with_parent():
     # A scorer killed mid-run takes its gst-launch children with it (Linux).
     try:
@@ -91,14 +128,22 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         penv = dict(env)
         penv["PYTHONPATH"] = _package_path() + (os.pathsep + penv["PYTHONPATH"] if penv.get("PYTHONPATH") else "")
         try:
-            proc = subprocess.run([sys.executable, "-m", "uwbench.scenes", job.name], env=penv, capture_output=True,
-                                  text=True, timeout=timeout, preexec_fn=_die_with_parent)
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"rendering {src.element()} timed out after {timeout} s") from None
+            proc = _start([sys.executable, "-m", "uwbench.scenes", job.name], env=penv, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+            try:
+                stdout, stderr = proc.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+                raise RuntimeError(f"rendering {src.element()} timed out after {timeout} s") from None
+            finally:
+                _done(proc)
         finally:
             os.unlink(job.name)
+        if STOP.is_set():
+            raise Interrupted()
         if proc.returncode != 0:
-            raise RuntimeError(f"rendering '{desc}' failed ({proc.returncode}): {(proc.stderr or proc.stdout)[-800:]}")
+            raise RuntimeError(f"rendering '{desc}' failed ({proc.returncode}): {(stderr or stdout)[-800:]}")
         with open(tmp_truth, "rb") as f:
             lines = sum(1 for line in f if line.strip())
         if lines != src.frames:
@@ -165,7 +210,7 @@ def _launch(args, env, timeout, tmp):
     subprocess.TimeoutExpired after timeout s (the process is killed)."""
     out_path, err_path = os.path.join(tmp, "launch.stdout"), os.path.join(tmp, "launch.stderr")
     with open(out_path, "w+b") as out, open(err_path, "w+b") as err:
-        proc = subprocess.Popen(args, env=env, stdout=out, stderr=err, preexec_fn=_die_with_parent)
+        proc = _start(args, env=env, stdout=out, stderr=err)
         expired = threading.Event()
 
         def kill():
@@ -181,6 +226,9 @@ def _launch(args, env, timeout, tmp):
             raise
         finally:
             timer.cancel()
+            _done(proc)
+        if STOP.is_set():
+            raise Interrupted()
         proc.returncode = os.waitstatus_to_exitcode(status)
         if expired.is_set():
             raise subprocess.TimeoutExpired(args, timeout)
@@ -407,6 +455,8 @@ def run_group(specs):
                 _strip_prefixes(r)
     out = []
     for s, r in zip(specs, results):
+        if STOP.is_set():
+            raise Interrupted()
         if r["ok"]:
             r["wall_seconds"] = round(time.time() - t0, 3)
             out.append(r)
@@ -502,16 +552,20 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
             client.upload_file(package_zip(ztmp))
             futures = {client.submit(run_group, g, key=f"uwbench-{g[0].key[:16]}-{time.time_ns()}", pure=False): g
                        for g in plan_groups(todo, group)}
-            for fut in dask_completed(list(futures)):
-                g = futures[fut]
-                try:
-                    rs = fut.result()
-                except Exception as e:  # a worker died or could not import uwbench
-                    rs = [{"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
-                           "ok": False, "error": f"dask: {type(e).__name__}: {e}"} for s in g]
-                for r in rs:
-                    r["concurrency"] = None
-                    finish(r)
+            try:
+                for fut in dask_completed(list(futures)):
+                    g = futures[fut]
+                    try:
+                        rs = fut.result()
+                    except Exception as e:  # a worker died or could not import uwbench
+                        rs = [{"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
+                               "ok": False, "error": f"dask: {type(e).__name__}: {e}"} for s in g]
+                    for r in rs:
+                        r["concurrency"] = None
+                        finish(r)
+            except KeyboardInterrupt:
+                client.cancel(list(futures))
+                raise
     elif todo or first:
         conc = _Concurrency()
 
@@ -528,21 +582,39 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
         def counted(g):
             if g[0].input in ready:  # its input's render job (ahead in the pool) renders it, not this run
                 ready[g[0].input].wait()
+            if STOP.is_set():
+                return []
             n = conc.enter(len(g))
             try:
                 rs = run_group(g)
                 peak = max(n, conc.n)
+            except Interrupted:
+                return []
             finally:
                 conc.leave(len(g))
             for r in rs:
                 r["concurrency"] = peak
             return rs
-        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        pool = ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+        try:
             for name, f in first:
                 pool.submit(rendered_first, name, f)
             for fut in as_completed([pool.submit(counted, g) for g in plan_groups(todo, group)]):
-                for r in fut.result():
+                rs = fut.result()
+                if STOP.is_set():
+                    break
+                for r in rs:
                     finish(r)
+        except KeyboardInterrupt:
+            # The runs finished so far are saved (finish); those in flight are killed and
+            # give no result, the queued ones do not start.
+            stop()
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+            if bar:
+                bar.close()
+                bar = None
     if bar:
         bar.close()
     return done, failures, reused

@@ -299,6 +299,34 @@ def test_resume_after_sigkill(tmp_path):
     assert a == b
 
 
+@needs_elements
+def test_ctrl_c_stops_the_scorer_at_once_keeps_the_finished_runs_and_the_next_start_reuses_them(tmp_path):
+    # A user's Ctrl-C: the scorer used to run every queued run, discard them all and die with a
+    # traceback.
+    exp = write_experiment(tmp_path, n_inputs=3, frames=30)
+    out = tmp_path / "out"
+    p = score(exp, out, "--jobs", "1", "--group", "1", wait=False)
+    deadline = time.time() + 120
+    saved = []
+    while time.time() < deadline and not saved:
+        saved = [f for f in os.listdir(out / "runs") if f.endswith(".json")] if (out / "runs").is_dir() else []
+        time.sleep(0.02)
+    assert saved, "no run finished within 120 s"
+    t0 = time.time()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert time.time() - t0 < 15, "the scorer went on after Ctrl-C"
+    assert "interrupted" in err and "Traceback" not in err, err
+    kept = sorted(f for f in os.listdir(out / "runs") if f.endswith(".json") and not f.endswith(".failed.json"))
+    assert 1 <= len(kept) < 6 and not any(f.endswith(".failed.json") for f in os.listdir(out / "runs")), kept
+    time.sleep(1)  # nothing of the stopped scorer writes on
+    assert sorted(f for f in os.listdir(out / "runs") if f.endswith(".json")) == kept
+    r = score(exp, out, "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert f"({len(kept)} reused)" in r.stderr, r.stderr
+
+
 def ancestors(pid):
     out = set()
     while pid > 1:
