@@ -52,6 +52,27 @@ def element_properties(text, uwar_only=True):
     plugin = factory.get_plugin_name() if factory else None
     if uwar_only and plugin != "uwar":
         raise PreflightError(f"'{text}': {factory.get_name() if factory else text} is not a uwar element")
+    # Every value set in the text reads back (GLib leaves an out-of-range value at the default
+    # with only a warning: the run would score the default under the preset's name).
+    import shlex
+    try:
+        words = shlex.split(text)[1:]
+    except ValueError:
+        words = []
+    for word in words:
+        k, eq, v = word.partition("=")
+        spec = el.find_property(k) if eq else None
+        if spec is None or v.startswith("<") or v.startswith("{"):
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                got = el.get_property(k)
+            except Exception:
+                continue
+        if not _reads_back(v, got):
+            raise PreflightError(f"'{text}': {k}={v} is not a valid value for {factory.get_name()} "
+                                 f"(it reads back as {_value(got)!r}{_range(spec)})")
     out = {}
     for p in el.list_properties():
         if p.name in ("name", "parent") or not (p.flags & 1):  # G_PARAM_READABLE
@@ -63,6 +84,36 @@ def element_properties(text, uwar_only=True):
         except Exception:
             continue
     return out
+
+
+def _reads_back(v, got):
+    """Whether a property set from the text v reads back as got (a value GLib refused, out of
+    range or not parsed, leaves the property as it was). Values of other types (flags, arrays,
+    caps) are not compared."""
+    if hasattr(got, "first_value_nick"):  # flags ('baiae+grid'): not compared
+        return True
+    if hasattr(got, "value_nick"):  # a GEnum: its nick, name or number
+        return v.lower() in (str(got.value_nick).lower(), str(got.value_name).lower(), str(int(got)))
+    if isinstance(got, bool):
+        return v.lower() in (("true", "1", "yes") if got else ("false", "0", "no"))
+    if isinstance(got, float):
+        try:
+            return abs(float(v) - got) <= 1e-6 * max(1.0, abs(got))
+        except ValueError:
+            return False
+    if isinstance(got, int):
+        try:
+            return int(v, 0) == got
+        except ValueError:
+            return False
+    if isinstance(got, str):
+        return got == v or got.lower() == v.lower()
+    return True
+
+
+def _range(spec):
+    lo, hi = getattr(spec, "minimum", None), getattr(spec, "maximum", None)
+    return f", range {lo:g} to {hi:g}" if isinstance(lo, (int, float)) and isinstance(hi, (int, float)) else ""
 
 
 def check_synth_query(inp):
@@ -82,23 +133,7 @@ def check_synth_query(inp):
     # A value that does not parse leaves the property at its default: say so.
     for k, v in src.properties:
         got = props.get(k)
-        if hasattr(got, "value_nick"):  # a GEnum: its nick, name or number
-            ok = v.lower() in (str(got.value_nick).lower(), str(got.value_name).lower(), str(int(got)))
-        elif isinstance(got, float):
-            try:
-                ok = abs(float(v) - got) <= 1e-6 * max(1.0, abs(got))
-            except ValueError:
-                ok = False
-        elif isinstance(got, bool):
-            ok = v.lower() in (("true", "1", "yes") if got else ("false", "0", "no"))
-        elif isinstance(got, int):
-            try:
-                ok = int(v, 0) == got
-            except ValueError:
-                ok = False
-        else:
-            ok = str(got) == v or (isinstance(got, str) and got.lower() == v.lower())
-        if not ok:
+        if not _reads_back(v, got):
             raise PreflightError(f"input '{inp.name}': {k}={v} is not a valid value for uwscenesrc "
                                  f"(it reads back as {got!r})")
     return props

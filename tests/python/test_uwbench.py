@@ -671,6 +671,12 @@ def test_a_run_time_error_keeps_the_file_path(tmp_path):
                                                         'clip0 = "synth:env1?seconds=1&turbidty=2"'), "turbidty"),
     ("synth value does not parse", lambda t, d: t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
                                                           'clip0 = "synth:env1?seconds=1&turbidity=lots"'), "turbidity"),
+    # Out of range: GLib keeps the default with a warning; the run scored the default under the
+    # preset's name (found by a new user).
+    ("enhancer value out of range", lambda t, d: t.replace('"gaussian sigma=1"', '"gaussian sigma=-3"'),
+     "sigma=-3 is not a valid value for uwgaussian"),
+    ("detector value out of range", lambda t, d: t.replace('"arucodetect"', '"uwaruco threshold-constant=999"'),
+     "threshold-constant=999 is not a valid value for uwaruco (it reads back as 4.0, range -255 to 255)"),
 ])
 def test_inputs_and_presets_are_checked_before_any_run(tmp_path, what, change, words):
     exp = write_experiment(tmp_path, n_inputs=1, frames=2)
