@@ -117,7 +117,16 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
     with open(f"{base}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if os.path.isfile(meta) and os.path.isfile(video) and os.path.isfile(truth):
-            return video, truth, 0.0
+            # Reused only while the files are the sizes they were written at (a truncated or
+            # replaced file is rendered again instead of failing every run that reads it).
+            try:
+                with open(meta) as f:
+                    sizes = json.load(f).get("bytes") or {}
+            except (OSError, ValueError):
+                sizes = {}
+            if sizes.get("video") == os.path.getsize(video) and sizes.get("truth") == os.path.getsize(truth):
+                return video, truth, 0.0
+            os.remove(meta)
         t0 = time.time()
         tmp_video, tmp_truth = f"{base}.part.{src.suffix}", f"{base}.part.truth.jsonl"
         desc = pipeline(src.env, src.fps, src.frames, src.path_duration, src.encode, src.width, src.height,
@@ -158,7 +167,9 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         except (OSError, ValueError):
             cpu = None
         files.write_text(meta, json.dumps({"pipeline": desc.replace(".part.", "."), "frames": src.frames,
-                                           "seconds": seconds, "cpu_seconds": cpu}))
+                                           "seconds": seconds, "cpu_seconds": cpu,
+                                           "bytes": {"video": os.path.getsize(video),
+                                                     "truth": os.path.getsize(truth)}}))
         RENDER_CPU[key] = cpu or 0.0
         return video, truth, seconds
 

@@ -873,6 +873,15 @@ def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "rendered here: nothing (cached)" in (tmp_path / "b" / "report.md").read_text()
     assert numbers(tmp_path / "a").keys() == numbers(tmp_path / "b").keys()
+    # A cached video cut short (a disk problem, an edit) is rendered again, not reused by runs
+    # that then fail one after another in every later invocation (found by a new user).
+    with open(cache / videos[0], "r+b") as f:
+        f.truncate(1000)
+    r = score(exp, tmp_path / "c", "--cache", str(cache))
+    assert r.returncode == 0, r.stderr
+    assert "rendered here: s " in (tmp_path / "c" / "report.md").read_text()
+    same = lambda out: {k: v for k, v in numbers(out).items() if not k.startswith("table5")}  # times differ
+    assert same(tmp_path / "a") == same(tmp_path / "c")
 
 
 def test_the_track_experiment_compares_uwtrack_and_the_filter_on_and_off_per_site():
