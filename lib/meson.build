@@ -110,6 +110,9 @@ pkg.generate(uwar_meta, name : 'uwar-meta-' + gst_api,
 
 # GObject-Introspection typelib (Uwar-1.0): Python and other bindings read UwMarkerMeta with
 # gi alone (docs/metadata.md). Found from the build folder with GI_TYPELIB_PATH=build/lib.
+# Not in a fuzzing build: g-ir-scanner links its introspection program without the sanitizer
+# runtime the instrumented library needs (and the fuzzers do not use the typelib).
+if not get_option('fuzz')
 gnome = import('gnome')
 uwar_meta_gir = gnome.generate_gir(uwar_meta,
   sources : files('gst/uwar/uwarmeta.h', 'gst/uwar/uwarmeta.c'),
@@ -120,3 +123,4 @@ uwar_meta_gir = gnome.generate_gir(uwar_meta,
   export_packages : 'uwar-meta-' + gst_api,
   extra_args : ['--quiet', '--warn-all'],
   install : true)
+endif

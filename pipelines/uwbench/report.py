@@ -430,6 +430,8 @@ def run_page(r):
         lines.append(f"- {r['cpu_seconds']} s CPU (gst-launch-1.0, user + system)")
     if r.get("after_group"):
         lines.append(f"- ran alone after its group did not finish it: {r['after_group']}")
+    for w in r.get("warnings") or []:
+        lines.append(f"- warning: {w}")
     lines += ["", "Launch line (this run's pipeline, as it runs alone):", "", "```", str(r.get("launch")), "```", ""]
     if r.get("group_launch"):
         lines += ["The process that ran it with the other runs of its group (its branch is "
@@ -476,6 +478,11 @@ def write(exp, results, failures, out, head=None, reused=(), truths=None, conten
         md += ["## Failed runs (retried on the next start)", ""]
         md += [f"- [{f.get('input')} / {f.get('enhancer')} / {f.get('detector')}](runs/{k}.md): {f.get('error')}"
                for k, f in sorted(failures.items(), key=lambda kv: (kv[1].get("input"), kv[1].get("enhancer")))] + [""]
+    warned = sorted(((r.get("input"), r.get("enhancer"), r.get("detector")), k, w)
+                    for k, r in results.items() for w in (r.get("warnings") or []))
+    if warned:
+        md += ["## Warnings of the runs (the elements' own; the numbers stand, read them with these)", ""]
+        md += [f"- [{i} / {e} / {d}](runs/{k}.md): {w}" for (i, e, d), k, w in warned] + [""]
     if reused:
         names = sorted(f"{results[k]['input']}/{results[k]['enhancer']}/{results[k]['detector']}"
                        for k in reused if k in results)
@@ -506,6 +513,10 @@ def write(exp, results, failures, out, head=None, reused=(), truths=None, conten
             f"<li><a href='runs/{html.escape(k)}.md'>{html.escape(str(f.get('input')))} / "
             f"{html.escape(str(f.get('enhancer')))} / {html.escape(str(f.get('detector')))}</a>: "
             f"{html.escape(str(f.get('error')))}</li>" for k, f in sorted(failures.items())) + "</ul>")
+    if warned:
+        h.append("<h2>Warnings of the runs</h2><ul>" + "".join(
+            f"<li><a href='runs/{html.escape(k)}.md'>{html.escape(str(i))} / {html.escape(str(e))} / "
+            f"{html.escape(str(d))}</a>: {html.escape(w)}</li>" for (i, e, d), k, w in warned) + "</ul>")
     if chapter_part:
         h.append("<h2>Findings of the chapter, on these runs</h2><ul>" + "".join(
             f"<li>{n}. <b>{html.escape(v)}</b>: {html.escape(t)} — {html.escape(ev)}</li>"

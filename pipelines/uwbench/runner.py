@@ -196,6 +196,23 @@ def _errors(text):
     return out
 
 
+def _warnings(text, branch=None):
+    """The element warnings gst-launch printed (GST_ELEMENT_WARNING: 'from element /GstPipeline:../uwpose0:
+    no truth metadata with a camera; no pose'), once each. branch (a group's b<N>): the warnings
+    of that branch's renamed elements and those of the elements no branch is named in."""
+    out = []
+    for line in text.splitlines():
+        if not line.startswith("WARNING: from element"):
+            continue
+        msg = line[len("WARNING: "):].strip()
+        named = re.search(r"/b(\d+)_", msg)
+        if branch is not None and named and f"b{named.group(1)}" != branch:
+            continue
+        if msg not in out:
+            out.append(msg)
+    return out
+
+
 def score_truth(frames, truth, max_distance):
     """Matches each frame's detections to truth by uwcountsink's rules; truth of frames
     that never reached the sink counts as misses (returned as a list of those frames)."""
@@ -312,9 +329,9 @@ def run_one(spec):
         frames_path, summary_path = os.path.join(tmp, "frames.jsonl"), os.path.join(tmp, "summary.json")
         desc = (f"{source} ! {spec.middle} ! uwcountsink location={shlex.quote(frames_path)} "
                 f"summary-location={shlex.quote(summary_path)} match-distance={spec.match_distance}")
-        result["launch"] = f"{LAUNCH} -q -e {desc}"
+        result["launch"] = f"{LAUNCH} -e {desc}"
         try:
-            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), env, spec.timeout, tmp)
+            proc = _launch([LAUNCH, "-e"] + shlex.split(desc), env, spec.timeout, tmp)
         except subprocess.TimeoutExpired:
             result["error"] = f"timed out after {spec.timeout} s"
             return result
@@ -325,6 +342,7 @@ def run_one(spec):
         result["cpu_seconds"] = proc.cpu_seconds
         result["log"] = (proc.stderr + proc.stdout)[-LOG_LIMIT:]
         result["exit_code"] = proc.returncode
+        result["warnings"] = _warnings(proc.stderr + proc.stdout)
         errors = _errors(proc.stderr + proc.stdout)
         if proc.returncode != 0 or errors:
             result["error"] = "; ".join(errors[:3]) or (proc.stderr.strip()[-500:] or f"exit code {proc.returncode}")
@@ -437,10 +455,10 @@ def run_group(specs):
     group_error = None
     with tempfile.TemporaryDirectory(prefix="uwbench-group-") as tmp:
         desc, paths = group_launch(specs, source, tmp)
-        launch = f"{LAUNCH} -q -e {desc}"
+        launch = f"{LAUNCH} -e {desc}"
         t_run = time.time()
         try:
-            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), _gst_env(specs[0]), timeout, tmp)
+            proc = _launch([LAUNCH, "-e"] + shlex.split(desc), _gst_env(specs[0]), timeout, tmp)
         except subprocess.TimeoutExpired:
             proc, group_error = None, f"the group timed out after {timeout} s"
         except OSError as e:
@@ -454,13 +472,14 @@ def run_group(specs):
             frames_path, summary_path = paths[n]
             alone = (f"{source} ! {s.middle} ! uwcountsink location={shlex.quote(frames_path)} "
                      f"summary-location={shlex.quote(summary_path)} match-distance={s.match_distance}")
-            r.update(launch=f"{LAUNCH} -q -e {alone}", group_launch=launch,
+            r.update(launch=f"{LAUNCH} -e {alone}", group_launch=launch,
                      group={"runs": len(specs), "branch": f"b{n}", "seconds": seconds,
                             "cpu_seconds": proc.cpu_seconds if proc else None},
                      render_seconds=results[0]["render_seconds"] if n else r["render_seconds"])
             if proc is None:
                 continue
-            r.update(seconds=seconds, log=(proc.stderr + proc.stdout)[-LOG_LIMIT:], exit_code=proc.returncode)
+            r.update(seconds=seconds, log=(proc.stderr + proc.stdout)[-LOG_LIMIT:], exit_code=proc.returncode,
+                     warnings=_warnings(proc.stderr + proc.stdout, f"b{n}"))
             if group_error is None:
                 _check_output(s, r, summary_path, frames_path, truth)
                 _strip_prefixes(r)

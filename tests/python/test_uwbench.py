@@ -327,6 +327,25 @@ def test_ctrl_c_stops_the_scorer_at_once_keeps_the_finished_runs_and_the_next_st
     assert f"({len(kept)} reused)" in r.stderr, r.stderr
 
 
+@needs_elements
+def test_an_elements_warning_reaches_the_run_page_and_the_report(tmp_path):
+    # gst-launch -q hid them: uwpose's 'no pose' on an input without a camera left the AR table
+    # absent with no reason given (found by a new user).
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(exp.read_text().replace('aruco = "arucodetect"', 'aruco = "arucodetect ! uwpose calibration=from-truth"'))
+    out = tmp_path / "out"
+    r = score(exp, out, "--group", "2")
+    assert r.returncode == 0, r.stderr
+    md = (out / "report.md").read_text()
+    assert "## Warnings of the runs" in md, md
+    runs = run_files(out)
+    for key in (("clip0", "none", "aruco"), ("clip0", "gauss", "aruco")):
+        name, res = runs[key]
+        assert any("uwpose" in w for w in res["warnings"]), res["warnings"]
+        page = (out / "runs" / name.replace(".json", ".md")).read_text()
+        assert "- warning: " in page and "uwpose" in page
+
+
 def ancestors(pid):
     out = set()
     while pid > 1:
