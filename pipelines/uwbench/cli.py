@@ -60,6 +60,8 @@ def main(argv=None):
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.group < 1:
         ap.error(f"--group must be >= 1, got {args.group}")
+    if not args.timeout > 0:
+        ap.error(f"--timeout must be > 0 seconds, got {args.timeout:g}")
     t_start = time.time()
     started = datetime.datetime.now(datetime.timezone.utc)
     machine = provenance.machine_info()
@@ -216,7 +218,8 @@ def main(argv=None):
         return _fail(f"--out {out}: cannot write the report ({e})")
     rendered = sum(v for v in renders.values())
     print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
-          f"rendering {rendered:.1f} s wall ({render_cpu:.1f} s CPU), renders and runs {total_wall:.1f} s "
+          f"rendering {rendered:.1f} s (the renders' wall times added up; {render_cpu:.1f} s CPU), "
+          f"renders and runs {total_wall:.1f} s wall "
           f"({runs_cpu:.1f} s CPU in runs); "
           f"report in {os.path.join(out, 'report.md')}",
           file=sys.stderr)

@@ -67,9 +67,11 @@ def truth_totals(r):
     misses = sum(f["truth"]["misses"] for f in frames)
     if all("squared_corner_error" in f["truth"] for f in frames):
         n = sum(f["truth"]["n_corners"] for f in frames)
-        rmse = math.sqrt(sum(f["truth"]["squared_corner_error"] for f in frames) / n) if n else 0.0
+        rmse = math.sqrt(sum(f["truth"]["squared_corner_error"] for f in frames) / n) if n else math.nan
     else:
         rmse = r["summary"].get("corner_rmse", 0.0)
+    if tp == 0:  # no matched corner: no error to state (0 would read as perfect corners)
+        rmse = math.nan
     return {"frames": len(r["frames"]), "tp": tp, "fp": fp, "misses": misses,
             "recall": tp / (tp + misses) if tp + misses else 0.0,
             "precision": tp / (tp + fp) if tp + fp else 0.0, "corner_rmse": rmse}
@@ -92,6 +94,8 @@ def fmt(v):
 
 
 def csv_value(v):
+    if isinstance(v, float) and math.isnan(v):
+        return ""
     return FAILED.csv if v is FAILED else v
 
 
