@@ -622,6 +622,56 @@ void detect_with_retry(ud::MarkerDetector &det, const cv::Mat &g, const std::str
 // underwater photos (no marker in them), none on the ArUco tutorial photos that is not one of
 // their true markers (DICT_6X6_250, and DICT_6X6_50 where only ids 40 and 23 are), none on
 // the AprilTag photos (tag36h11: no ArUco marker).
+// The retry's shading model reads the samples its linear read took instead of sampling the quad
+// again (most of a read's time): the same marker, corners, margin and bits as a fresh decode, on
+// the torch-lit marker above and on quads off it; nothing from samples of another quad.
+TEST(QuadDecoder, ASecondLightModelOnTheFirstReadsSamplesDecodesAsAFreshRead) {
+  cv::Mat f(480, 640, CV_32FC1, cv::Scalar(1.0));
+  cv::Mat bits;
+  ud::cvaruco::draw_marker(*ud::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, 150, bits, 1);
+  cv::Mat m;
+  bits.convertTo(m, CV_32FC1, (1.0 - 0.06) / 255.0, 0.06);
+  m.copyTo(f(cv::Rect(245, 165, 150, 150)));
+  for (int y = 0; y < f.rows; y++)
+    for (int x = 0; x < f.cols; x++) {
+      const double dx = x - 215, dy = y - 135;
+      f.at<float>(y, x) = (float) (f.at<float>(y, x) * (8 + 160 * std::exp(-(dx * dx + dy * dy) / (2 * 60.0 * 60.0))));
+    }
+  cv::Mat g;
+  f.convertTo(g, CV_8UC1);
+  const auto book = ud::Codebook::resolve("DICT_6X6_50", "");
+  ud::RejectedRetryParams rp;
+  ud::QuadDecodeParams sp = rp.decode;
+  sp.shading = true;
+  sp.min_margin = rp.shading_min_margin;
+  sp.min_relative_margin = rp.shading_min_relative_margin;
+  ud::QuadDecoder linear(book, rp.decode), fresh(book, sp), reuse(book, sp);
+  linear.keep_samples(true);
+  const uwar::Quad truth = faint_marker_corners();
+  int same = 0, decoded = 0;
+  for (int dx = -6; dx <= 6; dx += 3)
+    for (int dy = -6; dy <= 6; dy += 3) {
+      uwar::Quad q = truth;
+      for (auto &p : q) p += cv::Point2f((float) dx, (float) dy * 0.5f);
+      uwar::Marker a, b;
+      linear.decode(g, q, a);
+      const bool ok_fresh = fresh.decode(g, q, a);
+      const bool ok_reuse = reuse.decode_from(linear, q, b);
+      ASSERT_EQ(ok_fresh, ok_reuse) << dx << "," << dy;
+      if (!ok_fresh) continue;
+      decoded++;
+      same += a.id == b.id && a.hamming == b.hamming && a.confidence == b.confidence && a.corners == b.corners;
+    }
+  EXPECT_GE(decoded, 1) << "the shading model reads none of the quads: the frame tests nothing";
+  EXPECT_EQ(same, decoded);
+  // Samples of another quad are not used.
+  uwar::Quad other = truth;
+  for (auto &p : other) p += cv::Point2f(40.f, 0.f);
+  uwar::Marker a;
+  linear.decode(g, other, a);
+  EXPECT_FALSE(reuse.decode_from(linear, truth, a));
+}
+
 TEST(RejectedRetry, AddsNoFalseMarkerOnTheSharedPhotos) {
   UW_REQUIRE_DATA();
   struct Case {

@@ -156,6 +156,30 @@ int QuadDecoder::max_hamming() const {
 }
 
 bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, float &margin) {
+  raw_valid_ = false;
+  if (!sample(gray, quad)) return false;
+  if (keep_samples_) {
+    raw_values_.assign(values_.begin(), values_.end());
+    raw_cell_mean_.assign(cell_mean_.begin(), cell_mean_.end());
+    raw_quad_ = quad;
+    raw_valid_ = true;
+  }
+  return classify(bits, margin);
+}
+
+bool QuadDecoder::decode_from(const QuadDecoder &from, const Quad &quad, Marker &out) {
+  if (!from.raw_valid_ || from.raw_quad_ != quad || from.book_ != book_ ||
+      from.params_.samples_per_cell != params_.samples_per_cell || from.params_.cell_margin != params_.cell_margin)
+    return false;
+  values_.assign(from.raw_values_.begin(), from.raw_values_.end());
+  cell_mean_.assign(from.raw_cell_mean_.begin(), from.raw_cell_mean_.end());
+  uint64_t bits = 0;
+  float margin = 0;
+  if (!classify(bits, margin)) return false;
+  return match(bits, margin, quad, out);
+}
+
+bool QuadDecoder::sample(const cv::Mat &gray, const Quad &quad) {
   CV_Assert(gray.type() == CV_8UC1);
   const int W = book_->grid();
   const cv::Point2f src[4] = {{0.f, 0.f}, {(float) W, 0.f}, {(float) W, (float) W}, {0.f, (float) W}};
@@ -166,8 +190,6 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
   const int nslots = (int) slot_cells_.size();
   values_.resize((size_t) nslots * s * s);
   cell_mean_.resize(nslots);
-  int hist[256] = {0};
-  double sum = 0, sum2 = 0;
   const double lo = params_.cell_margin, span = 1.0 - 2 * params_.cell_margin;
   int inside = 0;
   for (int k = 0; k < nslots; ++k) {
@@ -193,7 +215,16 @@ bool QuadDecoder::read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, fl
   }
   const int total = nslots * s * s;
   // A quad mostly outside the frame is not read.
-  if (inside < total * 0.9) return false;
+  return inside >= total * 0.9;
+}
+
+bool QuadDecoder::classify(uint64_t &bits, float &margin) {
+  const int W = book_->grid();
+  const int s = std::max(1, params_.samples_per_cell);
+  const int nslots = (int) slot_cells_.size();
+  const int total = nslots * s * s;
+  int hist[256] = {0};
+  double sum = 0, sum2 = 0;
   if (params_.shading || params_.normalize) {
     // Both fits below start from the pattern guessed this way: the border ring its known
     // colour, the data cells above the quad's mean white; each round reclassifies them.
@@ -332,6 +363,10 @@ bool QuadDecoder::decode(const cv::Mat &gray, const Quad &quad, Marker &out) {
   uint64_t bits = 0;
   float margin = 0;
   if (!read(gray, quad, bits, margin)) return false;
+  return match(bits, margin, quad, out);
+}
+
+bool QuadDecoder::match(uint64_t bits, float margin, const Quad &quad, Marker &out) const {
   const int limit = max_hamming();
   int best = 65, second = 65, best_id = -1, best_r = 0;
   const int n = book_->size();
@@ -395,7 +430,9 @@ RejectedRetry::RejectedRetry(std::shared_ptr<const Codebook> book, const Rejecte
         p.min_margin = params.shading_min_margin;
         p.min_relative_margin = params.shading_min_relative_margin;
         return p;
-      }()) {}
+      }()) {
+  decoder_.keep_samples(params_.shading_fallback);
+}
 
 int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected, Markers &markers,
                          std::vector<Quad> *still_rejected) {
@@ -463,7 +500,8 @@ int RejectedRetry::retry(const cv::Mat &gray, const std::vector<Quad> &rejected,
         Marker m;
         QuadDecoder *used = &decoder_;
         bool ok = decoder_.decode(patch_, q, m);
-        if (!ok && params_.shading_fallback) ok = (used = &shaded_)->decode(patch_, q, m);
+        // The shading model reads the samples the linear read took (sampling is most of a read).
+        if (!ok && params_.shading_fallback) ok = (used = &shaded_)->decode_from(decoder_, q, m);
         if (ok) {
           if (params_.refine) refine_decoded_corners(patch_, *used, m.id, params_.refine_window_rate, m, refine_);
           for (auto &p : m.corners) p += cv::Point2f((float) roi.x, (float) roi.y);

@@ -106,6 +106,14 @@ class QuadDecoder {
   // prediction) and only rotation 0 is accepted.
   bool decode_id(const cv::Mat &gray, const Quad &quad, int id, bool keep_rotation, Marker &out);
 
+  // decode() of `quad` on the samples the last read of `from` took of it (the same codebook,
+  // samples_per_cell and cell_margin; from must keep_samples): a second model of the light
+  // without sampling the quad again, with the result a fresh decode() would give. False when
+  // from's last read was of another quad or did not sample it.
+  bool decode_from(const QuadDecoder &from, const Quad &quad, Marker &out);
+  // Keep each read's samples for decode_from (a copy of a few hundred floats per read).
+  void keep_samples(bool on) { keep_samples_ = on; }
+
   const QuadDecodeParams &params() const { return params_; }
   void set_params(const QuadDecodeParams &p) { params_ = p; }
   const std::shared_ptr<const Codebook> &codebook() const { return book_; }
@@ -113,6 +121,13 @@ class QuadDecoder {
  private:
   // Samples, thresholds and packs the bits of the quad as given (rotation 0 = quad order).
   bool read(const cv::Mat &gray, const Quad &quad, uint64_t &bits, float &margin);
+  // read()'s two steps: the quad's cells sampled (values_, cell_mean_; false when a corner is
+  // not finite or the quad lies mostly outside the image), then the light model, the split
+  // and the border check on them.
+  bool sample(const cv::Mat &gray, const Quad &quad);
+  bool classify(uint64_t &bits, float &margin);
+  // The codebook's best id for the bits read (unique, within max_hamming).
+  bool match(uint64_t bits, float margin, const Quad &quad, Marker &out) const;
   int max_hamming() const;
 
   std::shared_ptr<const Codebook> book_;
@@ -124,6 +139,9 @@ class QuadDecoder {
   std::vector<char> white_;
   std::vector<cv::Point> slot_cells_;  // slot -> cell
   std::vector<int> slot_bit_;          // slot -> bit index, -1 for border
+  bool keep_samples_ = false, raw_valid_ = false;
+  std::vector<float> raw_values_, raw_cell_mean_;  // the last read's samples (keep_samples)
+  Quad raw_quad_{};
 };
 
 // The detectors' second look at the candidates they rejected, on a locally normalised patch.
