@@ -7,8 +7,10 @@ import json
 import os
 import resource
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 
 from uwbench import experiment, files, preflight, provenance, report, runner
@@ -35,6 +37,10 @@ def _check_out(out):
     return None
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="uwbench", description="Score enhancer x detector pipelines (docs/scoring.md).")
     ap.add_argument("experiment", help="experiment file (TOML), see docs/scoring.md")
@@ -54,6 +60,8 @@ def main(argv=None):
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.group < 1:
         ap.error(f"--group must be >= 1, got {args.group}")
+    if not args.timeout > 0:
+        ap.error(f"--timeout must be > 0 seconds, got {args.timeout:g}")
     t_start = time.time()
     started = datetime.datetime.now(datetime.timezone.utc)
     machine = provenance.machine_info()
@@ -154,9 +162,20 @@ def main(argv=None):
 
     def write_run(r):
         files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
-    done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
-                                            progress=not args.no_progress, write_run=write_run, first=first,
-                                            group=args.group)
+    # Ctrl-C or SIGTERM: the runs finished so far stay saved (the next start reuses them); the
+    # runs and renders in flight are killed, the queued ones never start; no report.
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
+                                                progress=not args.no_progress, write_run=write_run, first=first,
+                                                group=args.group)
+    except KeyboardInterrupt:
+        saved = runner.load_done(runs_dir, [s.key for s in specs])
+        print(f"uwbench: interrupted: {len(saved)} of {len(specs)} runs are saved in {runs_dir} (the next start "
+              f"reuses them), the runs in flight were stopped and the rest not started; no report written",
+              file=sys.stderr)
+        return 130
     for name, err in render_errors.items():
         print(f"uwbench: input '{name}': {err}", file=sys.stderr)
     total_wall = time.time() - t_runs
@@ -199,7 +218,8 @@ def main(argv=None):
         return _fail(f"--out {out}: cannot write the report ({e})")
     rendered = sum(v for v in renders.values())
     print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
-          f"rendering {rendered:.1f} s wall ({render_cpu:.1f} s CPU), renders and runs {total_wall:.1f} s "
+          f"rendering {rendered:.1f} s (the renders' wall times added up; {render_cpu:.1f} s CPU), "
+          f"renders and runs {total_wall:.1f} s wall "
           f"({runs_cpu:.1f} s CPU in runs); "
           f"report in {os.path.join(out, 'report.md')}",
           file=sys.stderr)

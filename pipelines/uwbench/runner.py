@@ -31,6 +31,43 @@ MALLOC_TUNABLES = "glibc.malloc.trim_threshold=268435456:glibc.malloc.mmap_thres
 RENDER_CPU = {}    # render key -> CPU seconds of the renders this process made
 
 
+# Ctrl-C (SIGINT) or SIGTERM: stop() sets STOP and kills every child this process started;
+# the runs and renders in flight then return without a result and none is started after.
+STOP = threading.Event()
+_LIVE = set()
+_LIVE_LOCK = threading.Lock()
+
+
+class Interrupted(Exception):
+    """The scorer was interrupted: the run or render in progress has no result."""
+
+
+def stop():
+    STOP.set()
+    with _LIVE_LOCK:
+        procs = list(_LIVE)
+    for proc in procs:
+        try:
+            proc.kill()
+        except OSError:
+            pass
+
+
+def _start(args, **kw):
+    """subprocess.Popen(args, **kw), registered so that stop() kills it; Interrupted after stop()."""
+    with _LIVE_LOCK:
+        if STOP.is_set():
+            raise Interrupted()
+        proc = subprocess.Popen(args, preexec_fn=_die_with_parent, **kw)
+        _LIVE.add(proc)
+    return proc
+
+
+def _done(proc):
+    with _LIVE_LOCK:
+        _LIVE.discard(proc)
+
+
 def _die_with_parent():
     # A scorer killed mid-run takes its gst-launch children with it (Linux).
     try:
@@ -80,7 +117,16 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
     with open(f"{base}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if os.path.isfile(meta) and os.path.isfile(video) and os.path.isfile(truth):
-            return video, truth, 0.0
+            # Reused only while the files are the sizes they were written at (a truncated or
+            # replaced file is rendered again instead of failing every run that reads it).
+            try:
+                with open(meta) as f:
+                    sizes = json.load(f).get("bytes") or {}
+            except (OSError, ValueError):
+                sizes = {}
+            if sizes.get("video") == os.path.getsize(video) and sizes.get("truth") == os.path.getsize(truth):
+                return video, truth, 0.0
+            os.remove(meta)
         t0 = time.time()
         tmp_video, tmp_truth = f"{base}.part.{src.suffix}", f"{base}.part.truth.jsonl"
         desc = pipeline(src.env, src.fps, src.frames, src.path_duration, src.encode, src.width, src.height,
@@ -91,14 +137,22 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         penv = dict(env)
         penv["PYTHONPATH"] = _package_path() + (os.pathsep + penv["PYTHONPATH"] if penv.get("PYTHONPATH") else "")
         try:
-            proc = subprocess.run([sys.executable, "-m", "uwbench.scenes", job.name], env=penv, capture_output=True,
-                                  text=True, timeout=timeout, preexec_fn=_die_with_parent)
-        except subprocess.TimeoutExpired:
-            raise RuntimeError(f"rendering {src.element()} timed out after {timeout} s") from None
+            proc = _start([sys.executable, "-m", "uwbench.scenes", job.name], env=penv, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+            try:
+                stdout, stderr = proc.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.communicate()
+                raise RuntimeError(f"rendering {src.element()} timed out after {timeout} s") from None
+            finally:
+                _done(proc)
         finally:
             os.unlink(job.name)
+        if STOP.is_set():
+            raise Interrupted()
         if proc.returncode != 0:
-            raise RuntimeError(f"rendering '{desc}' failed ({proc.returncode}): {(proc.stderr or proc.stdout)[-800:]}")
+            raise RuntimeError(f"rendering '{desc}' failed ({proc.returncode}): {(stderr or stdout)[-800:]}")
         with open(tmp_truth, "rb") as f:
             lines = sum(1 for line in f if line.strip())
         if lines != src.frames:
@@ -113,7 +167,9 @@ def ensure_rendered(src, cache_dir, env, timeout=3600):
         except (OSError, ValueError):
             cpu = None
         files.write_text(meta, json.dumps({"pipeline": desc.replace(".part.", "."), "frames": src.frames,
-                                           "seconds": seconds, "cpu_seconds": cpu}))
+                                           "seconds": seconds, "cpu_seconds": cpu,
+                                           "bytes": {"video": os.path.getsize(video),
+                                                     "truth": os.path.getsize(truth)}}))
         RENDER_CPU[key] = cpu or 0.0
         return video, truth, seconds
 
@@ -137,6 +193,23 @@ def _errors(text):
                     msg += " (" + " ".join(detail)[-400:] + ")"
             if msg not in out:
                 out.append(msg)
+    return out
+
+
+def _warnings(text, branch=None):
+    """The element warnings gst-launch printed (GST_ELEMENT_WARNING: 'from element /GstPipeline:../uwpose0:
+    no truth metadata with a camera; no pose'), once each. branch (a group's b<N>): the warnings
+    of that branch's renamed elements and those of the elements no branch is named in."""
+    out = []
+    for line in text.splitlines():
+        if not line.startswith("WARNING: from element"):
+            continue
+        msg = line[len("WARNING: "):].strip()
+        named = re.search(r"/b(\d+)_", msg)
+        if branch is not None and named and f"b{named.group(1)}" != branch:
+            continue
+        if msg not in out:
+            out.append(msg)
     return out
 
 
@@ -165,7 +238,7 @@ def _launch(args, env, timeout, tmp):
     subprocess.TimeoutExpired after timeout s (the process is killed)."""
     out_path, err_path = os.path.join(tmp, "launch.stdout"), os.path.join(tmp, "launch.stderr")
     with open(out_path, "w+b") as out, open(err_path, "w+b") as err:
-        proc = subprocess.Popen(args, env=env, stdout=out, stderr=err, preexec_fn=_die_with_parent)
+        proc = _start(args, env=env, stdout=out, stderr=err)
         expired = threading.Event()
 
         def kill():
@@ -181,6 +254,9 @@ def _launch(args, env, timeout, tmp):
             raise
         finally:
             timer.cancel()
+            _done(proc)
+        if STOP.is_set():
+            raise Interrupted()
         proc.returncode = os.waitstatus_to_exitcode(status)
         if expired.is_set():
             raise subprocess.TimeoutExpired(args, timeout)
@@ -253,9 +329,9 @@ def run_one(spec):
         frames_path, summary_path = os.path.join(tmp, "frames.jsonl"), os.path.join(tmp, "summary.json")
         desc = (f"{source} ! {spec.middle} ! uwcountsink location={shlex.quote(frames_path)} "
                 f"summary-location={shlex.quote(summary_path)} match-distance={spec.match_distance}")
-        result["launch"] = f"{LAUNCH} -q -e {desc}"
+        result["launch"] = f"{LAUNCH} -e {desc}"
         try:
-            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), env, spec.timeout, tmp)
+            proc = _launch([LAUNCH, "-e"] + shlex.split(desc), env, spec.timeout, tmp)
         except subprocess.TimeoutExpired:
             result["error"] = f"timed out after {spec.timeout} s"
             return result
@@ -266,6 +342,7 @@ def run_one(spec):
         result["cpu_seconds"] = proc.cpu_seconds
         result["log"] = (proc.stderr + proc.stdout)[-LOG_LIMIT:]
         result["exit_code"] = proc.returncode
+        result["warnings"] = _warnings(proc.stderr + proc.stdout)
         errors = _errors(proc.stderr + proc.stdout)
         if proc.returncode != 0 or errors:
             result["error"] = "; ".join(errors[:3]) or (proc.stderr.strip()[-500:] or f"exit code {proc.returncode}")
@@ -378,10 +455,10 @@ def run_group(specs):
     group_error = None
     with tempfile.TemporaryDirectory(prefix="uwbench-group-") as tmp:
         desc, paths = group_launch(specs, source, tmp)
-        launch = f"{LAUNCH} -q -e {desc}"
+        launch = f"{LAUNCH} -e {desc}"
         t_run = time.time()
         try:
-            proc = _launch([LAUNCH, "-q", "-e"] + shlex.split(desc), _gst_env(specs[0]), timeout, tmp)
+            proc = _launch([LAUNCH, "-e"] + shlex.split(desc), _gst_env(specs[0]), timeout, tmp)
         except subprocess.TimeoutExpired:
             proc, group_error = None, f"the group timed out after {timeout} s"
         except OSError as e:
@@ -395,18 +472,21 @@ def run_group(specs):
             frames_path, summary_path = paths[n]
             alone = (f"{source} ! {s.middle} ! uwcountsink location={shlex.quote(frames_path)} "
                      f"summary-location={shlex.quote(summary_path)} match-distance={s.match_distance}")
-            r.update(launch=f"{LAUNCH} -q -e {alone}", group_launch=launch,
+            r.update(launch=f"{LAUNCH} -e {alone}", group_launch=launch,
                      group={"runs": len(specs), "branch": f"b{n}", "seconds": seconds,
                             "cpu_seconds": proc.cpu_seconds if proc else None},
                      render_seconds=results[0]["render_seconds"] if n else r["render_seconds"])
             if proc is None:
                 continue
-            r.update(seconds=seconds, log=(proc.stderr + proc.stdout)[-LOG_LIMIT:], exit_code=proc.returncode)
+            r.update(seconds=seconds, log=(proc.stderr + proc.stdout)[-LOG_LIMIT:], exit_code=proc.returncode,
+                     warnings=_warnings(proc.stderr + proc.stdout, f"b{n}"))
             if group_error is None:
                 _check_output(s, r, summary_path, frames_path, truth)
                 _strip_prefixes(r)
     out = []
     for s, r in zip(specs, results):
+        if STOP.is_set():
+            raise Interrupted()
         if r["ok"]:
             r["wall_seconds"] = round(time.time() - t0, 3)
             out.append(r)
@@ -502,16 +582,20 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
             client.upload_file(package_zip(ztmp))
             futures = {client.submit(run_group, g, key=f"uwbench-{g[0].key[:16]}-{time.time_ns()}", pure=False): g
                        for g in plan_groups(todo, group)}
-            for fut in dask_completed(list(futures)):
-                g = futures[fut]
-                try:
-                    rs = fut.result()
-                except Exception as e:  # a worker died or could not import uwbench
-                    rs = [{"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
-                           "ok": False, "error": f"dask: {type(e).__name__}: {e}"} for s in g]
-                for r in rs:
-                    r["concurrency"] = None
-                    finish(r)
+            try:
+                for fut in dask_completed(list(futures)):
+                    g = futures[fut]
+                    try:
+                        rs = fut.result()
+                    except Exception as e:  # a worker died or could not import uwbench
+                        rs = [{"key": s.key, "input": s.input, "enhancer": s.enhancer, "detector": s.detector,
+                               "ok": False, "error": f"dask: {type(e).__name__}: {e}"} for s in g]
+                    for r in rs:
+                        r["concurrency"] = None
+                        finish(r)
+            except KeyboardInterrupt:
+                client.cancel(list(futures))
+                raise
     elif todo or first:
         conc = _Concurrency()
 
@@ -528,21 +612,39 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
         def counted(g):
             if g[0].input in ready:  # its input's render job (ahead in the pool) renders it, not this run
                 ready[g[0].input].wait()
+            if STOP.is_set():
+                return []
             n = conc.enter(len(g))
             try:
                 rs = run_group(g)
                 peak = max(n, conc.n)
+            except Interrupted:
+                return []
             finally:
                 conc.leave(len(g))
             for r in rs:
                 r["concurrency"] = peak
             return rs
-        with ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1) as pool:
+        pool = ThreadPoolExecutor(max_workers=jobs or os.cpu_count() or 1)
+        try:
             for name, f in first:
                 pool.submit(rendered_first, name, f)
             for fut in as_completed([pool.submit(counted, g) for g in plan_groups(todo, group)]):
-                for r in fut.result():
+                rs = fut.result()
+                if STOP.is_set():
+                    break
+                for r in rs:
                     finish(r)
+        except KeyboardInterrupt:
+            # The runs finished so far are saved (finish); those in flight are killed and
+            # give no result, the queued ones do not start.
+            stop()
+            raise
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+            if bar:
+                bar.close()
+                bar = None
     if bar:
         bar.close()
     return done, failures, reused

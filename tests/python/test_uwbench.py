@@ -299,6 +299,53 @@ def test_resume_after_sigkill(tmp_path):
     assert a == b
 
 
+@needs_elements
+def test_ctrl_c_stops_the_scorer_at_once_keeps_the_finished_runs_and_the_next_start_reuses_them(tmp_path):
+    # A user's Ctrl-C: the scorer used to run every queued run, discard them all and die with a
+    # traceback.
+    exp = write_experiment(tmp_path, n_inputs=3, frames=30)
+    out = tmp_path / "out"
+    p = score(exp, out, "--jobs", "1", "--group", "1", wait=False)
+    deadline = time.time() + 120
+    saved = []
+    while time.time() < deadline and not saved:
+        saved = [f for f in os.listdir(out / "runs") if f.endswith(".json")] if (out / "runs").is_dir() else []
+        time.sleep(0.02)
+    assert saved, "no run finished within 120 s"
+    t0 = time.time()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert time.time() - t0 < 15, "the scorer went on after Ctrl-C"
+    assert "interrupted" in err and "Traceback" not in err, err
+    kept = sorted(f for f in os.listdir(out / "runs") if f.endswith(".json") and not f.endswith(".failed.json"))
+    assert 1 <= len(kept) < 6 and not any(f.endswith(".failed.json") for f in os.listdir(out / "runs")), kept
+    time.sleep(1)  # nothing of the stopped scorer writes on
+    assert sorted(f for f in os.listdir(out / "runs") if f.endswith(".json")) == kept
+    r = score(exp, out, "--jobs", "1")
+    assert r.returncode == 0, r.stderr
+    assert f"({len(kept)} reused)" in r.stderr, r.stderr
+
+
+@needs_elements
+def test_an_elements_warning_reaches_the_run_page_and_the_report(tmp_path):
+    # gst-launch -q hid them: uwpose's 'no pose' on an input without a camera left the AR table
+    # absent with no reason given (found by a new user).
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(exp.read_text().replace('aruco = "arucodetect"', 'aruco = "arucodetect ! uwpose calibration=from-truth"'))
+    out = tmp_path / "out"
+    r = score(exp, out, "--group", "2")
+    assert r.returncode == 0, r.stderr
+    md = (out / "report.md").read_text()
+    assert "## Warnings of the runs" in md, md
+    runs = run_files(out)
+    for key in (("clip0", "none", "aruco"), ("clip0", "gauss", "aruco")):
+        name, res = runs[key]
+        assert any("uwpose" in w for w in res["warnings"]), res["warnings"]
+        page = (out / "runs" / name.replace(".json", ".md")).read_text()
+        assert "- warning: " in page and "uwpose" in page
+
+
 def ancestors(pid):
     out = set()
     while pid > 1:
@@ -643,6 +690,12 @@ def test_a_run_time_error_keeps_the_file_path(tmp_path):
                                                         'clip0 = "synth:env1?seconds=1&turbidty=2"'), "turbidty"),
     ("synth value does not parse", lambda t, d: t.replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
                                                           'clip0 = "synth:env1?seconds=1&turbidity=lots"'), "turbidity"),
+    # Out of range: GLib keeps the default with a warning; the run scored the default under the
+    # preset's name (found by a new user).
+    ("enhancer value out of range", lambda t, d: t.replace('"gaussian sigma=1"', '"gaussian sigma=-3"'),
+     "sigma=-3 is not a valid value for uwgaussian"),
+    ("detector value out of range", lambda t, d: t.replace('"arucodetect"', '"uwaruco threshold-constant=999"'),
+     "threshold-constant=999 is not a valid value for uwaruco (it reads back as 4.0, range -255 to 255)"),
 ])
 def test_inputs_and_presets_are_checked_before_any_run(tmp_path, what, change, words):
     exp = write_experiment(tmp_path, n_inputs=1, frames=2)
@@ -839,6 +892,15 @@ def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "rendered here: nothing (cached)" in (tmp_path / "b" / "report.md").read_text()
     assert numbers(tmp_path / "a").keys() == numbers(tmp_path / "b").keys()
+    # A cached video cut short (a disk problem, an edit) is rendered again, not reused by runs
+    # that then fail one after another in every later invocation (found by a new user).
+    with open(cache / videos[0], "r+b") as f:
+        f.truncate(1000)
+    r = score(exp, tmp_path / "c", "--cache", str(cache))
+    assert r.returncode == 0, r.stderr
+    assert "rendered here: s " in (tmp_path / "c" / "report.md").read_text()
+    same = lambda out: {k: v for k, v in numbers(out).items() if not k.startswith("table5")}  # times differ
+    assert same(tmp_path / "a") == same(tmp_path / "c")
 
 
 def test_the_track_experiment_compares_uwtrack_and_the_filter_on_and_off_per_site():
