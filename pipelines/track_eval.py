@@ -20,12 +20,13 @@ TARGET = {"env1": "sheet", "env2": "baiae", "env3": "sheet", "env4": "sheet"}
 FPS = {"env1": 30000 / 1001, "env2": 30, "env3": 24, "env4": 30}
 
 
-def pipeline(env, frames, seconds, detector, out, filt, pose_args=""):
+def pipeline(env, frames, seconds, detector, out, filt, pose_args="", track_args=""):
     board = TARGET[env]
     pose = f"uwpose calibration=from-truth board={board} marker-length=0.15" + (f" {pose_args}" if pose_args else "")
-    branches = [("base", ""), ("track", f"uwtrack board={board} ! ")]
+    track = f"uwtrack board={board}" + (f" {track_args}" if track_args else "") + " ! "
+    branches = [("base", ""), ("track", track)]
     if filt:
-        branches.append(("filter", f"uwtrack board={board} ! "))
+        branches.append(("filter", track))
     s = (f"uwscenesrc environment={env} num-buffers={frames} path-duration={seconds} ! "
          f"{detector} ! tee name=t ")
     for name, pre in branches:
@@ -42,13 +43,14 @@ def main():
     ap.add_argument("--detector", default="uwaruco")
     ap.add_argument("--filter", default="", help="uwpose filter for a third branch (e.g. one-euro)")
     ap.add_argument("--pose", default="", help="more uwpose settings on every branch (e.g. board-max-uncertainty=0)")
+    ap.add_argument("--track", default="", help="more uwtrack settings (e.g. acquire=DICT_6X6_50)")
     ap.add_argument("--out", default="/tmp/uwtrack-eval")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     rows = []
     for env in args.envs:
         frames = int(round(args.seconds * FPS[env]))
-        desc, names = pipeline(env, frames, args.seconds, args.detector, args.out, args.filter, args.pose)
+        desc, names = pipeline(env, frames, args.seconds, args.detector, args.out, args.filter, args.pose, args.track)
         r = subprocess.run(["gst-launch-1.0", "-q", "-e"] + desc.split(), capture_output=True, text=True)
         if r.returncode != 0:
             print(env, "failed:", r.stderr[-2000:], file=sys.stderr)

@@ -17,7 +17,9 @@
 
 #include "plugin.h"
 #include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/dictionary.hpp"
 #include "uwar/detect/tracker.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 #include "uwar/error.hpp"
 #include "uwar/imgproc/gray.hpp"
 #include "uwar/uwarmeta.h"
@@ -37,6 +39,7 @@ struct Settings {
   int max_age = 10;
   bool redetect = true, optical_flow = true, reject_off_board = true;
   double jump_tolerance = 0.5;
+  std::string acquire;  /* ArUco dictionary of the board's markers to search for; "" = no search */
   bool post_messages = false;
 };
 
@@ -63,6 +66,11 @@ const uw::Table<Settings> &table() {
       uw::number("jump-tolerance", "Jump tolerance",
           "Reject a detection whose motion differs from the median motion of the other followed markers by "
           "more than this many marker sides (needs 3 followed)", &Settings::jump_tolerance, 0, 100, rw),
+      uw::string("acquire", "Acquire",
+          "ArUco dictionary of the board's markers (e.g. DICT_6X6_50) to search the frame for at relaxed "
+          "thresholds (uwaruco's with threshold-constant 2) while the board is not followed; its markers are "
+          "taken only when 3 or more of the board's fit its layout; empty = no search (needs a board)",
+          &Settings::acquire, rw),
       uw::boolean("post-messages", "Post messages",
           "Post a 'uw-markers' element message per frame with rejected, tracked, recovered, predicted and "
           "corrected counts",
@@ -117,6 +125,9 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
   const Settings &s = st.s;
   try {
     st.board = uwar::detect::named_board(s.board, s.board_file);
+    if (!s.acquire.empty() && !st.board)
+      throw uwar::Error("acquire '" + s.acquire + "' needs a board (the board guards what the relaxed search finds)");
+    if (!s.acquire.empty()) uwar::detect::aruco_dictionary(s.acquire);  /* an unknown name fails here */
     if (st.board && !st.board->planar)
       throw uwar::Error((s.board == "file" ? "board file '" + s.board_file + "'" : "board '" + s.board + "'") +
                         ": the board is not planar (tracking predicts it with a homography: every corner at z = 0)");
@@ -171,6 +182,13 @@ static uwar::detect::MarkerTracker *tracker_for(UwTrack *self, GQuark family) {
   std::optional<uwar::pose::Board> board;
   if (st.board && book && (st.board->family.empty() || st.board->family == name)) board = st.board;
   auto t = std::make_unique<uwar::detect::MarkerTracker>(p, book, board);
+  if (board && !st.s.acquire.empty() && name == st.s.acquire) {
+    /* The relaxed search: uwaruco's defaults with a threshold constant of 2 (env2's far
+     * board found from frame 58 instead of 108; docs/uwtrack.md). */
+    uwar::detect::UwArucoParams ap;
+    ap.threshold_constant = 2.0;
+    t->set_acquirer(std::make_unique<uwar::detect::UwArucoDetector>(uwar::detect::aruco_dictionary(name), ap));
+  }
   uwar::detect::MarkerTracker *raw = t.get();
   st.trackers.emplace(family, std::move(t));
   return raw;
@@ -194,6 +212,10 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
   }
   for (const auto &t : st.trackers)
     if (std::find(families.begin(), families.end(), t.first) == families.end()) families.push_back(t.first);
+  if (!st.s.acquire.empty()) {  /* searched for before any detection of its family */
+    const GQuark f = g_quark_from_string(st.s.acquire.c_str());
+    if (std::find(families.begin(), families.end(), f) == families.end()) families.push_back(f);
+  }
 
   GstVideoFrame frame;
   if (!gst_video_frame_map(&frame, &st.info, buf, GST_MAP_READ)) {
@@ -244,7 +266,7 @@ static GstFlowReturn uw_track_transform_ip(GstBaseTransform *trans, GstBuffer *b
         st.predicted.insert(st.predicted.end(), predicted.begin(), predicted.end());
         rejected += tr->stats().rejected;
         tracked += tr->stats().flowed;
-        recovered += tr->stats().recovered + tr->stats().redetected;
+        recovered += tr->stats().recovered + tr->stats().redetected + tr->stats().acquired;
         corrected += tr->stats().corrected;
       }
       for (const uwar::Marker &m : st.markers) {

@@ -724,3 +724,100 @@ TEST(LazyLuma, ConvertsOnlyTheTilesAskedForAndThemAsTheWholeFrameConversionDoes)
   EXPECT_EQ(cv::norm(luma.mat(), whole, cv::NORM_INF), 0.0);
   EXPECT_EQ(luma.converted_pixels(), 300L * 200);
 }
+
+namespace {
+
+cv::Point2f centre_of(const uwar::Quad &q) { return (q[0] + q[1] + q[2] + q[3]) * 0.25f; }
+
+// The Baiae board at 6 grey levels of contrast (env2's far board in 5 C water): uwaruco's
+// threshold constant of 4 does not close its outlines, 2 does. Markers cut from `keep` are
+// left out; marker 4 may be printed off its place and marker 20 (not on the board) beside it.
+cv::Mat faint_board(const std::set<int> &keep, bool strays, BoardScene *truth) {
+  BoardScene s = board_scene({});
+  if (truth) *truth = s;
+  cv::Mat wide(480, 760, CV_8UC1, cv::Scalar(210));
+  s.gray.copyTo(wide(cv::Rect(0, 0, 640, 480)));
+  for (const auto &[id, q] : s.truth) {
+    if (keep.count(id)) continue;
+    std::vector<cv::Point> poly;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2f c = centre_of(q), d = q[k] - c;
+      poly.emplace_back(cvRound(c.x + 1.15f * d.x), cvRound(c.y + 1.15f * d.y));
+    }
+    cv::fillConvexPoly(wide, poly, cv::Scalar(210));
+  }
+  if (strays) {
+    paste(wide, aruco_marker("DICT_6X6_50", 4, 80), square(665, 20, 80));
+    paste(wide, aruco_marker("DICT_6X6_50", 20, 80), square(665, 300, 80));
+  }
+  cv::Mat faint;
+  wide.convertTo(faint, CV_8U, 6.0 / 210.0, 200);
+  return faint;
+}
+
+std::unique_ptr<uwar::detect::MarkerDetector> relaxed_uwaruco() {
+  uwar::detect::UwArucoParams p;
+  p.threshold_constant = 2;
+  return std::make_unique<uwar::detect::UwArucoDetector>(uwar::detect::aruco_dictionary("DICT_6X6_50"), p);
+}
+
+}  // namespace
+
+// env2: uwaruco finds the far board first in frame 108 of 300; at a threshold constant of 2
+// in frame 58, with false markers a board does not allow. uwtrack's acquisition searches the
+// frame at the relaxed thresholds while the board is not followed and takes what fits it.
+TEST(MarkerTracker, AFaintBoardIsAcquiredByTheRelaxedSearchAndAStrayMarkerOffItsLayoutIsNot) {
+  BoardScene s;
+  std::set<int> all;
+  for (int i = 0; i < 9; ++i) all.insert(i);
+  all.erase(4);
+  const cv::Mat faint = faint_board(all, true, &s);
+  uwar::detect::UwArucoDetector plain(uwar::detect::aruco_dictionary("DICT_6X6_50"), uwar::detect::UwArucoParams{});
+  uwar::Markers found;
+  plain.detect(faint, found);
+  EXPECT_LT(found.size(), 3u) << "the default threshold constant finds the faint board";
+  uwar::detect::TrackerParams tp;
+  uwar::detect::MarkerTracker tr(tp, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.set_acquirer(relaxed_uwaruco());
+  tr.update(faint, plain.rejected(), found);
+  EXPECT_TRUE(tr.stats().searched);
+  EXPECT_GE(tr.stats().acquired, 6);
+  int board_markers = 0;
+  for (const auto &m : found) {
+    EXPECT_NE(m.id, 20) << "not on the board";
+    EXPECT_NE(m.id, 4) << "off its place on the board";
+    if (!s.truth.count(m.id)) continue;
+    board_markers++;
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.5) << m.id;
+  }
+  EXPECT_GE(board_markers, 6);
+  // The board followed now: the next frame is not searched again.
+  uwar::Markers next;
+  plain.detect(faint, next);
+  tr.update(faint, plain.rejected(), next);
+  EXPECT_FALSE(tr.stats().searched);
+  EXPECT_GE((int) next.size(), board_markers - 1);
+}
+
+TEST(MarkerTracker, TwoFaintMarkersOfABoardAreNotAcquired) {
+  BoardScene s;
+  const cv::Mat faint = faint_board({0, 8}, true, &s);
+  uwar::detect::MarkerTracker tr(uwar::detect::TrackerParams{}, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.set_acquirer(relaxed_uwaruco());
+  uwar::Markers found;
+  tr.update(faint, {}, found);
+  EXPECT_TRUE(tr.stats().searched);
+  EXPECT_EQ(tr.stats().acquired, 0);
+  EXPECT_TRUE(found.empty()) << found.size() << " markers taken from two board markers and two strays";
+}
+
+TEST(Uwtrack, AnAcquireDictionaryWithoutABoardOrUnknownFailsAtStartAndOneWithABoardRuns) {
+  auto a = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack acquire=DICT_6X6_50 ! fakesink");
+  EXPECT_NE(a.error.find("acquire 'DICT_6X6_50' needs a board"), std::string::npos) << a.error;
+  auto b = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack board=baiae acquire=DICT_FOO ! fakesink");
+  EXPECT_NE(b.error.find("DICT_FOO"), std::string::npos) << b.error;
+  auto c = uwtest::run_launch("videotestsrc num-buffers=3 ! uwaruco ! uwtrack board=baiae acquire=DICT_6X6_50 ! fakesink");
+  EXPECT_TRUE(c.error.empty()) << c.error;
+}

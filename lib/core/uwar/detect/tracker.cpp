@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -62,6 +63,8 @@ void MarkerTracker::reset() {
   tracks_.clear();
   have_h_ = have_prev_h_ = false;
   stats_ = {};
+  unfollowed_ = 0;
+  if (acquirer_) acquirer_->reset();
 }
 
 bool MarkerTracker::board_homography(cv::Matx33d &h) const {
@@ -207,12 +210,86 @@ void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejecte
   update(plane_, rejected, markers, predicted);
 }
 
+void MarkerTracker::set_acquirer(std::unique_ptr<MarkerDetector> acquirer) {
+  acquirer_ = std::move(acquirer);
+  acquirer_retry_.reset();
+  if (acquirer_ && book_) acquirer_retry_ = std::make_unique<RejectedRetry>(book_);
+}
+
+void MarkerTracker::acquire(imgproc::LazyLuma &luma, Markers &markers) {
+  const pose::Board &board = board_->board();
+  int on_board = 0;
+  for (const Marker &m : markers) on_board += board.markers.count(m.id) > 0;
+  if (have_h_ || on_board >= params_.acquire_min) {  // followed, or found anyway
+    unfollowed_ = 0;
+    return;
+  }
+  if (unfollowed_++ % std::max(1, params_.acquire_every) != 0) return;
+  const cv::Mat &gray = luma.mat();
+  luma.ensure(cv::Rect(0, 0, gray.cols, gray.rows));
+  stats_.searched = true;
+  acquired_.clear();
+  acquirer_->detect(gray, acquired_);
+  if (acquirer_retry_ && !acquirer_->rejected().empty()) acquirer_retry_->retry(gray, acquirer_->rejected(), acquired_);
+  // The board's markers of both, one per id (a detection first), fitted by one homography.
+  fit_set_.clear();
+  for (const Marker &m : markers)
+    if (board.markers.count(m.id)) fit_set_.push_back(m);
+  const size_t detected = fit_set_.size();
+  for (const Marker &m : acquired_) {
+    if (!board.markers.count(m.id)) continue;
+    bool have = false;
+    for (const Marker &f : fit_set_) have = have || f.id == m.id;
+    if (!have) fit_set_.push_back(m);
+  }
+  if ((int) fit_set_.size() < params_.acquire_min || fit_set_.size() == detected) return;
+  p0_.clear();
+  p1_.clear();
+  double side = 0;
+  for (const Marker &m : fit_set_) {
+    const auto &c3 = board.markers.at(m.id);
+    for (int k = 0; k < 4; ++k) {
+      p0_.emplace_back(c3[k].x, c3[k].y);
+      p1_.push_back(m.corners[k]);
+    }
+    side += mean_side(m.corners);
+  }
+  side /= fit_set_.size();
+  const double tol = params_.acquire_tolerance * side;
+  cv::Mat mask;
+  const cv::Mat H = cv::findHomography(p0_, p1_, cv::RANSAC, tol, mask, 500, 0.995);
+  if (H.empty()) return;
+  const cv::Matx33d h(H.ptr<double>());
+  // Every corner of a marker within the tolerance of the fit: an inlier.
+  keep_.assign(fit_set_.size(), 0);
+  int inliers = 0;
+  for (size_t j = 0; j < fit_set_.size(); ++j) {
+    bool fits = true;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Vec3d q = h * cv::Vec3d(p0_[4 * j + k].x, p0_[4 * j + k].y, 1);
+      const cv::Point2f e = cv::Point2f((float) (q[0] / q[2]), (float) (q[1] / q[2])) - p1_[4 * j + k];
+      fits = fits && std::hypot(e.x, e.y) <= tol;
+    }
+    keep_[j] = fits;
+    inliers += fits;
+  }
+  if (inliers < params_.acquire_min) return;
+  for (size_t j = detected; j < fit_set_.size(); ++j) {
+    if (!keep_[j]) continue;
+    Marker m = fit_set_[j];
+    m.flags |= kMarkerRecovered;
+    markers.push_back(m);
+    stats_.acquired++;
+  }
+}
+
 void MarkerTracker::update(imgproc::LazyLuma &luma, const std::vector<Quad> &rejected, Markers &markers,
                            std::vector<Quad> *predicted) {
   const cv::Mat &gray = luma.mat();
   CV_Assert(gray.type() == CV_8UC1);
   stats_ = {};
   if (predicted) predicted->clear();
+  if (acquirer_ && board_) acquire(luma, markers);
   keep_.assign(markers.size(), 1);
 
   // 1. Detections of ids not on the board; a second detection of one id (the one nearer

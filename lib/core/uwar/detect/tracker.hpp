@@ -17,6 +17,7 @@
 #include <opencv2/core.hpp>
 
 #include "uwar/detect/board_recovery.hpp"
+#include "uwar/detect/detector.hpp"
 #include "uwar/imgproc/gray.hpp"
 #include "uwar/marker.hpp"
 #include "uwar/pose/board.hpp"
@@ -48,6 +49,18 @@ struct TrackerParams {
   bool reject_off_board = true;
   // Board recovery, fit tolerance and second-look decoding.
   RecoveryParams recovery;
+  // Board acquisition (with an acquirer, set_acquirer): while the board is not followed (no
+  // homography in the last frame) and fewer than acquire_min of its markers are detected,
+  // the frame is searched again by the acquirer (a detector at relaxed thresholds); its
+  // markers are taken (flagged recovered) only when at least acquire_min of the board's
+  // markers, detected ones included, fit one homography of the board's layout within
+  // acquire_tolerance of their mean side: the board guards the precision the relaxed
+  // thresholds give up.
+  int acquire_min = 3;
+  double acquire_tolerance = 0.1;   // of the markers' mean side (a 6x6 marker's cell: 0.125)
+  // Frames searched: one in acquire_every while the board is not followed (the cost bound:
+  // a 1080p search at the relaxed thresholds with the second look took 12.6 ms thread CPU).
+  int acquire_every = 3;
 };
 
 struct TrackerStats {
@@ -59,6 +72,8 @@ struct TrackerStats {
   int predicted = 0;    // tracks alive but not seen: only their predicted quads
   int snapped = 0;      // detections moved onto their border edges
   int corrected = 0;    // detections whose edges did not fit, moved onto the edges at their predicted place
+  int acquired = 0;     // board markers taken from the acquirer's search (also in recovered)
+  bool searched = false;  // the acquirer searched this frame
 };
 
 class MarkerTracker {
@@ -78,6 +93,12 @@ class MarkerTracker {
   // around the markers, their predictions and the patches are converted.
   void update(imgproc::LazyLuma &luma, const std::vector<Quad> &rejected, Markers &markers,
               std::vector<Quad> *predicted = nullptr);
+
+  // The detector that searches a frame again while the board is not followed (see
+  // TrackerParams::acquire_min); null: none. Needs a board.
+  // Its rejected candidates get the detectors' second look (RejectedRetry), as in every
+  // uwar detector element with retry-rejected.
+  void set_acquirer(std::unique_ptr<MarkerDetector> acquirer);
 
   const TrackerStats &stats() const { return stats_; }
   const TrackerParams &params() const { return params_; }
@@ -106,6 +127,8 @@ class MarkerTracker {
   // Detections whose edges did not fit: corrected onto their edges at the expected place,
   // or rejected when far from it (TrackerParams::correct_unsnapped).
   void correct_unsnapped(imgproc::LazyLuma &luma);
+  // Board acquisition (TrackerParams::acquire_min): appends the acquirer's board-consistent markers.
+  void acquire(imgproc::LazyLuma &luma, Markers &markers);
   // Converts the luma around a quad (its bounding box, widened by a fifth of its side).
   void ensure_quad(imgproc::LazyLuma &luma, const Quad &q) const;
 
@@ -113,6 +136,10 @@ class MarkerTracker {
   std::shared_ptr<const Codebook> book_;
   std::unique_ptr<QuadDecoder> decoder_;
   std::unique_ptr<BoardRecovery> board_;
+  std::unique_ptr<MarkerDetector> acquirer_;
+  std::unique_ptr<RejectedRetry> acquirer_retry_;
+  Markers acquired_, fit_set_;
+  int unfollowed_ = 0;  // frames in a row the acquisition has looked at
   std::vector<Track> tracks_;
   TrackerStats stats_;
   bool have_h_ = false, have_prev_h_ = false;
