@@ -1310,11 +1310,9 @@ bool far_board_reported(double max_sigma_deg, int visible, double sigma_px, unsi
 
 // env2 with uwaruco threshold-constant=2: the far board posed from one or two ~60 px markers
 // was 6-35 degrees off in 11-18 frames (false-pose frames). Such a pose's own covariance
-// mostly says its rotation is not pinned: it is not reported; the whole board at that
-// distance is. (The covariance is local: a pose in the wrong solution of the ambiguity can
-// look pinned. Counting the solutions' distance as uncertainty too removed the rest here,
-// but cost env4's far sheet 3-5 frames of AR availability and no false pose on the sites:
-// not done.)
+// mostly says its rotation is not pinned, and for one or two markers the distance between
+// the two solutions of an ambiguity nothing resolves counts too: it is not reported; the
+// whole board at that distance is.
 TEST(PoseBoards, AFarBoardPosedFromOneOrTwoSmallMarkersIsNotReportedWhenItsRotationIsNotPinned) {
   for (int visible : {1, 2, 9}) {
     int reported_off = 0, false_off = 0, reported_on = 0, false_on = 0;

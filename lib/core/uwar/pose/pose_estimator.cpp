@@ -124,6 +124,9 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
   inliers = members;
   Track &track = board_tracks_.try_emplace(b, settings_.filter_params, settings_.kalman_params).first->second;
   cv::Vec3d rvec, tvec;
+  // A board of one or two markers whose ambiguity nothing resolves (both solutions fitting
+  // alike, no recent pose to choose by): the angle between its solutions.
+  double unresolved_angle = 0;
   for (;;) {
     obj_.clear();
     img_.clear();
@@ -168,6 +171,12 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
     }
     bool ambiguous;
     const int pick = choose(rv, err, &track, &ambiguous);
+    // (Closer than the choice's own test: the other solution fits within a quarter.)
+    const bool by_track = settings_.temporal_consistency && track.chosen_frame >= 0 &&
+                          frame_ - track.chosen_frame <= settings_.forget_after_frames;
+    unresolved_angle = inliers.size() <= 2 && rv.size() > 1 && err[1] <= 1.25 * err[0] && !by_track
+                           ? rotation_angle_between(rv[0], rv[1])
+                           : 0.0;
     rvec = rv[pick];
     tvec = tv[pick];
     pose.rms = err[pick];
@@ -198,6 +207,9 @@ bool PoseEstimator::solve_board(int b, const std::vector<int> &members, const st
   smooth(track, rvec, tvec, info);
   track.last_frame = frame_;
   if (settings_.filter == PoseFilterKind::kalman) pose.rotation_sigma = track.kalman.rotation_sigma();
+  // Its rotation is uncertain by half the distance between the solutions at least, whatever
+  // the local curvature says.
+  pose.rotation_sigma = std::max(pose.rotation_sigma, unresolved_angle / 2);
   if (settings_.board_max_rotation_sigma > 0 && pose.rotation_sigma > settings_.board_max_rotation_sigma)
     return false;  // not pinned: not reported, nor a reference for the next frame's ambiguity
   track.raw_rvec = chosen_r;

@@ -97,7 +97,7 @@ class PoseKalman {
 // an exact fit.
 cv::Matx66d pose_information(const std::vector<cv::Point3f> &obj, const std::vector<cv::Point2f> &img,
                              const cv::Vec3d &rvec, const cv::Vec3d &tvec, const cv::Matx33d &camera_matrix,
-                             const cv::Mat &distortion, double sigma0_px = 0.5);
+                             const cv::Mat &distortion, double sigma0_px = 0.3);
 // Standard deviation (rad) of the worst-pinned rotation direction of an information matrix.
 double rotation_sigma(const cv::Matx66d &information);
 
