@@ -51,6 +51,7 @@ struct Settings {
   int filter = 0;  /* UwPoseFilter */
   double filter_min_cutoff = uwar::pose::PoseFilterParams().min_cutoff;
   double filter_beta = uwar::pose::PoseFilterParams().beta;
+  double filter_rotation_noise = uwar::pose::PoseKalmanParams().rotation_noise;
 };
 
 enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1, UW_POSE_FILTER_KALMAN = 2 };
@@ -177,6 +178,9 @@ const uw::Table<Settings> &table() {
       uw::number("filter-beta", "Filter beta",
           "One-Euro speed coefficient, Hz per rad/s (higher: less lag in motion)", &Settings::filter_beta, 0, 1000,
           rw),
+      uw::number("filter-rotation-noise", "Filter rotation noise",
+          "Kalman filter: spectral density of the rotation's acceleration, rad^2/s^3 (lower: smoother when still, "
+          "slower to follow a shaking hand)", &Settings::filter_rotation_noise, 0.0001, 1000, rw),
       uw::boolean("post-messages", "Post messages",
           "Post a 'uw-markers' element message per frame with poses and a 'boards' list",
           &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
@@ -287,6 +291,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.board_max_rotation_sigma = s.board_max_uncertainty * CV_PI / 180;
     ps.filter_params.min_cutoff = s.filter_min_cutoff;
     ps.filter_params.beta = s.filter_beta;
+    ps.kalman_params.rotation_noise = s.filter_rotation_noise;
     st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);
     for (const uwar::pose::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));

@@ -57,7 +57,7 @@ class PoseFilter {
 struct PoseKalmanParams {
   // Spectral density of the motion's acceleration: rotation rad^2/s^3, translation
   // (relative to the distance) 1/s^3. Larger: follows faster, smooths less.
-  double rotation_noise = 0.01, translation_noise = 0.02;
+  double rotation_noise = 1.0, translation_noise = 0.02;
   // Squared Mahalanobis distance of the innovation (6 degrees of freedom) beyond which
   // the measurement is taken as it is.
   double gate = 100.0;
