@@ -1141,7 +1141,11 @@ TEST(PoseKalman, AtLeastHalvesTheJitterOfAStillView) {
   for (int i = 0; i < 300; ++i) still.r.push_back(kR0), still.t.push_back(kT0);
   double raw_r, raw_t, f_r, f_t;
   jitter(run_filter(still, 0.5, 0.003, false, 7), still, &raw_r, &raw_t);
-  jitter(run_kalman(still, 0.5, 0.003, 7), still, &f_r, &f_t);
+  // (A still camera's setting: the default rotation noise of 1 rad^2/s^3 follows a hand's
+  // shake, env4's, and smooths isotropic noise to 0.60x.)
+  uwar::pose::PoseKalmanParams still_camera;
+  still_camera.rotation_noise = 0.01;
+  jitter(run_kalman(still, 0.5, 0.003, 7, still_camera), still, &f_r, &f_t);
   std::printf("kalman, still view: rotation jitter %.3f -> %.3f deg, translation %.5f -> %.5f of the distance\n",
               raw_r, f_r, raw_t, f_t);
   EXPECT_LE(f_r, 0.5 * raw_r);
@@ -1310,11 +1314,9 @@ bool far_board_reported(double max_sigma_deg, int visible, double sigma_px, unsi
 
 // env2 with uwaruco threshold-constant=2: the far board posed from one or two ~60 px markers
 // was 6-35 degrees off in 11-18 frames (false-pose frames). Such a pose's own covariance
-// mostly says its rotation is not pinned: it is not reported; the whole board at that
-// distance is. (The covariance is local: a pose in the wrong solution of the ambiguity can
-// look pinned. Counting the solutions' distance as uncertainty too removed the rest here,
-// but cost env4's far sheet 3-5 frames of AR availability and no false pose on the sites:
-// not done.)
+// mostly says its rotation is not pinned, and for one or two markers the distance between
+// the two solutions of an ambiguity nothing resolves counts too: it is not reported; the
+// whole board at that distance is.
 TEST(PoseBoards, AFarBoardPosedFromOneOrTwoSmallMarkersIsNotReportedWhenItsRotationIsNotPinned) {
   for (int visible : {1, 2, 9}) {
     int reported_off = 0, false_off = 0, reported_on = 0, false_on = 0;

@@ -57,7 +57,7 @@ class PoseFilter {
 struct PoseKalmanParams {
   // Spectral density of the motion's acceleration: rotation rad^2/s^3, translation
   // (relative to the distance) 1/s^3. Larger: follows faster, smooths less.
-  double rotation_noise = 0.01, translation_noise = 0.02;
+  double rotation_noise = 1.0, translation_noise = 0.02;
   // Squared Mahalanobis distance of the innovation (6 degrees of freedom) beyond which
   // the measurement is taken as it is.
   double gate = 100.0;
@@ -97,7 +97,7 @@ class PoseKalman {
 // an exact fit.
 cv::Matx66d pose_information(const std::vector<cv::Point3f> &obj, const std::vector<cv::Point2f> &img,
                              const cv::Vec3d &rvec, const cv::Vec3d &tvec, const cv::Matx33d &camera_matrix,
-                             const cv::Mat &distortion, double sigma0_px = 0.5);
+                             const cv::Mat &distortion, double sigma0_px = 0.3);
 // Standard deviation (rad) of the worst-pinned rotation direction of an information matrix.
 double rotation_sigma(const cv::Matx66d &information);
 
