@@ -703,7 +703,9 @@ TEST(MarkerTracker, WithoutABoardADetectionWithACornerACellOffIsReportedWhereIts
     tr.update(g, det.rejected(), found);
     ASSERT_EQ(found.size(), 1u) << "frame " << k;
     EXPECT_LT(max_error(found[0].corners, truth), 1.5) << "frame " << k;
-    if (k == 6) EXPECT_EQ(tr.stats().corrected, 1);
+    if (k == 6) {
+      EXPECT_EQ(tr.stats().corrected, 1);
+    }
   }
 }
 
