@@ -128,6 +128,9 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
     if (!s.acquire.empty() && !st.board)
       throw uwar::Error("acquire '" + s.acquire + "' needs a board (the board guards what the relaxed search finds)");
     if (!s.acquire.empty()) uwar::detect::aruco_dictionary(s.acquire);  /* an unknown name fails here */
+    if (!s.acquire.empty() && st.board && !st.board->family.empty() && st.board->family != s.acquire)
+      throw uwar::Error("acquire '" + s.acquire + "' is not the board's dictionary '" + st.board->family +
+                        "': the search would never run");
     if (st.board && !st.board->planar)
       throw uwar::Error((s.board == "file" ? "board file '" + s.board_file + "'" : "board '" + s.board + "'") +
                         ": the board is not planar (tracking predicts it with a homography: every corner at z = 0)");

@@ -822,4 +822,7 @@ TEST(Uwtrack, AnAcquireDictionaryWithoutABoardOrUnknownFailsAtStartAndOneWithABo
   EXPECT_NE(b.error.find("DICT_FOO"), std::string::npos) << b.error;
   auto c = uwtest::run_launch("videotestsrc num-buffers=3 ! uwaruco ! uwtrack board=baiae acquire=DICT_6X6_50 ! fakesink");
   EXPECT_TRUE(c.error.empty()) << c.error;
+  // Another dictionary than the board's: the search would never run (it ran silently as none).
+  auto d = uwtest::run_launch("videotestsrc num-buffers=1 ! uwaruco ! uwtrack board=baiae acquire=DICT_4X4_50 ! fakesink");
+  EXPECT_NE(d.error.find("is not the board's dictionary 'DICT_6X6_50'"), std::string::npos) << d.error;
 }

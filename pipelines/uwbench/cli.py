@@ -164,8 +164,9 @@ def main(argv=None):
         files.write_text(os.path.join(runs_dir, r["key"] + ".md"), report.run_page(r))
     # Ctrl-C or SIGTERM: the runs finished so far stay saved (the next start reuses them); the
     # runs and renders in flight are killed, the queued ones never start; no report.
+    old_term = None
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGTERM, _interrupt)
+        old_term = signal.signal(signal.SIGTERM, _interrupt)
     try:
         done, failures, reused = runner.execute(specs, runs_dir, jobs=args.jobs, scheduler=args.scheduler,
                                                 progress=not args.no_progress, write_run=write_run, first=first,
@@ -176,6 +177,9 @@ def main(argv=None):
               f"reuses them), the runs in flight were stopped and the rest not started; no report written",
               file=sys.stderr)
         return 130
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
     for name, err in render_errors.items():
         print(f"uwbench: input '{name}': {err}", file=sys.stderr)
     total_wall = time.time() - t_runs

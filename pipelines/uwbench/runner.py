@@ -547,6 +547,7 @@ def execute(specs, runs_dir, jobs=None, scheduler=None, progress=True, write_run
     so that runs of an input already rendered use a core while a slow input still renders
     (the runs of the inputs in `first`'s order come after them)."""
     os.makedirs(runs_dir, exist_ok=True)
+    STOP.clear()  # an earlier interrupted execute() in this process stops nothing here
     done = load_done(runs_dir, [s.key for s in specs])
     reused = set(done)
     todo = [s for s in specs if s.key not in done]

@@ -101,7 +101,16 @@ def render(desc, fps):
     """Runs one rendering description; returns gst-launch's (or run_retimed's) exit code."""
     if "appsrc name=mux" in desc:
         return run_retimed(desc, fps)
-    return subprocess.run(["gst-launch-1.0", "-q", "-e"] + shlex.split(desc)).returncode
+    # Dies with this process (a stopped or timed-out scorer kills it): no orphan writes on
+    # into the cache's .part files.
+    def die_with_parent():
+        try:
+            import ctypes
+            import signal
+            ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:
+            pass
+    return subprocess.run(["gst-launch-1.0", "-q", "-e"] + shlex.split(desc), preexec_fn=die_with_parent).returncode
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <opencv2/calib3d.hpp>
 
@@ -229,13 +230,29 @@ double PoseKalman::rotation_sigma() const {
 }
 
 double rotation_sigma(const Mat6 &information) {
-  Mat6 c = information.inv(cv::DECOMP_SVD);
-  cv::Matx33d rr;
+  // The rotation's marginal information is the Schur complement of the translation block,
+  // I_rr - I_rt I_tt^-1 I_tr; its smallest eigenvalue is the worst-pinned direction's 1/sigma^2.
+  // A direction nothing pins (singular or not finite) has an infinite sigma, so the guard
+  // refuses it (a pseudo-inverse would give it 0).
+  cv::Matx33d rr, rt, tt;
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) rr(i, j) = c(i, j);
+    for (int j = 0; j < 3; ++j) {
+      rr(i, j) = information(i, j);
+      rt(i, j) = information(i, 3 + j);
+      tt(i, j) = information(3 + i, 3 + j);
+    }
+  bool ok = true;
+  for (int i = 0; i < 3 && ok; ++i)
+    for (int j = 0; j < 6 && ok; ++j) ok = std::isfinite(information(i, j)) && std::isfinite(information(3 + i, j));
+  if (!ok) return std::numeric_limits<double>::infinity();
+  cv::Matx33d tt_inv;
+  if (cv::invert(tt, tt_inv, cv::DECOMP_CHOLESKY) == 0) return std::numeric_limits<double>::infinity();
+  const cv::Matx33d schur = rr - rt * tt_inv * rt.t();
   cv::Vec3d ev;
-  cv::eigen(rr, ev);
-  return std::sqrt(std::max(0.0, ev[0]));
+  cv::eigen(0.5 * (schur + schur.t()), ev);  // descending
+  const double lo = ev[2];
+  if (!(lo > 0) || !std::isfinite(lo)) return std::numeric_limits<double>::infinity();
+  return 1.0 / std::sqrt(lo);
 }
 
 }  // namespace uwar::pose
