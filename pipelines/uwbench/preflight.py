@@ -62,7 +62,7 @@ def element_properties(text, uwar_only=True):
     for word in words:
         k, eq, v = word.partition("=")
         spec = el.find_property(k) if eq else None
-        if spec is None or v.startswith("<") or v.startswith("{"):
+        if spec is None or v.startswith(("<", "{", "(")):  # arrays, lists, typed values ('(double)2')
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

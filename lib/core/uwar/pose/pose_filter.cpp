@@ -88,8 +88,9 @@ Mat6 covariance_of(const Mat6 &information, const PoseKalmanParams &p) {
   Mat6 a = information;
   for (int k = 0; k < 3; ++k) a(k, k) += 1.0 / (p.max_sigma_rotation * p.max_sigma_rotation);
   for (int k = 3; k < 6; ++k) a(k, k) += 1.0 / (p.max_sigma_translation * p.max_sigma_translation);
-  Mat6 c = a.inv(cv::DECOMP_CHOLESKY);
-  if (!std::isfinite(c(0, 0))) c = a.inv(cv::DECOMP_SVD);
+  bool ok = false;
+  Mat6 c = a.inv(cv::DECOMP_CHOLESKY, &ok);  // (on failure Matx::inv returns zeros, not NaN)
+  if (!ok || !std::isfinite(c(0, 0))) c = a.inv(cv::DECOMP_SVD);
   return 0.5 * (c + c.t());
 }
 
@@ -144,9 +145,10 @@ void PoseKalman::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const Mat6 &
   Mat6 S;
   for (int i = 0; i < 6; ++i)
     for (int j = 0; j < 6; ++j) S(i, j) = P_(i, j) + cov(i, j);
-  Mat6 Si = S.inv(cv::DECOMP_CHOLESKY);
+  bool ok = false;
+  Mat6 Si = S.inv(cv::DECOMP_CHOLESKY, &ok);
   double d2 = y.dot(Si * y);
-  if (!std::isfinite(d2)) {
+  if (!ok || !std::isfinite(d2)) {  // no inverse (zeros, not NaN): start again from this measurement
     start(r, tvec, cov, false);
     return;
   }
