@@ -557,13 +557,12 @@ TEST(RejectedRetry, ARetriedMarkersCornersAreSnappedToTheImage) {
   EXPECT_LT(max_corner_error(m[0].corners, truth), 1.0);
 }
 
-// A marker on the dim side of a diver's torch spot (the still scenes' env3 board): the light
-// falls off as a Gaussian from the spot's centre beyond the marker's top-left corner, from
-// about 130 grey levels of paper there to 8 at the opposite corner, far from a linear ramp;
-// the ink is 6 % of the paper's light everywhere. Neither the plain nor the linear-gradient
-// decode reads it; the torch's shading model (multiplicative, quadratic in the log) does, and
-// the stretch's percentiles (the spot's bright pixels) do not matter to its relative margin.
-TEST(RejectedRetry, AMarkerOnATorchSpotsDimSideIsDecodedWithTheShadingModel) {
+namespace {
+
+// Marker 7 (DICT_6X6_50, 150 px at (245, 165), the ink 6 % of the paper's light) on the dim side
+// of a torch spot: the light falls off as a Gaussian from (215, 135), from about 130 grey levels
+// of paper at the marker's top-left corner to 8 at the opposite one. Float, not yet blurred.
+cv::Mat torch_lit_marker() {
   cv::Mat f(480, 640, CV_32FC1, cv::Scalar(1.0));
   cv::Mat bits;
   ud::cvaruco::draw_marker(*ud::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, 150, bits, 1);
@@ -575,6 +574,19 @@ TEST(RejectedRetry, AMarkerOnATorchSpotsDimSideIsDecodedWithTheShadingModel) {
       const double dx = x - 215, dy = y - 135;
       f.at<float>(y, x) = (float) (f.at<float>(y, x) * (8 + 160 * std::exp(-(dx * dx + dy * dy) / (2 * 60.0 * 60.0))));
     }
+  return f;
+}
+
+}  // namespace
+
+// A marker on the dim side of a diver's torch spot (the still scenes' env3 board): the light
+// falls off as a Gaussian from the spot's centre beyond the marker's top-left corner, from
+// about 130 grey levels of paper there to 8 at the opposite corner, far from a linear ramp;
+// the ink is 6 % of the paper's light everywhere. Neither the plain nor the linear-gradient
+// decode reads it; the torch's shading model (multiplicative, quadratic in the log) does, and
+// the stretch's percentiles (the spot's bright pixels) do not matter to its relative margin.
+TEST(RejectedRetry, AMarkerOnATorchSpotsDimSideIsDecodedWithTheShadingModel) {
+  cv::Mat f = torch_lit_marker();
   cv::GaussianBlur(f, f, cv::Size(), 1.0);
   cv::Mat n(f.size(), CV_32FC1);
   cv::RNG rng(5);
@@ -603,40 +615,11 @@ TEST(RejectedRetry, AMarkerOnATorchSpotsDimSideIsDecodedWithTheShadingModel) {
   EXPECT_EQ(retry.retry(blank, {truth}, none), 0);
 }
 
-namespace {
-
-// Every marker the detector reports on the image, with and without the retry of its rejected
-// candidates (the detector reset before each).
-void detect_with_retry(ud::MarkerDetector &det, const cv::Mat &g, const std::string &dict,
-                       uwar::Markers &without, uwar::Markers &with) {
-  det.reset();
-  det.detect(g, without);
-  with = without;
-  ud::RejectedRetry retry(ud::Codebook::resolve(dict, ""));
-  retry.retry(g, det.rejected(), with);
-}
-
-}  // namespace
-
-// Precision: the retry adds no marker on the real photos of ../shared/data: none on the 30
-// underwater photos (no marker in them), none on the ArUco tutorial photos that is not one of
-// their true markers (DICT_6X6_250, and DICT_6X6_50 where only ids 40 and 23 are), none on
-// the AprilTag photos (tag36h11: no ArUco marker).
 // The retry's shading model reads the samples its linear read took instead of sampling the quad
 // again (most of a read's time): the same marker, corners, margin and bits as a fresh decode, on
 // the torch-lit marker above and on quads off it; nothing from samples of another quad.
 TEST(QuadDecoder, ASecondLightModelOnTheFirstReadsSamplesDecodesAsAFreshRead) {
-  cv::Mat f(480, 640, CV_32FC1, cv::Scalar(1.0));
-  cv::Mat bits;
-  ud::cvaruco::draw_marker(*ud::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50), 7, 150, bits, 1);
-  cv::Mat m;
-  bits.convertTo(m, CV_32FC1, (1.0 - 0.06) / 255.0, 0.06);
-  m.copyTo(f(cv::Rect(245, 165, 150, 150)));
-  for (int y = 0; y < f.rows; y++)
-    for (int x = 0; x < f.cols; x++) {
-      const double dx = x - 215, dy = y - 135;
-      f.at<float>(y, x) = (float) (f.at<float>(y, x) * (8 + 160 * std::exp(-(dx * dx + dy * dy) / (2 * 60.0 * 60.0))));
-    }
+  const cv::Mat f = torch_lit_marker();
   cv::Mat g;
   f.convertTo(g, CV_8UC1);
   const auto book = ud::Codebook::resolve("DICT_6X6_50", "");
@@ -671,6 +654,26 @@ TEST(QuadDecoder, ASecondLightModelOnTheFirstReadsSamplesDecodesAsAFreshRead) {
   linear.decode(g, other, a);
   EXPECT_FALSE(reuse.decode_from(linear, truth, a));
 }
+
+namespace {
+
+// Every marker the detector reports on the image, with and without the retry of its rejected
+// candidates (the detector reset before each).
+void detect_with_retry(ud::MarkerDetector &det, const cv::Mat &g, const std::string &dict,
+                       uwar::Markers &without, uwar::Markers &with) {
+  det.reset();
+  det.detect(g, without);
+  with = without;
+  ud::RejectedRetry retry(ud::Codebook::resolve(dict, ""));
+  retry.retry(g, det.rejected(), with);
+}
+
+}  // namespace
+
+// Precision: the retry adds no marker on the real photos of ../shared/data: none on the 30
+// underwater photos (no marker in them), none on the ArUco tutorial photos that is not one of
+// their true markers (DICT_6X6_250, and DICT_6X6_50 where only ids 40 and 23 are), none on
+// the AprilTag photos (tag36h11: no ArUco marker).
 
 TEST(RejectedRetry, AddsNoFalseMarkerOnTheSharedPhotos) {
   UW_REQUIRE_DATA();

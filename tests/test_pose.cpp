@@ -1031,6 +1031,46 @@ void lag_frames(const Traj &est, const Traj &truth, size_t from, double *rot_lag
 // The board 2 m ahead, facing the camera at an angle.
 const cv::Vec3d kR0(2.6, 0.2, -0.3), kT0(0.1, -0.05, 2.0);
 
+// The approach both filters must follow: 60 frames at 1 m/s from 3 m to 1 m, no rotation.
+Traj fast_approach() {
+  Traj approach;
+  for (int i = 0; i < 60; ++i) {
+    approach.r.push_back(kR0);
+    approach.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 1.0 * i / 30.0));
+  }
+  return approach;
+}
+
+// The largest distance error of est against truth from frame `from` on, relative to the distance.
+double worst_distance_error(const Traj &est, const Traj &truth, size_t from) {
+  double worst = 0;
+  for (size_t i = from; i < est.t.size(); ++i)
+    worst = std::max(worst, std::abs(cv::norm(est.t[i]) - cv::norm(truth.t[i])) / cv::norm(truth.t[i]));
+  return worst;
+}
+
+// A real motion of 10 degrees and 5 cm at frame 30 of 60 (below the jump thresholds, which
+// restart the filters).
+Traj small_step() {
+  Traj step;
+  for (int i = 0; i < 60; ++i) {
+    const bool after = i >= 30;
+    step.r.push_back(compose(cv::Vec3d(0, after ? 10 * CV_PI / 180 : 0, 0), kR0));
+    step.t.push_back(kT0 + cv::Vec3d(after ? 0.05 : 0, 0, 0));
+  }
+  return step;
+}
+
+// The delay of the response to small_step(): over the frames after it, the sum of the share of
+// the step not yet made, in rotation and in translation (frames).
+void step_delay(const Traj &est, const Traj &step, double *rot_frames, double *trans_frames) {
+  *rot_frames = *trans_frames = 0;
+  for (int i = 30; i < 60; ++i) {
+    *rot_frames += angle_between(est.r[i], step.r[i]) / (10 * CV_PI / 180);
+    *trans_frames += cv::norm(est.t[i] - step.t[i]) / 0.05;
+  }
+}
+
 }  // namespace
 
 TEST(PoseFilter, AtLeastHalvesTheJitterOfAStillView) {
@@ -1069,37 +1109,21 @@ TEST(PoseFilter, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
 // 0.937, the filtered distance lagging beyond 2 % of the truth's (here 0.52-0.66 % behind
 // at 1 m/s). The translation is now blended from where its filtered speed carries it.
 TEST(PoseFilter, FollowsAFastApproachWithinHalfAPercentOfTheDistance) {
-  Traj approach;
-  for (int i = 0; i < 60; ++i) {
-    approach.r.push_back(kR0);
-    approach.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 1.0 * i / 30.0));  // 1 m/s from 3 m to 1 m
-  }
+  const Traj approach = fast_approach();
   for (double sigma : {0.0, 0.5}) {
     const Traj out = run_filter(approach, sigma, sigma * 0.003, true, 5);
-    double worst = 0;
-    for (size_t i = 15; i < out.t.size(); ++i)
-      worst = std::max(worst, std::abs(cv::norm(out.t[i]) - cv::norm(approach.t[i])) / cv::norm(approach.t[i]));
+    const double worst = worst_distance_error(out, approach, 15);
     std::printf("approach at 1 m/s, noise %.1f: worst distance error %.4f of the distance\n", sigma, worst);
     EXPECT_LT(worst, 0.005) << "noise " << sigma;
   }
 }
 
 TEST(PoseFilter, FollowsAStepWithinOneFrame) {
-  // A real motion of 10 degrees and 5 cm at frame 30 (below the jump thresholds, which
-  // restart the filter): the delay of the response, sum over frames of the share of the
-  // step not yet made, is at most one frame.
-  Traj step;
-  for (int i = 0; i < 60; ++i) {
-    const bool after = i >= 30;
-    step.r.push_back(compose(cv::Vec3d(0, after ? 10 * CV_PI / 180 : 0, 0), kR0));
-    step.t.push_back(kT0 + cv::Vec3d(after ? 0.05 : 0, 0, 0));
-  }
+  // small_step(): the delay of the response is at most one frame.
+  const Traj step = small_step();
   const Traj out = run_filter(step, 0, 0, true, 1);
-  double delay_r = 0, delay_t = 0;
-  for (int i = 30; i < 60; ++i) {
-    delay_r += angle_between(out.r[i], step.r[i]) / (10 * CV_PI / 180);
-    delay_t += cv::norm(out.t[i] - step.t[i]) / 0.05;
-  }
+  double delay_r, delay_t;
+  step_delay(out, step, &delay_r, &delay_t);
   std::printf("step: delay %.2f frames (rotation), %.2f (translation)\n", delay_r, delay_t);
   EXPECT_LE(delay_r, 1.0);
   EXPECT_LE(delay_t, 1.0);
@@ -1168,34 +1192,20 @@ TEST(PoseKalman, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
 }
 
 TEST(PoseKalman, FollowsAFastApproachWithinHalfAPercentOfTheDistance) {
-  Traj approach;
-  for (int i = 0; i < 60; ++i) {
-    approach.r.push_back(kR0);
-    approach.t.push_back(cv::Vec3d(0.1, -0.05, 3.0 - 1.0 * i / 30.0));
-  }
+  const Traj approach = fast_approach();
   for (double sigma : {0.0, 0.5}) {
     const Traj out = run_kalman(approach, sigma, sigma * 0.003, 5);
-    double worst = 0;
-    for (size_t i = 15; i < out.t.size(); ++i)
-      worst = std::max(worst, std::abs(cv::norm(out.t[i]) - cv::norm(approach.t[i])) / cv::norm(approach.t[i]));
+    const double worst = worst_distance_error(out, approach, 15);
     std::printf("kalman, approach at 1 m/s, noise %.1f: worst distance error %.4f of the distance\n", sigma, worst);
     EXPECT_LT(worst, 0.005) << "noise " << sigma;
   }
 }
 
 TEST(PoseKalman, FollowsAStepWithinOneFrame) {
-  Traj step;
-  for (int i = 0; i < 60; ++i) {
-    const bool after = i >= 30;
-    step.r.push_back(compose(cv::Vec3d(0, after ? 10 * CV_PI / 180 : 0, 0), kR0));
-    step.t.push_back(kT0 + cv::Vec3d(after ? 0.05 : 0, 0, 0));
-  }
+  const Traj step = small_step();
   const Traj out = run_kalman(step, 0, 0, 1);
-  double delay_r = 0, delay_t = 0;
-  for (int i = 30; i < 60; ++i) {
-    delay_r += angle_between(out.r[i], step.r[i]) / (10 * CV_PI / 180);
-    delay_t += cv::norm(out.t[i] - step.t[i]) / 0.05;
-  }
+  double delay_r, delay_t;
+  step_delay(out, step, &delay_r, &delay_t);
   std::printf("kalman, step: delay %.2f frames (rotation), %.2f (translation)\n", delay_r, delay_t);
   EXPECT_LE(delay_r, 1.0);
   EXPECT_LE(delay_t, 1.0);
