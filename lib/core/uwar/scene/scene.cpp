@@ -356,6 +356,15 @@ std::string truth_json(const FrameTruth &t, int64_t pts_ns) {
 
 namespace {
 
+// std::floor of a float, exactly, without the libm sequence the compiler emits for x86-64's
+// baseline (no SSE4.1 round instruction): truncation, then one down for a negative fraction.
+// Floats of magnitude 2^23 and more are integers already (and NaN passes through).
+inline float floor_exact(float v) {
+  if (!(std::abs(v) < 8388608.f)) return v;
+  const float t = (float) (int32_t) v;
+  return t > v ? t - 1.f : t;
+}
+
 // A tiling colour texture (power-of-two square levels, 8-bit BGR reflectance x 255) and
 // bilinear sampling with wrap-around; level chosen by the caller.
 struct TileTexture {
@@ -379,7 +388,7 @@ struct TileTexture {
     while (level + 1 < (int) mips.size() && tx * 1.5f < footprint) { tx *= 2; ++level; }
     const cv::Mat &t = mips[level];
     const float u = X / tx - 0.5f, v = Y / tx - 0.5f;
-    const float fu = std::floor(u), fv = std::floor(v);
+    const float fu = floor_exact(u), fv = floor_exact(v);
     const float au = u - fu, av = v - fv;
     const int mask = t.cols - 1;  // square, power of two
     const int x0 = (int) ((int64_t) fu & mask), y0 = (int) ((int64_t) fv & mask);
@@ -486,7 +495,7 @@ cv::Mat make_caustics(cv::RNG &rng, double &mean) {
 // degree-5 polynomial of the fraction. The water's transmission is smooth; this is 5x libm's.
 inline float fast_exp_neg(float x) {
   float y = std::max(x, -80.f) * 1.44269504f;
-  const float fi = std::floor(y), f = y - fi;
+  const float fi = floor_exact(y), f = y - fi;
   const float p = 1.f + f * (0.69314718f + f * (0.24022651f + f * (0.05550411f + f * (0.00961813f + f * 0.00133336f))));
   int32_t bits;
   std::memcpy(&bits, &p, 4);
@@ -571,7 +580,18 @@ struct HRowCache {
     row[k].resize(3 * (size_t) W);
     float *h = row[k].data();
     const float *b = src.ptr<float>(j);
-    for (int x = 0; x < W; ++x) {
+    int x = 0;
+#if CV_SIMD128
+    // Four floats a pixel, the fourth lane overwritten by the next pixel's store: the same
+    // products and sum per sample. Stops where a load would pass the source row's end or a
+    // store the output row's.
+    const int last_src = src.cols - 1;
+    for (; x + 1 < W && ux[x].i0 < last_src && ux[x].i1 < last_src; ++x) {
+      const cv::v_float32x4 a = cv::v_load(b + 3 * ux[x].i0), c = cv::v_load(b + 3 * ux[x].i1);
+      cv::v_store(h + 3 * x, a * cv::v_setall_f32(ux[x].w0) + c * cv::v_setall_f32(ux[x].w1));
+    }
+#endif
+    for (; x < W; ++x) {
       const int i0 = 3 * ux[x].i0, i1 = 3 * ux[x].i1;
       const float w0 = ux[x].w0, w1 = ux[x].w1;
       for (int c = 0; c < 3; ++c) h[3 * x + c] = b[i0 + c] * w0 + b[i1 + c] * w1;
@@ -1282,7 +1302,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   auto caustic = [&](float X, float Y) {
     const cv::Mat &ct = m.caustic_tex;
     auto at = [&ct](float u, float v) {
-      const int x = (int) ((int64_t) std::floor(u) & 255), y = (int) ((int64_t) std::floor(v) & 255);
+      const int x = (int) ((int64_t) floor_exact(u) & 255), y = (int) ((int64_t) floor_exact(v) & 255);
       return (float) ct.at<uint8_t>(y, x);
     };
     const float a = at((X + 0.031f * tt) * ct_scale, (Y + 0.017f * tt) * ct_scale);
