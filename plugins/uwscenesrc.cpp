@@ -148,6 +148,10 @@ static const uw::Table<SceneSettings> &table() {
           "smears the image (0 = none)", &S::params, &P::motion_blur, 0, 1, rw),
       uw::number("grain", "grain", "Spatial correlation of the camera's noise after its processing and "
           "compression (0 = independent pixels, 1 = blotches of ~3 px)", &S::params, &P::grain, 0, 1, rw),
+      uw::number("white-balance", "white-balance", "The camera's own white balance on its linear signal before "
+          "the 8-bit video: gains (veil_max / veil_c)^this toward the water's veiling light, each <= 4 "
+          "(0 = none: the water's cast as the sensor sees it, 1 = the open water made grey)", &S::params,
+          &P::white_balance, 0, 1, rw),
   };
   return t;
 }

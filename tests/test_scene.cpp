@@ -1,6 +1,7 @@
 // uwscenesrc and its renderer (lib/core/uwar/scene): truth corners against the pixels and
 // against OpenCV's detector, the water model's trends, reproducibility, the element's
 // formats, meta and truth file, and its errors on bad input.
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -353,6 +354,69 @@ TEST(SceneWater, ColourShiftsTowardsBlueGreenWithDepth) {
   }
   EXPECT_LT(prev, 0.3);
   std::remove(p.trajectory_location.c_str());
+}
+
+// The camera's white balance works on its linear signal before the 8-bit video: the red
+// channel, which the water leaves a few grey levels on the board, gets about its gain times as
+// many levels (not the same levels spread apart, as a white balance of the 8-bit video would
+// give), green (gain 1) stays the same bytes, and white-balance 0 is the sensor's raw cast.
+TEST(SceneCamera, WhiteBalanceBeforeTheEightBitVideoGivesTheWeakChannelsMoreLevels) {
+  SceneParams p;
+  uwar::scene::apply_environment("env2", p);
+  p.width = 640;
+  p.height = 360;
+  p.particles = 0;
+  p.fish = 0;
+  p.noise = 0;
+  const std::array<double, 3> none = uwar::scene::camera_white_balance_gains(p);
+  EXPECT_EQ(none, (std::array<double, 3>{1, 1, 1}));
+  SceneParams q = p;
+  q.white_balance = 1;
+  const std::array<double, 3> k = uwar::scene::camera_white_balance_gains(q);
+  // 5C water at 5.5 m: the veiling light is green; blue and red are raised (gains <= 4).
+  EXPECT_DOUBLE_EQ(k[1], 1.0);
+  EXPECT_GT(k[0], 2.0);
+  EXPECT_GT(k[2], 3.0);
+  EXPECT_LE(k[2], uwar::scene::kMaxCameraWbGain);
+  q.white_balance = 0.5;
+  const std::array<double, 3> half = uwar::scene::camera_white_balance_gains(q);
+  EXPECT_NEAR(half[2], std::sqrt(k[2]), 1e-12);
+  q.white_balance = 1;
+  SceneRenderer raw(p), balanced(q);
+  const uint64_t frame = (uint64_t) (0.9 * p.path_seconds * p.fps);  // the board near, in view
+  cv::Mat a, b;
+  FrameTruth ta, tb;
+  raw.render(frame, a, ta);
+  balanced.render(frame, b, tb);
+  ASSERT_FALSE(ta.markers.empty());
+  std::vector<cv::Point> board;
+  for (const auto &m : ta.markers)
+    for (const auto &c : m.corners) board.emplace_back(cv::Point(cvRound(c.x), cvRound(c.y)));
+  const cv::Rect box = cv::boundingRect(board) & cv::Rect(0, 0, a.cols, a.rows);
+  ASSERT_GT(box.area(), 1000);
+  auto levels = [&box](const cv::Mat &img, int c) {
+    std::vector<cv::Mat> ch;
+    cv::split(img(box), ch);
+    bool seen[256] = {};
+    int n = 0;
+    for (int y = 0; y < ch[c].rows; ++y)
+      for (int x = 0; x < ch[c].cols; ++x)
+        if (!seen[ch[c].at<uint8_t>(y, x)]) { seen[ch[c].at<uint8_t>(y, x)] = true; ++n; }
+    return n;
+  };
+  std::vector<cv::Mat> ca, cb;
+  cv::split(a, ca);
+  cv::split(b, cb);
+  EXPECT_EQ(cv::norm(ca[1], cb[1], cv::NORM_INF), 0.0) << "green has gain 1";
+  const double red_ratio = cv::mean(b(box))[2] / cv::mean(a(box))[2];
+  EXPECT_NEAR(red_ratio, k[2], 0.05 * k[2]);
+  std::printf("board's red levels %d -> %d, blue %d -> %d (gains R %.2f, B %.2f)\n", levels(a, 2), levels(b, 2),
+              levels(a, 0), levels(b, 0), k[2], k[0]);
+  EXPECT_GE(levels(b, 2), 0.8 * k[2] * levels(a, 2));
+  EXPECT_GE(levels(b, 0), 0.8 * k[0] * levels(a, 0));
+  // The truth does not depend on the colours.
+  ASSERT_EQ(ta.markers.size(), tb.markers.size());
+  for (size_t i = 0; i < ta.markers.size(); ++i) EXPECT_EQ(ta.markers[i].corners, tb.markers[i].corners);
 }
 
 // Same seed: identical frames; another seed: different noise and particles.
@@ -962,12 +1026,14 @@ TEST(SceneContent, AWiderTorchAngleLightsMoreOfTheFrame) {
 
 // The content settings as documented (type, range, the environment's default), and each
 // one changes the frames.
+constexpr double kEnv1WhiteBalance = 0.0;
 TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   GstElement *src = gst_element_factory_make("uwscenesrc", nullptr);
   ASSERT_NE(src, nullptr);
   struct Row { const char *name; double lo, hi, env1; };
   for (const Row &r : {Row{"floor-depth", 0, 100, 1.5}, Row{"fish", 0, 20, 1}, Row{"torch", 0, 10, 0},
-                       Row{"torch-angle", 5, 80, 23}, Row{"vignetting", 0, 1, 0.35}, Row{"motion-blur", 0, 1, 0.5}, Row{"grain", 0, 1, 0.6}}) {
+                       Row{"torch-angle", 5, 80, 23}, Row{"vignetting", 0, 1, 0.35}, Row{"motion-blur", 0, 1, 0.5}, Row{"grain", 0, 1, 0.6},
+                       Row{"white-balance", 0, 1, kEnv1WhiteBalance}}) {
     GParamSpec *ps = g_object_class_find_property(G_OBJECT_GET_CLASS(src), r.name);
     ASSERT_NE(ps, nullptr) << r.name;
     ASSERT_EQ(G_PARAM_SPEC_VALUE_TYPE(ps), G_TYPE_DOUBLE) << r.name;
@@ -1008,7 +1074,7 @@ TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   ASSERT_FALSE(base.empty());
   EXPECT_EQ(frame(""), base) << "same settings, same frame";
   for (const char *change : {"floor-depth=0.4", "hand=false", "fish=20", "torch=2", "vignetting=1",
-                             "grain=0"})
+                             "grain=0", "white-balance=1"})
     EXPECT_NE(frame(change), base) << change;
 }
 
@@ -1203,9 +1269,10 @@ TEST(SceneSrcPresets, ThePropertiesInEitherOrderRenderTheSameFrameAndTruth) {
 // folds back (the boxes then fall back to the whole frame). Tolerance (docs/performance.md):
 // PSNR >= 45 dB and at most 0.01 % of the samples more than 8 levels off; the truth the same.
 TEST(SceneSpeed, FastPassesRenderTheSameFramesAsThePlainPasses) {
-  struct Case { std::string env; double k1, k2; bool rgb; };
+  struct Case { std::string env; double k1, k2; bool rgb; double white_balance = -1; };
   const std::vector<Case> cases = {{"env1", 0, 0, false}, {"env2", 0, 0, true}, {"env3", 0, 0, false},
-                                   {"env4", 0, 0, false}, {"env1", -0.5, 0.0, false}};
+                                   {"env4", 0, 0, false}, {"env1", -0.5, 0.0, false},
+                                   {"env4", 0, 0, true, 1.0}};
   for (const Case &c : cases) {
     SceneParams p;
     uwar::scene::apply_environment(c.env, p);
@@ -1216,6 +1283,7 @@ TEST(SceneSpeed, FastPassesRenderTheSameFramesAsThePlainPasses) {
     p.width = 640;
     p.height = h;
     if (c.k1 != 0) { p.k1 = c.k1; p.k2 = c.k2; }
+    if (c.white_balance >= 0) p.white_balance = c.white_balance;
     SceneRenderer fast(p), plain(p);
     plain.set_reference_passes(true);
     const uint64_t n = (uint64_t) (p.path_seconds * p.fps);
@@ -1224,7 +1292,8 @@ TEST(SceneSpeed, FastPassesRenderTheSameFramesAsThePlainPasses) {
       FrameTruth ta, tb;
       fast.render(i, a, ta, c.rgb);
       plain.render(i, b, tb, c.rgb);
-      const std::string what = c.env + " k1 " + std::to_string(c.k1) + " frame " + std::to_string(i);
+      const std::string what = c.env + " k1 " + std::to_string(c.k1) + " white-balance " +
+                               std::to_string(c.white_balance) + " frame " + std::to_string(i);
       EXPECT_GE(cv::PSNR(a, b), 45.0) << what;
       cv::absdiff(a, b, diff);
       EXPECT_LE(cv::countNonZero(diff.reshape(1) > 8), (int) (a.total() * 3 / 10000)) << what;

@@ -159,6 +159,24 @@ std::string trim(const std::string &s) {
 
 }  // namespace
 
+std::array<double, 3> camera_white_balance_gains(const SceneParams &p) {
+  // The camera's auto white balance settles on what fills most underwater frames, the open
+  // water: its veiling light (0.5 E_c b / (K_c + b), E_c = exp(-K_c depth)) made grey by
+  // gains >= 1 on the channels the water leaves weak, raised to white_balance (a partial
+  // correction: the chapter's cameras left a cast) and held to the camera's range.
+  std::array<double, 3> g{1.0, 1.0, 1.0};
+  if (p.white_balance <= 0) return g;
+  const Water &w = water_of(p.water_type);
+  double veil[3], vmax = 0;
+  for (int c = 0; c < 3; ++c) {
+    veil[c] = std::exp(-w.kd[c] * p.depth) * w.b / (w.kd[c] + w.b);
+    vmax = std::max(vmax, veil[c]);
+  }
+  for (int c = 0; c < 3; ++c)
+    g[c] = std::min(kMaxCameraWbGain, std::pow(vmax / std::max(veil[c], 1e-12), p.white_balance));
+  return g;
+}
+
 const std::vector<std::string> &water_type_names() {
   static const auto &names = *new std::vector<std::string>([] {
     std::vector<std::string> v;
@@ -644,6 +662,65 @@ void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, i
     }
 }
 
+// The sensor of a camera that white-balances before its 8-bit video (white-balance > 0): as
+// sensor_row, but the signal with its noise is multiplied by the channel's gain k (B, G, R)
+// before it is rounded: (s + lut[s x 1024] n) k x 255. The noise's sigma is that of the raw
+// signal s, so the weak channels' noise grows with their gain, as after a camera's digital WB.
+void camera_row(const float *s, const int8_t *n, const float *lut, const float *k, uint8_t *o, int W, bool rgb,
+                bool simd) {
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 k1024 = cv::v_setall_f32(1024.f), zero = cv::v_setzero_f32(),
+                        top = cv::v_setall_f32(2048.f);
+  const cv::v_float32x4 kc[3] = {cv::v_setall_f32(k[0] * 255.f), cv::v_setall_f32(k[1] * 255.f),
+                                 cv::v_setall_f32(k[2] * 255.f)};
+  for (; simd && x + 16 <= W; x += 16) {
+    cv::v_uint8x16 ch[3];
+    cv::v_int8x16 nb[3];
+    if (n) cv::v_load_deinterleave(n + 3 * x, nb[0], nb[1], nb[2]);
+    cv::v_float32x4 v[3][4];
+    for (int q = 0; q < 4; ++q) cv::v_load_deinterleave(s + 3 * (x + 4 * q), v[0][q], v[1][q], v[2][q]);
+    for (int c = 0; c < 3; ++c) {
+      cv::v_int32x4 iv[4];
+      cv::v_float32x4 nf[4];
+      if (n) {
+        cv::v_int16x8 lo, hi;
+        cv::v_expand(nb[c], lo, hi);
+        cv::v_int32x4 a, b, d, e;
+        cv::v_expand(lo, a, b);
+        cv::v_expand(hi, d, e);
+        nf[0] = cv::v_cvt_f32(a); nf[1] = cv::v_cvt_f32(b); nf[2] = cv::v_cvt_f32(d); nf[3] = cv::v_cvt_f32(e);
+      }
+      for (int q = 0; q < 4; ++q) {
+        cv::v_float32x4 val = v[c][q];
+        if (n) {
+          const cv::v_int32x4 idx = cv::v_trunc(cv::v_min(cv::v_max(val * k1024, zero), top));
+          int ii[4];
+          cv::v_store(ii, idx);
+          const cv::v_float32x4 sg(lut[ii[0]], lut[ii[1]], lut[ii[2]], lut[ii[3]]);
+          val = val + sg * nf[q];
+        }
+        iv[q] = cv::v_round(val * kc[c]);
+      }
+      ch[c] = cv::v_pack_u(cv::v_pack(iv[0], iv[1]), cv::v_pack(iv[2], iv[3]));
+    }
+    if (rgb) cv::v_store_interleave(o + 3 * x, ch[2], ch[1], ch[0]);
+    else cv::v_store_interleave(o + 3 * x, ch[0], ch[1], ch[2]);
+  }
+#endif
+  const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
+  const float k255[3] = {k[0] * 255.f, k[1] * 255.f, k[2] * 255.f};
+  for (; x < W; ++x)
+    for (int c = 0; c < 3; ++c) {
+      float v = s[3 * x + c];
+      if (n) {
+        const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
+        v += lut[i] * (float) n[3 * x + c];
+      }
+      o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * k255[c]);
+    }
+}
+
 // The calling thread's CPU time, ns.
 inline int64_t thread_cpu_ns() {
   timespec ts;
@@ -722,6 +799,8 @@ struct SceneRenderer::Impl {
   std::vector<int64_t> stripe_on_count;  // and counted
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
+  bool camera_wb = false;          // white_balance > 0: camera_row with these gains (B, G, R)
+  float camera_gain[3] = {1.f, 1.f, 1.f};
   // Per-frame scratch (reused).
   cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, small, small_blur,
       bg, occluded, poly_mask, hidden, mb_src, scatter_w;
@@ -812,6 +891,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     range("vignetting", p.vignetting, 0, 1);
     range("motion-blur", p.motion_blur, 0, 1);
     range("grain", p.grain, 0, 1);
+    range("white-balance", p.white_balance, 0, 1);
     range("fov", p.hfov_deg, 5, 170);
     range("k1", p.k1, -1, 1);
     range("k2", p.k2, -1, 1);
@@ -928,6 +1008,11 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     // to kMaxGain (beyond it the picture darkens; noise grows with the gain either way).
     m.gain = std::min(kMaxGain, 0.8 / (kPaperWhite * lmax));
     for (int c = 0; c < 3; ++c) m.veil[c] = 0.5 * m.light[c] * w.b / (w.kd[c] + w.b);
+    if (p.white_balance > 0) {
+      const std::array<double, 3> k = camera_white_balance_gains(p);
+      m.camera_wb = true;
+      for (int c = 0; c < 3; ++c) m.camera_gain[c] = (float) k[c];
+    }
 
     // Torch: a cone from the camera, white, its irradiance at 1 m `torch` times the brightest
     // sunlight; exposure set for paper at the path's middle distance under sun plus torch.
@@ -1776,9 +1861,13 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     lap(1);
     const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
     const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
-    for (int y = ya; y < yb; ++y)
-      sensor_row(radiance0 + y * rad_step, noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr, lut,
-                 out0 + y * out_step, W, rgb, !m.reference);
+    for (int y = ya; y < yb; ++y) {
+      const int8_t *nrow = noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr;
+      if (m.camera_wb)
+        camera_row(radiance0 + y * rad_step, nrow, lut, m.camera_gain, out0 + y * out_step, W, rgb, !m.reference);
+      else
+        sensor_row(radiance0 + y * rad_step, nrow, lut, out0 + y * out_step, W, rgb, !m.reference);
+    }
     lap(2);
   });
   clock.mark(RenderStageTimes::Sensor);

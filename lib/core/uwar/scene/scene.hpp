@@ -91,7 +91,16 @@ struct SceneParams {
   double motion_blur = 0.0;    // exposure time in frame periods over which motion smears (0 .. 1)
   double grain = 0.0;          // spatial correlation of the camera's noise after its processing
                                // and compression (0 = independent pixels .. 1 = blotches ~3 px)
+  // The camera's own white balance, applied to its linear signal (noise included) before the
+  // 8-bit video: per-channel gains (veil_max / veil_c)^white_balance toward the water's veiling
+  // light (each at most kMaxCameraWbGain; 0 = none: the water's cast as the sensor sees it,
+  // 1 = the open water made grey). camera_white_balance_gains() gives them.
+  double white_balance = 0.0;
 };
+
+// The camera's white-balance gains (B, G, R) for p: 1, 1, 1 at white_balance 0.
+constexpr double kMaxCameraWbGain = 4.0;
+std::array<double, 3> camera_white_balance_gains(const SceneParams &p);
 
 // Fills marker_size, columns, rows, gap, margin and dictionary from p.target;
 // throws uwar::Error for an unknown preset name.
