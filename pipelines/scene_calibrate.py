@@ -8,8 +8,11 @@ lines), so the frames are quick.toml's frames, compression included, only fewer.
 the chapter's enhancer x detector grid on those files with gst-launch (filesrc !
 rawvideoparse ! videoconvert ! uwENH ! videoconvert ! DETECTOR ! uwcountsink, one core, one
 OpenCV thread, thread-CPU timing), matches detections to the truth with uwbench's rules and
-prints the counts and the issue's ten findings (held / not held). --raw renders N raw frames
-of the whole path instead (no codec; the harness of session 5).
+prints the counts and the issue's ten findings (held / not held). The Baiae input of finding 9
+and Table 5 (chapter.BAIAE: env2's site in clearer water, quick.toml's `synth:env2?seconds=3&
+turbidity=0.3`) is rendered too, with Table 5's detectors (--set baiae:prop=value changes it, after
+its turbidity). --raw renders N raw frames of the whole path instead (no codec; the harness of
+session 5).
 
     /usr/bin/python3 pipelines/scene_calibrate.py [--seconds 3] [--stride 4] [--jobs 2]
         [--out /tmp/cal] [--env env2] [--set env2:turbidity=0.7 ...] [--raw --frames 24]
@@ -45,6 +48,30 @@ FIRST = ["original", "gaussian", "median", "bilateral", "histeq", "clahe2", "wb3
 SECOND = ["original", "clahe2", "clahe4", "clahe6", "deblur1", "deblur4", "wb0_100", "wb3_97",
           "mbwb0_100", "mbwb3_97"]
 DET = {"aruco": "arucodetect", "apriltag": "apriltagdetect", "uwaruco": "uwaruco", "aruco3": "aruco3detect"}
+# Inputs that are a site with other settings, as quick.toml and findings.toml define them:
+# name -> (the site, its uwscenesrc properties before any --set).
+VARIANTS = {scene_findings.chapter.BAIAE: ("env2", "turbidity=0.3")}
+SITES = ("env1", "env2", "env3", "env4")
+TABLE5 = [("original", "aruco"), ("original", "uwaruco"), ("original", "aruco3"), ("original", "apriltag"),
+          ("mbwb3_97", "aruco")]
+
+
+def plan(envs, timing=False):
+    """The (input, enhancer, detector) runs: the chapter's grid on the sites, Table 5's detectors on
+    the variants (baiae); --timing: ARUco alone and after MBUWWB 3/97 on every input."""
+    if timing:
+        return [(e, x, "aruco") for e in envs for x in ("original", "mbwb3_97")]
+    sites = [e for e in envs if e in SITES]
+    runs = [(e, x, "aruco") for e in sites for x in dict.fromkeys(FIRST + SECOND)]
+    runs += [(e, x, "apriltag") for e in sites for x in SECOND]
+    runs += [(e, "original", d) for e in sites for d in ("uwaruco", "aruco3")]
+    runs += [(e, x, d) for e in envs if e in VARIANTS for x, d in TABLE5]
+    return runs
+
+
+def site_of(name):
+    """The environment an input renders (baiae: env2) and the properties it starts from."""
+    return VARIANTS.get(name, (name, ""))
 
 
 def env_vars(build):
@@ -58,13 +85,14 @@ def render_encoded(env, seconds, stride, out, props, build):
     """quick.toml's input (synth:ENV?seconds=S, props as its query), encoded and decoded as the
     scorer does; every stride-th frame kept as raw I420 with its truth line."""
     from uwbench import scenes
-    fps, _, outputs = scenes.ENVS[env]
+    site, base = site_of(env)
+    fps, _, outputs = scenes.ENVS[site]
     suffix, encode, w, h = outputs[0]
     frames = scenes.frames_of(fps, seconds)
     video = os.path.join(out, f"{env}.{suffix}")
     truth_all = os.path.join(out, f"{env}.all.truth.jsonl")
-    extra = [tuple(kv.split("=", 1)) for kv in shlex.split(props)]
-    desc = scenes.pipeline(env, fps, frames, f"{seconds:g}", encode, w, h, video, truth_all, props=extra)
+    extra = [tuple(kv.split("=", 1)) for kv in shlex.split(f"{base} {props}")]
+    desc = scenes.pipeline(site, fps, frames, f"{seconds:g}", encode, w, h, video, truth_all, props=extra)
     job = os.path.join(out, f"{env}.render.json")
     json.dump({"pipeline": desc, "fps": list(fps)}, open(job, "w"))
     rc = subprocess.run([sys.executable, "-m", "uwbench.scenes", job],
@@ -97,16 +125,17 @@ def render_encoded(env, seconds, stride, out, props, build):
 
 def render(env, frames, out, props, build):
     raw, truth = os.path.join(out, f"{env}.rgb"), os.path.join(out, f"{env}.truth.jsonl")
-    w, h = SIZES[env]
-    desc = (f"uwscenesrc environment={env} num-buffers={frames} path-duration={frames / 30.0:g} "
-            f"truth-location={truth} {props} ! video/x-raw,format=RGB,width={w},height={h},framerate=30/1 ! "
+    site, base = site_of(env)
+    w, h = SIZES[site]
+    desc = (f"uwscenesrc environment={site} num-buffers={frames} path-duration={frames / 30.0:g} "
+            f"truth-location={truth} {base} {props} ! video/x-raw,format=RGB,width={w},height={h},framerate=30/1 ! "
             f"filesink location={raw}")
     subprocess.run(["gst-launch-1.0", "-q"] + shlex.split(desc), check=True, env=env_vars(build))
     return raw, truth
 
 
 def run(env, raw, enh, det, out, build):
-    w, h = SIZES[env]
+    w, h = SIZES[site_of(env)[0]]
     log = os.path.join(out, f"{env}-{enh}-{det}.jsonl")
     chain = " ! ".join(enhancer_launch(ENH[enh]) + ["videoconvert"]) if ENH[enh] != "none" else "videoconvert"
     fmt = "i420" if raw.endswith(".i420") else "rgb"
@@ -154,14 +183,14 @@ def main():
     ap.add_argument("--reuse", action="store_true", help="keep rendered files")
     ap.add_argument("--timing", action="store_true", help="only ARUco and MBUWWB 3/97 + ARUco (the timing question)")
     a = ap.parse_args()
-    envs = a.env or ["env1", "env2", "env3", "env4"]
+    envs = a.env or list(SITES) + list(VARIANTS)
+    for e in envs:
+        if e not in SITES and e not in VARIANTS:
+            ap.error(f"--env {e}: choose one of {', '.join(SITES + tuple(VARIANTS))}")
     os.makedirs(a.out, exist_ok=True)
     props = {e: " ".join(s.split(":", 1)[1] for s in a.set if s.startswith(e + ":")) for e in envs}
-    runs = [(e, x, "aruco") for e in envs for x in dict.fromkeys(FIRST + SECOND)]
-    runs += [(e, x, "apriltag") for e in envs for x in SECOND]
-    runs += [(e, "original", d) for e in envs for d in ("uwaruco", "aruco3")]
-    if a.timing:
-        runs = [(e, x, "aruco") for e in envs for x in ("original", "mbwb3_97")]
+    sites = [e for e in envs if e in SITES]
+    runs = plan(envs, a.timing)
     t0 = time.time()
     with cf.ThreadPoolExecutor(a.jobs) as ex:
         rendered = {}
@@ -188,12 +217,12 @@ def main():
         cols = list(dict.fromkeys(FIRST + SECOND)) if det == "aruco" else SECOND
         print(f"\n{det}: found (tp/fp)")
         print("| env | " + " | ".join(cols) + " |")
-        for e in envs:
+        for e in sites:
             print(f"| {e} | " + " | ".join(f"{R[(e, x, det)]['found']} ({R[(e, x, det)]['tp']}/{R[(e, x, det)]['fp']})" for x in cols) + " |")
     for k in [k for k in R if k[2] in ("uwaruco", "aruco3")]:
         print(k, R[k]["found"], R[k]["tp"], R[k]["fp"])
     print("\nCPU s of the whole gst-launch (one core): aruco original / mbwb3_97 + aruco, ms/frame in meta")
-    for e in envs:
+    for e in [e for e in envs if (e, "mbwb3_97", "aruco") in R]:
         o, m = R[(e, "original", "aruco")], R[(e, "mbwb3_97", "aruco")]
         print(f"{e}: {o['cpu_s']:.1f} / {m['cpu_s']:.1f} s; meta {o['ms_per_frame']:.1f} / {m['ms_per_frame']:.1f} ms")
     if a.timing:

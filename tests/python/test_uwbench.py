@@ -1118,3 +1118,39 @@ def test_the_package_installs_with_pip_and_runs_as_uwbench(tmp_path):
     which = subprocess.run([str(venv / "bin" / "python"), "-c", "import uwbench; print(uwbench.__file__)"], env=env,
                            capture_output=True, text=True, cwd=str(tmp_path))
     assert str(venv) in which.stdout
+
+
+def test_the_calibration_harness_renders_the_baiae_input_as_the_scorers_experiments_define_it():
+    """scene_calibrate.py renders chapter.BAIAE (finding 9, Table 5) with the settings quick.toml and
+    findings.toml give it, and runs Table 5's detectors on it, so its finding 9 is told, not 'cannot tell'."""
+    import urllib.parse
+    import scene_calibrate
+    from uwbench import chapter
+    try:
+        import tomllib
+    except ImportError:
+        import tomli as tomllib
+    site, props = scene_calibrate.site_of(chapter.BAIAE)
+    for name in ("quick.toml", "findings.toml"):
+        exp = tomllib.load(open(os.path.join(ROOT, "pipelines", "experiments", name), "rb"))
+        src = urllib.parse.urlsplit(exp["inputs"][chapter.BAIAE])
+        assert src.path == site, name
+        query = dict(urllib.parse.parse_qsl(src.query))
+        want = dict(kv.split("=", 1) for kv in props.split())
+        assert {k: query[k] for k in want} == want, name
+    runs = scene_calibrate.plan(list(scene_calibrate.SITES) + [chapter.BAIAE])
+    assert {(x, d) for e, x, d in runs if e == chapter.BAIAE} == set(scene_calibrate.TABLE5)
+    assert ("original", "apriltag") in scene_calibrate.TABLE5 and ("mbwb3_97", "aruco") in scene_calibrate.TABLE5
+    # Finding 9 reads only those runs: with every run present it is told.
+    found = {k: 100 for k in runs}
+    found[(chapter.BAIAE, "original", "uwaruco")] = 99
+    found[(chapter.BAIAE, "original", "aruco3")] = 50
+    found[(chapter.BAIAE, "mbwb3_97", "aruco")] = 120
+    rows = scene_findings_rows(found)
+    assert rows[9] == "held"
+
+
+def scene_findings_rows(found):
+    import scene_findings
+    rows = scene_findings.findings(lambda e, x, d: found[(e, x, d)], lambda e, x, d: [found[(e, x, d)]])
+    return {n: verdict for n, _, verdict, _ in rows}
