@@ -456,7 +456,14 @@ def stress(name, seconds, period=0.001):
     msg = pipe.get_bus().timed_pop_filtered(int(seconds * Gst.SECOND), Gst.MessageType.ERROR)
     stop.set()
     t.join()
+    # Buffers flow once the hammering stops (a deadlock would not let them): waited for,
+    # not timed, since a change may cost a frame seconds on a loaded machine (apriltagdetect
+    # rebuilds its decode table for every max-hamming change it sees).
+    deadline = time.monotonic() + 60
     pos = pipe.query_position(Gst.Format.TIME)[1]
+    while msg is None and pos <= 0 and time.monotonic() < deadline:
+        msg = pipe.get_bus().timed_pop_filtered(Gst.SECOND // 10, Gst.MessageType.ERROR)
+        pos = pipe.query_position(Gst.Format.TIME)[1]
     pipe.set_state(Gst.State.NULL)
     assert msg is None, msg.parse_error()[0].message
     assert pos > 0, "no buffer flowed"
