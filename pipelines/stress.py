@@ -213,12 +213,16 @@ def longrun(args):
     return all(r[2] for r in rows)
 
 
-def run_count(src_args, out, name):
-    """decodebin -> uwaruco -> uwcountsink over src_args; returns (rc, stderr, lines, summary)."""
+def run_count(src_args, out, name, timeout=300):
+    """decodebin -> uwaruco -> uwcountsink over src_args; returns (rc, stderr, lines, summary);
+    rc None when gst-launch did not end within `timeout` seconds (then killed)."""
     frames, summary = f"{out}/{name}.jsonl", f"{out}/{name}.summary.json"
-    r = gst_launch(src_args + ["!", "decodebin", "!", "videoconvert", "!", "uwaruco", "!",
-                               "uwcountsink", f"location={frames}", f"summary-location={summary}"],
-                   timeout=300)
+    try:
+        r = gst_launch(src_args + ["!", "decodebin", "!", "videoconvert", "!", "uwaruco", "!",
+                                   "uwcountsink", f"location={frames}", f"summary-location={summary}"],
+                       timeout=timeout)
+    except subprocess.TimeoutExpired:
+        r = subprocess.CompletedProcess([], None, "", f"no end within {timeout} s (killed)")
     per_frame = [len(json.loads(l).get("markers", [])) for l in open(frames)] if os.path.exists(frames) else []
     summ = json.load(open(summary)) if os.path.exists(summary) else None
     if summ is not None:
@@ -269,11 +273,36 @@ def media(args):
     cases.append(("MPEG-2 TS whose frame size changes mid-way (30 frames 960x540, then 30 at 640x360)", resized))
     rows = [("reference: the whole MP4", f"exit {rc}, {full_lines} lines", rc == 0 and full_lines > 0)]
     for label, path in cases:
-        rc, last, lines, summ = run_count(["filesrc", f"location={path}"], out, os.path.basename(path))
+        rc, last, lines, summ = run_count(["filesrc", f"location={path}"], out, os.path.basename(path), timeout=60)
+        if rc is None and path == empty:
+            # GStreamer 1.22's decodebin loses typefind's "stream contains no data" error now
+            # and then and waits for ever, with GStreamer's own elements alone as well
+            # (filesrc ! decodebin ! videoconvert ! fakesink: 3 of 6 tries hung, session 10).
+            # Not uwar's to fix; what uwar owes its user is that the scorer refuses the file
+            # before any run. Both are checked: the hang is GStreamer's, the refusal uwar's.
+            hung = 0
+            for _ in range(6):
+                try:
+                    gst_launch(["filesrc", f"location={path}", "!", "decodebin", "!", "videoconvert", "!",
+                                "fakesink"], timeout=15)
+                except subprocess.TimeoutExpired:
+                    hung += 1
+            sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+            from uwbench.preflight import PreflightError, file_frames
+            try:
+                file_frames(path)
+                refused = None
+            except PreflightError as e:
+                refused = str(e)
+            rows.append((label, f"gst-launch did not end within 60 s (killed): GStreamer's decodebin, "
+                                f"without uwar's elements {hung} of 6 tries hung as well; "
+                                f"./uwar score refuses it: {(refused or 'NOT refused')[:90]}",
+                         hung > 0 and refused is not None))
+            continue
         complete = summ.get("complete") if summ else None
         # Either an error that says what is wrong (and a summary marked incomplete), or a
         # clean EOS with the frames that could be decoded, never a crash.
-        crashed = rc < 0 or rc > 1
+        crashed = rc is None or rc < 0 or rc > 1  # None: no end within the timeout
         consistent = summ is not None and ((rc == 0 and complete) or (rc != 0 and complete is False)) \
             and summ.get("frames", -1) == lines
         detail = ""
