@@ -1,6 +1,6 @@
 """uwbench EXPERIMENT.toml [--out DIR] [--jobs N] [--scheduler tcp://HOST:PORT] [--timing]
 (./uwar score). Exit code 0: every run done; 1: some run failed; 2: the experiment, an
-input, a preset or --out is wrong (nothing was run)."""
+input, a preset, --out, --cache or --scheduler is wrong (nothing was run)."""
 import argparse
 import datetime
 import json
@@ -26,14 +26,30 @@ def _build_dir():
         os.path.dirname(os.path.abspath(__file__)), "..", "..", "build"))
 
 
-def _check_out(out):
-    """--out must be a folder we can write; refuses with a message, not a traceback."""
+def _check_out(out, runs=True):
+    """--out (and --cache) must be a folder we can write; refuses with a message, not a traceback."""
     try:
-        os.makedirs(os.path.join(out, "runs"), exist_ok=True)
+        os.makedirs(os.path.join(out, "runs") if runs else out, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=out, prefix=".uwbench-write-test-"):
             pass
     except OSError as e:
         return f"--out {out}: cannot write there ({e.strerror or e})"
+    return None
+
+
+def _check_scheduler(address):
+    """--scheduler must name a Dask scheduler that answers: a message, not a traceback after
+    the renders (a malformed address, or nothing listening there)."""
+    try:
+        from distributed import Client
+        with Client(address, timeout=15):
+            pass
+    except ImportError as e:
+        return f"--scheduler needs Dask's distributed module ({e})"
+    except (ValueError, TypeError) as e:
+        return f"--scheduler {address}: not a scheduler address such as tcp://10.0.0.5:8786 ({e})"
+    except (OSError, TimeoutError) as e:
+        return f"--scheduler {address}: no Dask scheduler answers there within 15 s ({e})"
     return None
 
 
@@ -88,6 +104,14 @@ def main(argv=None):
     os.environ["GST_PLUGIN_PATH"] = os.environ.get("UWAR_PLUGIN_PATH") or plugin_path
     os.environ.setdefault("GST_REGISTRY", registry)
     cache = os.path.abspath(args.cache) if args.cache else runner.default_cache_dir()
+    if args.scheduler:
+        problem = _check_scheduler(args.scheduler)
+        if problem:
+            return _fail(problem)
+    elif any(inp.synthetic for inp in exp.inputs.values()):
+        problem = _check_out(cache, runs=False)
+        if problem:
+            return _fail(problem.replace("--out", "--cache", 1))
 
     # ---- before any run: the build, every element and property, every input
     try:

@@ -146,6 +146,27 @@ def _frames_of_pattern(pattern):
     return n
 
 
+def _frames_after_gap(pattern, n):
+    """Files the pattern names with a number above n (the first missing one): multifilesrc
+    stops at the gap, so they would be left out silently."""
+    import re
+    folder, name = os.path.split(pattern)
+    m = re.search(r"%(0?)(\d*)d", name)
+    if not m:
+        return []
+    rx = re.compile(re.escape(name[:m.start()]) + r"(\d+)" + re.escape(name[m.end():]) + "$")
+    try:
+        entries = os.listdir(folder or ".")
+    except OSError:
+        return []
+    found = []
+    for e in entries:
+        k = rx.match(e)
+        if k and int(k.group(1)) > n and pattern % int(k.group(1)) == os.path.join(folder, e):
+            found.append(int(k.group(1)))
+    return sorted(found)
+
+
 def _readable(path, what):
     if not os.path.exists(path):
         raise PreflightError(f"{what}: '{path}' does not exist")
@@ -194,6 +215,11 @@ def check_inputs(exp):
             n = _frames_of_pattern(inp.path)
             if n == 0:
                 raise PreflightError(f"{what}: no frame '{inp.path % 0 if '%' in inp.path else inp.path}'")
+            later = _frames_after_gap(inp.path, n)
+            if later:
+                raise PreflightError(f"{what}: frame {n} ('{inp.path % n}') is missing but {len(later)} "
+                                     f"later frame(s) exist ('{inp.path % later[0]}'...): the sequence would "
+                                     f"end at frame {n - 1}; number the frames without a gap")
             files = [inp.path % k for k in range(n)]
             for p in files:
                 _readable(p, what)

@@ -696,12 +696,34 @@ def test_a_run_time_error_keeps_the_file_path(tmp_path):
      "sigma=-3 is not a valid value for uwgaussian"),
     ("detector value out of range", lambda t, d: t.replace('"arucodetect"', '"uwaruco threshold-constant=999"'),
      "threshold-constant=999 is not a valid value for uwaruco (it reads back as 4.0, range -255 to 255)"),
+    # A gap in a frames: input: multifilesrc stops there, the later frames were left out
+    # silently (found by a new user: f_0003 dropped, "1 of 1 runs done").
+    ("a gap in the frames", lambda t, d: ((d / "shots0" / "f_001.png").rename(d / "shots0" / "f_002.png"), t)[1],
+     "shots0/f_001.png') is missing but 1 later frame(s) exist ("),
 ])
 def test_inputs_and_presets_are_checked_before_any_run(tmp_path, what, change, words):
     exp = write_experiment(tmp_path, n_inputs=1, frames=2)
     exp.write_text(change(exp.read_text(), tmp_path))
     out = tmp_path / "out"
     r = score(exp, out)
+    assert r.returncode == 2, r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not os.path.exists(out / "runs") or not os.listdir(out / "runs"), "a run was launched"
+
+
+@needs_elements
+@pytest.mark.parametrize("args, words", [
+    (["--cache", "/proc/uwbench-cache"], "--cache /proc/uwbench-cache: cannot write there"),
+    (["--scheduler", "foo"], "--scheduler foo: not a scheduler address"),
+])
+def test_a_cache_or_scheduler_that_cannot_work_is_refused_before_any_run(tmp_path, args, words):
+    """Found by a new user: a bad --scheduler ended in a Python traceback, an unwritable --cache
+    in every synthetic run failed (exit 1)."""
+    exp = write_experiment(tmp_path, n_inputs=1, frames=2)
+    exp.write_text(exp.read_text().replace('clip0 = "frames:shots0/f_%03d.png?fps=10"',
+                                           'clip0 = "synth:env4?seconds=1"'))
+    out = tmp_path / "out"
+    r = score(exp, out, *args)
     assert r.returncode == 2, r.stderr
     assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert not os.path.exists(out / "runs") or not os.listdir(out / "runs"), "a run was launched"
