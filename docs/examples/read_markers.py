@@ -4,7 +4,7 @@
     GI_TYPELIB_PATH=build/lib LD_LIBRARY_PATH=build/lib /usr/bin/python3 docs/examples/read_markers.py \
         "uwscenesrc num-buffers=3 target=baiae ! uwaruco ! uwpose approximate-fov=60 board=baiae ! fakesink name=sink"
 
-(installed: neither variable is needed). Prints one line per marker and per board.
+(installed with `--prefix=/usr`, see README: neither variable is needed). Prints one line per marker and per board.
 """
 import sys
 
