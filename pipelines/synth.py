@@ -27,8 +27,25 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.seconds is not None and not args.seconds > 0:
         ap.error(f"--seconds must be positive, got {args.seconds}")
-    os.makedirs(args.out, exist_ok=True)
+    try:
+        os.makedirs(args.out, exist_ok=True)
+        if not os.access(args.out, os.W_OK):
+            raise PermissionError(13, "Permission denied")
+    except OSError as e:
+        print(f"synth: --out {args.out}: cannot write there ({e.strerror or e})", file=sys.stderr)
+        return 2
     envs = list(ENVS) if args.env == "all" else [args.env]
+    try:
+        return write_all(args, envs)
+    except KeyboardInterrupt:
+        print("synth: interrupted; the files finished before are kept, the one being written is removed",
+              file=sys.stderr)
+        return 130
+
+
+def write_all(args, envs):
+    """Each video and its truth are written as .part files and get their names only when
+    gst-launch ended well: an interrupted or failed render leaves no file that looks whole."""
     for env in envs:
         fps, length, outputs = ENVS[env]
         seconds = args.seconds if args.seconds is not None else length
@@ -37,10 +54,19 @@ def main(argv=None):
             base = env if len(outputs) == 1 else f"{env}-{h}p"
             video = os.path.join(args.out, f"{base}.{suffix}")
             truth = os.path.join(args.out, f"{base}.truth.jsonl")
-            desc = pipeline(env, fps, frames, seconds, encode, w, h, video, truth, args.seed)
+            parts = (video + ".part", truth + ".part")
+            desc = pipeline(env, fps, frames, seconds, encode, w, h, parts[0], parts[1], args.seed)
             print(f"synth: {video} ({w}x{h}, {frames} frames) + {os.path.basename(truth)}",
                   file=sys.stderr)
-            rc = render(desc, fps)
+            try:
+                rc = render(desc, fps)
+                if rc == 0:
+                    os.replace(parts[0], video)
+                    os.replace(parts[1], truth)
+            finally:
+                for part in parts:
+                    if os.path.exists(part):
+                        os.remove(part)
             if rc != 0:
                 print(f"synth: gst-launch-1.0 failed ({rc}) for {video}", file=sys.stderr)
                 return rc

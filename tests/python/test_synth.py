@@ -95,3 +95,31 @@ def test_synth_file_decodes_with_truth(synth_dir, name, width, height, rate):
         for m in t["markers"]:
             assert len(m["corners"]) == 4 and 0 <= m["visible"] <= 1 and m["distance"] > 0
     assert any(json.loads(l)["markers"] for l in lines), "no marker in front of the camera"
+
+
+def test_synth_into_a_folder_it_cannot_make_is_a_clear_error_not_a_traceback(tmp_path):
+    # Found by a new user: --out /proc/x ended in FileNotFoundError's traceback.
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "pipelines", "synth.py"), "--env", "env4",
+                        "--seconds", "1", "--out", "/proc/uwar-synth"], env=plugin_env(), capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "--out /proc/uwar-synth: cannot write there" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_an_interrupted_synth_leaves_no_file_that_looks_whole(tmp_path):
+    # Found by a new user: Ctrl-C left a 0-byte env4-1080p.mp4 and a partial truth file under
+    # their final names (and a KeyboardInterrupt traceback).
+    import signal
+    import time
+    p = subprocess.Popen([sys.executable, os.path.join(ROOT, "pipelines", "synth.py"), "--env", "env4",
+                          "--seconds", "20", "--out", str(tmp_path)], env=plugin_env(), stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not any(f.endswith(".part") for f in os.listdir(tmp_path)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)  # frames being written
+    os.killpg(p.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert os.listdir(tmp_path) == [], os.listdir(tmp_path)
