@@ -245,6 +245,13 @@ def main(argv=None):
     except OSError as e:
         return _fail(f"--out {out}: cannot write the report ({e})")
     rendered = sum(v for v in renders.values())
+    # The failed runs' reasons here too, not only in report.md (with --no-progress the line
+    # below said "1 failed" and nothing else); the first few, the rest in the report.
+    for key, r in list(failures.items())[:5]:
+        name = f"{r.get('input')} / {r.get('enhancer')} / {r.get('detector')}"
+        print(f"uwbench: failed: {name}: {str(r.get('error') or 'unknown')[:300]}", file=sys.stderr)
+    if len(failures) > 5:
+        print(f"uwbench: ... and {len(failures) - 5} more failed runs (report.md lists each)", file=sys.stderr)
     print(f"uwbench: {len(done)} of {len(specs)} runs done ({len(reused)} reused), {len(failures)} failed; "
           f"rendering {rendered:.1f} s (the renders' wall times added up; {render_cpu:.1f} s CPU), "
           f"renders and runs {total_wall:.1f} s wall "

@@ -43,7 +43,11 @@ def element_properties(text, uwar_only=True):
     unknown element, an unknown property or a value that does not parse."""
     Gst = gst()
     try:
-        el = Gst.parse_launch(text)
+        # An out-of-range value makes GLib print a warning on stderr (it keeps the default);
+        # it is caught as a Python warning here and reported below as the value's error.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            el = Gst.parse_launch(text)
     except Exception as e:  # GLib.Error: no element, no property, bad value
         raise PreflightError(f"'{text}': {getattr(e, 'message', e)}") from None
     factory = el.get_factory()
@@ -59,6 +63,10 @@ def element_properties(text, uwar_only=True):
         words = shlex.split(text)[1:]
     except ValueError:
         words = []
+    names = [w.partition("=")[0] for w in words if "=" in w]
+    twice = sorted({k for k in names if names.count(k) > 1})
+    if twice:  # the last would win, and the first's read-back would be reported as invalid
+        raise PreflightError(f"'{text}': {', '.join(twice)} set more than once")
     for word in words:
         k, eq, v = word.partition("=")
         spec = el.find_property(k) if eq else None

@@ -661,6 +661,9 @@ def test_a_failed_run_is_a_mark_in_every_table_its_error_listed_and_exit_1(tmp_p
     assert "✗ failed" in md and "## Failed runs" in md
     failed_line = next(line for line in md.splitlines() if line.startswith("- [clip0 / gauss / aruco]"))
     assert "window" in failed_line
+    # ... and on the terminal, not only in report.md (a new user with --no-progress saw "1 failed")
+    term = next(line for line in r.stderr.splitlines() if line.startswith("uwbench: failed: clip0 / gauss / aruco: "))
+    assert "window" in term, r.stderr
 
 
 @needs_elements
@@ -696,6 +699,8 @@ def test_a_run_time_error_keeps_the_file_path(tmp_path):
      "sigma=-3 is not a valid value for uwgaussian"),
     ("detector value out of range", lambda t, d: t.replace('"arucodetect"', '"uwaruco threshold-constant=999"'),
      "threshold-constant=999 is not a valid value for uwaruco (it reads back as 4.0, range -255 to 255)"),
+    ("a property set twice", lambda t, d: t.replace('"gaussian sigma=1"', '"gaussian sigma=1 sigma=2"'),
+     "sigma set more than once"),
     # A gap in a frames: input: multifilesrc stops there, the later frames were left out
     # silently (found by a new user: f_0003 dropped, "1 of 1 runs done").
     ("a gap in the frames", lambda t, d: ((d / "shots0" / "f_001.png").rename(d / "shots0" / "f_002.png"), t)[1],
@@ -708,6 +713,7 @@ def test_inputs_and_presets_are_checked_before_any_run(tmp_path, what, change, w
     r = score(exp, out)
     assert r.returncode == 2, r.stderr
     assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert "Warning:" not in r.stderr, r.stderr  # GLib's own, printed before the message
     assert not os.path.exists(out / "runs") or not os.listdir(out / "runs"), "a run was launched"
 
 
