@@ -72,28 +72,32 @@ def run_retimed(desc, fps):
             break
         if sink is not es:
             sink.set_property("async", False)
-    p.set_state(Gst.State.PLAYING)
-    n = 0
-    while True:
-        sample = es.emit("pull-sample")
-        if sample is None:
-            break
-        if n == 0:
-            mux.set_property("caps", sample.get_caps())
-        buf = sample.get_buffer().copy()  # a new buffer (same memory) that we may stamp
-        buf.pts = buf.dts = Gst.util_uint64_scale(n, fps[1] * Gst.SECOND, fps[0])
-        buf.duration = Gst.util_uint64_scale(n + 1, fps[1] * Gst.SECOND, fps[0]) - buf.pts
-        if mux.emit("push-buffer", buf) != Gst.FlowReturn.OK:
-            break
-        n += 1
-    mux.emit("end-of-stream")
-    msg = p.get_bus().timed_pop_filtered(Gst.CLOCK_TIME_NONE, Gst.MessageType.EOS | Gst.MessageType.ERROR)
-    rc = 0
-    if msg.type == Gst.MessageType.ERROR:
-        err, dbg = msg.parse_error()
-        print(f"synth: {err.message} ({dbg})", file=sys.stderr)
-        rc = 1
-    p.set_state(Gst.State.NULL)
+    # Stopped in every case: a Ctrl-C between two samples left the pipeline's threads
+    # rendering into a full appsink and the interpreter's exit waiting on them.
+    try:
+        p.set_state(Gst.State.PLAYING)
+        n = 0
+        while True:
+            sample = es.emit("pull-sample")
+            if sample is None:
+                break
+            if n == 0:
+                mux.set_property("caps", sample.get_caps())
+            buf = sample.get_buffer().copy()  # a new buffer (same memory) that we may stamp
+            buf.pts = buf.dts = Gst.util_uint64_scale(n, fps[1] * Gst.SECOND, fps[0])
+            buf.duration = Gst.util_uint64_scale(n + 1, fps[1] * Gst.SECOND, fps[0]) - buf.pts
+            if mux.emit("push-buffer", buf) != Gst.FlowReturn.OK:
+                break
+            n += 1
+        mux.emit("end-of-stream")
+        msg = p.get_bus().timed_pop_filtered(Gst.CLOCK_TIME_NONE, Gst.MessageType.EOS | Gst.MessageType.ERROR)
+        rc = 0
+        if msg.type == Gst.MessageType.ERROR:
+            err, dbg = msg.parse_error()
+            print(f"synth: {err.message} ({dbg})", file=sys.stderr)
+            rc = 1
+    finally:
+        p.set_state(Gst.State.NULL)
     return rc
 
 
