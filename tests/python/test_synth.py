@@ -113,7 +113,9 @@ def test_an_interrupted_synth_leaves_no_file_that_looks_whole(tmp_path):
     import time
     p = subprocess.Popen([sys.executable, os.path.join(ROOT, "pipelines", "synth.py"), "--env", "env4",
                           "--seconds", "20", "--out", str(tmp_path)], env=plugin_env(), stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         # a shell's '&' leaves SIGINT ignored, and Python then installs no Ctrl-C handler
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while not any(f.endswith(".part") for f in os.listdir(tmp_path)) and time.monotonic() < deadline:
         time.sleep(0.1)

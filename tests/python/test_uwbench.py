@@ -196,8 +196,9 @@ name = "g"
 
 def score(exp, out, *args, wait=True):
     cmd = [sys.executable, "-m", "uwbench", str(exp), "--out", str(out), "--no-progress", *args]
-    if not wait:
-        return subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if not wait:  # a Ctrl-C must reach it even when these tests were started with '&' (SIGINT ignored)
+        return subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     return subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=600)
 
 
