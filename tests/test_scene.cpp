@@ -368,6 +368,7 @@ TEST(SceneCamera, WhiteBalanceBeforeTheEightBitVideoGivesTheWeakChannelsMoreLeve
   p.particles = 0;
   p.fish = 0;
   p.noise = 0;
+  p.white_balance = 0;  // the raw sensor's colours (the sites' setting)
   const std::array<double, 3> none = uwar::scene::camera_white_balance_gains(p);
   EXPECT_EQ(none, (std::array<double, 3>{1, 1, 1}));
   SceneParams q = p;
@@ -1026,7 +1027,7 @@ TEST(SceneContent, AWiderTorchAngleLightsMoreOfTheFrame) {
 
 // The content settings as documented (type, range, the environment's default), and each
 // one changes the frames.
-constexpr double kEnv1WhiteBalance = 0.0;
+constexpr double kEnv1WhiteBalance = 0.0;  // off in every site (docs/uwscenesrc.md, session 10)
 TEST(SceneSrc, ContentPropertiesAreDocumentedAndChangeTheFrames) {
   GstElement *src = gst_element_factory_make("uwscenesrc", nullptr);
   ASSERT_NE(src, nullptr);
