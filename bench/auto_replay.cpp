@@ -3,7 +3,8 @@
 // test and not a benchmark of speed: a tool to see, on recorded runs, what the chooser would
 // have found against every fixed arm, without rendering or detecting again.
 //
-//   auto_replay FILE [key=value ...]   (AutoChooser::Config fields, e.g. probe_share=0.1)
+//   auto_replay FILE [key=value ...]   (AutoChooser::Config fields, e.g. probe_share=0.1;
+//                                       initial=ARM by name)
 //
 // FILE: one line per frame and arm, "ARM FRAME TP FP N ID1 .. IDN" (ARM an uwauto arm name:
 // none, clahe2, ...; TP/FP the frame's true and false detections against the truth; the ids
@@ -27,7 +28,7 @@
 namespace ue = uwar::enhance;
 
 namespace {
-const char *const kShort[ue::kAutoArmCount] = {"n", "c2", "c4", "d1", "d4", "s", "m"};
+const char *const kShort[ue::kAutoArmCount] = {"n", "c2", "c4", "d1", "d4", "s", "m", "w", "mw"};
 struct Obs {
   int tp = 0, fp = 0;
   std::vector<int> ids;
@@ -82,7 +83,13 @@ int main(int argc, char **argv) {
     const size_t eq = kv.find('=');
     const std::string k = kv.substr(0, eq);
     const double v = eq == std::string::npos ? 0 : std::atof(kv.c_str() + eq + 1);
-    if (k == "probe_share") c.probe_share = v;
+    if (k == "initial") {
+      c.initial = ue::auto_arm_from_name(kv.substr(eq + 1));
+      if (c.initial < 0 || !((arms >> c.initial) & 1u)) {
+        std::fprintf(stderr, "auto_replay: initial '%s' is not one of the file's arms\n", kv.c_str() + eq + 1);
+        return 2;
+      }
+    } else if (k == "probe_share") c.probe_share = v;
     else if (k == "warmup_share") c.warmup_share = v;
     else if (k == "early_share") c.early_share = v;
     else if (k == "warmup") c.warmup = (int) v;
@@ -95,6 +102,8 @@ int main(int argc, char **argv) {
     else if (k == "probe_frames") c.probe_frames = (int) v;
     else if (k == "settle") c.settle = (int) v;
     else if (k == "forget_frames") c.forget_frames = v;
+    else if (k == "alarm_keep") c.alarm_keep = v;
+    else if (k == "alarm_drop") c.alarm_drop = v;
     else if (k == "promising_share") c.promising_share = v;
     else if (k == "promising_se") c.promising_se = v;
     else if (k == "ucb") c.ucb = v;

@@ -5,15 +5,16 @@ for bench/auto_replay (uwauto's chooser replayed on them; docs/uwauto.md).
 
 RESULTS_DIR: a ./uwar score --out folder (its runs/*.json). The enhancers map to uwauto's arms
 by their presets' names (original=none clahe2=clahe2 clahe4=clahe4 deblur1=deblur1
-deblur4=deblur4 by default; give others as enhancer=arm, e.g. wb3_97=stretch, knowing that the
-fixed colour element is not uwauto's luma arm). Writes OUT_DIR/INPUT__DETECTOR.txt.
+deblur4=deblur4 wb3_97=wb mbwb3_97=mbwb by default: auto.toml's; uwauto's colour arms are those
+elements' code, 3/97; give others as enhancer=arm). Writes OUT_DIR/INPUT__DETECTOR.txt.
 """
 import glob
 import json
 import os
 import sys
 
-DEFAULT = {"original": "none", "clahe2": "clahe2", "clahe4": "clahe4", "deblur1": "deblur1", "deblur4": "deblur4"}
+DEFAULT = {"original": "none", "clahe2": "clahe2", "clahe4": "clahe4", "deblur1": "deblur1", "deblur4": "deblur4",
+           "wb3_97": "wb", "mbwb3_97": "mbwb"}
 
 
 def main(argv):

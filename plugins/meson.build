@@ -4,6 +4,7 @@ uwar_plugin_sources = files(
   'uwcommon.cpp',
   'uwsettings.cpp',
   # enhancers (base classes, then elements)
+  'uwrgbframe.cpp',
   'uwcolorenhancer.cpp',
   'uwyenhancer.cpp',
   'uwgaussian.cpp',

@@ -17,7 +17,7 @@
 GST_DEBUG_CATEGORY_STATIC(uw_auto_debug);
 #define GST_CAT_DEFAULT uw_auto_debug
 
-#define DEFAULT_ARMS "none,clahe2,clahe4,deblur1,deblur4,stretch,mbstretch"
+#define DEFAULT_ARMS "none,clahe2,clahe4,deblur1,deblur4,wb,mbwb"
 #define DEFAULT_INITIAL "none"
 #define DEFAULT_PROBE_SHARE 0.05
 /* Off: the detectors' own retry (retry-rejected) reads the rejected candidates on a stretched
@@ -50,9 +50,10 @@ const uw::Table<Settings> &table() {
   static const auto &t = *new uw::Table<Settings>{
       uw::in_group(kChooser, uw::string("arms", "Arms",
           "Comma-separated enhancements to choose among: none, clahe2, clahe4 (CLAHE clip limit 2, "
-          "4), deblur1, deblur4 (unsharp mask weight 1, 4), stretch (luma percentile stretch "
-          "2/98), mbstretch (the same over the last markers, 3/97). Checked at start; a change "
-          "while playing restarts the learning",
+          "4), deblur1, deblur4 (unsharp mask weight 1, 4), wb (colour white balance 3/97, as uwwb), "
+          "mbwb (colour marker-based white balance 3/97 over the last markers, as uwmbwb), stretch "
+          "(luma percentile stretch 2/98), mbstretch (the same over the last markers, 3/97). "
+          "Checked at start; a change while playing restarts the learning",
           &Settings::arms, rw)),
       uw::in_group(kChooser, uw::string("initial", "Initial",
           "The enhancement used until a probe shows a better one; one of arms (none, or the first of arms "
@@ -101,7 +102,7 @@ struct Report {
 struct Frame {
   guint64 frame = 0;
   int arm = uwar::enhance::kAutoNone, incumbent = uwar::enhance::kAutoNone;
-  bool probe = false, retry = false, post = false, protect = false;
+  bool probe = false, retry = false, post = false, protect = false, color = false;
   double margin = DEFAULT_REGION_MARGIN;
   int max_regions = DEFAULT_MAX_REGIONS;
   std::vector<float> quads, rejected, kept;
@@ -177,7 +178,7 @@ static gboolean configure_locked(Private *p, std::string *error) {
   int initial = uwar::enhance::auto_arm_from_name(s.initial);
   if (bits <= 0) {
     *error = "arms '" + s.arms + "' is not a comma-separated list of none, clahe2, clahe4, "
-             "deblur1, deblur4, stretch, mbstretch";
+             "deblur1, deblur4, wb, mbwb, stretch, mbstretch";
     return FALSE;
   }
   /* The default initial, none, left out of arms: the first arm listed starts. */
@@ -236,7 +237,10 @@ static gboolean uw_auto_snapshot(UwYEnhancer *base) {
    * behind; an old one describes another scene). */
   const bool recent = p->report.valid && p->report.frame + 3 >= f.frame;
   f.quads.assign(p->report.quads.begin(), recent ? p->report.quads.end() : p->report.quads.begin());
-  f.retry = recent && p->cur.retry_regions && f.max_regions > 0 && !p->report.rejected.empty();
+  /* A colour arm's frame gets no region stretch (it is on the luma): retry-regions is for
+   * the luma arms' frames. */
+  f.color = uwar::enhance::auto_arm_is_color(f.arm);
+  f.retry = !f.color && recent && p->cur.retry_regions && f.max_regions > 0 && !p->report.rejected.empty();
   f.rejected.assign(p->report.rejected.begin(), f.retry ? p->report.rejected.end() : p->report.rejected.begin());
   f.width = p->report.width;
   f.height = p->report.height;
@@ -246,7 +250,9 @@ static gboolean uw_auto_snapshot(UwYEnhancer *base) {
   f.kept.assign(p->report.kept.begin(), kept_recent ? p->report.kept.end() : p->report.kept.begin());
   f.kept_width = p->report.kept_width;
   f.kept_height = p->report.kept_height;
-  f.protect = f.probe && p->cur.protect_found && !f.kept.empty();
+  /* Protection copies luma boxes: only between two luma arms. */
+  f.protect = f.probe && p->cur.protect_found && !f.kept.empty() && !f.color &&
+              !uwar::enhance::auto_arm_is_color(f.incumbent);
   p->settings.value.choice = uwar::enhance::auto_arm_name(f.arm); /* short: no allocation */
   return f.arm == uwar::enhance::kAutoNone && !f.retry && !(f.protect && f.incumbent != uwar::enhance::kAutoNone);
 }
@@ -261,6 +267,18 @@ static gboolean uw_auto_process(UwYEnhancer *base, cv::Mat &y, std::string *) {
   if (f.retry)
     f.regions = uwar::enhance::stretch_regions(y, f.rejected, f.width, f.height, f.margin, 1.0, 99.0,
                                                f.max_regions, 0.25);
+  return TRUE;
+}
+
+/* The colour arms (wb, mbwb): the frame as packed RGB, through the colour enhancers' own
+ * conversion (UwYEnhancer's process_color, UwRgbFrame). */
+static gboolean uw_auto_needs_color(UwYEnhancer *base) { return UW_AUTO(base)->p->frame.color; }
+
+static gboolean uw_auto_process_color(UwYEnhancer *base, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
+                                      std::string *) {
+  Private *p = UW_AUTO(base)->p;
+  const Frame &f = p->frame;
+  p->enhancer.apply_color(image, layout, f.arm, f.quads, f.width, f.height);
   return TRUE;
 }
 
@@ -355,6 +373,8 @@ static void uw_auto_class_init(UwAutoClass *klass) {
   uw::install(gobject_class, table(), [](GObject *o) { return &UW_AUTO(o)->p->settings; });
   UW_Y_ENHANCER_CLASS(klass)->snapshot = uw_auto_snapshot;
   UW_Y_ENHANCER_CLASS(klass)->process = uw_auto_process;
+  UW_Y_ENHANCER_CLASS(klass)->needs_color = uw_auto_needs_color;
+  UW_Y_ENHANCER_CLASS(klass)->process_color = uw_auto_process_color;
   trans_class->start = GST_DEBUG_FUNCPTR(uw_auto_start);
   trans_class->before_transform = GST_DEBUG_FUNCPTR(uw_auto_before_transform);
   trans_class->src_event = GST_DEBUG_FUNCPTR(uw_auto_src_event);
@@ -362,7 +382,7 @@ static void uw_auto_class_init(UwAutoClass *klass) {
 
   gst_element_class_set_static_metadata(GST_ELEMENT_CLASS(klass), "Automatic enhancement choice",
       "Filter/Effect/Video",
-      "Chooses the luma enhancement per frame and per region from what the detector downstream finds",
+      "Chooses the enhancement (luma or colour) per frame and per region from what the detector downstream finds",
       "uwar developers");
 }
 

@@ -1,10 +1,8 @@
 #include "uwcolorenhancer.h"
 
-#include <opencv2/imgproc.hpp>
-
-#include "uwar/imgproc/yuv420.hpp"
 #include "uwcommon.h"
 #include "uwenhancer.h"
+#include "uwrgbframe.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_color_enhancer_debug);
 #define GST_CAT_DEFAULT uw_color_enhancer_debug
@@ -14,30 +12,8 @@ GST_DEBUG_CATEGORY_STATIC(uw_color_enhancer_debug);
 
 namespace {
 
-struct State;
-/* Picked once per caps in set_info: packed in place, or through the RGB scratch. */
-using RunFn = gboolean (*)(UwColorEnhancer *self, State &st, GstVideoFrame *frame,
-                           std::string *error);
-
 struct State {
-  RunFn run = nullptr;
-  uwar::imgproc::PackedLayout layout;
-  /* I420/NV12 at even sizes: OpenCV's SIMD conversions to and from rgb_scratch. */
-  uwar::imgproc::Yuv420Rgb yuv;
-  cv::Mat rgb_scratch;
-  /* I420/NV12 at odd sizes (OpenCV cannot): GstVideoConverter to and from rgb_buffer. */
-  GstVideoConverter *to_rgb = nullptr, *from_rgb = nullptr;
-  GstVideoInfo rgb_info;
-  GstBuffer *rgb_buffer = nullptr;
-
-  void clear_conversion() {
-    if (to_rgb) gst_video_converter_free(to_rgb);
-    if (from_rgb) gst_video_converter_free(from_rgb);
-    if (rgb_buffer) gst_buffer_unref(rgb_buffer);
-    to_rgb = from_rgb = nullptr;
-    rgb_buffer = nullptr;
-  }
-  ~State() { clear_conversion(); }
+  UwRgbFrame rgb; /* the frame as packed RGB, in place (uwrgbframe.h) */
 };
 
 }  // namespace
@@ -66,72 +42,10 @@ static void uw_color_enhancer_finalize(GObject *object) {
   G_OBJECT_CLASS(uw_color_enhancer_parent_class)->finalize(object);
 }
 
-static gboolean run_packed(UwColorEnhancer *self, State &st, GstVideoFrame *frame,
+static gboolean process_cb(void *data, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
                            std::string *error) {
-  cv::Mat image = uw_plane_view(frame, 0);
-  return UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, image, st.layout, error);
-}
-
-static uwar::imgproc::Yuv420Views yuv_views(GstVideoFrame *frame) {
-  uwar::imgproc::Yuv420Views v;
-  v.y = uw_plane_view(frame, 0);
-  switch (GST_VIDEO_FRAME_FORMAT(frame)) {
-    case GST_VIDEO_FORMAT_NV12: case GST_VIDEO_FORMAT_NV21:
-      v.uv = uw_plane_view(frame, 1);
-      v.v_first = GST_VIDEO_FRAME_FORMAT(frame) == GST_VIDEO_FORMAT_NV21;
-      break;
-    case GST_VIDEO_FORMAT_YV12:  /* V is plane 1 */
-      v.v = uw_plane_view(frame, 1);
-      v.u = uw_plane_view(frame, 2);
-      break;
-    default:
-      v.u = uw_plane_view(frame, 1);
-      v.v = uw_plane_view(frame, 2);
-      break;
-  }
-  return v;
-}
-
-/* GRAY8: the algorithm runs on the grey image as RGB with R = G = B (its colour maths then
- * reduces to what it does to brightness), and the result's BT.601 luma is written back. */
-static gboolean run_gray(UwColorEnhancer *self, State &st, GstVideoFrame *frame, std::string *error) {
-  cv::Mat gray = uw_plane_view(frame, 0);
-  cv::cvtColor(gray, st.rgb_scratch, cv::COLOR_GRAY2RGB);
-  if (!UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, st.rgb_scratch, st.layout, error)) return FALSE;
-  cv::cvtColor(st.rgb_scratch, gray, cv::COLOR_RGB2GRAY);  /* same size and type: into the frame */
-  return TRUE;
-}
-
-static gboolean run_yuv420(UwColorEnhancer *self, State &st, GstVideoFrame *frame, std::string *error) {
-  uwar::imgproc::Yuv420Views planes = yuv_views(frame);
-  st.yuv.to_rgb(planes, st.rgb_scratch);
-  if (!UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, st.rgb_scratch, st.layout, error)) return FALSE;
-  st.yuv.from_rgb(st.rgb_scratch, planes);
-  return TRUE;
-}
-
-static gboolean run_converted(UwColorEnhancer *self, State &st, GstVideoFrame *frame,
-                              std::string *error) {
-  GstVideoFrame rgb;
-  if (!gst_video_frame_map(&rgb, &st.rgb_info, st.rgb_buffer, GST_MAP_READWRITE)) {
-    *error = "could not map the RGB scratch frame";
-    return FALSE;
-  }
-  gst_video_converter_frame(st.to_rgb, frame, &rgb);
-  cv::Mat image = uw_plane_view(&rgb, 0);
-  gboolean ok = UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, image, st.layout, error);
-  if (ok) gst_video_converter_frame(st.from_rgb, &rgb, frame);
-  gst_video_frame_unmap(&rgb);
-  return ok;
-}
-
-static GstStructure *converter_options() {
-  /* One thread (the pipeline has other elements to run) and no dithering: the round
-   * trip should change the image as little as possible. */
-  return gst_structure_new("options",
-      GST_VIDEO_CONVERTER_OPT_THREADS, G_TYPE_UINT, 1u,
-      GST_VIDEO_CONVERTER_OPT_DITHER_METHOD, GST_TYPE_VIDEO_DITHER_METHOD, GST_VIDEO_DITHER_NONE,
-      NULL);
+  UwColorEnhancer *self = static_cast<UwColorEnhancer *>(data);
+  return UW_COLOR_ENHANCER_GET_CLASS(self)->process(self, image, layout, error);
 }
 
 static gboolean check_settings(UwColorEnhancer *self, int width, int height) {
@@ -142,56 +56,11 @@ static gboolean uw_color_enhancer_set_info(GstVideoFilter *filter, GstCaps *inca
     GstVideoInfo *in_info, GstCaps *outcaps, GstVideoInfo *out_info) {
   UwColorEnhancer *self = UW_COLOR_ENHANCER(filter);
   if (!check_settings(self, GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) return FALSE;
-  State &st = state_of(self);
-  st.clear_conversion();
-  const GstVideoFormat format = GST_VIDEO_INFO_FORMAT(in_info);
-  if (uw_packed_layout(in_info, &st.layout)) {
-    st.run = run_packed;
-    return TRUE;
-  }
-  const bool yuv420 = format == GST_VIDEO_FORMAT_I420 || format == GST_VIDEO_FORMAT_YV12 ||
-                      format == GST_VIDEO_FORMAT_NV12 || format == GST_VIDEO_FORMAT_NV21;
-  if (format == GST_VIDEO_FORMAT_GRAY8) {
-    st.layout = uwar::imgproc::PackedLayout{3, 0, 1, 2};
-    st.run = run_gray;
-    return TRUE;
-  }
-  if (!yuv420 && format != GST_VIDEO_FORMAT_Y42B && format != GST_VIDEO_FORMAT_Y444) {
-    GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL),
-                      ("unsupported format %s", gst_video_format_to_string(format)));
+  std::string error;
+  if (!state_of(self).rgb.set_info(in_info, &error)) {
+    GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL), ("%s", error.c_str()));
     return FALSE;
   }
-  gst_video_info_set_format(&st.rgb_info, GST_VIDEO_FORMAT_RGB, GST_VIDEO_INFO_WIDTH(in_info),
-                            GST_VIDEO_INFO_HEIGHT(in_info));
-  /* The converter wants the same rate and aspect on both sides. */
-  st.rgb_info.fps_n = in_info->fps_n;
-  st.rgb_info.fps_d = in_info->fps_d;
-  st.rgb_info.par_n = in_info->par_n;
-  st.rgb_info.par_d = in_info->par_d;
-  st.rgb_info.interlace_mode = in_info->interlace_mode;
-  st.layout = uwar::imgproc::PackedLayout{3, 0, 1, 2};
-  if (yuv420 && uwar::imgproc::Yuv420Rgb::supported(GST_VIDEO_INFO_WIDTH(in_info), GST_VIDEO_INFO_HEIGHT(in_info))) {
-    st.run = run_yuv420;
-    return TRUE;
-  }
-  /* Y42B, Y444 and odd-sized 4:2:0 (OpenCV converts neither): GstVideoConverter, told to read the frame as BT.601 limited range like
-   * the OpenCV path, so both give the same RGB; the caps are not changed. */
-  GstVideoInfo yuv_info = *in_info;
-  yuv_info.colorimetry.matrix = GST_VIDEO_COLOR_MATRIX_BT601;
-  yuv_info.colorimetry.range = GST_VIDEO_COLOR_RANGE_16_235;
-  st.rgb_info.colorimetry = yuv_info.colorimetry;
-  st.rgb_info.colorimetry.matrix = GST_VIDEO_COLOR_MATRIX_RGB;
-  st.rgb_info.colorimetry.range = GST_VIDEO_COLOR_RANGE_0_255;
-  st.to_rgb = gst_video_converter_new(&yuv_info, &st.rgb_info, converter_options());
-  st.from_rgb = gst_video_converter_new(&st.rgb_info, &yuv_info, converter_options());
-  st.rgb_buffer = gst_buffer_new_allocate(NULL, GST_VIDEO_INFO_SIZE(&st.rgb_info), NULL);
-  if (!st.to_rgb || !st.from_rgb || !st.rgb_buffer) {
-    st.clear_conversion();
-    GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL),
-                      ("cannot convert %s to RGB", gst_video_format_to_string(format)));
-    return FALSE;
-  }
-  st.run = run_converted;
   return TRUE;
 }
 
@@ -207,7 +76,7 @@ static gboolean uw_color_enhancer_start(GstBaseTransform *trans) {
 }
 
 static gboolean uw_color_enhancer_stop(GstBaseTransform *trans) {
-  state_of(UW_COLOR_ENHANCER(trans)).clear_conversion();
+  state_of(UW_COLOR_ENHANCER(trans)).rgb.clear();
   return TRUE;
 }
 
@@ -224,7 +93,7 @@ static void uw_color_enhancer_before_transform(GstBaseTransform *trans, GstBuffe
 static GstFlowReturn uw_color_enhancer_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwColorEnhancer *self = UW_COLOR_ENHANCER(filter);
   State &st = state_of(self);
-  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) { return st.run(self, st, frame, error); });
+  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) { return st.rgb.run(frame, process_cb, self, error); });
 }
 
 static gboolean uw_color_enhancer_transform_meta(GstBaseTransform *trans, GstBuffer *outbuf, GstMeta *meta,

@@ -114,21 +114,12 @@ static gboolean uw_mbwb_process(UwColorEnhancer *base, cv::Mat &image, const uwa
   const Settings &s = p->frame;
   *error = uwar::enhance::percentile_problem(s.black, s.white);  /* changed while playing */
   if (!error->empty()) return FALSE;
-  bool from_markers = false;
-  if (!p->frame_quads.xy.empty()) {
-    const cv::Rect box = uwar::enhance::marker_region_mask(p->frame_quads.xy, p->frame_quads.width,
-        p->frame_quads.height, s.margin, image.size(), p->mask);
-    if (!box.empty()) {
-      uwar::enhance::rgb_histograms(image, layout, p->hist, p->mask, box);
-      from_markers = p->hist.count > 0;
-    }
-  }
   uwar::enhance::RgbStretch stretch;
-  if (from_markers) {
-    stretch = uwar::enhance::percentile_stretch(p->hist, s.black, s.white);
-  } else if (s.fallback == UW_MBWB_FALLBACK_HOLD && p->have_last) {
+  const bool from_markers = uwar::enhance::marker_stretch(image, layout, p->frame_quads.xy, p->frame_quads.width,
+      p->frame_quads.height, s.margin, s.black, s.white, p->hist, p->mask, &stretch);
+  if (!from_markers && s.fallback == UW_MBWB_FALLBACK_HOLD && p->have_last) {
     stretch = p->last;
-  } else {
+  } else if (!from_markers) {
     uwar::enhance::rgb_histograms(image, layout, p->hist);
     stretch = uwar::enhance::percentile_stretch(p->hist, s.black, s.white);
   }

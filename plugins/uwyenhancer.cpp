@@ -3,6 +3,7 @@
 #include "uwar/enhance/filters.hpp"
 #include "uwcommon.h"
 #include "uwenhancer.h"
+#include "uwrgbframe.h"
 
 GST_DEBUG_CATEGORY_STATIC(uw_y_enhancer_debug);
 #define GST_CAT_DEFAULT uw_y_enhancer_debug
@@ -17,6 +18,7 @@ struct State {
   RunFn run = nullptr;
   uwar::imgproc::PackedLayout layout;
   cv::Mat y_scratch; /* packed formats: the luma, reused across frames */
+  UwRgbFrame rgb;    /* subclasses with process_color: the frame as packed RGB */
 };
 
 }  // namespace
@@ -56,6 +58,12 @@ static gboolean run_packed(UwYEnhancer *self, State &st, GstVideoFrame *frame, s
   return TRUE;
 }
 
+static gboolean process_color_cb(void *data, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
+                                 std::string *error) {
+  UwYEnhancer *self = static_cast<UwYEnhancer *>(data);
+  return UW_Y_ENHANCER_GET_CLASS(self)->process_color(self, image, layout, error);
+}
+
 static gboolean check_settings(UwYEnhancer *self, int width, int height) {
   return uw_enhancer_check_settings(self, UW_Y_ENHANCER_GET_CLASS(self)->check, width, height);
 }
@@ -80,6 +88,16 @@ static gboolean uw_y_enhancer_set_info(GstVideoFilter *filter, GstCaps *incaps, 
                       ("unsupported format %s", gst_video_format_to_string(format)));
     return FALSE;
   }
+  std::string error;
+  if (UW_Y_ENHANCER_GET_CLASS(self)->process_color && !st.rgb.set_info(in_info, &error)) {
+    GST_ELEMENT_ERROR(self, CORE, NEGOTIATION, (NULL), ("%s", error.c_str()));
+    return FALSE;
+  }
+  return TRUE;
+}
+
+static gboolean uw_y_enhancer_stop(GstBaseTransform *trans) {
+  state_of(UW_Y_ENHANCER(trans)).rgb.clear();
   return TRUE;
 }
 
@@ -90,7 +108,11 @@ static void uw_y_enhancer_before_transform(GstBaseTransform *trans, GstBuffer *b
 static GstFlowReturn uw_y_enhancer_transform_frame_ip(GstVideoFilter *filter, GstVideoFrame *frame) {
   UwYEnhancer *self = UW_Y_ENHANCER(filter);
   State &st = state_of(self);
-  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) { return st.run(self, st, frame, error); });
+  UwYEnhancerClass *klass = UW_Y_ENHANCER_GET_CLASS(self);
+  const bool color = klass->process_color && klass->needs_color && klass->needs_color(self);
+  return uw_enhancer_transform_frame(filter, frame, [&](std::string *error) {
+    return color ? st.rgb.run(frame, process_color_cb, self, error) : st.run(self, st, frame, error);
+  });
 }
 
 static gboolean uw_y_enhancer_transform_meta(GstBaseTransform *trans, GstBuffer *outbuf, GstMeta *meta,
@@ -108,6 +130,7 @@ static void uw_y_enhancer_class_init(UwYEnhancerClass *klass) {
   uw_add_video_pad_templates(element_class, UW_LUMA_FORMATS ", " UW_PACKED_RGB_FORMATS);
 
   trans_class->start = GST_DEBUG_FUNCPTR(uw_y_enhancer_start);
+  trans_class->stop = GST_DEBUG_FUNCPTR(uw_y_enhancer_stop);
   trans_class->before_transform = GST_DEBUG_FUNCPTR(uw_y_enhancer_before_transform);
   trans_class->transform_meta = GST_DEBUG_FUNCPTR(uw_y_enhancer_transform_meta);
   trans_class->passthrough_on_same_caps = FALSE;

@@ -15,6 +15,11 @@
  *   - check() (optional): refuse impossible settings at start and at caps.
  *   - process(): enhance the 8-bit single-channel view in place. Streaming thread, no
  *     lock held. Return FALSE and set *error to fail the stream with that message.
+ *   - needs_color() and process_color() (optional, together; uwauto's colour arms): when
+ *     needs_color() returns TRUE for a frame (streaming thread, after snapshot), the frame is
+ *     given to process_color() as packed RGB instead of its luma to process(), through the
+ *     colour enhancers' own conversion (UwRgbFrame, uwrgbframe.h: in place on packed RGB, the
+ *     SIMD BT.601 round trip on 4:2:0, ...), so the result is what a UwColorEnhancer gives.
  * The base appends the per-buffer timing (uw_buffer_add_timing); metas stay on the
  * buffer (in place) and are copied when a new buffer is made.
  */
@@ -26,6 +31,7 @@
 #include <gst/video/video.h>
 #include <opencv2/core.hpp>
 
+#include "uwar/imgproc/gray.hpp"
 #include "uwenhancer.h"
 
 G_BEGIN_DECLS
@@ -43,6 +49,9 @@ struct _UwYEnhancerClass {
    * Called at start and at caps, so bad settings fail the state change (RESOURCE/SETTINGS)
    * instead of the first frame. */
   gboolean (*check)(UwYEnhancer *self, int width, int height, std::string *error);
+  gboolean (*needs_color)(UwYEnhancer *self);
+  gboolean (*process_color)(UwYEnhancer *self, cv::Mat &image, const uwar::imgproc::PackedLayout &layout,
+                            std::string *error);
 };
 
 G_END_DECLS

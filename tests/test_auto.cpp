@@ -33,10 +33,13 @@ struct Water {
   std::array<double, ue::kAutoArmCount> mean;
 };
 
+// The tables give the default arms' means in the order none, clahe2, clahe4, deblur1, deblur4,
+// then the WB arms at the luma stretches' places (stretch: wb, mbstretch: mbwb).
 double simulate(const Water &w, int arm, uint64_t frame, std::mt19937 &rng) {
   const double visible = 0.8 + 0.2 * std::sin(frame / 40.0);  // the camera moves
   std::bernoulli_distribution luck(0.5);
-  return std::max(0.0, std::round(w.mean[arm] * visible + (luck(rng) ? 0.5 : -0.5)));
+  const int at = arm == ue::kAutoWb ? ue::kAutoStretch : arm == ue::kAutoMbwb ? ue::kAutoMarkerStretch : arm;
+  return std::max(0.0, std::round(w.mean[at] * visible + (luck(rng) ? 0.5 : -0.5)));
 }
 
 // Runs the chooser over frames [from, to) with the feedback one frame late (as in a pipeline:
@@ -328,7 +331,7 @@ const char *kDetector = "arucodetect dictionary=DICT_6X6_50";
 // The premise, checked: with each other enhancement alone the detector misses the marker.
 TEST(UwAuto, AFrameWhoseMarkerOnlyClaheRevealsIsFoundThroughUwauto) {
   const cv::Mat frame = marker_frame(96, 112, 2, 2);
-  for (const char *arm : {"none", "deblur1", "deblur4", "stretch", "mbstretch", "clahe2", "clahe4"}) {
+  for (const char *arm : {"none", "deblur1", "deblur4", "stretch", "mbstretch", "wb", "mbwb", "clahe2", "clahe4"}) {
     uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8",
         std::string("uwauto arms=") + arm + " initial=" + arm + " retry-regions=false ! " + kDetector, 2);
     ASSERT_EQ(r.error, "") << arm;
@@ -448,6 +451,124 @@ TEST(UwAuto, ArmsWithoutNoneStartWithTheFirstArmListed) {
       ++seen;
     }
   EXPECT_EQ(seen, 2);
+}
+
+// ---- The colour arms (wb, mbwb): the colour elements' code, on the frame's R, G and B.
+
+namespace {
+
+// A 640x480 blue-green underwater frame (BGR out), with a black and a white band on all three
+// channels (so the whole frame's white balance changes nothing) and two DICT_6X6_50 markers of
+// 120 px on cards of the water's colour: id 3 on the left, plain black on white seen through the
+// water (R 12 -> 20, G 40 -> 140, B 50 -> 160), which every enhancement finds; id 9 on the right,
+// whose ink differs from its paper in the red channel only (R 14 -> 20; G, B as the water's:
+// veiled), a luma contrast of under 2 grey levels. MBUWWB stretches the channels by the
+// histograms over id 3 (red 12..20 to 0..255): id 9's red difference becomes ~190, its luma ~57.
+// Sensor noise 0.7 per channel (fixed seed).
+cv::Mat red_only_marker_frame() {
+  cv::Mat rgb(480, 640, CV_32FC3, cv::Scalar(16, 90, 105));
+  rgb(cv::Rect(0, 0, 100, 480)).setTo(cv::Scalar(0, 0, 0));
+  rgb(cv::Rect(540, 0, 100, 480)).setTo(cv::Scalar(255, 255, 255));
+  const auto dict_ptr = uwar::detect::cvaruco::predefined_dictionary(cv::aruco::DICT_6X6_50);
+  const auto &dict = *dict_ptr;
+  auto put = [&](int id, cv::Point at, cv::Scalar ink, cv::Scalar paper) {
+    cv::Mat bits;
+    uwar::detect::cvaruco::draw_marker(dict, id, 120, bits, 1);
+    cv::Mat card(180, 180, CV_32FC3, paper);
+    for (int r = 0; r < 120; r++)
+      for (int c = 0; c < 120; c++)
+        card.at<cv::Vec3f>(30 + r, 30 + c) = bits.at<uint8_t>(r, c) ? cv::Vec3f(paper[0], paper[1], paper[2])
+                                                                     : cv::Vec3f(ink[0], ink[1], ink[2]);
+    card.copyTo(rgb(cv::Rect(at, card.size())));
+  };
+  put(3, cv::Point(120, 150), cv::Scalar(12, 40, 50), cv::Scalar(20, 140, 160));
+  put(9, cv::Point(340, 150), cv::Scalar(14, 90, 105), cv::Scalar(20, 90, 105));
+  cv::GaussianBlur(rgb, rgb, cv::Size(), 1.0);
+  cv::Mat n(rgb.size(), CV_32FC3);
+  cv::RNG rng(3);
+  rng.fill(n, cv::RNG::NORMAL, 0.0, 0.7);
+  rgb += n;
+  cv::Mat rgb8, bgr;
+  rgb.convertTo(rgb8, CV_8UC3);
+  cv::cvtColor(rgb8, bgr, cv::COLOR_RGB2BGR);
+  return bgr;
+}
+
+const char *kUwaruco = "uwaruco dictionary=DICT_6X6_50";
+
+// The bytes of a buffer's frame (its planes as mapped, strides included).
+std::vector<uint8_t> bytes_of(GstBuffer *b) {
+  GstMapInfo m;
+  if (!gst_buffer_map(b, &m, GST_MAP_READ)) return {};
+  std::vector<uint8_t> v(m.data, m.data + m.size);
+  gst_buffer_unmap(b, &m);
+  return v;
+}
+
+}  // namespace
+
+// The premise, checked: every luma arm (and the colour WB, by the whole frame) finds id 3 and
+// misses id 9, which uwmbwb reveals; then uwauto at its defaults finds id 9 on I420 (the
+// decoders' format, through the RGB round trip) and on packed RGB, and settles on mbwb.
+TEST(UwAuto, AColourFrameWhoseMarkerOnlyMbuwwbRevealsIsFoundThroughUwauto) {
+  const cv::Mat frame = red_only_marker_frame();
+  for (const char *arm : {"none", "clahe2", "clahe4", "deblur1", "deblur4", "stretch", "mbstretch", "wb", "mbwb"}) {
+    uwtest::RunResult r = uwtest::run_on_image(frame, "I420",
+        std::string("uwauto arms=") + arm + " initial=" + arm + " ! " + kUwaruco, 3);
+    ASSERT_EQ(r.error, "") << arm;
+    const int a = markers_with_id(r.buffers.back(), 3), b = markers_with_id(r.buffers.back(), 9);
+    std::printf("  %-10s alone: id 3 %d, id 9 %d\n", arm, a, b);
+    EXPECT_EQ(a, 1) << arm << " must find the plain marker";
+    if (std::string(arm) == "mbwb") EXPECT_EQ(b, 1) << "MBUWWB must reveal the red-only marker";
+    else EXPECT_EQ(b, 0) << arm << " reveals the red-only marker too: the frame does not test the colour arm";
+  }
+  uwtest::RunResult fixed = uwtest::run_on_image(frame, "I420", std::string("uwmbwb ! ") + kUwaruco, 3);
+  ASSERT_EQ(fixed.error, "");
+  EXPECT_EQ(markers_with_id(fixed.buffers.back(), 9), 1) << "the fixed uwmbwb reveals it";
+  const int kFrames = 240;
+  for (const char *format : {"I420", "RGB"}) {
+    uwtest::RunResult r = uwtest::run_on_image(frame, format,
+        std::string("uwauto post-messages=true ! ") + kUwaruco, kFrames);
+    ASSERT_EQ(r.error, "") << format;
+    ASSERT_EQ(r.buffers.size(), (size_t) kFrames);
+    int first = -1, found_last30 = 0;
+    for (size_t i = 0; i < r.buffers.size(); i++) {
+      const int n = markers_with_id(r.buffers[i], 9);
+      if (n && first < 0) first = (int) i;
+      if (i >= kFrames - 30) found_last30 += n;
+    }
+    std::string incumbent;
+    for (GstStructure *s : r.messages)
+      if (gst_structure_has_name(s, "uw-auto")) incumbent = gst_structure_get_string(s, "incumbent");
+    std::printf("  %s: id 9 first found on frame %d, then on %d of the last 30; incumbent %s\n", format, first,
+                found_last30, incumbent.c_str());
+    EXPECT_GE(first, 0) << format;
+    EXPECT_GE(found_last30, 22) << format << ": uwauto must settle on mbwb";
+    EXPECT_EQ(incumbent, "mbwb") << format;
+  }
+}
+
+// uwauto's colour arms are the colour elements: arms=wb gives uwwb 3/97's frame and arms=mbwb
+// uwmbwb's (the markers of the last report) byte for byte, on I420, NV12, RGB, BGRx, GRAY8 and
+// Y444 (GstVideoConverter's path). The frame without its black and white bands, so that the
+// whole frame's stretch changes it.
+TEST(UwAuto, ItsColourArmsGiveTheColourElementsFramesByteForByte) {
+  const cv::Mat frame = red_only_marker_frame()(cv::Rect(100, 0, 440, 480)).clone();
+  for (const char *format : {"I420", "NV12", "RGB", "BGRx", "GRAY8", "Y444"}) {
+    for (const auto &[arm, element] : std::vector<std::pair<std::string, std::string>>{
+             {"wb", "uwwb black-percentile=3 white-percentile=97"}, {"mbwb", "uwmbwb"}}) {
+      uwtest::RunResult a = uwtest::run_on_image(frame, format, "uwauto arms=" + arm + " ! " + kUwaruco, 3);
+      uwtest::RunResult b = uwtest::run_on_image(frame, format, element + " ! " + kUwaruco, 3);
+      uwtest::RunResult none = uwtest::run_on_image(frame, format, std::string(kUwaruco), 3);
+      ASSERT_EQ(a.error, "") << format << " " << arm;
+      ASSERT_EQ(b.error, "") << format << " " << element;
+      ASSERT_EQ(a.buffers.size(), 3u);
+      ASSERT_EQ(b.buffers.size(), 3u);
+      for (int i = 0; i < 3; i++)
+        EXPECT_TRUE(bytes_of(a.buffers[i]) == bytes_of(b.buffers[i])) << format << " " << arm << " frame " << i;
+      EXPECT_FALSE(bytes_of(a.buffers[2]) == bytes_of(none.buffers[2])) << format << " " << arm << " changed nothing";
+    }
+  }
 }
 
 // ---- The detectors' retry of rejected candidates on a locally normalised patch (ud::RejectedRetry).

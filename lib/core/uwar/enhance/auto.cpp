@@ -14,8 +14,8 @@ namespace uwar::enhance {
 
 namespace {
 
-const char *const kNames[kAutoArmCount] = {"none",    "clahe2",  "clahe4",   "deblur1",
-                                           "deblur4", "stretch", "mbstretch"};
+const char *const kNames[kAutoArmCount] = {"none",    "clahe2",  "clahe4",    "deblur1", "deblur4",
+                                           "stretch", "mbstretch", "wb",     "mbwb"};
 
 // Histogram of y inside roi (where mask, when given, is nonzero).
 uint32_t histogram(const cv::Mat &y, cv::Rect roi, const cv::Mat &mask, std::array<uint32_t, 256> &h) {
@@ -130,8 +130,29 @@ void AutoEnhancer::apply(cv::Mat &y, int arm, const std::vector<float> &marker_q
       apply_table(y, all, lut_);
       return;
     }
+    case kAutoWb:
+    case kAutoMbwb: throw Error(std::string("uwauto: ") + auto_arm_name(arm) + " is a colour enhancement (apply_color)");
     default: throw Error("uwauto: unknown enhancement " + std::to_string(arm));
   }
+}
+
+void AutoEnhancer::apply_color(cv::Mat &packed, const imgproc::PackedLayout &layout, int arm,
+                               const std::vector<float> &marker_quads, int from_w, int from_h) {
+  if (packed.depth() != CV_8U || (packed.channels() != 3 && packed.channels() != 4))
+    throw Error("uwauto: a colour arm needs a packed 8-bit RGB image");
+  if (arm == kAutoWb) {
+    white_balance(packed, layout, kAutoWbBlack, kAutoWbWhite, rgb_hist_, rgb_lut_);
+    return;
+  }
+  if (arm != kAutoMbwb) throw Error(std::string("uwauto: ") + auto_arm_name(arm) + " is not a colour enhancement");
+  RgbStretch s;
+  if (!marker_stretch(packed, layout, marker_quads, from_w, from_h, kAutoMbwbMargin, kAutoWbBlack, kAutoWbWhite,
+                      rgb_hist_, rgb_mask_, &s)) {
+    rgb_histograms(packed, layout, rgb_hist_);
+    s = percentile_stretch(rgb_hist_, kAutoWbBlack, kAutoWbWhite);
+  }
+  stretch_lut(s, layout, rgb_lut_);
+  apply_lut(packed, rgb_lut_);
 }
 
 int AutoEnhancer::apply_protected(cv::Mat &y, int arm, int keep, const std::vector<float> &marker_quads,
@@ -202,6 +223,8 @@ void AutoChooser::reset() {
   den_.fill(0);
   sq_.fill(0);
   last_probe_.fill(0);
+  empty_.fill(0);
+  alarm_ = false;
   incumbent_ = (cfg_.arms >> cfg_.initial) & 1u ? cfg_.initial : kAutoNone;
   if (!((cfg_.arms >> incumbent_) & 1u))
     for (int a = 0; a < kAutoArmCount; a++)
@@ -237,6 +260,12 @@ int AutoChooser::next_probe_arm(uint64_t frame, double *priority) const {
       p = num_[a] / den_[a] + (cfg_.ucb > 0 ? cfg_.ucb * stderr_of(a) : scale * 0.15 / std::sqrt(den_[a])) +
           scale * age / cfg_.forget_frames;
     }
+    // The incumbent found markers for long and finds none now (the water or the scene
+    // changed): each probe of an arm that saw nothing too (not counted) since its last counted
+    // one halves a cap on it, so that one arm, tried just at the change and keeping its older
+    // gain, does not take every probe from the others, which may find what the incumbent lost
+    // (it did for 150 frames). Not while markers are only coming into view (env2's approach).
+    if (empty_[a] > 0 && long_mean_ > 0.5) p = std::min(p, std::ldexp(0.5 * scale, -empty_[a]));
     if (p > best_p) {
       best_p = p;
       best = a;
@@ -265,6 +294,20 @@ int AutoChooser::choose(uint64_t frame) {
     // The incumbent's reward fell well below its usual (the water or the scene changed): probe
     // as in the warm-up until it recovers or another arm wins.
     const bool alarm = long_mean_ > 0.5 && fast_mean_ < 0.7 * long_mean_ - 0.25;
+    // When the incumbent's reward collapses (below alarm_drop of its usual: more than the
+    // camera's sway) what was learnt of the other arms is of the old water: it counts a
+    // quarter (their standard errors double, so they are probed again soon). Before, an arm
+    // that lost in clear water kept its loss, re-based on the new incumbent, and was not
+    // probed for 400 frames after the water turned murky where it was the best.
+    const bool collapse = alarm && fast_mean_ < cfg_.alarm_drop * long_mean_;
+    if (collapse && !alarm_) {
+      for (int a = 0; a < kAutoArmCount; a++) {
+        num_[a] *= cfg_.alarm_keep;
+        den_[a] *= cfg_.alarm_keep;
+        sq_[a] *= cfg_.alarm_keep;
+      }
+    }
+    alarm_ = collapse;
     // Probing is free while the incumbent finds nothing (no marker to lose): probe as much as
     // in an alarm. In env2's approach the markers appear far away first, where only CLAHE
     // finds them; a frame-count warm-up had passed before there was anything to learn.
@@ -359,7 +402,11 @@ bool AutoChooser::evaluate_probe(Slot &p, bool final) {
   if (!hb && !ha) return false;
   if (p.base != incumbent_) return false;  // compared with an arm that is no longer the reference
   const double ref = hb && ha ? 0.5 * (before + after) : (hb ? before : after);
-  if (cfg_.skip_empty && p.reward <= 0 && before <= 0 && after <= 0) return false;  // nothing in view
+  if (cfg_.skip_empty && p.reward <= 0 && before <= 0 && after <= 0) {  // nothing in view
+    empty_[p.arm] = std::min(empty_[p.arm] + 1, 16);
+    return false;
+  }
+  empty_[p.arm] = 0;
   const double adv = p.reward - ref;
   // The compared frames of one block count as one probe together (they share the scene).
   const int compared = std::max(1, cfg_.probe_frames - (cfg_.settle > 0 ? 1 : 0));

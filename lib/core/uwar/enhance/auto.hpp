@@ -12,7 +12,9 @@
 #include <opencv2/core.hpp>
 
 #include "uwar/imgproc/clahe.hpp"
+#include "uwar/enhance/white_balance.hpp"
 #include "uwar/imgproc/gaussian_blur.hpp"
+#include "uwar/imgproc/gray.hpp"
 
 namespace uwar::enhance {
 
@@ -25,15 +27,25 @@ enum AutoArm : int {
   kAutoDeblur4,    // unsharp mask sigma 2.8, weight 4
   kAutoStretch,    // percentile stretch 2/98 of the luma histogram (WB on the grey level)
   kAutoMarkerStretch,  // the same over the markers found in the previous frame (MBUWWB on Y)
+  kAutoWb,         // colour: uwwb 3/97, each of R, G, B stretched by its own histogram
+  kAutoMbwb,       // colour: uwmbwb 3/97, margin 0.1, over the markers of the last report
   kAutoArmCount
 };
 
-// "none", "clahe2", "clahe4", "deblur1", "deblur4", "stretch", "mbstretch".
+// "none", "clahe2", "clahe4", "deblur1", "deblur4", "stretch", "mbstretch", "wb", "mbwb".
 const char *auto_arm_name(int arm);
 // The arm of that name, or -1.
 int auto_arm_from_name(const std::string &name);
 // Every arm's bit.
 constexpr unsigned kAutoAllArms = (1u << kAutoArmCount) - 1;
+// uwauto's default arms: none, clahe2, clahe4, deblur1, deblur4, wb, mbwb (the real-time
+// enhancers; the luma stretches are the WB arms' grey-level stand-ins, chosen only by name).
+constexpr unsigned kAutoDefaultArms = kAutoAllArms & ~((1u << kAutoStretch) | (1u << kAutoMarkerStretch));
+// Whether the arm works on the colour image (R, G, B) rather than on the luma.
+constexpr bool auto_arm_is_color(int arm) { return arm == kAutoWb || arm == kAutoMbwb; }
+// The colour arms' settings: the fixed elements' (uwwb black/white-percentile=3/97, uwmbwb's
+// defaults), so that an arm is that element's output, byte for byte.
+constexpr double kAutoWbBlack = 3.0, kAutoWbWhite = 97.0, kAutoMbwbMargin = 0.1;
 
 // Applies one arm in place on an 8-bit plane. The scratch is kept across frames (no per-frame
 // allocation once the size is known). marker_quads: 8 floats per marker in a from_w x from_h
@@ -41,6 +53,12 @@ constexpr unsigned kAutoAllArms = (1u << kAutoArmCount) - 1;
 class AutoEnhancer {
  public:
   void apply(cv::Mat &y, int arm, const std::vector<float> &marker_quads, int from_w, int from_h);
+  // A colour arm (auto_arm_is_color) in place on a packed 8-bit RGB image (3 or 4 channels,
+  // `layout` says where R, G, B sit): kAutoWb is uwwb's white_balance at 3/97, kAutoMbwb
+  // uwmbwb's marker_stretch over marker_quads (margin 0.1) with the whole frame's histograms
+  // when no marker is known (uwmbwb's fallback=whole-image).
+  void apply_color(cv::Mat &packed, const imgproc::PackedLayout &layout, int arm,
+                   const std::vector<float> &marker_quads, int from_w, int from_h);
   // A protected probe: `arm` everywhere except around the markers of marker_quads (each one's
   // bounding box grown by `grow` x its size), where the frame gets `keep` (the incumbent, which
   // found them), so that trying another enhancement cannot lose the markers already found.
@@ -56,6 +74,8 @@ class AutoEnhancer {
   std::vector<cv::Rect> boxes_;
   std::array<uint32_t, 256> hist_{};
   std::array<uint8_t, 256> lut_{};
+  RgbHistograms rgb_hist_;
+  cv::Mat rgb_lut_, rgb_mask_;
 };
 
 // Stretches, in place, the luma of the region around each quad (8 floats each, in a
@@ -101,14 +121,15 @@ class MarkerTrust {
 class AutoChooser {
  public:
   struct Config {
-    unsigned arms = kAutoAllArms;  // bits of the arms allowed
+    unsigned arms = kAutoDefaultArms;  // bits of the arms allowed
     int initial = kAutoNone;       // incumbent at the start (must be allowed)
     double probe_share = 0.05;     // share of frames that probe another arm
     double warmup_share = 0.4;     // the share while the incumbent finds nothing (probing
                                    // costs nothing then) or lost much of its usual reward
     double early_share = 0.15;     // the share during the first warmup frames otherwise
     int warmup = 90;
-    double decay = 0.75;           // weight of an arm's older differences per new probe
+    double decay = 0.866;          // weight of an arm's older differences per new compared
+                                   // frame (0.75 per two, as with the 3-frame probe blocks)
     double margin = 0.3;           // switch when an arm's mean difference exceeds
                                    // max(margin x min(1, max(the incumbent's mean reward,
                                    // sparse)), margin_rel x the incumbent's mean reward)
@@ -117,12 +138,19 @@ class AutoChooser {
                                    // of a difference shrink with the reward, down to this share:
                                    // a gain of 0.25 markers a frame over an incumbent that finds
                                    // none is all there is to gain (env4 with aruco3)
-    double min_weight = 1.5;       // discounted probe count an arm needs before it can win
+    double min_weight = 2.5;       // discounted count of compared probe frames an arm needs
+                                   // before it can win (3 of 1-frame probes: 1.5 let two
+                                   // lucky ones switch between equal sparse arms)
     double confidence = 2.0;       // and its mean must exceed this many standard errors
-    int probe_frames = 3;          // a probe is this many consecutive frames of one arm
-    int settle = 1;                // frames not compared at each switch (the probe's first one,
-                                   // the first one back): detectors that carry state from frame
-                                   // to frame (uwaruco's thresholds) need one to follow
+    // A probe is this many consecutive frames of one arm, of which the first `settle` are not
+    // compared (nor the first one back): for detectors that carry state from frame to frame.
+    // One frame, compared (session 10): each probe frame is paired with the incumbent's frames
+    // just before and after it, and three times as many probes fit in the same share (replayed
+    // on the grid's fixed runs: mean auto / best fixed 0.968 -> 0.989; 3-frame blocks with
+    // the first not compared left a 10-s clip 15-25 compared probes, too few to confirm a gain
+    // of 7 % or to take one that lasts 90 frames).
+    int probe_frames = 1;
+    int settle = 0;
     int neighbour_span = 8;        // frames searched on each side for the incumbent's reward
     // A probe whose frames and compared frames all found nothing says nothing about the arms
     // (nothing is in view): it is not counted, so the arms are still untried when the markers
@@ -141,6 +169,8 @@ class AutoChooser {
     // promising by chance cost more where the arms are alike (replayed, docs/uwauto.md).
     double promising_share = 0.2;
     double promising_se = 1.0;
+    double alarm_keep = 0.25;      // weight of the arms' evidence kept when the incumbent's
+    double alarm_drop = 0.55;      // reward falls below this share of its long mean
     double forget_frames = 1000;   // an arm that lost by the incumbent's mean reward is tried
                                    // again after about this many frames (less when it lost less)
   };
@@ -192,11 +222,12 @@ class AutoChooser {
   std::array<Slot, kRing> ring_;
   std::array<double, kAutoArmCount> num_{}, den_{}, sq_{};
   std::array<uint64_t, kAutoArmCount> last_probe_{};
+  std::array<int, kAutoArmCount> empty_{};  // probes since the last counted one that saw nothing
   int incumbent_ = kAutoNone;
   double credit_ = 0, base_mean_ = 0, fast_mean_ = 0, long_mean_ = 0;
   int block_arm_ = -1, block_left_ = 0, settle_left_ = 0;
   uint64_t last_probe_frame_ = 0, switches_ = 0, incumbent_frames_ = 0;
-  bool any_probe_ = false;
+  bool any_probe_ = false, alarm_ = false;
 };
 
 }  // namespace uwar::enhance

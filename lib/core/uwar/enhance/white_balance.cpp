@@ -129,4 +129,16 @@ cv::Rect marker_region_mask(const std::vector<float> &quads, int from_w, int fro
   return box;
 }
 
+bool marker_stretch(const cv::Mat &packed, const imgproc::PackedLayout &layout, const std::vector<float> &quads,
+                    int from_w, int from_h, double margin, double black, double white, RgbHistograms &hist,
+                    cv::Mat &mask, RgbStretch *out) {
+  if (quads.empty() || from_w <= 0 || from_h <= 0) return false;
+  const cv::Rect box = marker_region_mask(quads, from_w, from_h, margin, packed.size(), mask);
+  if (box.empty()) return false;
+  rgb_histograms(packed, layout, hist, mask, box);
+  if (hist.count == 0) return false;
+  *out = percentile_stretch(hist, black, white);
+  return true;
+}
+
 }  // namespace uwar::enhance

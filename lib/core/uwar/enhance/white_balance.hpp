@@ -64,4 +64,11 @@ RgbStretch white_balance(cv::Mat &packed, const imgproc::PackedLayout &layout, d
 cv::Rect marker_region_mask(const std::vector<float> &quads, int from_w, int from_h, double margin,
                             cv::Size size, cv::Mat &mask);
 
+// MBUWWB's stretch of one image: the percentiles of each channel's histogram over the marker
+// region (marker_region_mask of quads with margin, in mask). False, *out untouched, when no
+// marker pixel lies inside the image (no quads, or all outside): the caller falls back.
+bool marker_stretch(const cv::Mat &packed, const imgproc::PackedLayout &layout, const std::vector<float> &quads,
+                    int from_w, int from_h, double margin, double black, double white, RgbHistograms &hist_scratch,
+                    cv::Mat &mask_scratch, RgbStretch *out);
+
 }  // namespace uwar::enhance
