@@ -290,16 +290,20 @@ def auto_tables(exp, g, run):
                 continue
             best = max(fixed, key=lambda e: t[e]["tp"])
             for a in autos:
+                ratio = t[a]["tp"] / t[best]["tp"] if t[best]["tp"] else None
+                met = "—" if ratio is None else ("yes" if ratio >= 0.99 and t[a]["precision"] >= 0.995 else "no")
                 rows.append([i, d] + [t[e]["tp"] for e in fixed] + [best, t[best]["tp"], t[a]["tp"],
-                             t[a]["tp"] / t[best]["tp"] if t[best]["tp"] else 0.0, t[a]["recall"],
-                             t[a]["precision"], t[best]["precision"]])
+                             ratio if ratio is not None else math.nan, t[a]["recall"],
+                             t[a]["precision"], t[best]["precision"], met])
     if not rows:
         return []
     return [Table(f"auto_{g.name}", f"uwauto against the fixed enhancers ({g.name}): true markers found",
                   ["input", "detector"] + fixed + ["best fixed", "best tp", "auto tp", "auto / best",
-                                                   "auto recall", "auto precision", "best precision"], rows,
+                                                   "auto recall", "auto precision", "best precision", "target met"],
+                  rows,
                   "best fixed: the fixed enhancer of the grid that found the most true markers for that input "
-                  "and detector.")]
+                  "and detector. target met: uwauto finds at least 0.99 of the best fixed's true markers at a "
+                  "precision of at least 0.995 (issue 17's target; — when no fixed enhancer finds any).")]
 
 
 # ------------------------------------------------------------------ the chapter beside ours
