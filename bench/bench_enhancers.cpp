@@ -280,6 +280,13 @@ int main(int argc, char **argv) {
       {"uwauto arms=clahe4 initial=clahe4", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoClahe4, {}, 0, 0); }, nullptr},
       {"uwauto arms=deblur4 initial=deblur4", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoDeblur4, {}, 0, 0); }, nullptr},
       {"uwauto arms=mbstretch initial=mbstretch", y_formats, [&](cv::Mat &y) { autoenh.apply(y, uwar::enhance::kAutoMarkerStretch, {}, 0, 0); }, nullptr},
+      // The colour arms: the colour elements' code through the same RGB round trip.
+      {"uwauto arms=wb initial=wb", c_formats, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &l) {
+         autoenh.apply_color(img, l, uwar::enhance::kAutoWb, {}, 0, 0);
+       }},
+      {"uwauto arms=mbwb initial=mbwb", c_formats, nullptr, [&](cv::Mat &img, const uwar::imgproc::PackedLayout &l) {
+         autoenh.apply_color(img, l, uwar::enhance::kAutoMbwb, {}, 0, 0);
+       }},
   };
 
   std::printf("1920x1080, one thread (cv::setNumThreads(1)), thread CPU time, median of %d runs per round, "
