@@ -116,6 +116,9 @@ struct Private {
   uwar::enhance::MarkerTrust trust;    /* under the object lock */
   Report report;                       /* under the object lock */
   guint64 next_frame = 0;              /* under the object lock */
+  /* The detector downstream (its reports' "detector"), under the object lock: behind one that
+   * carries state from frame to frame the probes are blocks (see configure_locked). */
+  std::string detector;
   GArray *ids, *confidences, *quads, *rejected; /* src_event scratch (one event at a time) */
   Frame frame;                         /* streaming thread */
   uwar::enhance::AutoEnhancer enhancer;
@@ -188,6 +191,17 @@ static gboolean configure_locked(Private *p, std::string *error) {
     return FALSE;
   }
   uwar::enhance::AutoChooser::Config c;
+  if (p->detector == "uwaruco") {
+    /* uwaruco carries its threshold mask from frame to frame: a one-frame probe's
+     * enhancement set the next frame's thresholds, and that incumbent frame lost markers
+     * (env2: 1,020 true markers with one-frame probes against 1,068 with these blocks, which
+     * the replay, blind to that state, put at 1,057 and 1,053). A probe is then 3 frames, the
+     * first not compared, the first one back not compared either (session 9's chooser). */
+    c.probe_frames = 3;
+    c.settle = 1;
+    c.decay = 0.75;
+    c.min_weight = 1.5;
+  }
   c.arms = (unsigned) bits;
   c.initial = initial;
   c.probe_share = s.probe_share;
@@ -317,6 +331,16 @@ static gboolean uw_auto_src_event(GstBaseTransform *trans, GstEvent *event) {
       uw_marker_quads_event_parse(event, &w, &h, p->quads) &&
       uw_marker_quads_event_parse_details(event, &frame, p->ids, p->confidences, p->rejected)) {
     if (w > 0 && h > 0) {
+      const gchar *det = gst_structure_get_string(gst_event_get_structure(event), "detector");
+      GST_OBJECT_LOCK(self);
+      if (det && p->detector != det) {
+        /* A new detector downstream (the first report): the probes that fit it. */
+        p->detector = det;
+        std::string error;
+        if (!configure_locked(p, &error)) GST_WARNING_OBJECT(self, "%s", error.c_str());
+        GST_DEBUG_OBJECT(self, "detector %s downstream", det);
+      }
+      GST_OBJECT_UNLOCK(self);
       /* A detector that predates the ids field: count its quads. */
       const int n = (int) (p->quads->len / 8);
       const gfloat *q = reinterpret_cast<const gfloat *>(p->quads->data);

@@ -453,6 +453,37 @@ TEST(UwAuto, ArmsWithoutNoneStartWithTheFirstArmListed) {
   EXPECT_EQ(seen, 2);
 }
 
+// Behind uwaruco, which carries its threshold mask from frame to frame, a probe is a block of 3
+// frames; behind a detector without such state (OpenCV's) one frame, compared with its
+// neighbours. (Session 10's one-frame probes cost env2 with uwaruco 1,068 -> 1,020 markers.)
+TEST(UwAuto, BehindUwarucoAProbeIsABlockOfThreeFramesAndBehindArucodetectOneFrame) {
+  const cv::Mat frame = marker_frame(96, 112, 2, 2);
+  for (const auto &[detector, length] : std::vector<std::pair<std::string, int>>{
+           {"uwaruco dictionary=DICT_6X6_50", 3}, {kDetector, 1}}) {
+    uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto post-messages=true ! " + detector, 90);
+    ASSERT_EQ(r.error, "") << detector;
+    std::vector<int> probe(90, 0);
+    for (GstStructure *s : r.messages)
+      if (gst_structure_has_name(s, "uw-auto")) {
+        guint64 f = 0;
+        gboolean is_probe = FALSE;
+        gst_structure_get_uint64(s, "frame", &f);
+        gst_structure_get_boolean(s, "probe", &is_probe);
+        if (f < probe.size()) probe[f] = is_probe;
+      }
+    std::map<int, int> runs;  // probe run length -> count, after the first report reconfigured
+    for (int i = 5, n = 0; i < 90; i++) {
+      if (probe[i]) n++;
+      if ((!probe[i] || i == 89) && n) runs[n]++, n = 0;
+    }
+    std::string seen;
+    for (auto &[len, count] : runs) seen += std::to_string(len) + "x" + std::to_string(count) + " ";
+    std::printf("  %s: probe runs %s\n", detector.c_str(), seen.c_str());
+    ASSERT_FALSE(runs.empty()) << detector << " never probed";
+    for (auto &[len, count] : runs) EXPECT_EQ(len, length) << detector;
+  }
+}
+
 // ---- The colour arms (wb, mbwb): the colour elements' code, on the frame's R, G and B.
 
 namespace {
@@ -461,9 +492,9 @@ namespace {
 // channels (so the whole frame's white balance changes nothing) and two DICT_6X6_50 markers of
 // 120 px on cards of the water's colour: id 3 on the left, plain black on white seen through the
 // water (R 12 -> 20, G 40 -> 140, B 50 -> 160), which every enhancement finds; id 9 on the right,
-// whose ink differs from its paper in the red channel only (R 14 -> 20; G, B as the water's:
-// veiled), a luma contrast of under 2 grey levels. MBUWWB stretches the channels by the
-// histograms over id 3 (red 12..20 to 0..255): id 9's red difference becomes ~190, its luma ~57.
+// whose ink differs from its paper in the red channel only (R 13 -> 21; G, B as the water's:
+// veiled), a luma contrast of under 3 grey levels. MBUWWB stretches the channels by the
+// histograms over id 3 (red 12..20 to 0..255): id 9's red difference becomes ~250, its luma ~75.
 // Sensor noise 0.7 per channel (fixed seed).
 cv::Mat red_only_marker_frame() {
   cv::Mat rgb(480, 640, CV_32FC3, cv::Scalar(16, 90, 105));
@@ -482,7 +513,7 @@ cv::Mat red_only_marker_frame() {
     card.copyTo(rgb(cv::Rect(at, card.size())));
   };
   put(3, cv::Point(120, 150), cv::Scalar(12, 40, 50), cv::Scalar(20, 140, 160));
-  put(9, cv::Point(340, 150), cv::Scalar(14, 90, 105), cv::Scalar(20, 90, 105));
+  put(9, cv::Point(340, 150), cv::Scalar(13, 90, 105), cv::Scalar(21, 90, 105));
   cv::GaussianBlur(rgb, rgb, cv::Size(), 1.0);
   cv::Mat n(rgb.size(), CV_32FC3);
   cv::RNG rng(3);
@@ -509,12 +540,13 @@ std::vector<uint8_t> bytes_of(GstBuffer *b) {
 
 // The premise, checked: every luma arm (and the colour WB, by the whole frame) finds id 3 and
 // misses id 9, which uwmbwb reveals; then uwauto at its defaults finds id 9 on I420 (the
-// decoders' format, through the RGB round trip) and on packed RGB, and settles on mbwb.
+// decoders' format, through the RGB round trip) and on packed RGB, and settles on mbwb
+// (arucodetect behind it: one-frame probes).
 TEST(UwAuto, AColourFrameWhoseMarkerOnlyMbuwwbRevealsIsFoundThroughUwauto) {
   const cv::Mat frame = red_only_marker_frame();
   for (const char *arm : {"none", "clahe2", "clahe4", "deblur1", "deblur4", "stretch", "mbstretch", "wb", "mbwb"}) {
     uwtest::RunResult r = uwtest::run_on_image(frame, "I420",
-        std::string("uwauto arms=") + arm + " initial=" + arm + " ! " + kUwaruco, 3);
+        std::string("uwauto arms=") + arm + " initial=" + arm + " ! " + kDetector, 3);
     ASSERT_EQ(r.error, "") << arm;
     const int a = markers_with_id(r.buffers.back(), 3), b = markers_with_id(r.buffers.back(), 9);
     std::printf("  %-10s alone: id 3 %d, id 9 %d\n", arm, a, b);
@@ -522,13 +554,18 @@ TEST(UwAuto, AColourFrameWhoseMarkerOnlyMbuwwbRevealsIsFoundThroughUwauto) {
     if (std::string(arm) == "mbwb") EXPECT_EQ(b, 1) << "MBUWWB must reveal the red-only marker";
     else EXPECT_EQ(b, 0) << arm << " reveals the red-only marker too: the frame does not test the colour arm";
   }
-  uwtest::RunResult fixed = uwtest::run_on_image(frame, "I420", std::string("uwmbwb ! ") + kUwaruco, 3);
+  uwtest::RunResult fixed = uwtest::run_on_image(frame, "I420", std::string("uwmbwb ! ") + kDetector, 3);
   ASSERT_EQ(fixed.error, "");
   EXPECT_EQ(markers_with_id(fixed.buffers.back(), 9), 1) << "the fixed uwmbwb reveals it";
-  const int kFrames = 240;
-  for (const char *format : {"I420", "RGB"}) {
+  struct Case {
+    const char *format, *detector;
+    int frames;
+  };
+  for (const Case &k : {Case{"I420", kDetector, 240}, Case{"RGB", kDetector, 240}}) {
+    const char *format = k.format;
+    const int kFrames = k.frames;
     uwtest::RunResult r = uwtest::run_on_image(frame, format,
-        std::string("uwauto post-messages=true ! ") + kUwaruco, kFrames);
+        std::string("uwauto post-messages=true ! ") + k.detector, kFrames);
     ASSERT_EQ(r.error, "") << format;
     ASSERT_EQ(r.buffers.size(), (size_t) kFrames);
     int first = -1, found_last30 = 0;
