@@ -572,7 +572,7 @@ TEST(UwAuto, AColourFrameWhoseMarkerOnlyMbuwwbRevealsIsFoundThroughUwauto) {
     for (size_t i = 0; i < r.buffers.size(); i++) {
       const int n = markers_with_id(r.buffers[i], 9);
       if (n && first < 0) first = (int) i;
-      if (i >= kFrames - 30) found_last30 += n;
+      if ((int) i >= kFrames - 30) found_last30 += n;
     }
     std::string incumbent;
     for (GstStructure *s : r.messages)
