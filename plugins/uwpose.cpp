@@ -282,6 +282,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.marker_lengths = uwar::pose::parse_marker_lengths(s.marker_lengths);
     if ((s.board & BOARD_FILE) && !s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
       return FALSE;
+    uwar::pose::check_family_name(s.board_dictionary, "board-dictionary");  /* a typo would never match */
     ps.boards = build_boards(s);
     ps.smoothing = s.smoothing;
     ps.temporal_consistency = s.temporal_consistency;

@@ -289,6 +289,9 @@ SETTINGS_AT_START = [
     ("uwpose approximate-fov=60 board=file", "SETTINGS", "board-file"),
     ("uwpose approximate-fov=60 distortion=\"<0.1, 0.0, 0.0, 0.0, 0.0, 0.1>\"", "SETTINGS", "at most 5"),
     ("uwoverlay model-offset=\"<1.0, 2.0>\"", "SETTINGS", "model-offset"),
+    ("uwpose approximate-fov=60 board=grid board-dictionary=DICT_6x6_50", "SETTINGS",
+     "board-dictionary: unknown dictionary 'DICT_6x6_50' (known: DICT_4X4_50"),
+    ("uwpose approximate-fov=60 board-dictionary=FOO", "SETTINGS", "board-dictionary: unknown dictionary 'FOO'"),
     ("arucodetect dictionary-file=/nonexistent/dict.yml", "NOT_FOUND", "/nonexistent/dict.yml"),
     ("aruco3detect params-file=/nonexistent/p.yml", "NOT_FOUND", "/nonexistent/p.yml"),
     ("uwpose calibration=/nonexistent/cam.yml", "NOT_FOUND", "/nonexistent/cam.yml"),
@@ -319,6 +322,32 @@ def test_an_unreadable_file_is_open_read(tmp_path):
     f.chmod(0)
     ret, err = start(f"videotestsrc num-buffers=1 ! uwpose calibration={f} ! fakesink")
     assert ret == Gst.StateChangeReturn.FAILURE and err[1] == int(Gst.ResourceError.OPEN_READ), err
+
+
+BOARD_FILE = """%YAML:1.0
+dictionary: {family}
+markers:
+  - {{ id: 0, corners: [[-0.1, 0.05, 0], [0.0, 0.05, 0], [0.0, -0.05, 0], [-0.1, -0.05, 0]] }}
+"""
+
+
+def test_a_board_file_naming_an_unknown_dictionary_stops_uwpose_at_start_naming_file_line_and_known_names(tmp_path):
+    f = tmp_path / "board.yml"
+    f.write_text(BOARD_FILE.format(family="FOO"))
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwpose approximate-fov=60 board=file board-file={f} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE, (ret, err)
+    assert err[1] == int(Gst.ResourceError.SETTINGS), err
+    assert str(f) in err[2] and "line 2" in err[2] and "unknown dictionary 'FOO'" in err[2] and "DICT_6X6_50" in err[2], err
+
+
+@pytest.mark.parametrize("family", ["DICT_6X6_50", "tag36h11", "custom.yml", ""])
+def test_a_board_dictionary_that_markers_can_be_reported_under_starts(tmp_path, family):
+    f = tmp_path / "board.yml"
+    f.write_text(BOARD_FILE.format(family=family) if family else BOARD_FILE.replace("dictionary: {family}\n", "").format())
+    named = family or '""'
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwpose approximate-fov=60 board=grid+file board-file={f} "
+                     f"board-dictionary={named} ! fakesink")
+    assert ret != Gst.StateChangeReturn.FAILURE and err is None, err
 
 
 def test_a_malformed_file_is_settings_naming_file_and_line(tmp_path):

@@ -42,7 +42,10 @@ Board read_board(const io::StorageNode &node, const std::string &path, const std
   Board b;
   if (const io::StorageNode *n = node.find("name")) b.name = text_of(*n, path, entry, "name");
   const std::string where = b.name.empty() ? entry : entry + " ('" + io::shown(b.name) + "')";
-  if (const io::StorageNode *n = node.find("dictionary")) b.family = text_of(*n, path, where, "dictionary");
+  if (const io::StorageNode *n = node.find("dictionary")) {
+    b.family = text_of(*n, path, where, "dictionary");
+    check_family_name(b.family, "board file '" + path + "': line " + std::to_string(n->line) + ": " + where);
+  }
   const io::StorageNode *markers = node.find("markers");
   if (!markers || !markers->is_sequence() || markers->items.empty())
     fail(markers ? markers->line : node.line, where + " has no 'markers' list");
@@ -102,6 +105,20 @@ Board read_board(const io::StorageNode &node, const std::string &path, const std
 int family_size(const std::string &family) {
   if (detect::is_aruco_dictionary_name(family)) return detect::aruco_dictionary(family)->bytesList.rows;
   return detect::native_family_size(family);
+}
+
+void check_family_name(const std::string &family, const std::string &where) {
+  if (family.empty() || detect::is_aruco_dictionary_name(family) || detect::AprilTagFamily::is_native_name(family))
+    return;
+  for (const char *ext : {".yml", ".yaml", ".xml", ".json"}) {
+    const size_t n = std::char_traits<char>::length(ext);
+    if (family.size() > n && family.compare(family.size() - n, n, ext) == 0) return;  // a dictionary file's
+  }
+  std::string known;
+  for (const auto &n : detect::aruco_dictionary_names()) known += n + ", ";
+  for (const auto &n : detect::AprilTagFamily::native_names()) known += n + ", ";
+  throw Error(where + ": unknown dictionary '" + io::shown(family) + "' (known: " + known +
+              "or a dictionary file's name such as custom.yml; empty = any)");
 }
 
 void check_ids_in_family(const Board &b, const std::string &where) {

@@ -25,6 +25,11 @@ struct Board {
 // Markers in a built-in ArUco dictionary (DICT_6X6_50: 50) or libapriltag family
 // (tag36h11: 587); -1 for another name (a custom dictionary file's).
 int family_size(const std::string &family);
+// Throws uwar::Error, prefixed with `where`, when `family` is not empty and names no family
+// markers are reported under: a built-in ArUco dictionary (DICT_6X6_50, ...), a libapriltag
+// family (tag36h11, ...) or a custom dictionary file's base name (*.yml, *.yaml, *.xml,
+// *.json). The message lists the known names. A board naming another family never matches.
+void check_family_name(const std::string &family, const std::string &where);
 // Throws uwar::Error, prefixed with `where`, when the board names a built-in family and has
 // ids beyond it: those markers would never be detected (a board file, a grid's first id).
 void check_ids_in_family(const Board &b, const std::string &where);
