@@ -210,7 +210,7 @@ static gboolean uw_auto_start(GstBaseTransform *trans) {
   const gboolean ok = configure_locked(p, &error);
   GST_OBJECT_UNLOCK(self);
   if (!ok) {
-    GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", error.c_str()), ("%s cannot start", GST_OBJECT_NAME(self)));
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", error.c_str()), ("%s cannot start", GST_OBJECT_NAME(self)));
     return FALSE;
   }
   return TRUE;

@@ -139,6 +139,12 @@ gboolean uw_check_input_file(GstElement *element, const char *property, const st
     GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ, ("%s '%s': is a directory", property, path.c_str()), (NULL));
     return FALSE;
   }
+  /* A FIFO, a device or a socket is no settings file: a loader would block on it or read without end. */
+  if (!S_ISREG(st.st_mode)) {
+    GST_ELEMENT_ERROR(element, RESOURCE, OPEN_READ,
+                      ("%s '%s': is not a regular file (a FIFO, a device, ...)", property, path.c_str()), (NULL));
+    return FALSE;
+  }
   /* Non-blocking: a FIFO without a writer must not hang the state change. */
   const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
   if (fd < 0) {

@@ -54,7 +54,7 @@ void uw_element_class_name_by_factory(GObjectClass *klass);
 
 /* Checks, before a loader reads it, that the file @path named by @property exists and can be
  * opened for reading. Posts RESOURCE/NOT_FOUND (no such file) or RESOURCE/OPEN_READ
- * (permission, a directory, ...) naming the property and the file, and returns FALSE;
+ * (permission, a directory, a FIFO or device, ...) naming the property and the file, and returns FALSE;
  * TRUE when it can be read. Content errors are the loader's (RESOURCE/SETTINGS), see
  * docs/errors.md. */
 gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);

@@ -234,6 +234,8 @@ static gboolean ensure_detector(UwDetector *self) {
   if (!common.dictionary_file.empty() &&
       !uw_check_input_file(GST_ELEMENT(self), "dictionary-file", common.dictionary_file))
     return FALSE;
+  if (board == "file" && !board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", board_file))
+    return FALSE;
   try {
     d = klass->create_detector(self, common, &family, &error);
     /* Board-aware recovery: on whenever a board is named. */

@@ -270,7 +270,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     }
     src.fov = s.fov;
     if (!src.have_file && !src.have_values && s.fov > 0)
-      GST_ELEMENT_WARNING(self, LIBRARY, SETTINGS,
+      GST_ELEMENT_WARNING(self, RESOURCE, SETTINGS,
           ("no camera calibration: using approximate-fov=%g degrees; poses are only approximate", s.fov),
           ("set calibration, or fx/fy/cx/cy, for metric accuracy"));
     if (!src.from_truth && !src.have_file && !src.have_values && !(s.fov > 0))

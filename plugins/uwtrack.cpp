@@ -123,6 +123,10 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
   State &st = self->p->state;
   self->p->settings.copy(self, st.s);
   const Settings &s = st.s;
+  /* docs/errors.md: a missing or unreadable file is RESOURCE/NOT_FOUND or OPEN_READ, settings and file
+   * contents RESOURCE/SETTINGS, as every uwar element. */
+  if (s.board == "file" && !s.board_file.empty() && !uw_check_input_file(GST_ELEMENT(self), "board-file", s.board_file))
+    return FALSE;
   try {
     st.board = uwar::detect::named_board(s.board, s.board_file);
     if (!s.acquire.empty() && !st.board)
@@ -135,7 +139,7 @@ static gboolean uw_track_start(GstBaseTransform *trans) {
       throw uwar::Error((s.board == "file" ? "board file '" + s.board_file + "'" : "board '" + s.board + "'") +
                         ": the board is not planar (tracking predicts it with a homography: every corner at z = 0)");
   } catch (const uwar::Error &e) {
-    GST_ELEMENT_ERROR(self, LIBRARY, SETTINGS, ("%s", e.what()), (NULL));
+    GST_ELEMENT_ERROR(self, RESOURCE, SETTINGS, ("%s", e.what()), (NULL));
     return FALSE;
   }
   return TRUE;

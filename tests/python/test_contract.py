@@ -298,6 +298,17 @@ SETTINGS_AT_START = [
     ("uwpose approximate-fov=60 board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "/nonexistent/b.yml"),
     ("uwoverlay model-location=/nonexistent/villa.obj", "NOT_FOUND", "/nonexistent/villa.obj"),
     ("uwpose calibration=/", "OPEN_READ", "is a directory"),
+    ("uwpose calibration=/dev/zero", "OPEN_READ", "is not a regular file"),
+    ("arucodetect dictionary-file=/dev/zero", "OPEN_READ", "is not a regular file"),
+    ("uwtrack board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "board-file '/nonexistent/b.yml': no such file"),
+    ("uwtrack board=file board-file=/", "OPEN_READ", "is a directory"),
+    ("uwaruco board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "board-file '/nonexistent/b.yml': no such file"),
+    ("uwtrack board=foo", "SETTINGS", "board 'foo'"),
+    ("uwtrack board=file", "SETTINGS", "board-file"),
+    ("uwtrack acquire=DICT_6X6_50", "SETTINGS", "needs a board"),
+    ("uwtrack board=baiae acquire=DICT_6x6_50", "SETTINGS", "unknown dictionary 'DICT_6x6_50'"),
+    ("uwauto arms=foo", "SETTINGS", "foo"),
+    ("uwauto arms=clahe2,stretch initial=deblur4", "SETTINGS", "initial 'deblur4'"),
     ("apriltagdetect dictionary-file=/", "OPEN_READ", "is a directory"),
 ]
 
@@ -348,6 +359,45 @@ def test_a_board_dictionary_that_markers_can_be_reported_under_starts(tmp_path, 
     ret, err = start(f"videotestsrc num-buffers=1 ! uwpose approximate-fov=60 board=grid+file board-file={f} "
                      f"board-dictionary={named} ! fakesink")
     assert ret != Gst.StateChangeReturn.FAILURE and err is None, err
+
+
+@pytest.mark.parametrize("element", ["uwpose calibration={f}", "uwpose approximate-fov=60 board=file board-file={f}",
+                                     "uwtrack board=file board-file={f}", "arucodetect dictionary-file={f}"])
+def test_a_fifo_named_as_a_settings_file_is_open_read_without_blocking(tmp_path, element):
+    f = tmp_path / "fifo"
+    os.mkfifo(f)
+    ret, err = start(f"videotestsrc num-buffers=1 ! {element.format(f=f)} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE and err is not None, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.OPEN_READ), err
+    assert str(f) in err[2] and "not a regular file" in err[2], err
+
+
+@pytest.mark.parametrize("props", ["backdrop-location=/dev/zero", "path=file trajectory-location=/dev/zero"])
+def test_uwscenesrc_refuses_a_device_as_its_input_file_with_open_read(props):
+    ret, err = start(f"uwscenesrc num-buffers=1 {props} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE and err is not None, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.OPEN_READ), err
+
+
+def test_a_malformed_board_file_stops_uwtrack_with_settings_naming_file_and_line(tmp_path):
+    f = tmp_path / "board.yml"
+    f.write_text("%YAML:1.0\nmarkers: [1, 2\n")
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwtrack board=file board-file={f} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.SETTINGS), err
+    assert str(f) in err[2] and "line 2" in err[2], err
+
+
+def test_uwposes_approximate_fov_warning_is_a_resource_settings_warning():
+    pipe = Gst.parse_launch("videotestsrc num-buffers=1 ! uwpose approximate-fov=60 ! fakesink")
+    pipe.set_state(Gst.State.PAUSED)
+    pipe.get_state(10 * Gst.SECOND)
+    msg = pipe.get_bus().pop_filtered(Gst.MessageType.WARNING)
+    pipe.set_state(Gst.State.NULL)
+    assert msg is not None, "no warning"
+    err, _ = msg.parse_warning()
+    assert "no camera calibration" in err.message, err.message
+    assert err.domain == "gst-resource-error-quark" and err.code == int(Gst.ResourceError.SETTINGS), (err.domain, err.code)
 
 
 def test_a_malformed_file_is_settings_naming_file_and_line(tmp_path):
