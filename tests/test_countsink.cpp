@@ -193,6 +193,43 @@ TEST(Match, WrongFamilyDoesNotMatch) {
   EXPECT_EQ(m.misses, 1u);
 }
 
+// The same marker as OpenCV 4.6 reads it: id as libapriltag's, corners half a turn on.
+Quad half_turned(Quad q, const char *family) {
+  Quad r = q;
+  r.family = family;
+  for (int k = 0; k < 4; ++k)
+    r.corners[2 * k] = q.corners[2 * ((k + 2) % 4)], r.corners[2 * k + 1] = q.corners[2 * ((k + 2) % 4) + 1];
+  return r;
+}
+
+TEST(Match, OpenCvsAprilTagDictionaryAndLibapriltagsFamilyAreOneFamilyReadHalfATurnApart) {
+  for (const auto &[cv_name, native] : {std::pair<const char *, const char *>{"DICT_APRILTAG_36h11", "tag36h11"},
+                                        {"DICT_APRILTAG_25h9", "tag25h9"}, {"DICT_APRILTAG_16h5", "tag16h5"}}) {
+    EXPECT_EQ(uwar::score::canonical_family(cv_name), native);
+    EXPECT_EQ(uwar::score::corner_shift(cv_name, native), 2);
+    EXPECT_EQ(uwar::score::corner_shift(native, cv_name), 2);
+    const Quad printed = shifted(quad(native, 3, 10, 10, 50), 0.3f, 0.4f);  // 0.5 px off
+    for (const auto &[truth_name, det_name] : {std::pair{native, cv_name}, std::pair{cv_name, native}}) {
+      std::vector<Quad> truth = {quad(truth_name, 3, 10, 10, 50)};
+      std::vector<Quad> det = {half_turned(printed, det_name)};
+      FrameMatch m;
+      uwar::score::match_frame(truth, det, 5, m);
+      EXPECT_EQ(m.tp, 1u) << truth_name << " vs " << det_name;
+      EXPECT_EQ(m.fp, 0u);
+      EXPECT_NEAR(m.truth_error[0], 0.5, 1e-5);
+      EXPECT_NEAR(m.squared_corner_error, 4 * 0.25, 1e-4);
+      // Corners in the same order are a quarter or half a turn off: no match.
+      std::vector<Quad> unturned = {printed};
+      unturned[0].family = det_name;
+      uwar::score::match_frame(truth, unturned, 5, m);
+      EXPECT_EQ(m.tp, 0u) << truth_name << " vs " << det_name;
+    }
+  }
+  EXPECT_EQ(uwar::score::canonical_family("DICT_APRILTAG_36h10"), "DICT_APRILTAG_36h10");
+  EXPECT_EQ(uwar::score::corner_shift("DICT_APRILTAG_36h11", "tag25h9"), -1);
+  EXPECT_EQ(uwar::score::corner_shift("DICT_6X6_50", "DICT_6X6_50"), 0);
+}
+
 TEST(Match, CornersBeyondMatchDistanceAreFalsePositiveAndMiss) {
   std::vector<Quad> truth = {quad("DICT_6X6_50", 3, 10, 10, 50)};
   FrameMatch m;

@@ -1,16 +1,34 @@
 """Matching detections to a truth file, by the rules of uwcountsink (lib/core
-uwar/score/match.hpp): same family and id, mean corner distance <= max_distance,
+uwar/score/match.hpp): same family (canonical_family) and id, mean corner distance <= max_distance,
 closest pairs first; the rest are false positives and misses."""
 import math
 
 
-def mean_corner_distance(a, b):
-    return sum(math.hypot(a[2 * k] - b[2 * k], a[2 * k + 1] - b[2 * k + 1]) for k in range(4)) / 4
+def mean_corner_distance(a, b, shift=0):
+    """b's corner k is a's (k + shift) % 4 (corner_shift)."""
+    return sum(math.hypot(a[2 * ((k + shift) % 4)] - b[2 * k], a[2 * ((k + shift) % 4) + 1] - b[2 * k + 1])
+               for k in range(4)) / 4
 
 
 def quad_size_px(c):
     area2 = sum(c[2 * k] * c[2 * ((k + 1) % 4) + 1] - c[2 * ((k + 1) % 4)] * c[2 * k + 1] for k in range(4))
     return math.sqrt(abs(area2) / 2)
+
+
+def canonical_family(family):
+    """The name matching compares (uwar::score::canonical_family): OpenCV's DICT_APRILTAG_16h5,
+    _25h9 and _36h11 are libapriltag's tag16h5, tag25h9, tag36h11 (the same codes and ids, read
+    half a turn apart: corner_shift)."""
+    if family and family.startswith("DICT_APRILTAG_") and family[14:] in ("16h5", "25h9", "36h11"):
+        return "tag" + family[14:]
+    return family
+
+
+def corner_shift(detection_family, truth_family):
+    """Detection corner k is truth corner (k + shift) % 4; -1 for different families."""
+    if detection_family == truth_family:
+        return 0
+    return 2 if canonical_family(detection_family) == canonical_family(truth_family) else -1
 
 
 def match_frame(truth, detections, max_distance):
@@ -19,16 +37,18 @@ def match_frame(truth, detections, max_distance):
     pairs = []
     for t, tm in enumerate(truth):
         for d, dm in enumerate(detections):
-            if tm["id"] == dm["id"] and tm["family"] == dm["family"]:
-                e = mean_corner_distance(tm["corners"], dm["corners"])
+            shift = corner_shift(dm["family"], tm["family"]) if tm["id"] == dm["id"] else -1
+            if shift >= 0:
+                e = mean_corner_distance(tm["corners"], dm["corners"], shift)
                 if e <= max_distance:
-                    pairs.append((e, t, d))
+                    pairs.append((e, t, d, shift))
     pairs.sort()
-    t2d, d2t, err = {}, {}, {}
-    for e, t, d in pairs:
+    t2d, d2t, err, shifts = {}, {}, {}, {}
+    for e, t, d, shift in pairs:
         if t not in t2d and d not in d2t:
-            t2d[t], d2t[d], err[t] = d, t, e
-    sq = sum((truth[t]["corners"][k] - detections[d]["corners"][k]) ** 2 for t, d in t2d.items() for k in range(8))
+            t2d[t], d2t[d], err[t], shifts[t] = d, t, e, shift
+    sq = sum((truth[t]["corners"][(k + 2 * shifts[t]) % 8] - detections[d]["corners"][k]) ** 2
+             for t, d in t2d.items() for k in range(8))
     markers = [dict(family=m["family"], id=m["id"], corners=m["corners"], size_px=quad_size_px(m["corners"]),
                     found=t in t2d, corner_error=err.get(t)) for t, m in enumerate(truth)]
     return {"tp": len(t2d), "fp": len(detections) - len(t2d), "misses": len(truth) - len(t2d),

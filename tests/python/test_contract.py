@@ -572,3 +572,52 @@ def test_apriltagdetect_survives_quad_sigma_changed_every_millisecond_at_four_th
     t.join()
     pipe.set_state(Gst.State.NULL)
     assert msg is None, msg.parse_error()[0].message
+
+
+# -- uwcountsink: one family under OpenCV's and libapriltag's names ---------------------------
+
+DATA = os.path.join(ROOT, "..", "shared", "data")
+
+
+@pytest.mark.parametrize("native,prefix,cv_name", [("tag36h11", "tag36_11", "DICT_APRILTAG_36h11"),
+                                                   ("tag25h9", "tag25_09", "DICT_APRILTAG_25h9"),
+                                                   ("tag16h5", "tag16_05", "DICT_APRILTAG_16h5")])
+def test_opencvs_apriltag_dictionary_reads_libapriltags_canonical_bitmaps_as_the_same_ids_half_a_turn_on(native, prefix, cv_name):
+    # The fact canonical_family/corner_shift (lib/core/uwar/score/match.hpp) rest on, on
+    # AprilRobotics' own bitmaps: OpenCV's first corner is the printed bottom-right.
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+    folder = os.path.join(DATA, "markers", "tagimgs")
+    if not os.path.isdir(folder):
+        pytest.skip(f"{folder} absent (the shared test data, see /work/shared/data/README.md)")
+    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, cv_name))
+    for i in range(5):
+        img = cv2.imread(os.path.join(folder, f"{prefix}_{i:05d}.png"), cv2.IMREAD_GRAYSCALE)
+        n = img.shape[0]  # one pixel per cell, the white border included
+        big = cv2.copyMakeBorder(cv2.resize(img, (30 * n, 30 * n), interpolation=cv2.INTER_NEAREST),
+                                 60, 60, 60, 60, cv2.BORDER_CONSTANT, value=255)
+        corners, ids, _ = cv2.aruco.detectMarkers(big, d)
+        assert ids is not None and ids.ravel().tolist() == [i], (native, i, ids)
+        lo, hi = 60 + 30 - 0.5, 60 + 30 * (n - 1) - 0.5  # the black square's outer corners
+        want = np.array([[hi, hi], [lo, hi], [lo, lo], [hi, lo]])  # printed BR, BL, TL, TR
+        assert np.abs(corners[0][0] - want).max() <= 1.5, (native, i, corners[0][0].tolist())
+
+
+@pytest.mark.parametrize("drawn,detector", [("tag36h11", "arucodetect dictionary=DICT_APRILTAG_36h11"),
+                                            ("DICT_APRILTAG_36h11", "apriltagdetect dictionary=tag36h11")])
+def test_uwcountsink_scores_markers_found_under_the_other_librarys_name_of_their_family(tmp_path, drawn, detector):
+    summary = tmp_path / "summary.json"
+    lines = tmp_path / "frames.jsonl"
+    r = subprocess.run(["gst-launch-1.0", "-q", "uwscenesrc", f"dictionary={drawn}", "num-buffers=5", "!",
+                        "video/x-raw,width=1280,height=960", "!", "videoconvert", "!", *detector.split(), "!",
+                        "uwcountsink", f"summary-location={summary}", f"location={lines}"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    import json
+    s = json.load(open(summary))
+    found = sum(len(json.loads(line)["markers"]) for line in open(lines))
+    assert found >= 10, s  # 30 truth markers over the 5 frames (arucodetect finds 15, apriltagdetect 30)
+    assert s["tp"] == found and s["fp"] == 0, s  # was tp 0, every detection a false positive
+    assert s["corner_rmse"] < 2, s
+    families = {m["family"] for line in open(lines) for m in json.loads(line)["markers"]}
+    assert families == {detector.split("=")[1]}, families  # reported as the detector named them

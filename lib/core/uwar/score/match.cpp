@@ -7,10 +7,28 @@
 
 namespace uwar::score {
 
-double mean_corner_distance(const Quad &a, const Quad &b) {
+std::string_view canonical_family(std::string_view family) {
+  constexpr std::string_view opencv_prefix = "DICT_APRILTAG_";
+  if (family.size() > opencv_prefix.size() && family.substr(0, opencv_prefix.size()) == opencv_prefix) {
+    const std::string_view rest = family.substr(opencv_prefix.size());
+    for (std::string_view native : {"tag16h5", "tag25h9", "tag36h11"})
+      if (rest == native.substr(3)) return native;
+  }
+  return family;
+}
+
+int corner_shift(std::string_view detection_family, std::string_view truth_family) {
+  if (detection_family == truth_family) return 0;
+  if (canonical_family(detection_family) != canonical_family(truth_family)) return -1;
+  return 2;  // one is OpenCV's name, the other libapriltag's: half a turn apart
+}
+
+double mean_corner_distance(const Quad &a, const Quad &b, int shift) {
   double sum = 0;
-  for (int k = 0; k < 4; ++k)
-    sum += std::hypot(a.corners[2 * k] - b.corners[2 * k], a.corners[2 * k + 1] - b.corners[2 * k + 1]);
+  for (int k = 0; k < 4; ++k) {
+    const int j = (k + shift) % 4;
+    sum += std::hypot(a.corners[2 * j] - b.corners[2 * k], a.corners[2 * j + 1] - b.corners[2 * k + 1]);
+  }
   return sum / 4;
 }
 
@@ -38,14 +56,16 @@ void match_frame(const std::vector<Quad> &truth, const std::vector<Quad> &detect
   // quadratic scan is cheaper than building and sorting a candidate list.
   for (;;) {
     double best = std::numeric_limits<double>::infinity();
-    int bt = -1, bd = -1;
+    int bt = -1, bd = -1, bs = 0;
     for (size_t t = 0; t < truth.size(); ++t) {
       if (out.truth_to_detection[t] >= 0) continue;
       for (size_t d = 0; d < detections.size(); ++d) {
         if (out.detection_to_truth[d] >= 0) continue;
-        if (detections[d].id != truth[t].id || detections[d].family != truth[t].family) continue;
-        const double e = mean_corner_distance(truth[t], detections[d]);
-        if (e <= max_mean_distance && e < best) best = e, bt = (int) t, bd = (int) d;
+        if (detections[d].id != truth[t].id) continue;
+        const int shift = corner_shift(detections[d].family, truth[t].family);
+        if (shift < 0) continue;
+        const double e = mean_corner_distance(truth[t], detections[d], shift);
+        if (e <= max_mean_distance && e < best) best = e, bt = (int) t, bd = (int) d, bs = shift;
       }
     }
     if (bt < 0) break;
@@ -54,8 +74,9 @@ void match_frame(const std::vector<Quad> &truth, const std::vector<Quad> &detect
     out.truth_error[bt] = best;
     ++out.tp;
     for (int k = 0; k < 4; ++k) {
-      const double dx = truth[bt].corners[2 * k] - detections[bd].corners[2 * k];
-      const double dy = truth[bt].corners[2 * k + 1] - detections[bd].corners[2 * k + 1];
+      const int j = (k + bs) % 4;
+      const double dx = truth[bt].corners[2 * j] - detections[bd].corners[2 * k];
+      const double dy = truth[bt].corners[2 * j + 1] - detections[bd].corners[2 * k + 1];
       out.squared_corner_error += dx * dx + dy * dy;
     }
     out.n_corners += 4;
