@@ -87,7 +87,9 @@ TEST_P(EveryElement, ThousandStateCycles) {
         ASSERT_NE(b, nullptr) << c.element << " produced nothing in cycle " << i;
         // The first buffer after a restart (appsink keeps it: max-buffers=1, no drop) must be
         // frame 0 again: no frame-to-frame state survives a stop.
-        if (UwMarkerMeta *m = uw_buffer_get_marker_meta(b, nullptr)) EXPECT_EQ(m->frame, 0u) << "cycle " << i;
+        if (UwMarkerMeta *m = uw_buffer_get_marker_meta(b, nullptr)) {
+          EXPECT_EQ(m->frame, 0u) << "cycle " << i;
+        }
         gst_buffer_unref(b);
       }
     }
