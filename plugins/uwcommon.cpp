@@ -115,10 +115,30 @@ void uw_element_class_name_by_factory(GObjectClass *klass) {
   klass->constructor = uw_factory_named_constructor;
 }
 
+/* The problem last posted for caps (a g_strdup'd string on the element), so that the same
+ * caps offered again by upstream's retries (videotestsrc tries 7 times) post it once. */
+static GQuark caps_refusal_quark() {
+  static const GQuark q = g_quark_from_static_string("uw-caps-refusal");
+  return q;
+}
+
+void uw_settings_refusal_forget(GstElement *element) {
+  g_object_set_qdata_full(G_OBJECT(element), caps_refusal_quark(), NULL, NULL);
+}
+
 gboolean uw_settings_checked(GstElement *element, gboolean ok, const std::string &problem, int width) {
-  if (!ok)
-    GST_ELEMENT_ERROR(element, RESOURCE, SETTINGS, ("%s", problem.c_str()),
-                      ("%s: impossible settings%s", GST_OBJECT_NAME(element), width ? " for these caps" : ""));
+  if (ok || !width) uw_settings_refusal_forget(element);  /* at start, or caps that work */
+  if (ok) return ok;
+  if (width) {
+    const char *last = (const char *) g_object_get_qdata(G_OBJECT(element), caps_refusal_quark());
+    if (last && problem == last) {
+      GST_DEBUG_OBJECT(element, "caps refused again: %s (posted once)", problem.c_str());
+      return ok;
+    }
+    g_object_set_qdata_full(G_OBJECT(element), caps_refusal_quark(), g_strdup(problem.c_str()), g_free);
+  }
+  GST_ELEMENT_ERROR(element, RESOURCE, SETTINGS, ("%s", problem.c_str()),
+                    ("%s: impossible settings%s", GST_OBJECT_NAME(element), width ? " for these caps" : ""));
   return ok;
 }
 

@@ -60,8 +60,12 @@ void uw_element_class_name_by_factory(GObjectClass *klass);
 gboolean uw_check_input_file(GstElement *element, const char *property, const std::string &path);
 
 /* The end of an element's check of its settings (@width 0: at start, else for caps of that
- * width): when !@ok, posts RESOURCE/SETTINGS with @problem (docs/errors.md). Returns @ok. */
+ * width): when !@ok, posts RESOURCE/SETTINGS with @problem (docs/errors.md). Returns @ok.
+ * For caps, a problem is posted once until the element starts again or takes caps that work
+ * (upstream offers the same caps several times). */
 gboolean uw_settings_checked(GstElement *element, gboolean ok, const std::string &problem, int width);
+/* Forgets the caps problem uw_settings_checked posted last (at start). */
+void uw_settings_refusal_forget(GstElement *element);
 
 /* The nick of @value in the enum @type ("" when it has none), and the value of @nick (or
  * @fallback): for elements that keep a closed choice as its name. */

@@ -314,6 +314,7 @@ static gboolean uw_detector_start(GstBaseTransform *trans) {
   priv_of(self)->factory_name = factory ? GST_OBJECT_NAME(factory) : G_OBJECT_TYPE_NAME(self);
   priv_of(self)->settings.touch(self);  /* everything is built anew */
   gst_video_info_init(&priv_of(self)->state.info);  /* no caps yet */
+  uw_settings_refusal_forget(GST_ELEMENT(self));
   reset_stream_state(self);
   return take_settings(self);
 }
@@ -335,10 +336,11 @@ static gboolean uw_detector_set_caps(GstBaseTransform *trans, GstCaps *incaps, G
   if (st.detector && klass->check_frame_size &&
       !klass->check_frame_size(self, st.detector.get(), GST_VIDEO_INFO_WIDTH(&st.info),
                                GST_VIDEO_INFO_HEIGHT(&st.info), &error)) {
-    post_settings_error(self, error);
+    uw_settings_checked(GST_ELEMENT(self), FALSE, error, GST_VIDEO_INFO_WIDTH(&st.info));  /* once per caps */
     gst_video_info_init(&st.info);
     return FALSE;
   }
+  uw_settings_refusal_forget(GST_ELEMENT(self));
   return TRUE;
 }
 

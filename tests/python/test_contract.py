@@ -430,6 +430,28 @@ def test_settings_that_cannot_work_on_the_caps_are_refused_before_the_first_fram
     assert frames == [], "a frame went through"
 
 
+@pytest.mark.parametrize("element,caps,text", CAPS_REFUSED)
+def test_settings_that_cannot_work_on_the_caps_are_posted_once_not_for_every_retry_of_the_caps(element, caps, text):
+    # No format: upstream tries one after another, each refused for the same reason.
+    caps = re.sub(r"format=\w+,", "", caps)
+    pipe = Gst.parse_launch(f"videotestsrc ! {caps} ! {element} ! fakesink")
+    bus = pipe.get_bus()
+    pipe.set_state(Gst.State.PLAYING)
+    first = bus.timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR)
+    time.sleep(1)  # upstream's retries (7 errors posted before)
+    errors = [first] if first else []
+    while (msg := bus.pop_filtered(Gst.MessageType.ERROR)) is not None:  # before NULL flushes the bus
+        errors.append(msg)
+    pipe.set_state(Gst.State.NULL)
+    texts = [m.parse_error()[0].message for m in errors if m.src.get_name().startswith(element.split()[0])]
+    assert len(texts) == 1 and text in texts[0], texts  # (videotestsrc adds its not-negotiated error)
+    # Started again, the same refusal is posted again (once).
+    pipe.set_state(Gst.State.PLAYING)
+    again = bus.timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR)
+    pipe.set_state(Gst.State.NULL)
+    assert again is not None and text in again.parse_error()[0].message
+
+
 def test_in_range_values_that_opencv_refuses_are_out_of_range_now():
     e = Gst.ElementFactory.make("arucodetect")
     for p in ("min-marker-perimeter-rate", "max-marker-perimeter-rate", "polygonal-approx-accuracy-rate"):
