@@ -115,6 +115,8 @@ struct Private {
   uwar::enhance::MarkerTrust trust;    /* under the object lock */
   Report report;                       /* under the object lock */
   guint64 next_frame = 0;              /* under the object lock */
+  std::string arms_in_force, initial_in_force; /* the last arms/initial configured, under the object lock */
+  std::string refused;                 /* a change refused while playing, to warn of (object lock) */
   GArray *ids, *confidences, *quads, *rejected; /* src_event scratch (one event at a time) */
   Frame frame;                         /* streaming thread */
   uwar::enhance::AutoEnhancer enhancer;
@@ -194,6 +196,8 @@ static gboolean configure_locked(Private *p, std::string *error) {
   c.early_share = std::max(s.probe_share, c.early_share);
   if (s.probe_share <= 0) c.warmup_share = c.early_share = 0;
   p->chooser.configure(c);
+  p->arms_in_force = s.arms;
+  p->initial_in_force = s.initial;
   p->trust.reset();
   p->report.valid = false;
   p->report.kept_valid = false;
@@ -223,7 +227,12 @@ static gboolean uw_auto_snapshot(UwYEnhancer *base) {
   Frame &f = p->frame;
   if (p->settings.copy_locked(p->cur) & kChooser) {
     std::string error;
-    if (!configure_locked(p, &error)) GST_WARNING_OBJECT(self, "%s: keeping the old choice", error.c_str());
+    if (!configure_locked(p, &error)) {
+      /* Refused: the properties read back what is in force again (warning outside the lock). */
+      p->cur.arms = p->settings.value.arms = p->arms_in_force;
+      p->cur.initial = p->settings.value.initial = p->initial_in_force;
+      p->refused = error + ": keeping arms '" + p->arms_in_force + "', initial '" + p->initial_in_force + "'";
+    }
   }
   f.frame = p->next_frame++;
   f.arm = p->chooser.choose(f.frame);
@@ -273,6 +282,12 @@ static GstBaseTransformClass *y_enhancer_class() {
 static void uw_auto_before_transform(GstBaseTransform *trans, GstBuffer *buf) {
   UwAuto *self = UW_AUTO(trans);
   y_enhancer_class()->before_transform(trans, buf);
+  GST_OBJECT_LOCK(self);
+  std::string refused;
+  refused.swap(self->p->refused);
+  GST_OBJECT_UNLOCK(self);
+  if (!refused.empty())
+    GST_ELEMENT_WARNING(self, RESOURCE, SETTINGS, ("%s", refused.c_str()), ("set while playing: refused"));
   const Frame &f = self->p->frame;
   GST_DEBUG_OBJECT(self, "frame %" G_GUINT64_FORMAT ": %s%s (incumbent %s), %u rejected quads to retry",
                    f.frame, uwar::enhance::auto_arm_name(f.arm), f.probe ? " probe" : "",

@@ -643,3 +643,27 @@ def test_uwcountsink_scores_markers_found_under_the_other_librarys_name_of_their
     assert s["corner_rmse"] < 2, s
     families = {m["family"] for line in open(lines) for m in json.loads(line)["markers"]}
     assert families == {detector.split("=")[1]}, families  # reported as the detector named them
+
+
+def test_uwauto_arms_refused_while_playing_read_back_the_arms_in_force_with_a_warning():
+    pipe = Gst.parse_launch("videotestsrc is-live=true ! video/x-raw,format=GRAY8,width=64,height=48 ! "
+                            "uwauto name=a arms=none,clahe2 ! fakesink")
+    a = pipe.get_by_name("a")
+    bus = pipe.get_bus()
+    pipe.set_state(Gst.State.PLAYING)
+    assert pipe.get_state(10 * Gst.SECOND)[0] == Gst.StateChangeReturn.SUCCESS
+    try:
+        a.set_property("arms", "foo")
+        a.set_property("initial", "deblur4")
+        msg = bus.timed_pop_filtered(5 * Gst.SECOND, Gst.MessageType.WARNING | Gst.MessageType.ERROR)
+        assert msg is not None and msg.type == Gst.MessageType.WARNING, msg
+        err, _ = msg.parse_warning()
+        assert err.domain == "gst-resource-error-quark" and err.code == int(Gst.ResourceError.SETTINGS), err.message
+        assert "foo" in err.message and "keeping arms 'none,clahe2'" in err.message, err.message
+        assert a.get_property("arms") == "none,clahe2"  # was "foo", the old arms in force
+        assert a.get_property("initial") == "none"
+        a.set_property("arms", "clahe2,stretch")  # a valid change still applies while playing
+        time.sleep(0.3)
+        assert a.get_property("arms") == "clahe2,stretch"
+    finally:
+        pipe.set_state(Gst.State.NULL)
