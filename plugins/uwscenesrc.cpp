@@ -186,7 +186,11 @@ G_DECLARE_FINAL_TYPE(UwSceneSrc, uw_scene_src, UW, SCENE_SRC, GstPushSrc)
 G_DEFINE_TYPE(UwSceneSrc, uw_scene_src, GST_TYPE_PUSH_SRC);
 
 static GstStaticPadTemplate src_template = GST_STATIC_PAD_TEMPLATE("src", GST_PAD_SRC, GST_PAD_ALWAYS,
-    GST_STATIC_CAPS(GST_VIDEO_CAPS_MAKE("{ RGB, BGR, BGRx, I420, NV12 }")));
+    /* What set_caps takes (docs/uwscenesrc.md, Caps): 16..8192 pixels a side, a positive rate, so
+     * other caps are refused at link (not-negotiated); I420/NV12's even sizes, which caps
+     * cannot say, are checked in set_caps (CORE/NEGOTIATION). */
+    GST_STATIC_CAPS("video/x-raw, format=(string){ RGB, BGR, BGRx, I420, NV12 }, width=(int)[ 16, 8192 ], "
+                    "height=(int)[ 16, 8192 ], framerate=(fraction)[ 1/2147483647, 2147483647/1 ]"));
 
 static void uw_scene_src_init(UwSceneSrc *self) {
   self->p = new Private();

@@ -667,3 +667,26 @@ def test_uwauto_arms_refused_while_playing_read_back_the_arms_in_force_with_a_wa
         assert a.get_property("arms") == "clahe2,stretch"
     finally:
         pipe.set_state(Gst.State.NULL)
+
+
+@pytest.mark.parametrize("caps", ["width=15,height=16", "width=16,height=8193", "framerate=0/1"])
+def test_uwscenesrc_caps_outside_16_to_8192_pixels_or_a_positive_rate_are_refused_at_link(caps):
+    # The template says what set_caps takes (docs/uwscenesrc.md, Caps): refused at link as
+    # GStreamer refuses any caps an element cannot take (was RESOURCE/SETTINGS or CORE/NEGOTIATION
+    # from set_caps).
+    with pytest.raises(GLib.Error, match="could not link"):
+        Gst.parse_launch(f"uwscenesrc num-buffers=1 ! video/x-raw,{caps} ! fakesink")
+    tmpl = Gst.ElementFactory.find("uwscenesrc").get_static_pad_templates()[0].get_caps()
+    assert tmpl.is_subset(Gst.Caps.from_string(
+        "video/x-raw,width=[16,8192],height=[16,8192],framerate=[1/2147483647,2147483647/1]")), tmpl.to_string()
+
+
+def test_uwscenesrc_an_odd_i420_size_is_core_negotiation():
+    pipe = Gst.parse_launch("uwscenesrc num-buffers=1 ! video/x-raw,format=I420,width=17,height=16 ! fakesink")
+    pipe.set_state(Gst.State.PLAYING)
+    msg = pipe.get_bus().timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR | Gst.MessageType.EOS)
+    pipe.set_state(Gst.State.NULL)
+    assert msg is not None and msg.type == Gst.MessageType.ERROR
+    err, _ = msg.parse_error()
+    assert err.domain == "gst-core-error-quark" and err.code == int(Gst.CoreError.NEGOTIATION), err.message
+    assert "even frame size" in err.message
