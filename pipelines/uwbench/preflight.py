@@ -43,7 +43,11 @@ def element_properties(text, uwar_only=True):
     unknown element, an unknown property or a value that does not parse."""
     Gst = gst()
     try:
-        el = Gst.parse_launch(text)
+        # An out-of-range value makes GLib print a warning on stderr (it keeps the default);
+        # it is caught as a Python warning here and reported below as the value's error.
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            el = Gst.parse_launch(text)
     except Exception as e:  # GLib.Error: no element, no property, bad value
         raise PreflightError(f"'{text}': {getattr(e, 'message', e)}") from None
     factory = el.get_factory()
@@ -59,6 +63,10 @@ def element_properties(text, uwar_only=True):
         words = shlex.split(text)[1:]
     except ValueError:
         words = []
+    names = [w.partition("=")[0] for w in words if "=" in w]
+    twice = sorted({k for k in names if names.count(k) > 1})
+    if twice:  # the last would win, and the first's read-back would be reported as invalid
+        raise PreflightError(f"'{text}': {', '.join(twice)} set more than once")
     for word in words:
         k, eq, v = word.partition("=")
         spec = el.find_property(k) if eq else None
@@ -146,6 +154,27 @@ def _frames_of_pattern(pattern):
     return n
 
 
+def _frames_after_gap(pattern, n):
+    """Files the pattern names with a number above n (the first missing one): multifilesrc
+    stops at the gap, so they would be left out silently."""
+    import re
+    folder, name = os.path.split(pattern)
+    m = re.search(r"%(0?)(\d*)d", name)
+    if not m:
+        return []
+    rx = re.compile(re.escape(name[:m.start()]) + r"(\d+)" + re.escape(name[m.end():]) + "$")
+    try:
+        entries = os.listdir(folder or ".")
+    except OSError:
+        return []
+    found = []
+    for e in entries:
+        k = rx.match(e)
+        if k and int(k.group(1)) > n and pattern % int(k.group(1)) == os.path.join(folder, e):
+            found.append(int(k.group(1)))
+    return sorted(found)
+
+
 def _readable(path, what):
     if not os.path.exists(path):
         raise PreflightError(f"{what}: '{path}' does not exist")
@@ -194,6 +223,11 @@ def check_inputs(exp):
             n = _frames_of_pattern(inp.path)
             if n == 0:
                 raise PreflightError(f"{what}: no frame '{inp.path % 0 if '%' in inp.path else inp.path}'")
+            later = _frames_after_gap(inp.path, n)
+            if later:
+                raise PreflightError(f"{what}: frame {n} ('{inp.path % n}') is missing but {len(later)} "
+                                     f"later frame(s) exist ('{inp.path % later[0]}'...): the sequence would "
+                                     f"end at frame {n - 1}; number the frames without a gap")
             files = [inp.path % k for k in range(n)]
             for p in files:
                 _readable(p, what)
