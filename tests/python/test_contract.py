@@ -289,12 +289,26 @@ SETTINGS_AT_START = [
     ("uwpose approximate-fov=60 board=file", "SETTINGS", "board-file"),
     ("uwpose approximate-fov=60 distortion=\"<0.1, 0.0, 0.0, 0.0, 0.0, 0.1>\"", "SETTINGS", "at most 5"),
     ("uwoverlay model-offset=\"<1.0, 2.0>\"", "SETTINGS", "model-offset"),
+    ("uwpose approximate-fov=60 board=grid board-dictionary=DICT_6x6_50", "SETTINGS",
+     "board-dictionary: unknown dictionary 'DICT_6x6_50' (known: DICT_4X4_50"),
+    ("uwpose approximate-fov=60 board-dictionary=FOO", "SETTINGS", "board-dictionary: unknown dictionary 'FOO'"),
     ("arucodetect dictionary-file=/nonexistent/dict.yml", "NOT_FOUND", "/nonexistent/dict.yml"),
     ("aruco3detect params-file=/nonexistent/p.yml", "NOT_FOUND", "/nonexistent/p.yml"),
     ("uwpose calibration=/nonexistent/cam.yml", "NOT_FOUND", "/nonexistent/cam.yml"),
     ("uwpose approximate-fov=60 board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "/nonexistent/b.yml"),
     ("uwoverlay model-location=/nonexistent/villa.obj", "NOT_FOUND", "/nonexistent/villa.obj"),
     ("uwpose calibration=/", "OPEN_READ", "is a directory"),
+    ("uwpose calibration=/dev/zero", "OPEN_READ", "is not a regular file"),
+    ("arucodetect dictionary-file=/dev/zero", "OPEN_READ", "is not a regular file"),
+    ("uwtrack board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "board-file '/nonexistent/b.yml': no such file"),
+    ("uwtrack board=file board-file=/", "OPEN_READ", "is a directory"),
+    ("uwaruco board=file board-file=/nonexistent/b.yml", "NOT_FOUND", "board-file '/nonexistent/b.yml': no such file"),
+    ("uwtrack board=foo", "SETTINGS", "board 'foo'"),
+    ("uwtrack board=file", "SETTINGS", "board-file"),
+    ("uwtrack acquire=DICT_6X6_50", "SETTINGS", "needs a board"),
+    ("uwtrack board=baiae acquire=DICT_6x6_50", "SETTINGS", "unknown dictionary 'DICT_6x6_50'"),
+    ("uwauto arms=foo", "SETTINGS", "foo"),
+    ("uwauto arms=clahe2,stretch initial=deblur4", "SETTINGS", "initial 'deblur4'"),
     ("apriltagdetect dictionary-file=/", "OPEN_READ", "is a directory"),
 ]
 
@@ -319,6 +333,71 @@ def test_an_unreadable_file_is_open_read(tmp_path):
     f.chmod(0)
     ret, err = start(f"videotestsrc num-buffers=1 ! uwpose calibration={f} ! fakesink")
     assert ret == Gst.StateChangeReturn.FAILURE and err[1] == int(Gst.ResourceError.OPEN_READ), err
+
+
+BOARD_FILE = """%YAML:1.0
+dictionary: {family}
+markers:
+  - {{ id: 0, corners: [[-0.1, 0.05, 0], [0.0, 0.05, 0], [0.0, -0.05, 0], [-0.1, -0.05, 0]] }}
+"""
+
+
+def test_a_board_file_naming_an_unknown_dictionary_stops_uwpose_at_start_naming_file_line_and_known_names(tmp_path):
+    f = tmp_path / "board.yml"
+    f.write_text(BOARD_FILE.format(family="FOO"))
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwpose approximate-fov=60 board=file board-file={f} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE, (ret, err)
+    assert err[1] == int(Gst.ResourceError.SETTINGS), err
+    assert str(f) in err[2] and "line 2" in err[2] and "unknown dictionary 'FOO'" in err[2] and "DICT_6X6_50" in err[2], err
+
+
+@pytest.mark.parametrize("family", ["DICT_6X6_50", "tag36h11", "custom.yml", ""])
+def test_a_board_dictionary_that_markers_can_be_reported_under_starts(tmp_path, family):
+    f = tmp_path / "board.yml"
+    f.write_text(BOARD_FILE.format(family=family) if family else BOARD_FILE.replace("dictionary: {family}\n", "").format())
+    named = family or '""'
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwpose approximate-fov=60 board=grid+file board-file={f} "
+                     f"board-dictionary={named} ! fakesink")
+    assert ret != Gst.StateChangeReturn.FAILURE and err is None, err
+
+
+@pytest.mark.parametrize("element", ["uwpose calibration={f}", "uwpose approximate-fov=60 board=file board-file={f}",
+                                     "uwtrack board=file board-file={f}", "arucodetect dictionary-file={f}"])
+def test_a_fifo_named_as_a_settings_file_is_open_read_without_blocking(tmp_path, element):
+    f = tmp_path / "fifo"
+    os.mkfifo(f)
+    ret, err = start(f"videotestsrc num-buffers=1 ! {element.format(f=f)} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE and err is not None, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.OPEN_READ), err
+    assert str(f) in err[2] and "not a regular file" in err[2], err
+
+
+@pytest.mark.parametrize("props", ["backdrop-location=/dev/zero", "path=file trajectory-location=/dev/zero"])
+def test_uwscenesrc_refuses_a_device_as_its_input_file_with_open_read(props):
+    ret, err = start(f"uwscenesrc num-buffers=1 {props} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE and err is not None, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.OPEN_READ), err
+
+
+def test_a_malformed_board_file_stops_uwtrack_with_settings_naming_file_and_line(tmp_path):
+    f = tmp_path / "board.yml"
+    f.write_text("%YAML:1.0\nmarkers: [1, 2\n")
+    ret, err = start(f"videotestsrc num-buffers=1 ! uwtrack board=file board-file={f} ! fakesink")
+    assert ret == Gst.StateChangeReturn.FAILURE, (ret, err)
+    assert err[0] == "gst-resource-error-quark" and err[1] == int(Gst.ResourceError.SETTINGS), err
+    assert str(f) in err[2] and "line 2" in err[2], err
+
+
+def test_uwposes_approximate_fov_warning_is_a_resource_settings_warning():
+    pipe = Gst.parse_launch("videotestsrc num-buffers=1 ! uwpose approximate-fov=60 ! fakesink")
+    pipe.set_state(Gst.State.PAUSED)
+    pipe.get_state(10 * Gst.SECOND)
+    msg = pipe.get_bus().pop_filtered(Gst.MessageType.WARNING)
+    pipe.set_state(Gst.State.NULL)
+    assert msg is not None, "no warning"
+    err, _ = msg.parse_warning()
+    assert "no camera calibration" in err.message, err.message
+    assert err.domain == "gst-resource-error-quark" and err.code == int(Gst.ResourceError.SETTINGS), (err.domain, err.code)
 
 
 def test_a_malformed_file_is_settings_naming_file_and_line(tmp_path):
@@ -349,6 +428,28 @@ def test_settings_that_cannot_work_on_the_caps_are_refused_before_the_first_fram
     assert err.domain == "gst-resource-error-quark" and err.code == int(Gst.ResourceError.SETTINGS), err.message
     assert text in err.message, err.message
     assert frames == [], "a frame went through"
+
+
+@pytest.mark.parametrize("element,caps,text", CAPS_REFUSED)
+def test_settings_that_cannot_work_on_the_caps_are_posted_once_not_for_every_retry_of_the_caps(element, caps, text):
+    # No format: upstream tries one after another, each refused for the same reason.
+    caps = re.sub(r"format=\w+,", "", caps)
+    pipe = Gst.parse_launch(f"videotestsrc ! {caps} ! {element} ! fakesink")
+    bus = pipe.get_bus()
+    pipe.set_state(Gst.State.PLAYING)
+    first = bus.timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR)
+    time.sleep(1)  # upstream's retries (7 errors posted before)
+    errors = [first] if first else []
+    while (msg := bus.pop_filtered(Gst.MessageType.ERROR)) is not None:  # before NULL flushes the bus
+        errors.append(msg)
+    pipe.set_state(Gst.State.NULL)
+    texts = [m.parse_error()[0].message for m in errors if m.src.get_name().startswith(element.split()[0])]
+    assert len(texts) == 1 and text in texts[0], texts  # (videotestsrc adds its not-negotiated error)
+    # Started again, the same refusal is posted again (once).
+    pipe.set_state(Gst.State.PLAYING)
+    again = bus.timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR)
+    pipe.set_state(Gst.State.NULL)
+    assert again is not None and text in again.parse_error()[0].message
 
 
 def test_in_range_values_that_opencv_refuses_are_out_of_range_now():
@@ -500,3 +601,99 @@ def test_apriltagdetect_survives_quad_sigma_changed_every_millisecond_at_four_th
     t.join()
     pipe.set_state(Gst.State.NULL)
     assert msg is None, msg.parse_error()[0].message
+
+
+# -- uwcountsink: one family under OpenCV's and libapriltag's names ---------------------------
+
+DATA = os.path.join(ROOT, "..", "shared", "data")
+
+
+@pytest.mark.parametrize("native,prefix,cv_name", [("tag36h11", "tag36_11", "DICT_APRILTAG_36h11"),
+                                                   ("tag25h9", "tag25_09", "DICT_APRILTAG_25h9"),
+                                                   ("tag16h5", "tag16_05", "DICT_APRILTAG_16h5")])
+def test_opencvs_apriltag_dictionary_reads_libapriltags_canonical_bitmaps_as_the_same_ids_half_a_turn_on(native, prefix, cv_name):
+    # The fact canonical_family/corner_shift (lib/core/uwar/score/match.hpp) rest on, on
+    # AprilRobotics' own bitmaps: OpenCV's first corner is the printed bottom-right.
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+    folder = os.path.join(DATA, "markers", "tagimgs")
+    if not os.path.isdir(folder):
+        pytest.skip(f"{folder} absent (the shared test data, see /work/shared/data/README.md)")
+    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, cv_name))
+    for i in range(5):
+        img = cv2.imread(os.path.join(folder, f"{prefix}_{i:05d}.png"), cv2.IMREAD_GRAYSCALE)
+        n = img.shape[0]  # one pixel per cell, the white border included
+        big = cv2.copyMakeBorder(cv2.resize(img, (30 * n, 30 * n), interpolation=cv2.INTER_NEAREST),
+                                 60, 60, 60, 60, cv2.BORDER_CONSTANT, value=255)
+        corners, ids, _ = cv2.aruco.detectMarkers(big, d)
+        assert ids is not None and ids.ravel().tolist() == [i], (native, i, ids)
+        lo, hi = 60 + 30 - 0.5, 60 + 30 * (n - 1) - 0.5  # the black square's outer corners
+        want = np.array([[hi, hi], [lo, hi], [lo, lo], [hi, lo]])  # printed BR, BL, TL, TR
+        assert np.abs(corners[0][0] - want).max() <= 1.5, (native, i, corners[0][0].tolist())
+
+
+@pytest.mark.parametrize("drawn,detector", [("tag36h11", "arucodetect dictionary=DICT_APRILTAG_36h11"),
+                                            ("DICT_APRILTAG_36h11", "apriltagdetect dictionary=tag36h11")])
+def test_uwcountsink_scores_markers_found_under_the_other_librarys_name_of_their_family(tmp_path, drawn, detector):
+    summary = tmp_path / "summary.json"
+    lines = tmp_path / "frames.jsonl"
+    r = subprocess.run(["gst-launch-1.0", "-q", "uwscenesrc", f"dictionary={drawn}", "num-buffers=5", "!",
+                        "video/x-raw,width=1280,height=960", "!", "videoconvert", "!", *detector.split(), "!",
+                        "uwcountsink", f"summary-location={summary}", f"location={lines}"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    import json
+    s = json.load(open(summary))
+    found = sum(len(json.loads(line)["markers"]) for line in open(lines))
+    assert found >= 10, s  # 30 truth markers over the 5 frames (arucodetect finds 15, apriltagdetect 30)
+    assert s["tp"] == found and s["fp"] == 0, s  # was tp 0, every detection a false positive
+    assert s["corner_rmse"] < 2, s
+    families = {m["family"] for line in open(lines) for m in json.loads(line)["markers"]}
+    assert families == {detector.split("=")[1]}, families  # reported as the detector named them
+
+
+def test_uwauto_arms_refused_while_playing_read_back_the_arms_in_force_with_a_warning():
+    pipe = Gst.parse_launch("videotestsrc is-live=true ! video/x-raw,format=GRAY8,width=64,height=48 ! "
+                            "uwauto name=a arms=none,clahe2 ! fakesink")
+    a = pipe.get_by_name("a")
+    bus = pipe.get_bus()
+    pipe.set_state(Gst.State.PLAYING)
+    assert pipe.get_state(10 * Gst.SECOND)[0] == Gst.StateChangeReturn.SUCCESS
+    try:
+        a.set_property("arms", "foo")
+        a.set_property("initial", "deblur4")
+        msg = bus.timed_pop_filtered(5 * Gst.SECOND, Gst.MessageType.WARNING | Gst.MessageType.ERROR)
+        assert msg is not None and msg.type == Gst.MessageType.WARNING, msg
+        err, _ = msg.parse_warning()
+        assert err.domain == "gst-resource-error-quark" and err.code == int(Gst.ResourceError.SETTINGS), err.message
+        assert "foo" in err.message and "keeping arms 'none,clahe2'" in err.message, err.message
+        assert a.get_property("arms") == "none,clahe2"  # was "foo", the old arms in force
+        assert a.get_property("initial") == "none"
+        a.set_property("arms", "clahe2,stretch")  # a valid change still applies while playing
+        time.sleep(0.3)
+        assert a.get_property("arms") == "clahe2,stretch"
+    finally:
+        pipe.set_state(Gst.State.NULL)
+
+
+@pytest.mark.parametrize("caps", ["width=15,height=16", "width=16,height=8193", "framerate=0/1"])
+def test_uwscenesrc_caps_outside_16_to_8192_pixels_or_a_positive_rate_are_refused_at_link(caps):
+    # The template says what set_caps takes (docs/uwscenesrc.md, Caps): refused at link as
+    # GStreamer refuses any caps an element cannot take (was RESOURCE/SETTINGS or CORE/NEGOTIATION
+    # from set_caps).
+    with pytest.raises(GLib.Error, match="could not link"):
+        Gst.parse_launch(f"uwscenesrc num-buffers=1 ! video/x-raw,{caps} ! fakesink")
+    tmpl = Gst.ElementFactory.find("uwscenesrc").get_static_pad_templates()[0].get_caps()
+    assert tmpl.is_subset(Gst.Caps.from_string(
+        "video/x-raw,width=[16,8192],height=[16,8192],framerate=[1/2147483647,2147483647/1]")), tmpl.to_string()
+
+
+def test_uwscenesrc_an_odd_i420_size_is_core_negotiation():
+    pipe = Gst.parse_launch("uwscenesrc num-buffers=1 ! video/x-raw,format=I420,width=17,height=16 ! fakesink")
+    pipe.set_state(Gst.State.PLAYING)
+    msg = pipe.get_bus().timed_pop_filtered(10 * Gst.SECOND, Gst.MessageType.ERROR | Gst.MessageType.EOS)
+    pipe.set_state(Gst.State.NULL)
+    assert msg is not None and msg.type == Gst.MessageType.ERROR
+    err, _ = msg.parse_error()
+    assert err.domain == "gst-core-error-quark" and err.code == int(Gst.CoreError.NEGOTIATION), err.message
+    assert "even frame size" in err.message
