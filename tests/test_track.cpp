@@ -802,6 +802,41 @@ TEST(MarkerTracker, AFaintBoardIsAcquiredByTheRelaxedSearchAndAStrayMarkerOffIts
   EXPECT_GE((int) next.size(), board_markers - 1);
 }
 
+// The search's cost bound (TrackerParams::acquire_tiles_x): one tile a searched frame, in turn,
+// its contours found on a smoothed copy; the board is found in the tile that holds it.
+TEST(MarkerTracker, TheTiledAcquisitionFindsAFaintBoardInTheTileThatHoldsItWithinOneRound) {
+  BoardScene s;
+  std::set<int> all;
+  for (int i = 0; i < 9; ++i) all.insert(i);
+  const cv::Mat faint = faint_board(all, false, &s);
+  uwar::detect::TrackerParams tp;
+  tp.acquire_every = 1;
+  tp.acquire_tiles_x = 2;
+  tp.acquire_tiles_y = 1;
+  tp.acquire_overlap = 0.4;
+  tp.acquire_blur = 3;
+  uwar::detect::MarkerTracker tr(tp, uwar::detect::Codebook::resolve("DICT_6X6_50", ""),
+                                 uwar::pose::preset_board("baiae"));
+  tr.set_default_acquirer(uwar::detect::aruco_dictionary("DICT_6X6_50"));
+  int acquired = 0, frames = 0;
+  std::vector<cv::Rect> tiles;
+  uwar::Markers found;
+  while (acquired == 0 && frames < 2) {
+    found.clear();
+    tr.update(faint, {}, found);
+    ++frames;
+    ASSERT_TRUE(tr.stats().searched);
+    tiles.push_back(tr.stats().searched_rect);
+    acquired = tr.stats().acquired;
+  }
+  EXPECT_GE(acquired, 6) << "in " << frames << " frames";
+  for (const cv::Rect &t : tiles) EXPECT_LT(t.width, faint.cols) << "a tile, not the frame";
+  for (const auto &m : found) {
+    ASSERT_TRUE(s.truth.count(m.id)) << m.id;
+    EXPECT_LT(max_error(m.corners, s.truth.at(m.id)), 1.5) << m.id;
+  }
+}
+
 TEST(MarkerTracker, TwoFaintMarkersOfABoardAreNotAcquired) {
   BoardScene s;
   const cv::Mat faint = faint_board({0, 8}, true, &s);

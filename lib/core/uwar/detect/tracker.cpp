@@ -1,4 +1,5 @@
 #include "uwar/detect/tracker.hpp"
+#include "uwar/detect/uwaruco_detector.hpp"
 #include "uwar/error.hpp"
 
 #include <algorithm>
@@ -64,6 +65,7 @@ void MarkerTracker::reset() {
   have_h_ = have_prev_h_ = false;
   stats_ = {};
   unfollowed_ = 0;
+  tile_ = 0;
   if (acquirer_) acquirer_->reset();
 }
 
@@ -212,11 +214,32 @@ void MarkerTracker::update(const cv::Mat &gray, const std::vector<Quad> &rejecte
 
 void MarkerTracker::set_acquirer(std::unique_ptr<MarkerDetector> acquirer) {
   acquirer_ = std::move(acquirer);
+  default_dict_.reset();
   acquirer_retry_.reset();
   if (acquirer_ && book_) acquirer_retry_ = std::make_unique<RejectedRetry>(book_);
 }
 
+void MarkerTracker::set_default_acquirer(cv::Ptr<cv::aruco::Dictionary> dict) {
+  set_acquirer(nullptr);
+  default_dict_ = std::move(dict);
+  acquirer_frame_ = cv::Size();
+}
+
+cv::Rect MarkerTracker::tile_rect(cv::Size frame, int k) const {
+  const int nx = std::max(1, params_.acquire_tiles_x), ny = std::max(1, params_.acquire_tiles_y);
+  const int ox = nx > 1 ? (int) std::lround(params_.acquire_overlap * frame.width) : 0;
+  const int oy = ny > 1 ? (int) std::lround(params_.acquire_overlap * frame.height) : 0;
+  const int w = std::min(frame.width, (frame.width + (nx - 1) * ox + nx - 1) / nx);
+  const int h = std::min(frame.height, (frame.height + (ny - 1) * oy + ny - 1) / ny);
+  const int i = k % nx, j = (k / nx) % ny;
+  // Evenly spread, the last flush with the frame's edge; every tile the same size.
+  const int x = nx > 1 ? (int) std::lround((double) i * (frame.width - w) / (nx - 1)) : 0;
+  const int y = ny > 1 ? (int) std::lround((double) j * (frame.height - h) / (ny - 1)) : 0;
+  return cv::Rect(x, y, w, h);
+}
+
 void MarkerTracker::acquire(imgproc::LazyLuma &luma, Markers &markers) {
+  if (!acquirer_ && !default_dict_) return;
   const pose::Board &board = board_->board();
   int on_board = 0;
   for (const Marker &m : markers) on_board += board.markers.count(m.id) > 0;
@@ -226,11 +249,40 @@ void MarkerTracker::acquire(imgproc::LazyLuma &luma, Markers &markers) {
   }
   if (unfollowed_++ % std::max(1, params_.acquire_every) != 0) return;
   const cv::Mat &gray = luma.mat();
-  luma.ensure(cv::Rect(0, 0, gray.cols, gray.rows));
+  cv::Rect roi(0, 0, gray.cols, gray.rows);
+  if (default_dict_) {
+    if (acquirer_frame_ != gray.size() || !acquirer_) {
+      // uwaruco on a tile: its lengths scaled as for the whole frame (windows, perimeters).
+      const cv::Rect t = tile_rect(gray.size(), 0);
+      const double frame_side = std::max(gray.cols, gray.rows), tile_side = std::max(t.width, t.height);
+      UwArucoParams ap;
+      ap.threshold_constant = params_.acquire_threshold_constant;
+      ap.threshold_windows = params_.acquire_windows;
+      ap.reference_side = std::max(16, (int) std::lround(ap.reference_side * tile_side / frame_side));
+      ap.max_search_side = std::max(16, (int) std::lround(params_.acquire_search_scale * tile_side));
+      ap.min_marker_perimeter_rate *= frame_side / tile_side;
+      ap.max_marker_perimeter_rate *= frame_side / tile_side;
+      ap.feedback = false;  // (a mask from another tile's markers)
+      ap.fixed_noise_threshold = params_.acquire_noise_threshold;
+      ap.search_blur = params_.acquire_blur;
+      acquirer_ = std::make_unique<UwArucoDetector>(default_dict_, ap);
+      acquirer_retry_.reset();
+      if (book_ && params_.acquire_retry) acquirer_retry_ = std::make_unique<RejectedRetry>(book_);
+      acquirer_frame_ = gray.size();
+    }
+    roi = tile_rect(gray.size(), tile_);
+  }
+  luma.ensure(roi);
   stats_.searched = true;
+  stats_.searched_rect = roi;
   acquired_.clear();
-  acquirer_->detect(gray, acquired_);
-  if (acquirer_retry_ && !acquirer_->rejected().empty()) acquirer_retry_->retry(gray, acquirer_->rejected(), acquired_);
+  const cv::Mat view = gray(roi);
+  acquirer_->detect(view, acquired_);
+  if (acquirer_retry_ && !acquirer_->rejected().empty()) acquirer_retry_->retry(view, acquirer_->rejected(), acquired_);
+  const cv::Point2f origin((float) roi.x, (float) roi.y);
+  for (Marker &m : acquired_)
+    for (auto &c : m.corners) c += origin;
+  ++tile_;
   // The board's markers of both, one per id (a detection first), fitted by one homography.
   fit_set_.clear();
   for (const Marker &m : markers)
@@ -289,7 +341,7 @@ void MarkerTracker::update(imgproc::LazyLuma &luma, const std::vector<Quad> &rej
   CV_Assert(gray.type() == CV_8UC1);
   stats_ = {};
   if (predicted) predicted->clear();
-  if (acquirer_ && board_) acquire(luma, markers);
+  if ((acquirer_ || default_dict_) && board_) acquire(luma, markers);
   keep_.assign(markers.size(), 1);
 
   // 1. Detections of ids not on the board; a second detection of one id (the one nearer

@@ -61,6 +61,19 @@ struct TrackerParams {
   // Frames searched: one in acquire_every while the board is not followed (the cost bound:
   // a 1080p search at the relaxed thresholds with the second look took 12.6 ms thread CPU).
   int acquire_every = 3;
+  // The default acquirer (set_default_acquirer): uwaruco at these settings.
+  double acquire_threshold_constant = 2.0;
+  double acquire_search_scale = 0.5;            // contours searched at this scale of the frame (uwaruco's 960 of 1080p)
+  std::vector<int> acquire_windows{9, 39, 69};  // uwaruco's threshold_windows (1080p)
+  bool acquire_retry = true;                    // the rejected candidates' second look
+  // The default acquirer searches one tile of a acquire_tiles_x x acquire_tiles_y grid per
+  // searched frame, in turn (the cost bound: a whole 1080p frame cost 12-25 ms); neighbouring
+  // tiles overlap by acquire_overlap of the frame's side, so a board of which 3 markers fit
+  // in that overlap lies within one tile. 1 x 1: the whole frame.
+  int acquire_tiles_x = 1, acquire_tiles_y = 1;
+  double acquire_overlap = 0.1;
+  double acquire_noise_threshold = 0;  // uwaruco's fixed noise mask (max - min of a block's neighbourhood)
+  int acquire_blur = 0;                // uwaruco's search_blur
 };
 
 struct TrackerStats {
@@ -74,6 +87,7 @@ struct TrackerStats {
   int corrected = 0;    // detections whose edges did not fit, moved onto the edges at their predicted place
   int acquired = 0;     // board markers taken from the acquirer's search (also in recovered)
   bool searched = false;  // the acquirer searched this frame
+  cv::Rect searched_rect;  // where (the tile; the whole frame for a set_acquirer detector)
 };
 
 class MarkerTracker {
@@ -99,6 +113,9 @@ class MarkerTracker {
   // Its rejected candidates get the detectors' second look (RejectedRetry), as in every
   // uwar detector element with retry-rejected.
   void set_acquirer(std::unique_ptr<MarkerDetector> acquirer);
+  // The acquirer of TrackerParams::acquire_* for an ArUco dictionary (the board's): uwaruco
+  // at relaxed thresholds on one tile a searched frame (made at the first frame's size).
+  void set_default_acquirer(cv::Ptr<cv::aruco::Dictionary> dict);
 
   const TrackerStats &stats() const { return stats_; }
   const TrackerParams &params() const { return params_; }
@@ -140,6 +157,11 @@ class MarkerTracker {
   std::unique_ptr<RejectedRetry> acquirer_retry_;
   Markers acquired_, fit_set_;
   int unfollowed_ = 0;  // frames in a row the acquisition has looked at
+  int tile_ = 0;        // the next tile searched
+  // The default acquirer's dictionary, made for the frame size it was made for (its tile).
+  cv::Ptr<cv::aruco::Dictionary> default_dict_;
+  cv::Size acquirer_frame_;
+  cv::Rect tile_rect(cv::Size frame, int k) const;
   std::vector<Track> tracks_;
   TrackerStats stats_;
   bool have_h_ = false, have_prev_h_ = false;

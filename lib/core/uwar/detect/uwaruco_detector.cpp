@@ -418,6 +418,10 @@ void UwArucoDetector::detect(const cv::Mat &gray, Markers &out) {
     imgproc::area_resize(gray, size, search_, area_scratch_);
     search = search_;
   }
+  if (params_.search_blur > 1) {
+    cv::blur(search, smooth_, cv::Size(params_.search_blur, params_.search_blur), cv::Point(-1, -1), cv::BORDER_REPLICATE);
+    search = smooth_;
+  }
   // Each axis its own factor: the search size is rounded per axis.
   const cv::Point2f to_full(static_cast<float>(gray.cols) / search.cols, static_cast<float>(gray.rows) / search.rows);
   const double scale = std::max(search.cols, search.rows) / static_cast<double>(params_.reference_side);

@@ -31,6 +31,11 @@ struct UwArucoParams {
   // Windows and blocks scale with the searched image. 960 halves 1080p.
   int max_search_side = 960;
 
+  // The searched image is smoothed by a box of this side (searched pixels; 0 or 1: not) before
+  // the threshold passes: at a low threshold_constant the sensor noise makes most of the
+  // contours (uwtrack's acquisition, docs/uwtrack.md). Bits and corners are read unsmoothed.
+  int search_blur = 0;
+
   // Adaptive-threshold passes: a pixel is foreground when it is darker than the mean of its
   // window minus threshold_constant. The 1080p windows 9/39/69 become ArUco's own 3/13/23
   // at 640x480. Scaled windows are odd and at least 3.
@@ -157,7 +162,7 @@ class UwArucoDetector final : public MarkerDetector {
   int black_ = 0;          // this frame's black level (dark_threshold)
   std::vector<int> colsum_;
   imgproc::AreaResizeScratch area_scratch_;
-  cv::Mat search_, mean_;
+  cv::Mat search_, smooth_, mean_;
   // The threshold image with a 1-pixel frame of zeros (what findContours needs), and its
   // interior, which the passes write.
   cv::Mat bordered_, binary_;
