@@ -52,6 +52,7 @@ struct Settings {
   double filter_min_cutoff = uwar::pose::PoseFilterParams().min_cutoff;
   double filter_beta = uwar::pose::PoseFilterParams().beta;
   double filter_rotation_noise = uwar::pose::PoseKalmanParams().rotation_noise;
+  double filter_rotation_noise_min = uwar::pose::PoseKalmanParams().rotation_noise_min;
 };
 
 enum { UW_POSE_FILTER_NONE = 0, UW_POSE_FILTER_ONE_EURO = 1, UW_POSE_FILTER_KALMAN = 2 };
@@ -181,6 +182,10 @@ const uw::Table<Settings> &table() {
       uw::number("filter-rotation-noise", "Filter rotation noise",
           "Kalman filter: spectral density of the rotation's acceleration, rad^2/s^3 (lower: smoother when still, "
           "slower to follow a shaking hand)", &Settings::filter_rotation_noise, 0.0001, 1000, rw),
+      uw::number("filter-rotation-noise-min", "Filter rotation noise min",
+          "Kalman filter: the rotation noise adapts to the innovations between this and filter-rotation-noise "
+          "(lowered while the view is still, raised within frames when the hand moves); at or above "
+          "filter-rotation-noise: fixed", &Settings::filter_rotation_noise_min, 0.0001, 1000, rw),
       uw::boolean("post-messages", "Post messages",
           "Post a 'uw-markers' element message per frame with poses and a 'boards' list",
           &Settings::post_messages, (GParamFlags) (rw | GST_PARAM_MUTABLE_PLAYING)),
@@ -292,6 +297,7 @@ static gboolean uw_pose_start(GstBaseTransform *trans) {
     ps.filter_params.min_cutoff = s.filter_min_cutoff;
     ps.filter_params.beta = s.filter_beta;
     ps.kalman_params.rotation_noise = s.filter_rotation_noise;
+    ps.kalman_params.rotation_noise_min = s.filter_rotation_noise_min;
     st.estimator = std::make_unique<uwar::pose::PoseEstimator>(ps);
     for (const uwar::pose::Board &b : st.estimator->settings().boards)
       st.board_names.push_back(b.name.empty() ? 0 : g_quark_from_string(b.name.c_str()));

@@ -1160,20 +1160,41 @@ Traj run_kalman(const Traj &truth, double sigma_deg, double sigma_rel, unsigned 
 
 }  // namespace
 
-TEST(PoseKalman, AtLeastHalvesTheJitterOfAStillView) {
+// At its defaults the rotation's process noise adapts (PoseKalmanParams::rotation_noise_min):
+// a still view lowers it to a still camera's and the jitter is at least halved. (The fixed
+// noise of 1 rad^2/s^3 before, which followed env4's shaking hand, smoothed it to 0.60x.)
+TEST(PoseKalman, AtItsDefaultsAtLeastHalvesTheJitterOfAStillView) {
   Traj still;
   for (int i = 0; i < 300; ++i) still.r.push_back(kR0), still.t.push_back(kT0);
   double raw_r, raw_t, f_r, f_t;
   jitter(run_filter(still, 0.5, 0.003, false, 7), still, &raw_r, &raw_t);
-  // (A still camera's setting: the default rotation noise of 1 rad^2/s^3 follows a hand's
-  // shake, env4's, and smooths isotropic noise to 0.60x.)
-  uwar::pose::PoseKalmanParams still_camera;
-  still_camera.rotation_noise = 0.01;
-  jitter(run_kalman(still, 0.5, 0.003, 7, still_camera), still, &f_r, &f_t);
+  jitter(run_kalman(still, 0.5, 0.003, 7), still, &f_r, &f_t);
   std::printf("kalman, still view: rotation jitter %.3f -> %.3f deg, translation %.5f -> %.5f of the distance\n",
               raw_r, f_r, raw_t, f_t);
   EXPECT_LE(f_r, 0.5 * raw_r);
   EXPECT_LE(f_t, 0.5 * raw_t);
+}
+
+// A hand's shake (env4: ~15 deg/s): two sines about the in-plane axes, 2 and 1.3 Hz, 1.2 and
+// 1.5 deg, noise 0.5 deg. The adaptive noise rises with the innovations: the filter follows
+// within a frame and the error is no larger than unfiltered.
+TEST(PoseKalman, AtItsDefaultsFollowsAShakingHandWithinOneFrame) {
+  Traj shake;
+  const double d = CV_PI / 180;
+  for (int i = 0; i < 150; ++i) {
+    const double t = i / 30.0;
+    shake.r.push_back(compose(cv::Vec3d(1.2 * d * std::sin(2 * CV_PI * 2 * t), 1.5 * d * std::sin(2 * CV_PI * 1.3 * t + 1), 0), kR0));
+    shake.t.push_back(kT0);
+  }
+  double lag_r = 9, lag_t = 9, raw_r, raw_t, f_r, f_t;
+  const Traj out = run_kalman(shake, 0.5, 0.003, 11);
+  lag_frames(out, shake, 15, &lag_r, &lag_t);
+  jitter(run_filter(shake, 0.5, 0.003, false, 11), shake, &raw_r, &raw_t);
+  jitter(out, shake, &f_r, &f_t);
+  std::printf("kalman, shaking hand: lag %.2f frames; frame-to-frame rotation error %.3f -> %.3f deg\n", lag_r, raw_r,
+              f_r);
+  EXPECT_LE(lag_r, 1.0);
+  EXPECT_LE(f_r, raw_r);
 }
 
 TEST(PoseKalman, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {

@@ -96,16 +96,19 @@ Mat6 covariance_of(const Mat6 &information, const PoseKalmanParams &p) {
 
 }  // namespace
 
-void PoseKalman::start(const cv::Matx33d &r, const cv::Vec3d &tvec, const Mat6 &cov, bool keep_speed) {
+void PoseKalman::start(const cv::Matx33d &r, const cv::Vec3d &tvec, const Mat6 &cov) {
   r_ = r;
   tv_ = tvec;
-  if (!keep_speed) v_ = Vec6::all(0);
+  v_ = Vec6::all(0);
   P_ = Mat12::zeros();
   for (int i = 0; i < 6; ++i)
     for (int j = 0; j < 6; ++j) P_(i, j) = cov(i, j);
   // Speeds unknown at a start: a diver's turn (1 rad/s) and approach (0.5 of the distance/s).
-  for (int k = 6; k < 9; ++k) P_(k, k) = keep_speed ? std::max(P_(k, k), 0.25) : 1.0;
-  for (int k = 9; k < 12; ++k) P_(k, k) = keep_speed ? std::max(P_(k, k), 0.06) : 0.25;
+  for (int k = 6; k < 9; ++k) P_(k, k) = 1.0;
+  for (int k = 9; k < 12; ++k) P_(k, k) = 0.25;
+  // The process noise starts at its largest (follows), the innovations lower it.
+  q_rot_ = p_.rotation_noise;
+  nis_ = 6;
   have_ = true;
 }
 
@@ -115,7 +118,7 @@ void PoseKalman::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const Mat6 &
   const double dt = t - t_;
   const double dist = std::max(1e-6, cv::norm(tvec));
   if (!have_ || !(dt > 0) || dt > p_.max_gap_s) {
-    start(r, tvec, cov, false);
+    start(r, tvec, cov);
     t_ = t;
     return;
   }
@@ -126,9 +129,11 @@ void PoseKalman::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const Mat6 &
   const cv::Vec3d tp = tv_ + t_speed * (dist * dt);
   Mat12 F = Mat12::eye();
   for (int k = 0; k < 6; ++k) F(k, k + 6) = dt;
+  const bool adaptive = p_.rotation_noise_min < p_.rotation_noise;
+  if (!adaptive) q_rot_ = p_.rotation_noise;
   Mat12 Q = Mat12::zeros();
   for (int k = 0; k < 6; ++k) {
-    const double q = k < 3 ? p_.rotation_noise : p_.translation_noise;
+    const double q = k < 3 ? q_rot_ : p_.translation_noise;
     Q(k, k) = q * dt * dt * dt / 3;
     Q(k, k + 6) = Q(k + 6, k) = q * dt * dt / 2;
     Q(k + 6, k + 6) = q * dt;
@@ -138,7 +143,7 @@ void PoseKalman::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const Mat6 &
   const cv::Vec3d w = log_so3(rp.t() * r);
   const cv::Vec3d dx = (tvec - tp) * (1.0 / dist);
   if (cv::norm(w) > p_.jump_rotation || cv::norm(dx) > p_.jump_translation) {
-    start(r, tvec, cov, false);  // a new situation (e.g. the other solution of the ambiguity)
+    start(r, tvec, cov);  // a new situation (e.g. the other solution of the ambiguity)
     return;
   }
   const Vec6 y(w[0], w[1], w[2], dx[0], dx[1], dx[2]);
@@ -149,8 +154,12 @@ void PoseKalman::filter(double t, cv::Vec3d &rvec, cv::Vec3d &tvec, const Mat6 &
   Mat6 Si = S.inv(cv::DECOMP_CHOLESKY, &ok);
   double d2 = y.dot(Si * y);
   if (!ok || !std::isfinite(d2)) {  // no inverse (zeros, not NaN): start again from this measurement
-    start(r, tvec, cov, false);
+    start(r, tvec, cov);
     return;
+  }
+  if (adaptive) {
+    nis_ += p_.adapt_rate * (std::min(d2, p_.gate) - nis_);
+    q_rot_ = std::clamp(q_rot_ * std::clamp(nis_ / 6.0, 0.5, 4.0), p_.rotation_noise_min, p_.rotation_noise);
   }
   if (d2 > p_.gate) {
     // More change than the model expects: a real motion. The prediction's covariance is

@@ -52,12 +52,22 @@ class PoseFilter {
 // those directions are smoothed hard, the well-pinned ones follow the measurement at once.
 // State: the rotation (right perturbation, rad), the translation relative to the distance,
 // and both speeds; the motion is a white-noise acceleration. A measurement the prediction
-// cannot explain (Mahalanobis distance beyond `gate`) is a real, unexpected motion: the pose
-// is taken as measured, the speeds are kept.
+// cannot explain (Mahalanobis distance beyond `gate`) is a real, unexpected motion: the
+// prediction's covariance is widened until the innovation is at the gate (fading memory), so
+// the pinned directions follow it at once; a change beyond jump_rotation / jump_translation
+// starts the filter again from the measurement.
 struct PoseKalmanParams {
   // Spectral density of the motion's acceleration: rotation rad^2/s^3, translation
   // (relative to the distance) 1/s^3. Larger: follows faster, smooths less.
-  double rotation_noise = 1.0, translation_noise = 0.02;
+  double rotation_noise = 10.0, translation_noise = 0.02;
+  // Adaptive process noise (covariance matching): the rotation's spectral density follows the
+  // innovations between rotation_noise_min and rotation_noise: each frame it is multiplied by
+  // the running mean (adapt_rate per frame) of the squared Mahalanobis distance over its
+  // expectation, 6, clamped to 0.5 .. 4 x: a still view's innovations (explained by the
+  // corners' noise) lower it, a hand's shake (innovations beyond the model) raises it within
+  // a few frames. rotation_noise_min >= rotation_noise: fixed at rotation_noise.
+  double rotation_noise_min = 0.01;
+  double adapt_rate = 0.3;
   // Squared Mahalanobis distance of the innovation (6 degrees of freedom) beyond which
   // the measurement is taken as it is.
   double gate = 100.0;
@@ -80,7 +90,7 @@ class PoseKalman {
   double rotation_sigma() const;
 
  private:
-  void start(const cv::Matx33d &r, const cv::Vec3d &tvec, const cv::Matx66d &cov, bool keep_speed);
+  void start(const cv::Matx33d &r, const cv::Vec3d &tvec, const cv::Matx66d &cov);
   PoseKalmanParams p_;
   bool have_ = false;
   double t_ = 0;
@@ -88,6 +98,10 @@ class PoseKalman {
   cv::Vec3d tv_;                  // filtered translation (m)
   cv::Vec<double, 6> v_;          // speeds: rotation rad/s (board frame), translation 1/s of the distance
   cv::Matx<double, 12, 12> P_;    // covariance of (pose increment, speeds)
+  double q_rot_ = 0;              // the rotation's spectral density now (adaptive)
+  double nis_ = 6;                // running mean of the innovations' squared Mahalanobis distance
+ public:
+  double rotation_noise_now() const { return q_rot_; }
 };
 
 // Information matrix (inverse covariance) of a pose solved from obj -> img: J^T J / sigma^2,
