@@ -10,7 +10,8 @@ pipelines  whole pipelines from files: decode -> uwmbwb -> uwaruco -> uwpose -> 
 track      uwtrack's cost per 1080p frame (thread-CPU time, its timing meta) on one uwscenesrc
            render of env4 (the sheet, every marker found by uwaruco) teed to four branches:
            RGB and I420 input, all markers found, and recovering (uwaruco ids=0-2: the other
-           three of the six are recovered by uwtrack every frame)
+           three of the six are recovered by uwtrack every frame), each followed by uwpose
+           filter=kalman: the AR availability, false-pose frames and pose jitter beside the cost
 live       uwscenesrc is-live=true at 30 fps through enhance -> detect -> pose -> overlay:
            the latency query, the measured PTS-to-sink delay, frames dropped
 Prints the tables and writes them as JSON (--json, default build/bench/bench.json).
@@ -132,7 +133,9 @@ def bench_track(args):
     for i, (fmt, case, ids) in enumerate(branches):
         conv = "" if fmt == "RGB" else "videoconvert ! video/x-raw,format=I420 ! "
         desc += (f"t. ! queue max-size-buffers=0 max-size-bytes=0 max-size-time=0 ! {conv}uwaruco{ids} ! "
-                 f"uwtrack name=track{i} board=sheet ! uwcountsink summary-location={tmp}/{i}.json ")
+                 f"uwtrack name=track{i} board=sheet ! "
+                 "uwpose calibration=from-truth board=sheet marker-length=0.15 filter=kalman ! "
+                 f"uwcountsink summary-location={tmp}/{i}.json ")
     env = dict(os.environ, UWAR_TIMING_CLOCK="thread-cpu")
     log(f"bench: uwtrack on {frames} frames of env4 at 1920x1080 (thread-CPU time)")
     r = subprocess.run(["nice", "-n", "10", "gst-launch-1.0", "-q"] + desc.split(), env=env,
@@ -150,6 +153,8 @@ def bench_track(args):
                      "recall": d.get("recall"), "precision": d.get("precision"),
                      "recovered_tp": d.get("recovered_tp"), "recovered_fp": d.get("recovered_fp"),
                      "tracked_tp": d.get("tracked_tp"), "tracked_fp": d.get("tracked_fp"),
+                     "ar_availability": d.get("ar_availability"), "false_pose_frames": d.get("false_pose_frames"),
+                     "pose_jitter_deg": d.get("pose_jitter_deg"),
                      "target_ms": 2.0 if case == "all found" else 5.0,
                      "launch": "UWAR_TIMING_CLOCK=thread-cpu gst-launch-1.0 " + desc})
     return rows
@@ -272,11 +277,14 @@ def print_tables(res):
             print(f"| {r['env']} | {r['pipeline']} | {r['cores']} | {r['fps_median']:.1f} | {r['cpu_percent']:.0f} | "
                   f"{r['peak_rss_mb']:.0f} | {r['frames']} |")
     if "track" in res:
-        print("\n| uwtrack 1080p | case | frames | ms/frame (thread CPU) | target | recall | precision | recovered TP/FP |"
-              "\n|---|---|---|---|---|---|---|---|")
+        print("\n| uwtrack 1080p | case | frames | ms/frame (thread CPU) | target | recall | precision | recovered TP/FP | "
+              "AR availability (+ kalman) | false-pose frames | jitter deg |"
+              "\n|---|---|---|---|---|---|---|---|---|---|---|")
         for r in res["track"]:
+            f = lambda v, fmt: "n/a" if v is None else format(v, fmt)
             print(f"| {r['format']} | {r['case']} | {r['frames']} | {r['ms_per_frame']:.2f} | <= {r['target_ms']:.0f} | "
-                  f"{r['recall']:.3f} | {r['precision']:.4f} | {r['recovered_tp']}/{r['recovered_fp']} |")
+                  f"{r['recall']:.3f} | {r['precision']:.4f} | {r['recovered_tp']}/{r['recovered_fp']} | "
+                  f"{f(r['ar_availability'], '.3f')} | {f(r['false_pose_frames'], 'd')} | {f(r['pose_jitter_deg'], '.3f')} |")
     if "live" in res:
         print("\n| source | frames pushed by the source / at the sink / counted by the sink (not dropped late) | skipped by source | dropped late | latency query ms | "
               "in pipeline ms (median, p95, max) | element work ms | source render ms |\n|---|---|---|---|---|---|---|---|")

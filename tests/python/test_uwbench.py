@@ -903,18 +903,22 @@ def test_a_synthetic_input_is_rendered_once_and_decoded_by_every_run(tmp_path):
     assert same(tmp_path / "a") == same(tmp_path / "c")
 
 
-def test_the_track_experiment_compares_uwtrack_and_the_filter_on_and_off_per_site():
+def test_the_track_experiment_compares_uwtrack_the_filters_and_the_acquisition_on_and_off_per_site():
     exp = experiment.load(os.path.join(ROOT, "pipelines", "experiments", "track.toml"))
     runs = experiment.run_specs(exp, "build")
-    assert len(runs) == 12 and len({r.key for r in runs}) == 12
+    assert len(runs) == 18 and len({r.key for r in runs}) == 18
     for r in runs:
         # Not rendered: uwscenesrc feeds the run (its truth in the buffers), the detector then
         # the elements after it, the first named det.
         assert r.synth is None and r.source_launch.startswith(f"uwscenesrc environment={r.input} ")
         assert r.detect.startswith("uwaruco name=det ! ") and r.detect.count("uwpose calibration=from-truth") == 1
-        assert ("uwtrack" in r.detect) == (r.detector.split("_")[0] in ("track", "filter"))
+        assert ("uwtrack" in r.detect) == (r.detector.split("_")[0] in ("track", "filter", "kalman", "acquire"))
         assert ("filter=one-euro" in r.detect) == r.detector.startswith("filter")
+        assert ("filter=kalman" in r.detect) == ("kalman" in r.detector)
+        assert ("acquire=DICT_6X6_50" in r.detect) == r.detector.startswith("acquire")
         assert {"uwaruco", "uwpose", "uwcountsink"} <= set(r.needs)
+    assert {r.detector for r in runs if r.input == "env2"} >= {"kalman_baiae", "acquire_baiae", "acquire_kalman_baiae"}
+    assert {r.detector for r in runs if r.input == "env4"} >= {"kalman_sheet"}
 
 
 @needs_elements
