@@ -159,6 +159,24 @@ std::string trim(const std::string &s) {
 
 }  // namespace
 
+std::array<double, 3> camera_white_balance_gains(const SceneParams &p) {
+  // The camera's auto white balance settles on what fills most underwater frames, the open
+  // water: its veiling light (0.5 E_c b / (K_c + b), E_c = exp(-K_c depth)) made grey by
+  // gains >= 1 on the channels the water leaves weak, raised to white_balance (a partial
+  // correction: the chapter's cameras left a cast) and held to the camera's range.
+  std::array<double, 3> g{1.0, 1.0, 1.0};
+  if (p.white_balance <= 0) return g;
+  const Water &w = water_of(p.water_type);
+  double veil[3], vmax = 0;
+  for (int c = 0; c < 3; ++c) {
+    veil[c] = std::exp(-w.kd[c] * p.depth) * w.b / (w.kd[c] + w.b);
+    vmax = std::max(vmax, veil[c]);
+  }
+  for (int c = 0; c < 3; ++c)
+    g[c] = std::min(kMaxCameraWbGain, std::pow(vmax / std::max(veil[c], 1e-12), p.white_balance));
+  return g;
+}
+
 const std::vector<std::string> &water_type_names() {
   static const auto &names = *new std::vector<std::string>([] {
     std::vector<std::string> v;
@@ -356,6 +374,15 @@ std::string truth_json(const FrameTruth &t, int64_t pts_ns) {
 
 namespace {
 
+// std::floor of a float, exactly, without the libm sequence the compiler emits for x86-64's
+// baseline (no SSE4.1 round instruction): truncation, then one down for a negative fraction.
+// Floats of magnitude 2^23 and more are integers already (and NaN passes through).
+inline float floor_exact(float v) {
+  if (!(std::abs(v) < 8388608.f)) return v;
+  const float t = (float) (int32_t) v;
+  return t > v ? t - 1.f : t;
+}
+
 // A tiling colour texture (power-of-two square levels, 8-bit BGR reflectance x 255) and
 // bilinear sampling with wrap-around; level chosen by the caller.
 struct TileTexture {
@@ -379,7 +406,7 @@ struct TileTexture {
     while (level + 1 < (int) mips.size() && tx * 1.5f < footprint) { tx *= 2; ++level; }
     const cv::Mat &t = mips[level];
     const float u = X / tx - 0.5f, v = Y / tx - 0.5f;
-    const float fu = std::floor(u), fv = std::floor(v);
+    const float fu = floor_exact(u), fv = floor_exact(v);
     const float au = u - fu, av = v - fv;
     const int mask = t.cols - 1;  // square, power of two
     const int x0 = (int) ((int64_t) fu & mask), y0 = (int) ((int64_t) fv & mask);
@@ -486,7 +513,7 @@ cv::Mat make_caustics(cv::RNG &rng, double &mean) {
 // degree-5 polynomial of the fraction. The water's transmission is smooth; this is 5x libm's.
 inline float fast_exp_neg(float x) {
   float y = std::max(x, -80.f) * 1.44269504f;
-  const float fi = std::floor(y), f = y - fi;
+  const float fi = floor_exact(y), f = y - fi;
   const float p = 1.f + f * (0.69314718f + f * (0.24022651f + f * (0.05550411f + f * (0.00961813f + f * 0.00133336f))));
   int32_t bits;
   std::memcpy(&bits, &p, 4);
@@ -571,7 +598,18 @@ struct HRowCache {
     row[k].resize(3 * (size_t) W);
     float *h = row[k].data();
     const float *b = src.ptr<float>(j);
-    for (int x = 0; x < W; ++x) {
+    int x = 0;
+#if CV_SIMD128
+    // Four floats a pixel, the fourth lane overwritten by the next pixel's store: the same
+    // products and sum per sample. Stops where a load would pass the source row's end or a
+    // store the output row's.
+    const int last_src = src.cols - 1;
+    for (; x + 1 < W && ux[x].i0 < last_src && ux[x].i1 < last_src; ++x) {
+      const cv::v_float32x4 a = cv::v_load(b + 3 * ux[x].i0), c = cv::v_load(b + 3 * ux[x].i1);
+      cv::v_store(h + 3 * x, a * cv::v_setall_f32(ux[x].w0) + c * cv::v_setall_f32(ux[x].w1));
+    }
+#endif
+    for (; x < W; ++x) {
       const int i0 = 3 * ux[x].i0, i1 = 3 * ux[x].i1;
       const float w0 = ux[x].w0, w1 = ux[x].w1;
       for (int c = 0; c < 3; ++c) h[3 * x + c] = b[i0 + c] * w0 + b[i1 + c] * w1;
@@ -641,6 +679,65 @@ void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, i
         v += lut[i] * (float) n[3 * x + c];
       }
       o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
+    }
+}
+
+// The sensor of a camera that white-balances before its 8-bit video (white-balance > 0): as
+// sensor_row, but the signal with its noise is multiplied by the channel's gain k (B, G, R)
+// before it is rounded: (s + lut[s x 1024] n) k x 255. The noise's sigma is that of the raw
+// signal s, so the weak channels' noise grows with their gain, as after a camera's digital WB.
+void camera_row(const float *s, const int8_t *n, const float *lut, const float *k, uint8_t *o, int W, bool rgb,
+                bool simd) {
+  int x = 0;
+#if CV_SIMD128
+  const cv::v_float32x4 k1024 = cv::v_setall_f32(1024.f), zero = cv::v_setzero_f32(),
+                        top = cv::v_setall_f32(2048.f);
+  const cv::v_float32x4 kc[3] = {cv::v_setall_f32(k[0] * 255.f), cv::v_setall_f32(k[1] * 255.f),
+                                 cv::v_setall_f32(k[2] * 255.f)};
+  for (; simd && x + 16 <= W; x += 16) {
+    cv::v_uint8x16 ch[3];
+    cv::v_int8x16 nb[3];
+    if (n) cv::v_load_deinterleave(n + 3 * x, nb[0], nb[1], nb[2]);
+    cv::v_float32x4 v[3][4];
+    for (int q = 0; q < 4; ++q) cv::v_load_deinterleave(s + 3 * (x + 4 * q), v[0][q], v[1][q], v[2][q]);
+    for (int c = 0; c < 3; ++c) {
+      cv::v_int32x4 iv[4];
+      cv::v_float32x4 nf[4];
+      if (n) {
+        cv::v_int16x8 lo, hi;
+        cv::v_expand(nb[c], lo, hi);
+        cv::v_int32x4 a, b, d, e;
+        cv::v_expand(lo, a, b);
+        cv::v_expand(hi, d, e);
+        nf[0] = cv::v_cvt_f32(a); nf[1] = cv::v_cvt_f32(b); nf[2] = cv::v_cvt_f32(d); nf[3] = cv::v_cvt_f32(e);
+      }
+      for (int q = 0; q < 4; ++q) {
+        cv::v_float32x4 val = v[c][q];
+        if (n) {
+          const cv::v_int32x4 idx = cv::v_trunc(cv::v_min(cv::v_max(val * k1024, zero), top));
+          int ii[4];
+          cv::v_store(ii, idx);
+          const cv::v_float32x4 sg(lut[ii[0]], lut[ii[1]], lut[ii[2]], lut[ii[3]]);
+          val = val + sg * nf[q];
+        }
+        iv[q] = cv::v_round(val * kc[c]);
+      }
+      ch[c] = cv::v_pack_u(cv::v_pack(iv[0], iv[1]), cv::v_pack(iv[2], iv[3]));
+    }
+    if (rgb) cv::v_store_interleave(o + 3 * x, ch[2], ch[1], ch[0]);
+    else cv::v_store_interleave(o + 3 * x, ch[0], ch[1], ch[2]);
+  }
+#endif
+  const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
+  const float k255[3] = {k[0] * 255.f, k[1] * 255.f, k[2] * 255.f};
+  for (; x < W; ++x)
+    for (int c = 0; c < 3; ++c) {
+      float v = s[3 * x + c];
+      if (n) {
+        const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
+        v += lut[i] * (float) n[3 * x + c];
+      }
+      o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * k255[c]);
     }
 }
 
@@ -722,6 +819,8 @@ struct SceneRenderer::Impl {
   std::vector<int64_t> stripe_on_count;  // and counted
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
+  bool camera_wb = false;          // white_balance > 0: camera_row with these gains (B, G, R)
+  float camera_gain[3] = {1.f, 1.f, 1.f};
   // Per-frame scratch (reused).
   cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, small, small_blur,
       bg, occluded, poly_mask, hidden, mb_src, scatter_w;
@@ -812,6 +911,7 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     range("vignetting", p.vignetting, 0, 1);
     range("motion-blur", p.motion_blur, 0, 1);
     range("grain", p.grain, 0, 1);
+    range("white-balance", p.white_balance, 0, 1);
     range("fov", p.hfov_deg, 5, 170);
     range("k1", p.k1, -1, 1);
     range("k2", p.k2, -1, 1);
@@ -928,6 +1028,11 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     // to kMaxGain (beyond it the picture darkens; noise grows with the gain either way).
     m.gain = std::min(kMaxGain, 0.8 / (kPaperWhite * lmax));
     for (int c = 0; c < 3; ++c) m.veil[c] = 0.5 * m.light[c] * w.b / (w.kd[c] + w.b);
+    if (p.white_balance > 0) {
+      const std::array<double, 3> k = camera_white_balance_gains(p);
+      m.camera_wb = true;
+      for (int c = 0; c < 3; ++c) m.camera_gain[c] = (float) k[c];
+    }
 
     // Torch: a cone from the camera, white, its irradiance at 1 m `torch` times the brightest
     // sunlight; exposure set for paper at the path's middle distance under sun plus torch.
@@ -1282,7 +1387,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
   auto caustic = [&](float X, float Y) {
     const cv::Mat &ct = m.caustic_tex;
     auto at = [&ct](float u, float v) {
-      const int x = (int) ((int64_t) std::floor(u) & 255), y = (int) ((int64_t) std::floor(v) & 255);
+      const int x = (int) ((int64_t) floor_exact(u) & 255), y = (int) ((int64_t) floor_exact(v) & 255);
       return (float) ct.at<uint8_t>(y, x);
     };
     const float a = at((X + 0.031f * tt) * ct_scale, (Y + 0.017f * tt) * ct_scale);
@@ -1776,9 +1881,13 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     lap(1);
     const uint64_t r = mix64(frame_seed + (uint64_t) stripe);  // one offset per stripe
     const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
-    for (int y = ya; y < yb; ++y)
-      sensor_row(radiance0 + y * rad_step, noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr, lut,
-                 out0 + y * out_step, W, rgb, !m.reference);
+    for (int y = ya; y < yb; ++y) {
+      const int8_t *nrow = noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr;
+      if (m.camera_wb)
+        camera_row(radiance0 + y * rad_step, nrow, lut, m.camera_gain, out0 + y * out_step, W, rgb, !m.reference);
+      else
+        sensor_row(radiance0 + y * rad_step, nrow, lut, out0 + y * out_step, W, rgb, !m.reference);
+    }
     lap(2);
   });
   clock.mark(RenderStageTimes::Sensor);
