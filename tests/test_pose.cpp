@@ -1371,3 +1371,35 @@ TEST(PoseBoards, AFarBoardPosedFromOneOrTwoSmallMarkersIsNotReportedWhenItsRotat
     }
   }
 }
+
+// env4, uwaruco alone: a marker seen exactly face-on whose contour corners form an axis-aligned
+// square (930.5, 518.5) .. (972.5, 560.5) was posed by IPPE_SQUARE at rvec (0, 0, 0), the
+// marker's face turned away, every corner a whole side (42 px) from its projection, and
+// reported with that pose. Such a pose is solved again (SQPnP; IPPE on the plane fails too).
+TEST(PoseExact, AMarkerSeenExactlyFaceOnIsPosedFacingTheCameraNotTurnedAway) {
+  uwar::pose::PoseSettings s;
+  s.marker_length = 0.07;
+  uwar::pose::PoseEstimator est(s);
+  uwar::pose::Calibration cam;
+  cam.camera_matrix = cv::Matx33d(960, 0, 959.5, 0, 960, 539.5, 0, 0, 1);
+  const float sq[][2] = {{930.5f, 518.5f}, {882.5f, 518.5f}, {962.5f, 518.5f}};
+  for (const auto &c : sq) {
+    uwar::pose::PoseInput in;
+    in.id = 4;
+    in.family = "DICT_6X6_50";
+    in.corners = {cv::Point2f(c[0], c[1]), cv::Point2f(c[0] + 42, c[1]), cv::Point2f(c[0] + 42, c[1] + 42),
+                  cv::Point2f(c[0], c[1] + 42)};
+    std::vector<uwar::pose::MarkerPose> out;
+    std::vector<uwar::pose::BoardPose> boards;
+    est.reset();
+    est.estimate({in}, cam, out, boards);
+    ASSERT_EQ(out.size(), 1u);
+    std::printf("face-on square at x %.1f: %s, rms %.3f px\n", c[0], out[0].ok ? "posed" : "no pose", out[0].rms);
+    ASSERT_TRUE(out[0].ok) << "x " << c[0];
+    EXPECT_LT(out[0].rms, 1.0) << "x " << c[0] << ": rvec " << out[0].rvec << " rms " << out[0].rms;
+    // Facing the camera: the marker's +Z (out of its face) points back at the camera.
+    cv::Matx33d r;
+    cv::Rodrigues(out[0].rvec, r);
+    EXPECT_LT(r(2, 2), -0.9) << "x " << c[0] << ": rvec " << out[0].rvec;
+  }
+}

@@ -266,6 +266,31 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
       tv.push_back(t);
       err.push_back(reprojection_rms(obj_, img_, r, t, camera, proj_));
     }
+    // IPPE_SQUARE fails on a square seen exactly face-on (an axis-aligned contour quad): it
+    // returns the marker turned away, every corner a side from its projection (IPPE on the
+    // plane too). A solution that far off is solved again by SQPnP, else the marker gets no pose.
+    double side = 0;
+    for (int k = 0; k < 4; ++k) side += cv::norm(img_[k] - img_[(k + 1) % 4]) / 4;
+    const double worst_fit = std::max(settings_.outlier_px, 0.1 * side);
+    if (!rv.empty() && *std::min_element(err.begin(), err.end()) > worst_fit) {
+      rv.clear(), tv.clear(), err.clear();
+      rvecs_.clear();
+      tvecs_.clear();
+      try {
+        cv::solvePnPGeneric(obj_, img_, camera.camera_matrix, camera.distortion_mat(), rvecs_, tvecs_, false,
+                            cv::SOLVEPNP_SQPNP);
+      } catch (const cv::Exception &) {
+        continue;
+      }
+      for (size_t s = 0; s < rvecs_.size(); ++s) {
+        const cv::Vec3d r(rvecs_[s].ptr<double>()), t(tvecs_[s].ptr<double>());
+        const double e = finite_pose(r, t) ? reprojection_rms(obj_, img_, r, t, camera, proj_) : HUGE_VAL;
+        if (!(e <= worst_fit)) continue;
+        rv.push_back(r);
+        tv.push_back(t);
+        err.push_back(e);
+      }
+    }
     if (rv.empty()) continue;
     if (rv.size() == 2 && err[1] < err[0]) {
       std::swap(rv[0], rv[1]);
