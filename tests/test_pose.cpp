@@ -1160,20 +1160,41 @@ Traj run_kalman(const Traj &truth, double sigma_deg, double sigma_rel, unsigned 
 
 }  // namespace
 
-TEST(PoseKalman, AtLeastHalvesTheJitterOfAStillView) {
+// At its defaults the rotation's process noise adapts (PoseKalmanParams::rotation_noise_min):
+// a still view lowers it to a still camera's and the jitter is at least halved. (The fixed
+// noise of 1 rad^2/s^3 before, which followed env4's shaking hand, smoothed it to 0.60x.)
+TEST(PoseKalman, AtItsDefaultsAtLeastHalvesTheJitterOfAStillView) {
   Traj still;
   for (int i = 0; i < 300; ++i) still.r.push_back(kR0), still.t.push_back(kT0);
   double raw_r, raw_t, f_r, f_t;
   jitter(run_filter(still, 0.5, 0.003, false, 7), still, &raw_r, &raw_t);
-  // (A still camera's setting: the default rotation noise of 1 rad^2/s^3 follows a hand's
-  // shake, env4's, and smooths isotropic noise to 0.60x.)
-  uwar::pose::PoseKalmanParams still_camera;
-  still_camera.rotation_noise = 0.01;
-  jitter(run_kalman(still, 0.5, 0.003, 7, still_camera), still, &f_r, &f_t);
+  jitter(run_kalman(still, 0.5, 0.003, 7), still, &f_r, &f_t);
   std::printf("kalman, still view: rotation jitter %.3f -> %.3f deg, translation %.5f -> %.5f of the distance\n",
               raw_r, f_r, raw_t, f_t);
   EXPECT_LE(f_r, 0.5 * raw_r);
   EXPECT_LE(f_t, 0.5 * raw_t);
+}
+
+// A hand's shake (env4: ~15 deg/s): two sines about the in-plane axes, 2 and 1.3 Hz, 1.2 and
+// 1.5 deg, noise 0.5 deg. The adaptive noise rises with the innovations: the filter follows
+// within a frame and the error is no larger than unfiltered.
+TEST(PoseKalman, AtItsDefaultsFollowsAShakingHandWithinOneFrame) {
+  Traj shake;
+  const double d = CV_PI / 180;
+  for (int i = 0; i < 150; ++i) {
+    const double t = i / 30.0;
+    shake.r.push_back(compose(cv::Vec3d(1.2 * d * std::sin(2 * CV_PI * 2 * t), 1.5 * d * std::sin(2 * CV_PI * 1.3 * t + 1), 0), kR0));
+    shake.t.push_back(kT0);
+  }
+  double lag_r = 9, lag_t = 9, raw_r, raw_t, f_r, f_t;
+  const Traj out = run_kalman(shake, 0.5, 0.003, 11);
+  lag_frames(out, shake, 15, &lag_r, &lag_t);
+  jitter(run_filter(shake, 0.5, 0.003, false, 11), shake, &raw_r, &raw_t);
+  jitter(out, shake, &f_r, &f_t);
+  std::printf("kalman, shaking hand: lag %.2f frames; frame-to-frame rotation error %.3f -> %.3f deg\n", lag_r, raw_r,
+              f_r);
+  EXPECT_LE(lag_r, 1.0);
+  EXPECT_LE(f_r, raw_r);
 }
 
 TEST(PoseKalman, FollowsARotationAndAnApproachWithAtMostOneFrameOfLag) {
@@ -1348,5 +1369,37 @@ TEST(PoseBoards, AFarBoardPosedFromOneOrTwoSmallMarkersIsNotReportedWhenItsRotat
       EXPECT_EQ(reported_on, 40) << "the whole far board is reported";
       EXPECT_EQ(false_on, 0);
     }
+  }
+}
+
+// env4, uwaruco alone: a marker seen exactly face-on whose contour corners form an axis-aligned
+// square (930.5, 518.5) .. (972.5, 560.5) was posed by IPPE_SQUARE at rvec (0, 0, 0), the
+// marker's face turned away, every corner a whole side (42 px) from its projection, and
+// reported with that pose. Such a pose is solved again (SQPnP; IPPE on the plane fails too).
+TEST(PoseExact, AMarkerSeenExactlyFaceOnIsPosedFacingTheCameraNotTurnedAway) {
+  uwar::pose::PoseSettings s;
+  s.marker_length = 0.07;
+  uwar::pose::PoseEstimator est(s);
+  uwar::pose::Calibration cam;
+  cam.camera_matrix = cv::Matx33d(960, 0, 959.5, 0, 960, 539.5, 0, 0, 1);
+  const float sq[][2] = {{930.5f, 518.5f}, {882.5f, 518.5f}, {962.5f, 518.5f}};
+  for (const auto &c : sq) {
+    uwar::pose::PoseInput in;
+    in.id = 4;
+    in.family = "DICT_6X6_50";
+    in.corners = {cv::Point2f(c[0], c[1]), cv::Point2f(c[0] + 42, c[1]), cv::Point2f(c[0] + 42, c[1] + 42),
+                  cv::Point2f(c[0], c[1] + 42)};
+    std::vector<uwar::pose::MarkerPose> out;
+    std::vector<uwar::pose::BoardPose> boards;
+    est.reset();
+    est.estimate({in}, cam, out, boards);
+    ASSERT_EQ(out.size(), 1u);
+    std::printf("face-on square at x %.1f: %s, rms %.3f px\n", c[0], out[0].ok ? "posed" : "no pose", out[0].rms);
+    ASSERT_TRUE(out[0].ok) << "x " << c[0];
+    EXPECT_LT(out[0].rms, 1.0) << "x " << c[0] << ": rvec " << out[0].rvec << " rms " << out[0].rms;
+    // Facing the camera: the marker's +Z (out of its face) points back at the camera.
+    cv::Matx33d r;
+    cv::Rodrigues(out[0].rvec, r);
+    EXPECT_LT(r(2, 2), -0.9) << "x " << c[0] << ": rvec " << out[0].rvec;
   }
 }
