@@ -225,6 +225,7 @@ static gboolean uw_auto_start(GstBaseTransform *trans) {
   std::string error;
   GST_OBJECT_LOCK(self);
   p->next_frame = 0;
+  p->detector.clear();  /* the first report of this run names it */
   p->settings.copy_locked(p->cur);
   const gboolean ok = configure_locked(p, &error);
   GST_OBJECT_UNLOCK(self);
@@ -348,14 +349,25 @@ static gboolean uw_auto_src_event(GstBaseTransform *trans, GstEvent *event) {
     if (w > 0 && h > 0) {
       const gchar *det = gst_structure_get_string(gst_event_get_structure(event), "detector");
       GST_OBJECT_LOCK(self);
-      if (det && p->detector != det) {
-        /* A new detector downstream (the first report): the probes that fit it. */
+      bool other = false;
+      if (det && p->detector.empty()) {
+        /* The detector downstream (the stream's first report: the nearest one): the probes
+         * that fit it. */
         p->detector = det;
         std::string error;
         if (!configure_locked(p, &error)) GST_WARNING_OBJECT(self, "%s", error.c_str());
         GST_DEBUG_OBJECT(self, "detector %s downstream", det);
+      } else if (det) {
+        /* Another reporter further down (uwtrack behind the detector, whose report the
+         * detector passes on): a second feedback for the same frame, and each change of name
+         * reconfigured (reset) the chooser, twice a frame. Only the first one steers. */
+        other = p->detector != det;
       }
       GST_OBJECT_UNLOCK(self);
+      if (other) {
+        GST_LOG_OBJECT(self, "report of %s not used: %s steers", det, p->detector.c_str());
+        return y_enhancer_class()->src_event(trans, event);
+      }
       /* A detector that predates the ids field: count its quads. */
       const int n = (int) (p->quads->len / 8);
       const gfloat *q = reinterpret_cast<const gfloat *>(p->quads->data);

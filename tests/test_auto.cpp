@@ -459,7 +459,10 @@ TEST(UwAuto, ArmsWithoutNoneStartWithTheFirstArmListed) {
 TEST(UwAuto, BehindUwarucoAProbeIsABlockOfThreeFramesAndBehindArucodetectOneFrame) {
   const cv::Mat frame = marker_frame(96, 112, 2, 2);
   for (const auto &[detector, length] : std::vector<std::pair<std::string, int>>{
-           {"uwaruco dictionary=DICT_6X6_50", 3}, {kDetector, 1}}) {
+           {"uwaruco dictionary=DICT_6X6_50", 3}, {kDetector, 1},
+           // uwtrack behind the detector reports too (the detector passes its event on): the
+           // nearest detector steers; each change of name reset the chooser, twice a frame.
+           {"uwaruco dictionary=DICT_6X6_50 ! uwtrack", 3}}) {
     uwtest::RunResult r = uwtest::run_on_image(frame, "GRAY8", "uwauto post-messages=true ! " + detector, 90);
     ASSERT_EQ(r.error, "") << detector;
     std::vector<int> probe(90, 0);

@@ -268,11 +268,14 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
     }
     // IPPE_SQUARE fails on a square seen exactly face-on (an axis-aligned contour quad): it
     // returns the marker turned away, every corner a side from its projection (IPPE on the
-    // plane too). A solution that far off is solved again by SQPnP, else the marker gets no pose.
+    // plane too). A solution that far off is solved again by SQPnP; when SQPnP fits no better
+    // (a marker that is only noisy, a rough calibration) IPPE's solutions stay, as before.
     double side = 0;
     for (int k = 0; k < 4; ++k) side += cv::norm(img_[k] - img_[(k + 1) % 4]) / 4;
     const double worst_fit = std::max(settings_.outlier_px, 0.1 * side);
     if (!rv.empty() && *std::min_element(err.begin(), err.end()) > worst_fit) {
+      std::vector<cv::Vec3d> rv0 = rv, tv0 = tv;  // the rare case: copies are fine here
+      std::vector<double> err0 = err;
       rv.clear(), tv.clear(), err.clear();
       rvecs_.clear();
       tvecs_.clear();
@@ -280,7 +283,8 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
         cv::solvePnPGeneric(obj_, img_, camera.camera_matrix, camera.distortion_mat(), rvecs_, tvecs_, false,
                             cv::SOLVEPNP_SQPNP);
       } catch (const cv::Exception &) {
-        continue;
+        rvecs_.clear();  // no SQPnP solution: IPPE's stay
+        tvecs_.clear();
       }
       for (size_t s = 0; s < rvecs_.size(); ++s) {
         const cv::Vec3d r(rvecs_[s].ptr<double>()), t(tvecs_[s].ptr<double>());
@@ -290,6 +294,7 @@ void PoseEstimator::estimate(const std::vector<PoseInput> &markers, const Calibr
         tv.push_back(t);
         err.push_back(e);
       }
+      if (rv.empty()) rv.swap(rv0), tv.swap(tv0), err.swap(err0);
     }
     if (rv.empty()) continue;
     if (rv.size() == 2 && err[1] < err[0]) {
