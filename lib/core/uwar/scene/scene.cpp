@@ -628,65 +628,13 @@ inline float seg_dist2(float px, float py, float ax, float ay, float bx, float b
 }
 
 // One row of the sensor: radiance s (3 floats a pixel, B, G, R) plus noise n (N(0,1) x 20 in
-// 8 bit) times lut[radiance x 1024] (none when n is null), x 255, rounded to nearest even and
-// saturated to 8 bit, in B, G, R or (rgb) R, G, B order: cv::saturate_cast's result, 16 pixels
-// at a time with OpenCV's universal intrinsics.
-void sensor_row(const float *s, const int8_t *n, const float *lut, uint8_t *o, int W, bool rgb, bool simd) {
-  int x = 0;
-#if CV_SIMD128
-  const cv::v_float32x4 k1024 = cv::v_setall_f32(1024.f), k255 = cv::v_setall_f32(255.f),
-                        zero = cv::v_setzero_f32(), top = cv::v_setall_f32(2048.f);
-  for (; simd && x + 16 <= W; x += 16) {
-    cv::v_uint8x16 ch[3];
-    cv::v_int8x16 nb[3];
-    if (n) cv::v_load_deinterleave(n + 3 * x, nb[0], nb[1], nb[2]);
-    cv::v_float32x4 v[3][4];
-    for (int q = 0; q < 4; ++q) cv::v_load_deinterleave(s + 3 * (x + 4 * q), v[0][q], v[1][q], v[2][q]);
-    for (int c = 0; c < 3; ++c) {
-      cv::v_int32x4 iv[4];
-      cv::v_float32x4 nf[4];
-      if (n) {
-        cv::v_int16x8 lo, hi;
-        cv::v_expand(nb[c], lo, hi);
-        cv::v_int32x4 a, b, d, e;
-        cv::v_expand(lo, a, b);
-        cv::v_expand(hi, d, e);
-        nf[0] = cv::v_cvt_f32(a); nf[1] = cv::v_cvt_f32(b); nf[2] = cv::v_cvt_f32(d); nf[3] = cv::v_cvt_f32(e);
-      }
-      for (int q = 0; q < 4; ++q) {
-        cv::v_float32x4 val = v[c][q];
-        if (n) {
-          const cv::v_int32x4 idx = cv::v_trunc(cv::v_min(cv::v_max(val * k1024, zero), top));
-          int ii[4];
-          cv::v_store(ii, idx);
-          const cv::v_float32x4 sg(lut[ii[0]], lut[ii[1]], lut[ii[2]], lut[ii[3]]);
-          val = val + sg * nf[q];
-        }
-        iv[q] = cv::v_round(val * k255);
-      }
-      ch[c] = cv::v_pack_u(cv::v_pack(iv[0], iv[1]), cv::v_pack(iv[2], iv[3]));
-    }
-    if (rgb) cv::v_store_interleave(o + 3 * x, ch[2], ch[1], ch[0]);
-    else cv::v_store_interleave(o + 3 * x, ch[0], ch[1], ch[2]);
-  }
-#endif
-  const int ci[3] = {rgb ? 2 : 0, 1, rgb ? 0 : 2};
-  for (; x < W; ++x)
-    for (int c = 0; c < 3; ++c) {
-      float v = s[3 * x + c];
-      if (n) {
-        const int i = (int) std::clamp(v * 1024.f, 0.f, 2048.f);
-        v += lut[i] * (float) n[3 * x + c];
-      }
-      o[3 * x + ci[c]] = cv::saturate_cast<uint8_t>(v * 255.f);
-    }
-}
-
-// The sensor of a camera that white-balances before its 8-bit video (white-balance > 0): as
-// sensor_row, but the signal with its noise is multiplied by the channel's gain k (B, G, R)
-// before it is rounded: (s + lut[s x 1024] n) k x 255. The noise's sigma is that of the raw
-// signal s, so the weak channels' noise grows with their gain, as after a camera's digital WB.
-void camera_row(const float *s, const int8_t *n, const float *lut, const float *k, uint8_t *o, int W, bool rgb,
+// 8 bit) times lut[radiance x 1024] (none when n is null), times the camera's white-balance
+// gain k of the channel (B, G, R; 1 without one), x 255, rounded to nearest even and saturated
+// to 8 bit, in B, G, R or (rgb) R, G, B order: cv::saturate_cast's result, 16 pixels at a time
+// with OpenCV's universal intrinsics. (s + lut[s x 1024] n) k x 255: the noise's sigma is that
+// of the raw signal s, so the weak channels' noise grows with their gain, as after a camera's
+// digital WB; with k = 1 the factor is 255 exactly, the sensor without white balance.
+void sensor_row(const float *s, const int8_t *n, const float *lut, const float *k, uint8_t *o, int W, bool rgb,
                 bool simd) {
   int x = 0;
 #if CV_SIMD128
@@ -819,8 +767,7 @@ struct SceneRenderer::Impl {
   std::vector<int64_t> stripe_on_count;  // and counted
   cv::Mat noise_bank;              // CV_8SC3, (H + 64) x (W + 64), N(0, 1) x 20, grain applied
   std::vector<float> sigma_lut;    // noise sigma / 20 by radiance x 1024
-  bool camera_wb = false;          // white_balance > 0: camera_row with these gains (B, G, R)
-  float camera_gain[3] = {1.f, 1.f, 1.f};
+  float camera_gain[3] = {1.f, 1.f, 1.f};  // the camera's white balance (B, G, R), 1: none
   // Per-frame scratch (reused).
   cv::Mat map_x, map_y, dist_m, on_target, refl, trans[3], radiance, small, small_blur,
       bg, occluded, poly_mask, hidden, mb_src, scatter_w;
@@ -1030,7 +977,6 @@ SceneRenderer::SceneRenderer(const SceneParams &params) : p_(params), impl_(new 
     for (int c = 0; c < 3; ++c) m.veil[c] = 0.5 * m.light[c] * w.b / (w.kd[c] + w.b);
     if (p.white_balance > 0) {
       const std::array<double, 3> k = camera_white_balance_gains(p);
-      m.camera_wb = true;
       for (int c = 0; c < 3; ++c) m.camera_gain[c] = (float) k[c];
     }
 
@@ -1883,10 +1829,7 @@ void SceneRenderer::render(uint64_t index, cv::Mat &out, FrameTruth &truth, bool
     const int offx = (int) (r & 63), offy = (int) ((r >> 8) & 31) + 32 * (int) ((r >> 16) & 1);
     for (int y = ya; y < yb; ++y) {
       const int8_t *nrow = noisy ? bank0 + (y + offy) * bank_step + 3 * offx : nullptr;
-      if (m.camera_wb)
-        camera_row(radiance0 + y * rad_step, nrow, lut, m.camera_gain, out0 + y * out_step, W, rgb, !m.reference);
-      else
-        sensor_row(radiance0 + y * rad_step, nrow, lut, out0 + y * out_step, W, rgb, !m.reference);
+      sensor_row(radiance0 + y * rad_step, nrow, lut, m.camera_gain, out0 + y * out_step, W, rgb, !m.reference);
     }
     lap(2);
   });
